@@ -1,0 +1,69 @@
+//! Fast, mean-preserving reduction of Dirac mixtures.
+//!
+//! A reduction turns a [`DiracMixture`] of `M` weighted components into `L` equally weighted
+//! components that minimise the modified Cramér-von Mises distance of
+//! [`dirac_mixture::distance`] to it, with the mean preserved exactly.
+//!
+//! The public contract is the [`Reduce`] trait, so callers (the tree-search controller) can take
+//! any reducer generically, and the [`Reduction`] / [`ReductionReport`] it returns.
+#![deny(missing_docs)]
+
+mod error;
+
+pub use dirac_mixture::DiracMixture;
+pub use error::{Error, Result};
+
+/// A Dirac-mixture reducer.
+///
+/// Contract shared by every implementation:
+/// - `count == 0` is [`Error::ZeroCount`];
+/// - `count == 1` returns the weighted mean of `input` exactly (a single Dirac);
+/// - `count >= input.len()` returns `input` unchanged (weights included, which then need not be
+///   equal), with a report of distance `0`, zero iterations and `converged == true`;
+/// - otherwise the result has exactly `count` equally weighted components whose mean equals the
+///   input mean to rounding;
+/// - the result is a deterministic function of the arguments and the reducer's options (bit for
+///   bit, independent of what the reducer computed before).
+///
+/// `&mut self` lets a reducer own a reusable workspace, so repeated reductions do not allocate
+/// in the hot loop once it has grown to the problem size.
+pub trait Reduce<const D: usize> {
+    /// Reduces `input` to `count` equally weighted components (mean preserved exactly).
+    ///
+    /// # Errors
+    /// [`Error::ZeroCount`] for `count == 0`; implementations may add their own.
+    fn reduce(&mut self, input: &DiracMixture<D>, count: usize) -> Result<Reduction<D>>;
+
+    /// Same as [`reduce`](Self::reduce) with `count = init.len()`, starting the optimisation
+    /// from the positions of `init` (a warm start, e.g. the previous control step's reduced set
+    /// propagated). The weights of `init` are ignored; its mean is moved onto the input's mean
+    /// before optimising.
+    ///
+    /// # Errors
+    /// As [`reduce`](Self::reduce).
+    fn reduce_from(&mut self, input: &DiracMixture<D>, init: &DiracMixture<D>) -> Result<Reduction<D>>;
+}
+
+/// The result of a reduction: the reduced mixture and how it was obtained.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Reduction<const D: usize> {
+    /// The reduced mixture (equally weighted unless the input was returned unchanged).
+    pub mixture: DiracMixture<D>,
+    /// Solver figures.
+    pub report: ReductionReport,
+}
+
+/// Solver figures of one reduction.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ReductionReport {
+    /// Final distance between the reduced mixture and the input, measured in the input's
+    /// whitened coordinates with the `b_max`-free [`Form::MeanMatched`](dirac_mixture::distance::Form)
+    /// (equal to the large-`b_max` distance since the means match).
+    pub distance: f64,
+    /// Solver iterations (summed over all starts and phases).
+    pub iterations: usize,
+    /// Objective evaluations (summed over all starts and phases).
+    pub evaluations: usize,
+    /// Whether the solver stopped on a convergence criterion rather than an iteration limit.
+    pub converged: bool,
+}
