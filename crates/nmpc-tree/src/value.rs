@@ -1,0 +1,84 @@
+//! The value function the tree search maximises, with the per-stage upper bounds that make
+//! branch and bound admissible.
+
+use dirac_mixture::Vector;
+
+/// An application's value function `g` (a reward; negative values are costs), over states of
+/// dimension `N` and inputs of type [`Input`](Self::Input).
+///
+/// # Convention (exactly the paper's objective)
+/// For a belief about the current state `x_0` (prediction step 0 = now) and an input sequence
+/// `u_0 .. u_{H-1}`, the search maximises
+///
+/// ```text
+/// E{ terminal_value(x_H) + sum_{i=0}^{H-1} stage_value(i, x_i, u_i) }
+/// ```
+///
+/// where `x_{i+1} = a(x_i, u_i, w_i)`. So `stage_value(i, x, u)` is evaluated at the state
+/// **before** input `u` is applied at step `i` (`x_0` is the current belief, the same for every
+/// candidate sequence), and the state reached after the last input is charged by
+/// [`terminal_value`](Self::terminal_value) alone. Every predicted state `x_1 .. x_H` is thus
+/// evaluated exactly once: `x_1 .. x_{H-1}` through `stage_value` at steps `1 .. H-1`, `x_H`
+/// through `terminal_value`.
+///
+/// **State-only values** (like the walking robot's, where a pose inside an obstacle is worth
+/// -4): return the same function of the state from both methods, i.e.
+/// `stage_value(i, x, u) == terminal_value(x)` for every `u`. Then a predicted state inside an
+/// obstacle is penalised wherever it appears on the predicted path, including the last one;
+/// the charge on `x_0` is a constant offset common to all sequences and does not change the
+/// decision (it is still included in the reported value, so the value is the paper's
+/// objective).
+///
+/// # Bounds (admissibility of branch and bound)
+/// [`stage_upper_bound`](Self::stage_upper_bound) and
+/// [`terminal_upper_bound`](Self::terminal_upper_bound) must be upper bounds over **all**
+/// states and inputs; the search prunes a subtree when `accumulated value + remaining upper
+/// bounds` cannot beat the best sequence found so far. A bound that is too large only costs
+/// pruning; one that is too small would prune the optimum, so the search checks every expected
+/// stage/terminal value it computes against its bound and reports
+/// [`Error::UpperBoundViolated`](crate::Error::UpperBoundViolated) instead of returning a plan
+/// that may be wrong.
+///
+/// # Example
+/// ```
+/// use nmpc_tree::{ValueFunction, Vector};
+///
+/// /// Reward progress in x, charge distance from the line y = 0; -4 inside the disc |p - (5,0)| < 1.
+/// struct Corridor;
+/// impl Corridor {
+///     fn pose_value(x: &Vector<2>) -> f64 {
+///         let d = (x - Vector::<2>::new(5.0, 0.0)).norm();
+///         if d < 1.0 { -4.0 } else { -0.1 - 0.01 * x[1].abs() }
+///     }
+/// }
+/// impl ValueFunction<2> for Corridor {
+///     type Input = f64; // a heading change
+///     fn stage_value(&self, _step: usize, x: &Vector<2>, _u: &f64) -> f64 { Self::pose_value(x) }
+///     fn stage_upper_bound(&self, _step: usize) -> f64 { -0.1 }
+///     fn terminal_value(&self, x: &Vector<2>) -> f64 { Self::pose_value(x) }
+///     fn terminal_upper_bound(&self) -> f64 { -0.1 }
+/// }
+/// let g = Corridor;
+/// assert_eq!(g.stage_value(3, &Vector::<2>::new(5.0, 0.5), &0.0), -4.0);
+/// assert!(g.terminal_value(&Vector::<2>::new(0.0, 0.0)) <= g.terminal_upper_bound());
+/// ```
+pub trait ValueFunction<const N: usize> {
+    /// The input type (the same as the propagator's / model's input).
+    type Input;
+
+    /// `g_i(x_i, u_i)`: the value of being in state `x` at prediction step `step` (0 = now)
+    /// and applying `u` there. Must be finite and at most
+    /// [`stage_upper_bound(step)`](Self::stage_upper_bound).
+    fn stage_value(&self, step: usize, x: &Vector<N>, u: &Self::Input) -> f64;
+
+    /// An upper bound of [`stage_value(step, ., .)`](Self::stage_value) over all states and
+    /// inputs (for the robot: the motion cost -0.1, since every other term is <= 0).
+    fn stage_upper_bound(&self, step: usize) -> f64;
+
+    /// `g_{k+H}(x_{k+H})`: the value of the state reached after the last input of the horizon.
+    /// Must be finite and at most [`terminal_upper_bound`](Self::terminal_upper_bound).
+    fn terminal_value(&self, x: &Vector<N>) -> f64;
+
+    /// An upper bound of [`terminal_value`](Self::terminal_value) over all states.
+    fn terminal_upper_bound(&self) -> f64;
+}
