@@ -1,0 +1,380 @@
+//! State-space model traits: the extension point of this crate.
+//!
+//! A user describes a system by implementing [`TransitionModel`] (the motion / process model
+//! `x' = a(x, u, w)` with Gaussian process noise `w`) and [`MeasurementModel`] (the sensor
+//! `z = h(x) + v` with Gaussian measurement noise `v`). The filters in this crate, and the
+//! controllers built on top of it, only see these traits.
+//!
+//! * State dimension `N` and process-noise dimension `W` are compile-time constants, so states
+//!   are stack-allocated [`Vector<N>`]s.
+//! * The measurement dimension is a run-time quantity ([`MeasurementModel::measurement_dim`]),
+//!   because it typically depends on configuration (e.g. the number of landmarks in a scenario
+//!   file); measurements are `DVector<f64>`.
+//! * Jacobians have central-finite-difference defaults; override them with analytic ones when
+//!   you have them (and test them against the defaults).
+//! * Additive noise (`x' = f(x, u) + w`, `W == N`) is the special case covered by the
+//!   [`AdditiveNoise`] adaptor around a [`DeterministicTransition`].
+
+use dirac_mixture::nalgebra::{DMatrix, DVector, SMatrix};
+use dirac_mixture::{Matrix, Vector};
+
+use crate::noise::{LikelihoodWorkspace, MeasurementNoise, validate_covariance};
+use crate::{Error, Result};
+
+/// A discrete-time transition `x_{k+1} = a(x_k, u_k, w_k)` with Gaussian process noise
+/// `w_k ~ N(noise_mean(), noise_covariance())` of dimension `W`.
+///
+/// The noise enters the model in any way `a` likes (non-additive noise). For the common
+/// additive case, wrap a [`DeterministicTransition`] in [`AdditiveNoise`].
+///
+/// # Example
+/// A 1-D random walk whose noise scales with the input (non-additive):
+/// ```
+/// use estimators::{TransitionModel, Vector, Matrix};
+///
+/// struct ScaledWalk;
+/// impl TransitionModel<1, 1> for ScaledWalk {
+///     type Input = f64;
+///     fn transition(&self, x: &Vector<1>, u: &f64, w: &Vector<1>) -> Vector<1> {
+///         x + Vector::<1>::new(*u) * (1.0 + w[0])
+///     }
+///     fn noise_covariance(&self) -> Matrix<1> {
+///         Matrix::<1>::new(0.01)
+///     }
+/// }
+///
+/// let m = ScaledWalk;
+/// let x = Vector::<1>::new(1.0);
+/// assert!((m.transition(&x, &2.0, &m.noise_mean())[0] - 3.0).abs() < 1e-15);
+/// // The finite-difference default Jacobian w.r.t. the noise is d a / d w = u.
+/// assert!((m.jacobian_noise(&x, &2.0, &m.noise_mean())[0] - 2.0).abs() < 1e-8);
+/// ```
+pub trait TransitionModel<const N: usize, const W: usize> {
+    /// The model's own control-input type.
+    type Input: Clone;
+
+    /// The transition `a(x, u, w)`: next state from state `x`, input `u` and noise value `w`.
+    fn transition(&self, x: &Vector<N>, u: &Self::Input, w: &Vector<W>) -> Vector<N>;
+
+    /// Mean of the Gaussian process noise `w` (default: zero).
+    fn noise_mean(&self) -> Vector<W> {
+        Vector::<W>::zeros()
+    }
+
+    /// Covariance of the Gaussian process noise `w` (symmetric positive semi-definite).
+    fn noise_covariance(&self) -> Matrix<W>;
+
+    /// Jacobian `d a / d x` at `(x, u, w)`. Default: central finite differences.
+    fn jacobian_state(&self, x: &Vector<N>, u: &Self::Input, w: &Vector<W>) -> Matrix<N> {
+        central_difference(x, |xp| self.transition(xp, u, w))
+    }
+
+    /// Jacobian `d a / d w` at `(x, u, w)`. Default: central finite differences.
+    fn jacobian_noise(&self, x: &Vector<N>, u: &Self::Input, w: &Vector<W>) -> SMatrix<f64, N, W> {
+        central_difference(w, |wp| self.transition(x, u, wp))
+    }
+}
+
+/// A noise-free transition `f(x, u)`, to be combined with additive Gaussian noise through
+/// [`AdditiveNoise`].
+///
+/// # Example
+/// ```
+/// use estimators::{AdditiveNoise, DeterministicTransition, TransitionModel, Vector, Matrix};
+///
+/// /// Constant-velocity model: state (position, velocity), input = acceleration.
+/// struct ConstantVelocity { dt: f64 }
+/// impl DeterministicTransition<2> for ConstantVelocity {
+///     type Input = f64;
+///     fn apply(&self, x: &Vector<2>, a: &f64) -> Vector<2> {
+///         Vector::<2>::new(x[0] + self.dt * x[1], x[1] + self.dt * a)
+///     }
+/// }
+///
+/// let model = AdditiveNoise::new(ConstantVelocity { dt: 0.1 }, Matrix::<2>::identity() * 1e-4)?;
+/// let x = Vector::<2>::new(0.0, 1.0);
+/// let next = model.transition(&x, &0.0, &Vector::<2>::new(0.5, 0.0));
+/// assert!((next[0] - 0.6).abs() < 1e-15);
+/// # Ok::<(), estimators::Error>(())
+/// ```
+pub trait DeterministicTransition<const N: usize> {
+    /// The model's own control-input type.
+    type Input: Clone;
+
+    /// The noise-free next state `f(x, u)`.
+    fn apply(&self, x: &Vector<N>, u: &Self::Input) -> Vector<N>;
+
+    /// Jacobian `d f / d x`. Default: central finite differences.
+    fn jacobian(&self, x: &Vector<N>, u: &Self::Input) -> Matrix<N> {
+        central_difference(x, |xp| self.apply(xp, u))
+    }
+}
+
+/// Adaptor turning a [`DeterministicTransition`] `f` into the [`TransitionModel`]
+/// `a(x, u, w) = f(x, u) + w` with `w ~ N(mean, covariance)`.
+///
+/// `jacobian_state` is `f`'s Jacobian and `jacobian_noise` is the identity (exactly).
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdditiveNoise<F, const N: usize> {
+    /// The noise-free transition.
+    pub model: F,
+    mean: Vector<N>,
+    covariance: Matrix<N>,
+}
+
+impl<F, const N: usize> AdditiveNoise<F, N> {
+    /// Wraps `model` with zero-mean additive Gaussian noise of the given covariance.
+    ///
+    /// # Errors
+    /// [`Error::InvalidCovariance`] if the covariance is not a finite symmetric positive
+    /// semi-definite matrix.
+    pub fn new(model: F, covariance: Matrix<N>) -> Result<Self> {
+        Self::with_mean(model, Vector::<N>::zeros(), covariance)
+    }
+
+    /// Wraps `model` with additive Gaussian noise of the given mean and covariance.
+    ///
+    /// # Errors
+    /// As [`AdditiveNoise::new`], and [`Error::NonFinite`] for a non-finite mean.
+    pub fn with_mean(model: F, mean: Vector<N>, covariance: Matrix<N>) -> Result<Self> {
+        if mean.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "process noise mean" });
+        }
+        validate_covariance(covariance.as_slice(), N, "process noise", false)?;
+        Ok(Self { model, mean, covariance })
+    }
+}
+
+impl<F: DeterministicTransition<N>, const N: usize> TransitionModel<N, N> for AdditiveNoise<F, N> {
+    type Input = F::Input;
+
+    fn transition(&self, x: &Vector<N>, u: &Self::Input, w: &Vector<N>) -> Vector<N> {
+        self.model.apply(x, u) + w
+    }
+
+    fn noise_mean(&self) -> Vector<N> {
+        self.mean
+    }
+
+    fn noise_covariance(&self) -> Matrix<N> {
+        self.covariance
+    }
+
+    fn jacobian_state(&self, x: &Vector<N>, u: &Self::Input, _w: &Vector<N>) -> Matrix<N> {
+        self.model.jacobian(x, u)
+    }
+
+    fn jacobian_noise(&self, _x: &Vector<N>, _u: &Self::Input, _w: &Vector<N>) -> Matrix<N> {
+        Matrix::<N>::identity()
+    }
+}
+
+/// A measurement model `z = h(x) + v`, `v ~ N(0, R)`, with a run-time measurement dimension.
+///
+/// Implementors provide [`measurement_dim`](Self::measurement_dim),
+/// [`measure_into`](Self::measure_into) and [`noise`](Self::noise). Everything else has a
+/// default:
+///
+/// * [`residual_into`](Self::residual_into) computes `z - h(x)`; override it when components
+///   are angles that must be wrapped.
+/// * [`jacobian`](Self::jacobian) uses central finite differences.
+/// * [`log_likelihood_with`](Self::log_likelihood_with) is the Gaussian log-density of the
+///   residual, evaluated allocation-free with a [`LikelihoodWorkspace`]; this is what the
+///   particle filter calls for every particle. Override it for non-Gaussian likelihoods.
+///
+/// # Example
+/// Range to two landmarks from a 2-D position:
+/// ```
+/// use estimators::{MeasurementModel, MeasurementNoise, Vector};
+/// use estimators::nalgebra::DVector;
+///
+/// struct Ranges { landmarks: Vec<Vector<2>>, std: f64 }
+/// impl MeasurementModel<2> for Ranges {
+///     fn measurement_dim(&self) -> usize { self.landmarks.len() }
+///     fn measure_into(&self, x: &Vector<2>, out: &mut DVector<f64>) {
+///         for (o, l) in out.iter_mut().zip(&self.landmarks) { *o = (x - l).norm(); }
+///     }
+///     fn noise(&self) -> MeasurementNoise {
+///         MeasurementNoise::Diagonal(DVector::from_element(self.landmarks.len(), self.std))
+///     }
+/// }
+///
+/// let s = Ranges { landmarks: vec![Vector::<2>::new(0.0, 0.0), Vector::<2>::new(3.0, 0.0)], std: 0.1 };
+/// let x = Vector::<2>::new(3.0, 4.0);
+/// assert_eq!(s.measure(&x), DVector::from_vec(vec![5.0, 4.0]));
+/// let ll = s.log_likelihood(&x, &DVector::from_vec(vec![5.0, 4.0]))?;
+/// let expected = -2.0 * (0.1f64.ln() + 0.5 * (2.0 * std::f64::consts::PI).ln());
+/// assert!((ll - expected).abs() < 1e-12);
+/// # Ok::<(), estimators::Error>(())
+/// ```
+pub trait MeasurementModel<const N: usize> {
+    /// Number of measurement components `m`.
+    fn measurement_dim(&self) -> usize;
+
+    /// Writes `h(x)` into `out`, which the caller has sized to
+    /// [`measurement_dim`](Self::measurement_dim).
+    fn measure_into(&self, x: &Vector<N>, out: &mut DVector<f64>);
+
+    /// Gaussian measurement-noise description (dimension `measurement_dim()`).
+    fn noise(&self) -> MeasurementNoise;
+
+    /// `h(x)` as a new vector (allocates; the filters use [`measure_into`](Self::measure_into)).
+    fn measure(&self, x: &Vector<N>) -> DVector<f64> {
+        let mut out = DVector::zeros(self.measurement_dim());
+        self.measure_into(x, &mut out);
+        out
+    }
+
+    /// Writes the residual (innovation) `z - predicted` into `out`. Override to wrap angular
+    /// components into `(-pi, pi]`.
+    fn residual_into(&self, z: &DVector<f64>, predicted: &DVector<f64>, out: &mut DVector<f64>) {
+        out.copy_from(z);
+        *out -= predicted;
+    }
+
+    /// Jacobian `d h / d x` (`measurement_dim() x N`). Default: central finite differences.
+    fn jacobian(&self, x: &Vector<N>) -> DMatrix<f64> {
+        let m = self.measurement_dim();
+        let mut jac = DMatrix::zeros(m, N);
+        let mut plus = DVector::zeros(m);
+        let mut minus = DVector::zeros(m);
+        for j in 0..N {
+            let (xp, xm, width) = perturbed(x, j);
+            self.measure_into(&xp, &mut plus);
+            self.measure_into(&xm, &mut minus);
+            for i in 0..m {
+                jac[(i, j)] = (plus[i] - minus[i]) / width;
+            }
+        }
+        jac
+    }
+
+    /// `ln p(z | x)` for a measurement `z` of the right dimension, using `workspace` (built
+    /// once per measurement with [`LikelihoodWorkspace::new`]) to avoid allocation.
+    ///
+    /// Default: the Gaussian log-density of [`residual_into`](Self::residual_into) under
+    /// [`noise`](Self::noise). Implementations may return `-inf` for impossible states; the
+    /// particle filter treats NaN like `-inf`.
+    fn log_likelihood_with(
+        &self,
+        x: &Vector<N>,
+        z: &DVector<f64>,
+        workspace: &mut LikelihoodWorkspace,
+    ) -> f64 {
+        workspace.gaussian_log_likelihood(self, x, z)
+    }
+
+    /// `ln p(z | x)`, validating `z` (convenience; builds a workspace on every call).
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `z` has the wrong length, [`Error::NonFinite`] if it
+    /// contains NaN/inf, and the errors of [`LikelihoodWorkspace::new`].
+    fn log_likelihood(&self, x: &Vector<N>, z: &DVector<f64>) -> Result<f64> {
+        let mut workspace = LikelihoodWorkspace::new(self)?;
+        workspace.check_measurement(z)?;
+        Ok(self.log_likelihood_with(x, z, &mut workspace))
+    }
+}
+
+/// `x` with coordinate `j` moved by `+h` and `-h`, and the exact representable width
+/// `(x_j + h) - (x_j - h)` (dividing by it instead of `2h` removes the step's rounding error).
+fn perturbed<const D: usize>(x: &Vector<D>, j: usize) -> (Vector<D>, Vector<D>, f64) {
+    // cbrt(eps) balances truncation O(h^2) against cancellation O(eps/h) for central differences.
+    let h = f64::EPSILON.cbrt() * x[j].abs().max(1.0);
+    let mut xp = *x;
+    let mut xm = *x;
+    xp[j] += h;
+    xm[j] -= h;
+    let width = xp[j] - xm[j];
+    (xp, xm, width)
+}
+
+/// Central-difference Jacobian of `f` at `x`: column `j` is `(f(x + h e_j) - f(x - h e_j)) / 2h`.
+pub(crate) fn central_difference<const R: usize, const C: usize>(
+    x: &Vector<C>,
+    mut f: impl FnMut(&Vector<C>) -> Vector<R>,
+) -> SMatrix<f64, R, C> {
+    let mut jac = SMatrix::<f64, R, C>::zeros();
+    for j in 0..C {
+        let (xp, xm, width) = perturbed(x, j);
+        let column = (f(&xp) - f(&xm)) / width;
+        jac.set_column(j, &column);
+    }
+    jac
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+
+    struct Pendulum;
+    impl DeterministicTransition<2> for Pendulum {
+        type Input = f64;
+        fn apply(&self, x: &Vector<2>, u: &f64) -> Vector<2> {
+            Vector::<2>::new(x[0] + 0.1 * x[1], x[1] - 0.1 * x[0].sin() + 0.1 * u)
+        }
+    }
+
+    struct NonAdditive;
+    impl TransitionModel<2, 1> for NonAdditive {
+        type Input = ();
+        fn transition(&self, x: &Vector<2>, _u: &(), w: &Vector<1>) -> Vector<2> {
+            Vector::<2>::new(x[0] * w[0].exp(), x[1] + x[0] * w[0] * w[0])
+        }
+        fn noise_covariance(&self) -> Matrix<1> {
+            Matrix::<1>::new(0.04)
+        }
+    }
+
+    #[test]
+    fn finite_difference_jacobian_matches_analytic_pendulum() {
+        let x = Vector::<2>::new(0.7, -0.3);
+        let jac = Pendulum.jacobian(&x, &0.2);
+        let exact = Matrix::<2>::new(1.0, 0.1, -0.1 * 0.7f64.cos(), 1.0);
+        assert!((jac - exact).amax() < 1e-9, "{jac} vs {exact}");
+    }
+
+    #[test]
+    fn non_additive_noise_jacobians() {
+        let x = Vector::<2>::new(2.0, 1.0);
+        let w = Vector::<1>::new(0.3);
+        let jx = NonAdditive.jacobian_state(&x, &(), &w);
+        let jw = NonAdditive.jacobian_noise(&x, &(), &w);
+        let exact_x = Matrix::<2>::new(0.3f64.exp(), 0.0, 0.09, 1.0);
+        let exact_w = SMatrix::<f64, 2, 1>::new(2.0 * 0.3f64.exp(), 2.0 * 2.0 * 0.3);
+        assert!((jx - exact_x).amax() < 1e-9);
+        assert!((jw - exact_w).amax() < 1e-9);
+        assert_eq!(NonAdditive.noise_mean(), Vector::<1>::zeros());
+    }
+
+    #[test]
+    fn additive_adaptor_adds_noise_and_has_identity_noise_jacobian() {
+        let m =
+            AdditiveNoise::with_mean(Pendulum, Vector::<2>::new(0.1, 0.0), Matrix::<2>::identity()).unwrap();
+        let x = Vector::<2>::new(0.5, 0.5);
+        let w = Vector::<2>::new(0.25, -0.5);
+        assert_eq!(m.transition(&x, &1.0, &w), Pendulum.apply(&x, &1.0) + w);
+        assert_eq!(m.jacobian_noise(&x, &1.0, &w), Matrix::<2>::identity());
+        let fd = central_difference(&w, |wp| m.transition(&x, &1.0, wp));
+        assert!((fd - Matrix::<2>::identity()).amax() < 1e-9);
+        assert_eq!(m.noise_mean(), Vector::<2>::new(0.1, 0.0));
+    }
+
+    #[test]
+    fn additive_adaptor_rejects_bad_covariance() {
+        let asym = Matrix::<2>::new(1.0, 0.5, 0.0, 1.0);
+        assert!(matches!(AdditiveNoise::new(Pendulum, asym), Err(Error::InvalidCovariance { .. })));
+        let indefinite = Matrix::<2>::new(1.0, 2.0, 2.0, 1.0);
+        assert!(matches!(AdditiveNoise::new(Pendulum, indefinite), Err(Error::InvalidCovariance { .. })));
+        let nan = Matrix::<2>::new(f64::NAN, 0.0, 0.0, 1.0);
+        assert!(matches!(AdditiveNoise::new(Pendulum, nan), Err(Error::InvalidCovariance { .. })));
+        let bad_mean = Vector::<2>::new(f64::INFINITY, 0.0);
+        assert!(matches!(
+            AdditiveNoise::with_mean(Pendulum, bad_mean, Matrix::<2>::identity()),
+            Err(Error::NonFinite { .. })
+        ));
+        // Semi-definite (a noise-free component) is allowed for process noise.
+        assert!(AdditiveNoise::new(Pendulum, Matrix::<2>::new(1.0, 0.0, 0.0, 0.0)).is_ok());
+    }
+}

@@ -1,0 +1,470 @@
+//! Gaussian noise descriptions: measurement noise, the allocation-free Gaussian likelihood
+//! used by the particle filter, and a sampler for process noise.
+
+use dirac_mixture::nalgebra::{DMatrix, DVector};
+use dirac_mixture::{Matrix, Vector};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+
+use crate::model::{MeasurementModel, TransitionModel};
+use crate::{Error, Result};
+
+/// Relative tolerance for symmetry and semi-definiteness checks of covariance matrices.
+const COVARIANCE_REL_TOL: f64 = 1e-10;
+
+/// Gaussian measurement noise `v ~ N(0, R)`.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MeasurementNoise {
+    /// Independent components: `R = diag(std)^2`. Entries are standard deviations (> 0).
+    Diagonal(DVector<f64>),
+    /// Full covariance `R` (symmetric positive definite).
+    Full(DMatrix<f64>),
+}
+
+impl MeasurementNoise {
+    /// Number of measurement components.
+    ///
+    /// ```
+    /// use estimators::{MeasurementNoise, nalgebra::DVector};
+    /// assert_eq!(MeasurementNoise::Diagonal(DVector::from_element(4, 0.005)).dim(), 4);
+    /// ```
+    pub fn dim(&self) -> usize {
+        match self {
+            Self::Diagonal(std) => std.len(),
+            Self::Full(cov) => cov.nrows(),
+        }
+    }
+
+    /// The covariance matrix `R`.
+    ///
+    /// ```
+    /// use estimators::{MeasurementNoise, nalgebra::{DVector, DMatrix}};
+    /// let r = MeasurementNoise::Diagonal(DVector::from_vec(vec![2.0, 3.0])).covariance();
+    /// assert_eq!(r, DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, 9.0])));
+    /// ```
+    pub fn covariance(&self) -> DMatrix<f64> {
+        match self {
+            Self::Diagonal(std) => DMatrix::from_diagonal(&std.map(|s| s * s)),
+            Self::Full(cov) => cov.clone(),
+        }
+    }
+
+    /// Checks that the description is a valid (positive definite) Gaussian.
+    ///
+    /// # Errors
+    /// [`Error::InvalidCovariance`] naming the problem (non-positive or non-finite standard
+    /// deviation, non-square, asymmetric or not positive definite covariance).
+    ///
+    /// ```
+    /// use estimators::{MeasurementNoise, nalgebra::DVector};
+    /// assert!(MeasurementNoise::Diagonal(DVector::from_vec(vec![0.1, 0.2])).validate().is_ok());
+    /// assert!(MeasurementNoise::Diagonal(DVector::from_vec(vec![0.1, 0.0])).validate().is_err());
+    /// ```
+    pub fn validate(&self) -> Result<()> {
+        match self {
+            Self::Diagonal(std) => {
+                if let Some((i, s)) = std.iter().enumerate().find(|(_, s)| !(s.is_finite() && **s > 0.0)) {
+                    return Err(Error::InvalidCovariance {
+                        which: "measurement noise",
+                        reason: format!("standard deviation {i} is {s}; it must be finite and positive"),
+                    });
+                }
+                Ok(())
+            }
+            Self::Full(cov) => {
+                if cov.nrows() != cov.ncols() {
+                    return Err(Error::InvalidCovariance {
+                        which: "measurement noise",
+                        reason: format!("matrix is {}x{}, not square", cov.nrows(), cov.ncols()),
+                    });
+                }
+                validate_covariance(cov.as_slice(), cov.nrows(), "measurement noise", true)
+            }
+        }
+    }
+}
+
+/// Checks a column-major `dim x dim` covariance: finite, symmetric, and positive definite
+/// (`require_definite`) or positive semi-definite.
+pub(crate) fn validate_covariance(
+    values: &[f64],
+    dim: usize,
+    which: &'static str,
+    require_definite: bool,
+) -> Result<()> {
+    let invalid = |reason: String| Error::InvalidCovariance { which, reason };
+    if values.iter().any(|v| !v.is_finite()) {
+        return Err(invalid("contains non-finite entries".into()));
+    }
+    let scale = values.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for i in 0..dim {
+        for j in (i + 1)..dim {
+            let (a, b) = (values[i + j * dim], values[j + i * dim]);
+            if (a - b).abs() > COVARIANCE_REL_TOL * scale {
+                return Err(invalid(format!("not symmetric: entry ({i},{j}) = {a} but ({j},{i}) = {b}")));
+            }
+        }
+    }
+    let matrix = DMatrix::from_column_slice(dim, dim, values);
+    let symmetric = (&matrix + matrix.transpose()) * 0.5;
+    if require_definite {
+        if symmetric.cholesky().is_none() {
+            return Err(invalid("not positive definite".into()));
+        }
+    } else {
+        let eigen = symmetric.symmetric_eigenvalues();
+        let min = eigen.iter().fold(f64::INFINITY, |m, v| m.min(*v));
+        if min < -COVARIANCE_REL_TOL * scale {
+            return Err(invalid(format!("not positive semi-definite (eigenvalue {min})")));
+        }
+    }
+    Ok(())
+}
+
+/// How a residual is whitened: `L^{-1} r` with `R = L L'`.
+#[derive(Debug, Clone)]
+enum Whitener {
+    InverseStd(DVector<f64>),
+    LowerCholesky(DMatrix<f64>),
+}
+
+/// Pre-factored Gaussian measurement noise plus scratch buffers, so that
+/// [`MeasurementModel::log_likelihood_with`] allocates nothing per particle.
+///
+/// Build it once per measurement (the particle filter does this in every update); diagonal
+/// noise costs one division per component, full noise one triangular solve.
+///
+/// # Example
+/// ```
+/// use estimators::{LikelihoodWorkspace, MeasurementModel, MeasurementNoise, Vector};
+/// use estimators::nalgebra::DVector;
+///
+/// struct Direct;
+/// impl MeasurementModel<1> for Direct {
+///     fn measurement_dim(&self) -> usize { 1 }
+///     fn measure_into(&self, x: &Vector<1>, out: &mut DVector<f64>) { out[0] = x[0]; }
+///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::Diagonal(DVector::from_vec(vec![1.0])) }
+/// }
+///
+/// let mut ws = LikelihoodWorkspace::new(&Direct)?;
+/// let z = DVector::from_vec(vec![1.0]);
+/// let ll = Direct.log_likelihood_with(&Vector::<1>::new(0.0), &z, &mut ws);
+/// assert!((ll - (-0.5 - 0.5 * (2.0 * std::f64::consts::PI).ln())).abs() < 1e-14);
+/// # Ok::<(), estimators::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct LikelihoodWorkspace {
+    predicted: DVector<f64>,
+    residual: DVector<f64>,
+    whitener: Whitener,
+    log_normaliser: f64,
+}
+
+impl LikelihoodWorkspace {
+    /// Factors `model.noise()` and sizes the buffers to `model.measurement_dim()`.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if the noise dimension differs from the measurement
+    /// dimension; the errors of [`MeasurementNoise::validate`].
+    pub fn new<M: MeasurementModel<N> + ?Sized, const N: usize>(model: &M) -> Result<Self> {
+        let dim = model.measurement_dim();
+        let noise = model.noise();
+        if noise.dim() != dim {
+            return Err(Error::DimensionMismatch {
+                what: "measurement noise",
+                expected: dim,
+                found: noise.dim(),
+            });
+        }
+        noise.validate()?;
+        let half_log_two_pi = 0.5 * (2.0 * std::f64::consts::PI).ln();
+        let (whitener, log_det_half) = match noise {
+            MeasurementNoise::Diagonal(std) => {
+                let log_det_half = std.iter().map(|s| s.ln()).sum::<f64>();
+                (Whitener::InverseStd(std.map(|s| 1.0 / s)), log_det_half)
+            }
+            MeasurementNoise::Full(cov) => {
+                let symmetric = (&cov + cov.transpose()) * 0.5;
+                let chol = symmetric.cholesky().ok_or_else(|| Error::InvalidCovariance {
+                    which: "measurement noise",
+                    reason: "not positive definite".into(),
+                })?;
+                let l = chol.unpack();
+                let log_det_half = l.diagonal().iter().map(|d| d.ln()).sum::<f64>();
+                (Whitener::LowerCholesky(l), log_det_half)
+            }
+        };
+        Ok(Self {
+            predicted: DVector::zeros(dim),
+            residual: DVector::zeros(dim),
+            whitener,
+            log_normaliser: -(dim as f64) * half_log_two_pi - log_det_half,
+        })
+    }
+
+    /// Measurement dimension this workspace was built for.
+    pub fn dim(&self) -> usize {
+        self.residual.len()
+    }
+
+    /// Checks that `z` has this workspace's dimension and finite entries.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] or [`Error::NonFinite`].
+    pub fn check_measurement(&self, z: &DVector<f64>) -> Result<()> {
+        if z.len() != self.dim() {
+            return Err(Error::DimensionMismatch {
+                what: "measurement",
+                expected: self.dim(),
+                found: z.len(),
+            });
+        }
+        if z.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "measurement" });
+        }
+        Ok(())
+    }
+
+    /// Gaussian `ln p(z | x)` under `model`: `h(x)` via `measure_into`, the residual via
+    /// `residual_into`, then the log-density of `N(0, R)`. `z` must have the right dimension
+    /// (see [`check_measurement`](Self::check_measurement)).
+    pub fn gaussian_log_likelihood<M: MeasurementModel<N> + ?Sized, const N: usize>(
+        &mut self,
+        model: &M,
+        x: &Vector<N>,
+        z: &DVector<f64>,
+    ) -> f64 {
+        model.measure_into(x, &mut self.predicted);
+        model.residual_into(z, &self.predicted, &mut self.residual);
+        self.log_normaliser - 0.5 * self.whitened_residual_squared_norm()
+    }
+
+    /// `|| L^{-1} r ||^2` for the residual buffer, overwriting it (forward substitution).
+    fn whitened_residual_squared_norm(&mut self) -> f64 {
+        match &self.whitener {
+            Whitener::InverseStd(inv) => {
+                self.residual.iter().zip(inv.iter()).map(|(r, s)| (r * s) * (r * s)).sum()
+            }
+            Whitener::LowerCholesky(l) => {
+                let m = self.residual.len();
+                let mut sum = 0.0;
+                for i in 0..m {
+                    let mut v = self.residual[i];
+                    for k in 0..i {
+                        v -= l[(i, k)] * self.residual[k];
+                    }
+                    v /= l[(i, i)];
+                    self.residual[i] = v;
+                    sum += v * v;
+                }
+                sum
+            }
+        }
+    }
+}
+
+/// Sampler for a (possibly degenerate) Gaussian `N(mean, covariance)` on `R^D`, in the style
+/// of `rand_distr`: `mean + F z` with `F F' = covariance` and `z` standard normal.
+///
+/// `F` is the Cholesky factor when the covariance is positive definite, otherwise the
+/// eigen-factor `V sqrt(max(Lambda, 0))`, so semi-definite covariances sample exactly.
+///
+/// # Example
+/// ```
+/// use estimators::{GaussianSampler, Matrix, Vector};
+/// use rand::SeedableRng;
+/// use rand_distr::Distribution;
+///
+/// let sampler = GaussianSampler::new(Vector::<2>::new(1.0, 0.0), Matrix::<2>::identity() * 0.25)?;
+/// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+/// let n = 20_000;
+/// let mean = (0..n).map(|_| sampler.sample(&mut rng)).sum::<Vector<2>>() / n as f64;
+/// assert!((mean - Vector::<2>::new(1.0, 0.0)).norm() < 0.02);
+/// # Ok::<(), estimators::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct GaussianSampler<const D: usize> {
+    mean: Vector<D>,
+    factor: Matrix<D>,
+}
+
+impl<const D: usize> GaussianSampler<D> {
+    /// Sampler for `N(mean, covariance)`.
+    ///
+    /// # Errors
+    /// [`Error::NonFinite`] for a non-finite mean, [`Error::InvalidCovariance`] if the
+    /// covariance is not finite symmetric positive semi-definite.
+    pub fn new(mean: Vector<D>, covariance: Matrix<D>) -> Result<Self> {
+        if mean.iter().any(|v| !v.is_finite()) {
+            return Err(Error::NonFinite { what: "Gaussian mean" });
+        }
+        validate_covariance(covariance.as_slice(), D, "Gaussian", false)?;
+        let symmetric = (covariance + covariance.transpose()) * 0.5;
+        let factor = match symmetric.cholesky() {
+            Some(chol) => chol.unpack(),
+            None => {
+                // Static-size eigen-decomposition needs typenum bounds a const generic cannot
+                // give, so decompose a dynamic copy (rare path: semi-definite noise only).
+                let eigen = DMatrix::from_column_slice(D, D, symmetric.as_slice()).symmetric_eigen();
+                let sqrt = eigen.eigenvalues.map(|l| l.max(0.0).sqrt());
+                let factor = eigen.eigenvectors * DMatrix::from_diagonal(&sqrt);
+                Matrix::<D>::from_column_slice(factor.as_slice())
+            }
+        };
+        Ok(Self { mean, factor })
+    }
+
+    /// Sampler for the process noise of `model`.
+    ///
+    /// # Errors
+    /// As [`GaussianSampler::new`] (the model's noise description is invalid).
+    pub fn process_noise<T: TransitionModel<N, D> + ?Sized, const N: usize>(model: &T) -> Result<Self> {
+        Self::new(model.noise_mean(), model.noise_covariance()).map_err(|e| match e {
+            Error::InvalidCovariance { reason, .. } => {
+                Error::InvalidCovariance { which: "process noise", reason }
+            }
+            Error::NonFinite { .. } => Error::NonFinite { what: "process noise mean" },
+            other => other,
+        })
+    }
+
+    /// The mean.
+    pub fn mean(&self) -> &Vector<D> {
+        &self.mean
+    }
+
+    /// The factor `F` with `F F' = covariance`.
+    pub fn factor(&self) -> &Matrix<D> {
+        &self.factor
+    }
+}
+
+impl<const D: usize> Distribution<Vector<D>> for GaussianSampler<D> {
+    fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> Vector<D> {
+        let z = Vector::<D>::from_fn(|_, _| StandardNormal.sample(rng));
+        self.mean + self.factor * z
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used)]
+    use super::*;
+    use rand::SeedableRng;
+    use rand_xoshiro::Xoshiro256PlusPlus;
+
+    struct Linear2 {
+        noise: MeasurementNoise,
+    }
+    impl MeasurementModel<2> for Linear2 {
+        fn measurement_dim(&self) -> usize {
+            2
+        }
+        fn measure_into(&self, x: &Vector<2>, out: &mut DVector<f64>) {
+            out[0] = x[0] + x[1];
+            out[1] = x[0] - 2.0 * x[1];
+        }
+        fn noise(&self) -> MeasurementNoise {
+            self.noise.clone()
+        }
+    }
+
+    /// Reference Gaussian log-density by explicit inverse and determinant.
+    fn reference_log_density(r: &DVector<f64>, cov: &DMatrix<f64>) -> f64 {
+        let m = r.len() as f64;
+        let inv = cov.clone().try_inverse().unwrap();
+        -0.5 * (r.transpose() * inv * r)[0]
+            - 0.5 * cov.determinant().ln()
+            - 0.5 * m * (2.0 * std::f64::consts::PI).ln()
+    }
+
+    #[test]
+    fn full_and_diagonal_likelihood_match_reference() {
+        let x = Vector::<2>::new(0.3, -0.2);
+        let z = DVector::from_vec(vec![0.5, 0.1]);
+        let full = DMatrix::from_row_slice(2, 2, &[0.5, 0.2, 0.2, 0.3]);
+        let model = Linear2 { noise: MeasurementNoise::Full(full.clone()) };
+        let r = &z - model.measure(&x);
+        let ll = model.log_likelihood(&x, &z).unwrap();
+        assert!((ll - reference_log_density(&r, &full)).abs() < 1e-12);
+
+        let diag = Linear2 { noise: MeasurementNoise::Diagonal(DVector::from_vec(vec![0.7, 0.4])) };
+        let ll = diag.log_likelihood(&x, &z).unwrap();
+        let cov = diag.noise().covariance();
+        assert!((ll - reference_log_density(&r, &cov)).abs() < 1e-12);
+    }
+
+    #[test]
+    fn workspace_errors() {
+        let model = Linear2 { noise: MeasurementNoise::Diagonal(DVector::from_vec(vec![0.7])) };
+        assert!(matches!(
+            LikelihoodWorkspace::new(&model),
+            Err(Error::DimensionMismatch { expected: 2, found: 1, .. })
+        ));
+        let model = Linear2 { noise: MeasurementNoise::Diagonal(DVector::from_vec(vec![0.7, -1.0])) };
+        assert!(matches!(LikelihoodWorkspace::new(&model), Err(Error::InvalidCovariance { .. })));
+        let model =
+            Linear2 { noise: MeasurementNoise::Full(DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0])) };
+        assert!(matches!(LikelihoodWorkspace::new(&model), Err(Error::InvalidCovariance { .. })));
+        let model = Linear2 { noise: MeasurementNoise::Full(DMatrix::identity(2, 3)) };
+        assert!(matches!(LikelihoodWorkspace::new(&model), Err(Error::InvalidCovariance { .. })));
+        let model = Linear2 { noise: MeasurementNoise::Diagonal(DVector::from_vec(vec![0.7, 0.1])) };
+        let x = Vector::<2>::zeros();
+        assert!(matches!(
+            model.log_likelihood(&x, &DVector::from_vec(vec![1.0])),
+            Err(Error::DimensionMismatch { what: "measurement", .. })
+        ));
+        assert!(matches!(
+            model.log_likelihood(&x, &DVector::from_vec(vec![1.0, f64::NAN])),
+            Err(Error::NonFinite { .. })
+        ));
+    }
+
+    #[test]
+    fn finite_difference_measurement_jacobian() {
+        let model = Linear2 { noise: MeasurementNoise::Diagonal(DVector::from_vec(vec![1.0, 1.0])) };
+        let jac = model.jacobian(&Vector::<2>::new(3.0, -7.0));
+        let exact = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, -2.0]);
+        assert!((jac - exact).amax() < 1e-9);
+    }
+
+    #[test]
+    fn sampler_moments_including_degenerate_covariance() {
+        let cov = Matrix::<2>::new(1.0, 1.0, 1.0, 1.0); // rank one
+        let sampler = GaussianSampler::new(Vector::<2>::new(0.0, 1.0), cov).unwrap();
+        assert!((sampler.factor() * sampler.factor().transpose() - cov).amax() < 1e-12);
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+        let n = 40_000;
+        let samples: Vec<Vector<2>> = (0..n).map(|_| sampler.sample(&mut rng)).collect();
+        let mean = samples.iter().sum::<Vector<2>>() / n as f64;
+        let second =
+            samples.iter().map(|s| (s - mean) * (s - mean).transpose()).sum::<Matrix<2>>() / n as f64;
+        // Standard error of a variance estimate with unit variance: sqrt(2/n) ~ 0.007.
+        assert!((mean - sampler.mean()).amax() < 0.03);
+        assert!((second - cov).amax() < 0.04);
+        // Every sample lies on the line x1 = x0 + 1 (exactly degenerate).
+        assert!(samples.iter().all(|s| (s[1] - s[0] - 1.0).abs() < 1e-12));
+    }
+
+    #[test]
+    fn sampler_errors_name_process_noise() {
+        struct Bad;
+        impl TransitionModel<1, 1> for Bad {
+            type Input = ();
+            fn transition(&self, x: &Vector<1>, _: &(), w: &Vector<1>) -> Vector<1> {
+                x + w
+            }
+            fn noise_covariance(&self) -> Matrix<1> {
+                Matrix::<1>::new(-1.0)
+            }
+        }
+        assert!(matches!(
+            GaussianSampler::process_noise(&Bad),
+            Err(Error::InvalidCovariance { which: "process noise", .. })
+        ));
+        assert!(matches!(
+            GaussianSampler::new(Vector::<1>::new(f64::NAN), Matrix::<1>::new(1.0)),
+            Err(Error::NonFinite { .. })
+        ));
+    }
+}
