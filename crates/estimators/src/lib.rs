@@ -38,11 +38,19 @@
 //! the same results.
 #![deny(missing_docs)]
 
+mod ekf;
 mod error;
+mod estimator;
 mod model;
 mod noise;
+mod particle_filter;
+mod resampling;
 
 pub use dirac_mixture::{DiracMixture, Matrix, Vector, nalgebra};
+pub use ekf::{EkfUpdateReport, ExtendedKalmanFilter};
 pub use error::{Error, Result};
+pub use estimator::Estimator;
 pub use model::{AdditiveNoise, DeterministicTransition, MeasurementModel, TransitionModel};
 pub use noise::{GaussianSampler, LikelihoodWorkspace, MeasurementNoise};
+pub use particle_filter::{ParticleFilter, ParticleFilterOptions, ResamplePolicy, UpdateReport};
+pub use resampling::Resampling;

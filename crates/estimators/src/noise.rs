@@ -111,7 +111,8 @@ pub(crate) fn validate_covariance(
         if symmetric.cholesky().is_none() {
             return Err(invalid("not positive definite".into()));
         }
-    } else {
+    } else if symmetric.clone().cholesky().is_none() {
+        // Cholesky succeeding proves definiteness cheaply; only otherwise look at eigenvalues.
         let eigen = symmetric.symmetric_eigenvalues();
         let min = eigen.iter().fold(f64::INFINITY, |m, v| m.min(*v));
         if min < -COVARIANCE_REL_TOL * scale {
