@@ -1,0 +1,358 @@
+//! `pds-bench dm ...`: the Dirac-mixture core as JSON tools for non-Rust users.
+//!
+//! Schema (input and output): `{"points": [[x1, x2, ...], ...], "weights": [w1, ...]}`;
+//! `weights` is optional (uniform when absent) and is normalised on input. The dimension is the
+//! length of the points, read at run time and dispatched to the const-generic core for
+//! `1 <= D <= 6` ([`MAX_DIM`]).
+
+use std::path::Path;
+
+use dirac_mixture::distance::{Form, distance};
+use dirac_mixture::gaussian::{SampleKind, SetOptions, sample_with};
+use dirac_mixture::{DiracMixture, Matrix, Vector};
+use serde::{Deserialize, Serialize};
+
+use crate::error::{HarnessError, Result};
+
+/// Largest dimension the JSON tools dispatch to.
+pub const MAX_DIM: usize = 6;
+
+/// A Dirac mixture of run-time dimension, in the JSON schema.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MixtureJson {
+    /// Positions, one array of `D` coordinates per component.
+    pub points: Vec<Vec<f64>>,
+    /// Weights (optional on input: uniform when absent).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub weights: Option<Vec<f64>>,
+}
+
+impl MixtureJson {
+    /// Parses the schema from JSON text; `origin` names the source in errors.
+    ///
+    /// # Errors
+    /// [`HarnessError::InvalidInput`] with line/column for syntax errors, and for an empty
+    /// point list, ragged points or a dimension outside `1..=6`.
+    ///
+    /// ```
+    /// use bench_harness::dmtools::MixtureJson;
+    /// let m = MixtureJson::parse(r#"{"points": [[0.0, 1.0], [2.0, 3.0]]}"#, "inline")?;
+    /// assert_eq!(m.dim()?, 2);
+    /// # Ok::<(), bench_harness::HarnessError>(())
+    /// ```
+    pub fn parse(text: &str, origin: impl AsRef<Path>) -> Result<Self> {
+        let origin = origin.as_ref();
+        let m: MixtureJson = serde_json::from_str(text).map_err(|e| {
+            HarnessError::input(origin, format!("line {}, column {}: {e}", e.line(), e.column()))
+        })?;
+        m.check_shape(origin)?;
+        Ok(m)
+    }
+
+    /// Reads and parses a file (`-` reads standard input).
+    ///
+    /// # Errors
+    /// As [`MixtureJson::parse`], plus [`HarnessError::Io`].
+    pub fn read(path: &Path) -> Result<Self> {
+        let text = if path.as_os_str() == "-" {
+            let mut s = String::new();
+            std::io::Read::read_to_string(&mut std::io::stdin(), &mut s).map_err(|e| HarnessError::io(path, e))?;
+            s
+        } else {
+            std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?
+        };
+        Self::parse(&text, path)
+    }
+
+    fn check_shape(&self, origin: &Path) -> Result<()> {
+        let Some(first) = self.points.first() else {
+            return Err(HarnessError::input(origin, "\"points\" is empty: a mixture needs at least one point"));
+        };
+        let d = first.len();
+        if d == 0 || d > MAX_DIM {
+            return Err(HarnessError::input(
+                origin,
+                format!("points have dimension {d}; supported dimensions are 1..={MAX_DIM}"),
+            ));
+        }
+        if let Some((i, p)) = self.points.iter().enumerate().find(|(_, p)| p.len() != d) {
+            return Err(HarnessError::input(
+                origin,
+                format!("point {i} has {} coordinates, point 0 has {d}", p.len()),
+            ));
+        }
+        if let Some(w) = &self.weights {
+            if w.len() != self.points.len() {
+                return Err(HarnessError::input(
+                    origin,
+                    format!("{} points but {} weights", self.points.len(), w.len()),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// Dimension of the points.
+    ///
+    /// # Errors
+    /// [`HarnessError::InvalidInput`] for an empty mixture.
+    pub fn dim(&self) -> Result<usize> {
+        self.points.first().map(Vec::len).ok_or_else(|| HarnessError::input("<mixture>", "no points"))
+    }
+
+    /// Converts into the core type (validated, weights normalised).
+    ///
+    /// # Errors
+    /// [`HarnessError::Mixture`] for non-finite positions or invalid weights;
+    /// [`HarnessError::InvalidInput`] if the dimension is not `D`.
+    pub fn to_mixture<const D: usize>(&self) -> Result<DiracMixture<D>> {
+        if self.dim()? != D {
+            return Err(HarnessError::input("<mixture>", format!("dimension {} where {D} is needed", self.dim()?)));
+        }
+        let points: Vec<Vector<D>> = self.points.iter().map(|p| Vector::<D>::from_column_slice(p)).collect();
+        Ok(match &self.weights {
+            Some(w) => DiracMixture::new(points, w.clone())?,
+            None => DiracMixture::uniform(points)?,
+        })
+    }
+
+    /// Converts from the core type. Weights are written only if they are not all equal.
+    pub fn from_mixture<const D: usize>(dm: &DiracMixture<D>) -> Self {
+        MixtureJson {
+            points: dm.points().iter().map(|p| p.iter().copied().collect()).collect(),
+            weights: (!dm.is_uniform()).then(|| dm.weights().to_vec()),
+        }
+    }
+
+    /// Pretty JSON text with a trailing newline.
+    pub fn to_json(&self) -> String {
+        // Serialising plain vectors of finite floats cannot fail.
+        serde_json::to_string_pretty(self).unwrap_or_default() + "\n"
+    }
+}
+
+/// Calls `$body` with a const `D` equal to the run-time dimension `$dim` (1..=6).
+macro_rules! with_dim {
+    ($dim:expr, $D:ident => $body:expr) => {
+        match $dim {
+            1 => { const $D: usize = 1; $body }
+            2 => { const $D: usize = 2; $body }
+            3 => { const $D: usize = 3; $body }
+            4 => { const $D: usize = 4; $body }
+            5 => { const $D: usize = 5; $body }
+            6 => { const $D: usize = 6; $body }
+            d => Err(HarnessError::Usage {
+                flag: "dimension",
+                reason: format!("{d} is not supported; supported dimensions are 1..={MAX_DIM}"),
+            }),
+        }
+    };
+}
+#[allow(unused_imports)]
+pub(crate) use with_dim;
+
+/// Which standard-normal set `dm sample` maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+pub enum KindArg {
+    /// Sample mean and covariance equal the requested ones exactly.
+    #[default]
+    MomentMatched,
+    /// The distance-optimal set (covariance slightly below the requested one).
+    Optimal,
+}
+
+/// `dm sample`: `count` deterministic LCD samples of `N(mean, cov)` in dimension `dim`.
+/// `mean` defaults to 0; `cov` is `dim` variances (diagonal) or `dim * dim` entries (row-major,
+/// symmetric positive definite), default identity.
+///
+/// # Errors
+/// [`HarnessError::Usage`] for a bad dimension, count or vector length; [`HarnessError::Mixture`]
+/// for a covariance that is not positive definite.
+///
+/// ```
+/// use bench_harness::dmtools::{sample_json, KindArg};
+/// let m = sample_json(2, 5, KindArg::MomentMatched, Some(&[1.0, 2.0]), Some(&[4.0, 1.0]))?;
+/// assert_eq!(m.points.len(), 5);
+/// let mean_x: f64 = m.points.iter().map(|p| p[0]).sum::<f64>() / 5.0;
+/// assert!((mean_x - 1.0).abs() < 1e-12);
+/// # Ok::<(), bench_harness::HarnessError>(())
+/// ```
+pub fn sample_json(
+    dim: usize,
+    count: usize,
+    kind: KindArg,
+    mean: Option<&[f64]>,
+    cov: Option<&[f64]>,
+) -> Result<MixtureJson> {
+    if count == 0 {
+        return Err(HarnessError::Usage { flag: "--count", reason: "must be at least 1".into() });
+    }
+    with_dim!(dim, D => {
+        let mean_v = match mean {
+            None => Vector::<D>::zeros(),
+            Some(m) if m.len() == D => Vector::<D>::from_column_slice(m),
+            Some(m) => {
+                return Err(HarnessError::Usage {
+                    flag: "--mean",
+                    reason: format!("{} values for dimension {D}", m.len()),
+                })
+            }
+        };
+        let cov_m = match cov {
+            None => Matrix::<D>::identity(),
+            Some(c) if c.len() == D => Matrix::<D>::from_diagonal(&Vector::<D>::from_column_slice(c)),
+            Some(c) if c.len() == D * D => {
+                let m = Matrix::<D>::from_row_slice(c);
+                if (m - m.transpose()).abs().max() > 1e-12 * m.abs().max().max(1.0) {
+                    return Err(HarnessError::Usage { flag: "--cov", reason: "matrix is not symmetric".into() });
+                }
+                m
+            }
+            Some(c) => {
+                return Err(HarnessError::Usage {
+                    flag: "--cov",
+                    reason: format!("{} values: give {D} variances or {} matrix entries", c.len(), D * D),
+                })
+            }
+        };
+        let kind = match kind {
+            KindArg::MomentMatched => SampleKind::MomentMatched,
+            KindArg::Optimal => SampleKind::Optimal,
+        };
+        let dm = sample_with(&mean_v, &cov_m, count, SetOptions { kind, ..SetOptions::default() })?;
+        Ok(MixtureJson::from_mixture(&dm))
+    })
+}
+
+/// Result of `dm distance`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct DistanceJson {
+    /// The modified Cramér-von Mises distance.
+    pub distance: f64,
+    /// `exact` (with `b_max`) or `mean_matched` (b_max-free, only for equal means).
+    pub form: String,
+    /// The `b_max` used, if any.
+    pub b_max: Option<f64>,
+    /// Euclidean distance between the two means.
+    pub mean_gap: f64,
+}
+
+/// `dm distance A B [--b-max B]`. With `b_max`, the exact distance; without, the `b_max`-free
+/// form, which is only a distance when the means agree (relative gap below `1e-9`), so unequal
+/// means without `b_max` are an error rather than a silently meaningless number.
+///
+/// # Errors
+/// [`HarnessError::Usage`] for unequal dimensions, unequal means without `b_max`, or a bad
+/// `b_max`; errors of the mixtures.
+///
+/// ```
+/// use bench_harness::dmtools::{distance_json, MixtureJson};
+/// let a = MixtureJson::parse(r#"{"points": [[-1.0], [1.0]]}"#, "a")?;
+/// let b = MixtureJson::parse(r#"{"points": [[0.0]]}"#, "b")?;
+/// let d = distance_json(&a, &b, None)?;
+/// assert!(d.distance > 0.0);
+/// assert!(distance_json(&a, &a, Some(10.0))?.distance.abs() < 1e-12);
+/// # Ok::<(), bench_harness::HarnessError>(())
+/// ```
+pub fn distance_json(a: &MixtureJson, b: &MixtureJson, b_max: Option<f64>) -> Result<DistanceJson> {
+    let (da, db) = (a.dim()?, b.dim()?);
+    if da != db {
+        return Err(HarnessError::Usage { flag: "A B", reason: format!("dimensions differ: {da} and {db}") });
+    }
+    if let Some(b) = b_max {
+        if !(b.is_finite() && b > 0.0) {
+            return Err(HarnessError::Usage { flag: "--b-max", reason: format!("{b} must be finite and > 0") });
+        }
+    }
+    with_dim!(da, D => {
+        let x = a.to_mixture::<D>()?;
+        let y = b.to_mixture::<D>()?;
+        let gap = (x.mean() - y.mean()).norm();
+        let scale = x.covariance().trace().sqrt().max(y.covariance().trace().sqrt()).max(x.mean().norm()).max(f64::MIN_POSITIVE);
+        let (form, name) = match b_max {
+            Some(b_max) => (Form::Exact { b_max }, "exact"),
+            None if gap <= 1e-9 * scale => (Form::MeanMatched, "mean_matched"),
+            None => {
+                return Err(HarnessError::Usage {
+                    flag: "--b-max",
+                    reason: format!(
+                        "the means differ by {gap:e}; the b_max-free distance is only defined for equal means: pass --b-max"
+                    ),
+                })
+            }
+        };
+        Ok(DistanceJson { distance: distance(&x, &y, form)?, form: name.to_string(), b_max, mean_gap: gap })
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+
+    #[test]
+    fn schema_errors_name_the_problem() {
+        let e = MixtureJson::parse(r#"{"points": []}"#, "f.json").unwrap_err();
+        assert!(e.to_string().contains("empty"), "{e}");
+        let e = MixtureJson::parse(r#"{"points": [[1.0], [1.0, 2.0]]}"#, "f.json").unwrap_err();
+        assert!(e.to_string().contains("point 1 has 2"), "{e}");
+        let e = MixtureJson::parse(r#"{"points": [[1,2,3,4,5,6,7]]}"#, "f.json").unwrap_err();
+        assert!(e.to_string().contains("dimension 7"), "{e}");
+        let e = MixtureJson::parse("{\"points\": [[1.0]],\n \"weight\": [1]}", "f.json").unwrap_err();
+        assert!(e.to_string().contains("line 2"), "{e}");
+        let e = MixtureJson::parse(r#"{"points": [[1.0], [2.0]], "weights": [1.0]}"#, "f.json").unwrap_err();
+        assert!(e.to_string().contains("2 points but 1 weights"), "{e}");
+        let m = MixtureJson::parse(r#"{"points": [[1.0], [2.0]], "weights": [1.0, -1.0]}"#, "f").unwrap();
+        assert_eq!(m.to_mixture::<1>().unwrap_err().exit_code(), 3);
+    }
+
+    #[test]
+    fn every_dimension_dispatches() {
+        for d in 1..=MAX_DIM {
+            let m = sample_json(d, 3, KindArg::MomentMatched, None, None).unwrap();
+            assert_eq!(m.dim().unwrap(), d);
+            let dist = distance_json(&m, &m, None).unwrap();
+            assert!(dist.distance.abs() < 1e-9);
+        }
+        assert_eq!(sample_json(7, 3, KindArg::Optimal, None, None).unwrap_err().exit_code(), 2);
+        assert_eq!(sample_json(0, 3, KindArg::Optimal, None, None).unwrap_err().exit_code(), 2);
+    }
+
+    #[test]
+    fn sample_moments_and_errors() {
+        let m = sample_json(2, 12, KindArg::MomentMatched, Some(&[3.0, -1.0]), Some(&[2.0, 0.5, 0.5, 1.0])).unwrap();
+        let dm = m.to_mixture::<2>().unwrap();
+        assert!((dm.mean() - Vector::<2>::new(3.0, -1.0)).norm() < 1e-10);
+        assert!((dm.covariance() - Matrix::<2>::new(2.0, 0.5, 0.5, 1.0)).norm() < 1e-10);
+        assert!(sample_json(2, 4, KindArg::MomentMatched, Some(&[1.0]), None).is_err());
+        assert!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[1.0, 2.0, 3.0])).is_err());
+        assert!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[1.0, 2.0, 0.0, 1.0])).is_err());
+        assert_eq!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[-1.0, 1.0])).unwrap_err().exit_code(), 3);
+        assert!(sample_json(2, 0, KindArg::MomentMatched, None, None).is_err());
+    }
+
+    #[test]
+    fn distance_matches_core_and_guards_means() {
+        let a = MixtureJson { points: vec![vec![0.0, 0.0], vec![2.0, 0.0]], weights: None };
+        let b = MixtureJson { points: vec![vec![1.0, 0.0]], weights: None };
+        let d = distance_json(&a, &b, Some(5.0)).unwrap();
+        let core = distance(&a.to_mixture::<2>().unwrap(), &b.to_mixture::<2>().unwrap(), Form::Exact { b_max: 5.0 })
+            .unwrap();
+        assert_eq!(d.distance.to_bits(), core.to_bits());
+        let c = MixtureJson { points: vec![vec![5.0, 0.0]], weights: None };
+        assert!(distance_json(&a, &c, None).unwrap_err().to_string().contains("--b-max"));
+        assert!(distance_json(&a, &c, Some(-1.0)).is_err());
+        let e = MixtureJson { points: vec![vec![5.0]], weights: None };
+        assert!(distance_json(&a, &e, Some(1.0)).is_err());
+    }
+
+    #[test]
+    fn json_round_trip() {
+        let m = MixtureJson { points: vec![vec![0.5], vec![1.5]], weights: Some(vec![0.25, 0.75]) };
+        let back = MixtureJson::parse(&m.to_json(), "x").unwrap();
+        assert_eq!(back, m);
+        let u = MixtureJson::from_mixture(&back.to_mixture::<1>().unwrap());
+        assert_eq!(u.weights, Some(vec![0.25, 0.75]));
+    }
+}

@@ -1,0 +1,86 @@
+//! The harness's error type and the process exit codes it maps to.
+
+use std::path::PathBuf;
+
+/// Everything that can stop a `pds-bench` command. Each variant maps to a documented exit code
+/// ([`HarnessError::exit_code`], table in `docs/cli.md`).
+#[derive(Debug, thiserror::Error)]
+pub enum HarnessError {
+    /// A flag value is malformed or inconsistent (exit code 2, like clap's own usage errors).
+    #[error("invalid value for {flag}: {reason}")]
+    Usage {
+        /// The flag, e.g. `--shard`.
+        flag: &'static str,
+        /// What is wrong with it.
+        reason: String,
+    },
+    /// An input file exists but its content is invalid (exit code 3).
+    #[error("{}: {reason}", path.display())]
+    InvalidInput {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with line/column where known.
+        reason: String,
+    },
+    /// Reading or writing a file failed (exit code 4).
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file or directory.
+        path: PathBuf,
+        /// The operating-system error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A Dirac-mixture operation rejected its input (exit code 3).
+    #[error("Dirac mixture: {0}")]
+    Mixture(#[from] dirac_mixture::Error),
+    /// A closed-loop run failed inside the controller or estimator (exit code 5).
+    #[error("run {run} of method {method} failed: {reason}")]
+    RunFailed {
+        /// Method name.
+        method: String,
+        /// Run index.
+        run: u64,
+        /// The underlying error.
+        reason: String,
+    },
+    /// Drawing a plot failed (exit code 4: the backend only fails on I/O).
+    #[error("plot {}: {reason}", path.display())]
+    Plot {
+        /// The SVG file.
+        path: PathBuf,
+        /// The backend's message.
+        reason: String,
+    },
+}
+
+impl HarnessError {
+    /// The process exit code for this error: 2 usage, 3 invalid input, 4 I/O, 5 run failure.
+    ///
+    /// ```
+    /// use bench_harness::HarnessError;
+    /// let e = HarnessError::Usage { flag: "--shard", reason: "0/2: i must be in 1..=n".into() };
+    /// assert_eq!(e.exit_code(), 2);
+    /// ```
+    pub fn exit_code(&self) -> i32 {
+        match self {
+            HarnessError::Usage { .. } => 2,
+            HarnessError::InvalidInput { .. } | HarnessError::Mixture(_) => 3,
+            HarnessError::Io { .. } | HarnessError::Plot { .. } => 4,
+            HarnessError::RunFailed { .. } => 5,
+        }
+    }
+
+    /// Shorthand for an I/O error on `path`.
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        HarnessError::Io { path: path.into(), source }
+    }
+
+    /// Shorthand for invalid content of `path`.
+    pub(crate) fn input(path: impl Into<PathBuf>, reason: impl Into<String>) -> Self {
+        HarnessError::InvalidInput { path: path.into(), reason: reason.into() }
+    }
+}
+
+/// Result alias of this crate.
+pub type Result<T> = std::result::Result<T, HarnessError>;

@@ -1,0 +1,2 @@
+//! pds-bench
+fn main() {}

@@ -1,0 +1,336 @@
+//! Run records: one JSON line per finished closed-loop run in `runs.jsonl`.
+//!
+//! Each line is written with a single `write_all`, flushed and `fsync`ed before the next run's
+//! line, so a killed process loses at most the runs that were in flight. A kill can still cut
+//! the last line short; [`load_runs`] tolerates exactly that (an unterminated last line that does
+//! not parse) and [`RunLog::open`] truncates it away before appending, so the run is redone.
+
+use std::collections::BTreeMap;
+use std::fs::{File, OpenOptions};
+use std::io::{Read, Seek, SeekFrom, Write};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{HarnessError, Result};
+
+/// Why a run ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// A motion segment of the true robot hit an obstacle.
+    Collision,
+    /// The cumulative true value reached the budget (paper: -4).
+    Budget,
+    /// The scenario's maximum number of steps was reached.
+    MaxSteps,
+}
+
+/// Everything recorded about one finished run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunRecord {
+    /// Method name (`pds`, `det`, `ekf`, `dm`).
+    pub method: String,
+    /// Run index within the method, `0..runs`.
+    pub run: u64,
+    /// Base seed of the comparison.
+    pub seed: u64,
+    /// Seed of the truth stream (see [`crate::seeds`]).
+    pub truth_seed: u64,
+    /// Seed of the planner stream.
+    pub planner_seed: u64,
+    /// Fingerprint of scenario + method configuration: resume and merge refuse to mix runs of
+    /// different configurations.
+    pub config: String,
+    /// Number of control steps applied.
+    pub steps: usize,
+    /// Progress along the reference path (arc length of the projection) at the end, minus the
+    /// progress at the start, in mm.
+    pub distance_mm: f64,
+    /// Whether the run ended in a collision.
+    pub collided: bool,
+    /// Where the collision happened (first contact point of the motion segment, mm), if any.
+    pub collision_at: Option<[f64; 2]>,
+    /// Why the run ended.
+    pub stop: StopReason,
+    /// Sum of the true stage values.
+    pub cumulative_value: f64,
+    /// Wall-clock time of each control decision (conversion to the controller's representation
+    /// plus tree search), in ms. The only field that is not a deterministic function of the seed.
+    pub decision_ms: Vec<f64>,
+    /// True poses `[x mm, y mm, phi rad]`, from the start to the end of the run (`steps + 1`).
+    pub truth: Vec<[f64; 3]>,
+    /// Estimated poses (the estimator's mean) at each decision (`steps` entries).
+    pub estimate: Vec<[f64; 3]>,
+}
+
+impl RunRecord {
+    /// The record without its wall-clock timings, for comparisons of determinism.
+    pub fn without_timings(&self) -> RunRecord {
+        RunRecord { decision_ms: Vec::new(), ..self.clone() }
+    }
+}
+
+/// The result of reading a `runs.jsonl`.
+#[derive(Debug, Clone, Default)]
+pub struct LoadedRuns {
+    /// The complete records, in file order.
+    pub records: Vec<RunRecord>,
+    /// Byte length of the file up to and including the last complete line.
+    pub valid_len: u64,
+    /// Whether an unterminated, unparsable last line (a write cut by a kill) was dropped.
+    pub dropped_partial_line: bool,
+}
+
+/// Reads `runs.jsonl`. A missing file is an empty set.
+///
+/// # Errors
+/// [`HarnessError::InvalidInput`] for a complete line that does not parse (with its line number);
+/// [`HarnessError::Io`] if the file cannot be read.
+pub fn load_runs(path: &Path) -> Result<LoadedRuns> {
+    let mut bytes = Vec::new();
+    match File::open(path) {
+        Ok(mut f) => {
+            f.read_to_end(&mut bytes).map_err(|e| HarnessError::io(path, e))?;
+        }
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(LoadedRuns::default()),
+        Err(e) => return Err(HarnessError::io(path, e)),
+    }
+    let mut out = LoadedRuns::default();
+    let mut start = 0usize;
+    let mut line_no = 0usize;
+    while start < bytes.len() {
+        line_no += 1;
+        let (end, terminated) = match bytes[start..].iter().position(|&b| b == b'\n') {
+            Some(i) => (start + i, true),
+            None => (bytes.len(), false),
+        };
+        let line = &bytes[start..end];
+        let next = if terminated { end + 1 } else { end };
+        if line.iter().all(u8::is_ascii_whitespace) {
+            start = next;
+            if terminated {
+                out.valid_len = next as u64;
+            }
+            continue;
+        }
+        match serde_json::from_slice::<RunRecord>(line) {
+            Ok(r) => {
+                out.records.push(r);
+                if terminated {
+                    out.valid_len = next as u64;
+                }
+            }
+            Err(_) if !terminated => {
+                out.dropped_partial_line = true;
+            }
+            Err(e) => {
+                return Err(HarnessError::input(
+                    path,
+                    format!("line {line_no}: not a run record ({e}); remove the line or use a fresh --out"),
+                ));
+            }
+        }
+        start = next;
+    }
+    Ok(out)
+}
+
+/// Append-only writer of `runs.jsonl`, shared by the worker threads.
+#[derive(Debug)]
+pub struct RunLog {
+    path: PathBuf,
+    file: Mutex<File>,
+}
+
+impl RunLog {
+    /// Opens `path` for appending. With `resume`, keeps the complete records already there
+    /// (returned) and cuts off a partial last line; without, starts an empty file.
+    ///
+    /// # Errors
+    /// As [`load_runs`], plus I/O errors creating or truncating the file.
+    pub fn open(path: &Path, resume: bool) -> Result<(RunLog, Vec<RunRecord>)> {
+        let io = |e| HarnessError::io(path, e);
+        if !resume {
+            let file = File::create(path).map_err(io)?;
+            return Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, Vec::new()));
+        }
+        let loaded = load_runs(path)?;
+        let mut file = OpenOptions::new().create(true).read(true).write(true).truncate(false).open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        if len != loaded.valid_len {
+            // A complete record without its newline is kept: finish its line.
+            let complete_unterminated = !loaded.dropped_partial_line && len > loaded.valid_len;
+            if complete_unterminated {
+                file.seek(SeekFrom::End(0)).map_err(io)?;
+                file.write_all(b"\n").map_err(io)?;
+            } else {
+                file.set_len(loaded.valid_len).map_err(io)?;
+            }
+            file.sync_data().map_err(io)?;
+        }
+        file.seek(SeekFrom::End(0)).map_err(io)?;
+        Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, loaded.records))
+    }
+
+    /// Appends one record as one line, flushed and synced to disk before returning.
+    ///
+    /// # Errors
+    /// [`HarnessError::Io`] if writing fails.
+    pub fn append(&self, record: &RunRecord) -> Result<()> {
+        let mut line = serde_json::to_string(record).map_err(|e| {
+            HarnessError::io(&self.path, std::io::Error::new(std::io::ErrorKind::InvalidData, e))
+        })?;
+        line.push('\n');
+        let mut f = self.file.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        f.write_all(line.as_bytes()).map_err(|e| HarnessError::io(&self.path, e))?;
+        f.flush().map_err(|e| HarnessError::io(&self.path, e))?;
+        f.sync_data().map_err(|e| HarnessError::io(&self.path, e))?;
+        Ok(())
+    }
+}
+
+/// Records keyed by (method, run). Duplicates must be identical apart from timings (the same
+/// run from two shards or a re-run); otherwise the configurations differ and that is an error.
+///
+/// # Errors
+/// [`HarnessError::InvalidInput`] naming `origin` for conflicting duplicates or mixed configs.
+pub fn index_records(
+    records: impl IntoIterator<Item = RunRecord>,
+    origin: &Path,
+) -> Result<BTreeMap<(String, u64), RunRecord>> {
+    let mut map: BTreeMap<(String, u64), RunRecord> = BTreeMap::new();
+    for r in records {
+        let key = (r.method.clone(), r.run);
+        if let Some(old) = map.get(&key) {
+            if old.without_timings() != r.without_timings() {
+                return Err(HarnessError::input(
+                    origin,
+                    format!(
+                        "two different records for method {} run {} (configs {} and {}): runs of different \
+                         scenarios, seeds or settings cannot be merged",
+                        r.method, r.run, old.config, r.config
+                    ),
+                ));
+            }
+            continue;
+        }
+        map.insert(key, r);
+    }
+    Ok(map)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+
+    pub(crate) fn sample(method: &str, run: u64) -> RunRecord {
+        RunRecord {
+            method: method.into(),
+            run,
+            seed: 1,
+            truth_seed: 2,
+            planner_seed: 3,
+            config: "abc".into(),
+            steps: 2,
+            distance_mm: 100.0 + run as f64 + 0.1,
+            collided: false,
+            collision_at: None,
+            stop: StopReason::Budget,
+            cumulative_value: -4.0,
+            decision_ms: vec![1.5, 2.5],
+            truth: vec![[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [120.0, 1.0, 0.1]],
+            estimate: vec![[0.0, 0.0, 0.0], [59.0, 0.5, 0.01]],
+        }
+    }
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("bench-harness-records-{}-{name}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d.join("runs.jsonl")
+    }
+
+    #[test]
+    fn round_trip_and_resume() {
+        let p = tmp("rt");
+        let (log, old) = RunLog::open(&p, false).unwrap();
+        assert!(old.is_empty());
+        log.append(&sample("pds", 0)).unwrap();
+        log.append(&sample("pds", 1)).unwrap();
+        drop(log);
+        let (log, old) = RunLog::open(&p, true).unwrap();
+        assert_eq!(old, vec![sample("pds", 0), sample("pds", 1)]);
+        log.append(&sample("det", 0)).unwrap();
+        drop(log);
+        assert_eq!(load_runs(&p).unwrap().records.len(), 3);
+        // Without resume the file starts over.
+        let (_log, old) = RunLog::open(&p, false).unwrap();
+        assert!(old.is_empty());
+        assert!(load_runs(&p).unwrap().records.is_empty());
+    }
+
+    #[test]
+    fn truncated_last_line_is_dropped_and_cut() {
+        let p = tmp("trunc");
+        let full = serde_json::to_string(&sample("pds", 0)).unwrap();
+        let partial = serde_json::to_string(&sample("pds", 1)).unwrap();
+        std::fs::write(&p, format!("{full}\n{}", &partial[..partial.len() / 2])).unwrap();
+        let loaded = load_runs(&p).unwrap();
+        assert_eq!(loaded.records.len(), 1);
+        assert!(loaded.dropped_partial_line);
+        let (log, old) = RunLog::open(&p, true).unwrap();
+        assert_eq!(old.len(), 1);
+        log.append(&sample("pds", 1)).unwrap();
+        drop(log);
+        let again = load_runs(&p).unwrap();
+        assert_eq!(again.records, vec![sample("pds", 0), sample("pds", 1)]);
+        assert!(!again.dropped_partial_line);
+    }
+
+    #[test]
+    fn complete_unterminated_line_is_kept() {
+        let p = tmp("unterm");
+        let full = serde_json::to_string(&sample("pds", 0)).unwrap();
+        std::fs::write(&p, &full).unwrap();
+        let (log, old) = RunLog::open(&p, true).unwrap();
+        assert_eq!(old.len(), 1);
+        log.append(&sample("pds", 1)).unwrap();
+        drop(log);
+        assert_eq!(load_runs(&p).unwrap().records.len(), 2);
+    }
+
+    #[test]
+    fn corrupt_middle_line_is_an_error_with_line_number() {
+        let p = tmp("corrupt");
+        let full = serde_json::to_string(&sample("pds", 0)).unwrap();
+        std::fs::write(&p, format!("{full}\n{{\"garbage\": 1}}\n{full}\n")).unwrap();
+        let e = load_runs(&p).unwrap_err();
+        assert_eq!(e.exit_code(), 3);
+        assert!(e.to_string().contains("line 2"), "{e}");
+    }
+
+    #[test]
+    fn floats_round_trip_exactly() {
+        let mut r = sample("pds", 0);
+        r.distance_mm = 1234.567_890_123_456_7;
+        r.cumulative_value = -3.999_999_999_999_999_6;
+        let s = serde_json::to_string(&r).unwrap();
+        let back: RunRecord = serde_json::from_str(&s).unwrap();
+        assert_eq!(back, r);
+    }
+
+    #[test]
+    fn index_rejects_conflicting_duplicates() {
+        let a = sample("pds", 0);
+        let mut b = a.clone();
+        b.decision_ms = vec![9.0];
+        let m = index_records(vec![a.clone(), b], Path::new("x")).unwrap();
+        assert_eq!(m.len(), 1);
+        let mut c = a.clone();
+        c.distance_mm += 1.0;
+        assert!(index_records(vec![a, c], Path::new("x")).is_err());
+    }
+}

@@ -1,0 +1,292 @@
+//! Table I: per-method summary of the runs, beside the paper's figures.
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{HarnessError, Result};
+use crate::records::RunRecord;
+
+/// The paper's Table I figures for one method.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PaperRow {
+    /// Mean distance covered, mm.
+    pub distance_mm: f64,
+    /// Collisions in 100 runs.
+    pub collisions: u32,
+    /// Mean calculation time relative to PDS-SNMPC.
+    pub relative_time: f64,
+}
+
+/// The paper's Table I (100 Monte-Carlo runs per method), keyed by our method names.
+pub fn paper_row(method: &str) -> Option<PaperRow> {
+    let (distance_mm, collisions, relative_time) = match method {
+        "pds" => (1345.0, 0, 1.00),
+        "det" => (753.0, 85, 0.48),
+        "ekf" => (1163.0, 9, 1.20),
+        "dm" => (1169.0, 10, 0.93),
+        _ => return None,
+    };
+    Some(PaperRow { distance_mm, collisions, relative_time })
+}
+
+/// Long name of a method as in the paper.
+pub fn method_title(method: &str) -> &str {
+    match method {
+        "pds" => "PDS-SNMPC (prop.)",
+        "det" => "det. NMPC",
+        "ekf" => "EKF based NMPC",
+        "dm" => "DM based NMPC",
+        other => other,
+    }
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodSummary {
+    /// Method name.
+    pub method: String,
+    /// Number of runs summarised.
+    pub runs: usize,
+    /// Mean distance covered, mm.
+    pub mean_distance_mm: f64,
+    /// Sample standard deviation of the distance covered (n - 1), mm; 0 for a single run.
+    pub std_distance_mm: f64,
+    /// Number of runs that ended in a collision.
+    pub collisions: usize,
+    /// Mean number of steps.
+    pub mean_steps: f64,
+    /// Mean of the per-run cumulative true value.
+    pub mean_cumulative_value: f64,
+    /// Mean decision time over all decisions of all runs, ms.
+    pub mean_decision_ms: f64,
+    /// Median decision time over all decisions of all runs, ms.
+    pub median_decision_ms: f64,
+    /// 95th percentile of the decision time, ms.
+    pub p95_decision_ms: f64,
+    /// `mean_decision_ms / mean_decision_ms(pds)`; `None` when PDS is not in the table.
+    pub relative_time: Option<f64>,
+    /// The paper's figures for this method, if it is one of the paper's four.
+    pub paper: Option<PaperRow>,
+}
+
+/// The whole table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Table {
+    /// Scenario name.
+    pub scenario: String,
+    /// Base seed.
+    pub seed: u64,
+    /// One row per method, in the requested order.
+    pub rows: Vec<MethodSummary>,
+}
+
+fn percentile(sorted: &[f64], q: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    // Linear interpolation between closest ranks.
+    let pos = q * (sorted.len() - 1) as f64;
+    let lo = pos.floor() as usize;
+    let hi = pos.ceil() as usize;
+    let frac = pos - lo as f64;
+    sorted[lo] + (sorted[hi] - sorted[lo]) * frac
+}
+
+/// Summarises `records` (any order) per method, rows in `methods` order. Sums run in run-index
+/// order, so the table is the same whatever order the runs finished or were merged in.
+pub fn summarise(scenario: &str, seed: u64, methods: &[String], records: &[RunRecord]) -> Table {
+    let mut rows: Vec<MethodSummary> = methods
+        .iter()
+        .map(|m| {
+            let mut rs: Vec<&RunRecord> = records.iter().filter(|r| &r.method == m).collect();
+            rs.sort_by_key(|r| r.run);
+            let n = rs.len();
+            let nf = n as f64;
+            let mean = |f: &dyn Fn(&RunRecord) -> f64| rs.iter().map(|r| f(r)).sum::<f64>() / nf;
+            let mean_distance_mm = mean(&|r| r.distance_mm);
+            let std_distance_mm = if n > 1 {
+                (rs.iter().map(|r| (r.distance_mm - mean_distance_mm).powi(2)).sum::<f64>() / (nf - 1.0)).sqrt()
+            } else {
+                0.0
+            };
+            let mut times: Vec<f64> = rs.iter().flat_map(|r| r.decision_ms.iter().copied()).collect();
+            let mean_decision_ms = times.iter().sum::<f64>() / times.len() as f64;
+            times.sort_by(f64::total_cmp);
+            MethodSummary {
+                method: m.clone(),
+                runs: n,
+                mean_distance_mm,
+                std_distance_mm,
+                collisions: rs.iter().filter(|r| r.collided).count(),
+                mean_steps: mean(&|r| r.steps as f64),
+                mean_cumulative_value: mean(&|r| r.cumulative_value),
+                mean_decision_ms,
+                median_decision_ms: percentile(&times, 0.5),
+                p95_decision_ms: percentile(&times, 0.95),
+                relative_time: None,
+                paper: paper_row(m),
+            }
+        })
+        .collect();
+    let pds_time = rows.iter().find(|r| r.method == "pds").map(|r| r.mean_decision_ms);
+    if let Some(t) = pds_time {
+        for r in &mut rows {
+            r.relative_time = Some(r.mean_decision_ms / t);
+        }
+    }
+    Table { scenario: scenario.to_string(), seed, rows }
+}
+
+fn opt(v: Option<f64>, prec: usize) -> String {
+    v.map_or_else(|| "-".to_string(), |x| format!("{x:.prec$}"))
+}
+
+impl Table {
+    /// Markdown rendering (also printed to the terminal).
+    pub fn to_markdown(&self) -> String {
+        let mut s = String::new();
+        let _ = writeln!(s, "Scenario `{}`, seed {}.\n", self.scenario, self.seed);
+        s.push_str(
+            "| Method | runs | mean distance [mm] | std [mm] | collisions | mean decision [ms] | median decision [ms] \
+             | rel. calc. time | paper distance [mm] | paper collisions | paper rel. time |\n",
+        );
+        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        for r in &self.rows {
+            let _ = writeln!(
+                s,
+                "| {} | {} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {} | {} | {} |",
+                method_title(&r.method),
+                r.runs,
+                r.mean_distance_mm,
+                r.std_distance_mm,
+                r.collisions,
+                r.mean_decision_ms,
+                r.median_decision_ms,
+                opt(r.relative_time, 2),
+                opt(r.paper.map(|p| p.distance_mm), 0),
+                r.paper.map_or_else(|| "-".to_string(), |p| p.collisions.to_string()),
+                opt(r.paper.map(|p| p.relative_time), 2),
+            );
+        }
+        s
+    }
+
+    /// CSV rendering with a header line; numbers at full precision.
+    pub fn to_csv(&self) -> String {
+        let mut s = String::from(
+            "method,runs,mean_distance_mm,std_distance_mm,collisions,mean_steps,mean_cumulative_value,\
+             mean_decision_ms,median_decision_ms,p95_decision_ms,relative_time,paper_distance_mm,\
+             paper_collisions,paper_relative_time\n",
+        );
+        let o = |v: Option<f64>| v.map_or_else(String::new, |x| format!("{x}"));
+        for r in &self.rows {
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                r.method,
+                r.runs,
+                r.mean_distance_mm,
+                r.std_distance_mm,
+                r.collisions,
+                r.mean_steps,
+                r.mean_cumulative_value,
+                r.mean_decision_ms,
+                r.median_decision_ms,
+                r.p95_decision_ms,
+                o(r.relative_time),
+                o(r.paper.map(|p| p.distance_mm)),
+                r.paper.map_or_else(String::new, |p| p.collisions.to_string()),
+                o(r.paper.map(|p| p.relative_time)),
+            );
+        }
+        s
+    }
+
+    /// Writes `table.md`, `table.csv` and `table.json` into `dir`.
+    ///
+    /// # Errors
+    /// [`HarnessError::Io`] if a file cannot be written.
+    pub fn write_all(&self, dir: &Path) -> Result<()> {
+        let write = |name: &str, text: String| {
+            let p = dir.join(name);
+            std::fs::write(&p, text).map_err(|e| HarnessError::io(p, e))
+        };
+        write("table.md", self.to_markdown())?;
+        write("table.csv", self.to_csv())?;
+        let json = serde_json::to_string_pretty(self)
+            .map_err(|e| HarnessError::io(dir.join("table.json"), std::io::Error::other(e)))?;
+        write("table.json", json + "\n")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use crate::records::StopReason;
+
+    fn rec(method: &str, run: u64, d: f64, collided: bool, t: &[f64]) -> RunRecord {
+        RunRecord {
+            method: method.into(),
+            run,
+            seed: 0,
+            truth_seed: 0,
+            planner_seed: 0,
+            config: "c".into(),
+            steps: t.len(),
+            distance_mm: d,
+            collided,
+            collision_at: None,
+            stop: if collided { StopReason::Collision } else { StopReason::Budget },
+            cumulative_value: -4.0,
+            decision_ms: t.to_vec(),
+            truth: vec![],
+            estimate: vec![],
+        }
+    }
+
+    #[test]
+    fn statistics_by_hand() {
+        let records = vec![
+            rec("det", 1, 300.0, true, &[1.0]),
+            rec("pds", 0, 1000.0, false, &[2.0, 4.0]),
+            rec("pds", 1, 1200.0, false, &[6.0]),
+            rec("det", 0, 100.0, false, &[1.0, 2.0]),
+        ];
+        let t = summarise("s", 5, &["pds".into(), "det".into()], &records);
+        let p = &t.rows[0];
+        assert_eq!(p.runs, 2);
+        assert!((p.mean_distance_mm - 1100.0).abs() < 1e-12);
+        assert!((p.std_distance_mm - 200f64.sqrt() * 10.0).abs() < 1e-9); // sqrt(2*100^2/1)
+        assert!((p.mean_decision_ms - 4.0).abs() < 1e-12);
+        assert!((p.median_decision_ms - 4.0).abs() < 1e-12);
+        assert!((p.relative_time.unwrap() - 1.0).abs() < 1e-12);
+        let d = &t.rows[1];
+        assert_eq!(d.collisions, 1);
+        assert!((d.mean_decision_ms - 4.0 / 3.0).abs() < 1e-12);
+        assert!((d.relative_time.unwrap() - 1.0 / 3.0).abs() < 1e-12);
+        assert_eq!(d.paper.unwrap().collisions, 85);
+        // Order of records does not matter.
+        let mut rev = records.clone();
+        rev.reverse();
+        assert_eq!(summarise("s", 5, &["pds".into(), "det".into()], &rev), t);
+    }
+
+    #[test]
+    fn renderings_have_one_line_per_method() {
+        let records = vec![rec("pds", 0, 1.0, false, &[1.0]), rec("ekf", 0, 2.0, true, &[2.0])];
+        let t = summarise("s", 0, &["pds".into(), "ekf".into()], &records);
+        assert_eq!(t.to_csv().lines().count(), 3);
+        assert!(t.to_markdown().contains("| EKF based NMPC | 1 | 2 |"));
+        let back: Table = serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();
+        assert_eq!(back, t);
+    }
+
+    #[test]
+    fn percentile_interpolates() {
+        assert!((percentile(&[1.0, 2.0, 3.0, 4.0], 0.5) - 2.5).abs() < 1e-12);
+        assert!((percentile(&[7.0], 0.95) - 7.0).abs() < 1e-12);
+    }
+}
