@@ -36,6 +36,12 @@ pub enum Error {
         /// Prediction step.
         step: usize,
     },
+    /// The model produced (or the caller gave) a state with NaN or infinite entries.
+    #[error("{what} is not finite")]
+    NonFiniteState {
+        /// Which state.
+        what: &'static str,
+    },
     /// A parameter is outside its valid range.
     #[error("invalid {name}: {reason}")]
     InvalidParameter {
@@ -44,6 +50,9 @@ pub enum Error {
         /// Why it is invalid.
         reason: String,
     },
+    /// An error from the reducer.
+    #[error(transparent)]
+    Reduce(#[from] dm_reduce::Error),
     /// An error from the Dirac-mixture layer.
     #[error(transparent)]
     DiracMixture(#[from] dirac_mixture::Error),

@@ -1,0 +1,71 @@
+//! The belief-propagator extension point: how a belief is pushed one prediction step forward
+//! and how expected values are taken over it.
+
+use dirac_mixture::Vector;
+
+use crate::Result;
+
+/// What one [`Propagator::propagate`] (or [`Propagator::root`]) call did, for the search's
+/// statistics.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct StepReport {
+    /// Number of density reductions performed (0 or 1 for the propagators of this crate).
+    pub reductions: u64,
+}
+
+/// A belief representation with its prediction step, used by the tree search.
+///
+/// The search keeps one belief per tree node at depth `0 ..= H` (depth 0 = the current state)
+/// and asks the propagator for the belief after one more input. Implementations must be
+/// **pure functions of their arguments** (and of the propagator's configuration and seed):
+/// the same `(depth, belief, input)` must give the same child bit for bit, whatever was
+/// propagated before. That is what makes branch and bound return exactly the brute-force
+/// optimum, and the parallel search exactly the sequential one.
+///
+/// Buffers: `out` is a belief the search owns and reuses across nodes; implementations should
+/// overwrite it in place (reusing its allocations) rather than allocate.
+pub trait Propagator<const N: usize> {
+    /// The control input type (the model's input type).
+    type Input;
+    /// What the caller hands in as the current belief (e.g. a Dirac mixture, a Gaussian, a
+    /// point estimate).
+    type Prior: ?Sized;
+    /// The belief stored at a tree node.
+    type Belief: Clone;
+
+    /// Checks that this propagator can plan over `horizon` steps (e.g. that a component
+    /// schedule is long enough).
+    ///
+    /// # Errors
+    /// Implementation-specific, e.g. [`Error::ScheduleTooShort`](crate::Error::ScheduleTooShort).
+    fn check_horizon(&self, horizon: usize) -> Result<()>;
+
+    /// Converts the caller's prior into the depth-0 belief of a search over `horizon` steps
+    /// (e.g. reducing a large particle set to the schedule's first size).
+    ///
+    /// # Errors
+    /// Implementation-specific (invalid prior, failed reduction, ...).
+    fn root(&mut self, prior: &Self::Prior, horizon: usize) -> Result<(Self::Belief, StepReport)>;
+
+    /// Writes into `out` the belief at depth `depth + 1` reached from `belief` (at `depth`) by
+    /// applying `input`.
+    ///
+    /// # Errors
+    /// Implementation-specific (non-finite model output, failed reduction, ...).
+    fn propagate(
+        &mut self,
+        depth: usize,
+        belief: &Self::Belief,
+        input: &Self::Input,
+        out: &mut Self::Belief,
+    ) -> Result<StepReport>;
+
+    /// The expected value `E{f(x)}` of `f` under `belief` (a node at depth `depth`).
+    fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, depth: usize, belief: &Self::Belief, f: F) -> f64;
+
+    /// Reseeds the propagator's planner random stream (called once per decision by controllers
+    /// that need reproducible Monte-Carlo evaluation). Default: nothing to seed.
+    fn reseed(&mut self, seed: u64) {
+        let _ = seed;
+    }
+}

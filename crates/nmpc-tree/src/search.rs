@@ -1,0 +1,703 @@
+//! Depth-first branch and bound over input sequences, and the brute-force reference search.
+
+use std::cmp::Ordering;
+
+use crate::{Error, Propagator, Result, ValueFunction};
+
+/// Options of a [`TreeSearch`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SearchOptions {
+    /// Prediction horizon `H` (number of inputs in a plan), at least 1.
+    pub horizon: usize,
+    /// Start each search with the previous plan shifted by one step (its last input repeated)
+    /// as the incumbent. This only speeds the search up: the returned plan is the same as
+    /// without it.
+    pub warm_start: bool,
+}
+
+impl SearchOptions {
+    /// Options for horizon `horizon` with warm start on.
+    pub fn new(horizon: usize) -> Self {
+        Self { horizon, warm_start: true }
+    }
+}
+
+/// Work done by one search.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SearchStats {
+    /// Nodes whose children were generated (the root included).
+    pub nodes_expanded: u64,
+    /// Subtrees cut off by the bound (each counted at its root, before or after propagating
+    /// it).
+    pub nodes_pruned: u64,
+    /// Complete sequences whose value was evaluated (the warm-start rollout included).
+    pub leaves_evaluated: u64,
+    /// Calls to [`Propagator::propagate`].
+    pub propagations: u64,
+    /// Density reductions performed by the propagator (root conversion included).
+    pub reductions: u64,
+}
+
+impl SearchStats {
+    fn add(&mut self, other: &SearchStats) {
+        self.nodes_expanded += other.nodes_expanded;
+        self.nodes_pruned += other.nodes_pruned;
+        self.leaves_evaluated += other.leaves_evaluated;
+        self.propagations += other.propagations;
+        self.reductions += other.reductions;
+    }
+}
+
+/// The result of a search: the best input sequence (as indices into the input set), its
+/// expected value and the search statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Plan {
+    /// Indices into the input set of the best sequence `u_0 .. u_{H-1}`; among sequences of
+    /// exactly equal value the lexicographically smallest (lower input index wins).
+    pub inputs: Vec<usize>,
+    /// Its expected value `E{ g_H(x_H) + sum_i g_i(x_i, u_i) }` under the propagator.
+    pub value: f64,
+    /// Work done.
+    pub stats: SearchStats,
+}
+
+impl Plan {
+    /// Index of the input to apply now (the first of the sequence).
+    pub fn first_input(&self) -> usize {
+        self.inputs.first().copied().unwrap_or(0)
+    }
+}
+
+/// Hooks into a search, for tests and diagnostics (observers instead of printing).
+pub trait SearchObserver {
+    /// A subtree with input prefix `prefix` was pruned: its value cannot exceed `bound`, and
+    /// the incumbent was worth `incumbent`.
+    fn on_prune(&mut self, prefix: &[usize], bound: f64, incumbent: f64) {
+        let _ = (prefix, bound, incumbent);
+    }
+    /// The complete sequence `sequence` was evaluated with value `value`.
+    fn on_leaf(&mut self, sequence: &[usize], value: f64) {
+        let _ = (sequence, value);
+    }
+}
+
+/// The observer that observes nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoObserver;
+
+impl SearchObserver for NoObserver {}
+
+/// Per-stage upper bounds of a value function and their suffix sums.
+#[derive(Debug, Clone)]
+pub(crate) struct Bounds {
+    stage: Vec<f64>,
+    terminal: f64,
+    /// `rest[k] = sum_{i=k}^{H-1} stage[i] + terminal`, for `k = 0 ..= H`.
+    rest: Vec<f64>,
+    /// Sum of the bounds' magnitudes: the scale of rounding errors in accumulated values.
+    scale: f64,
+}
+
+impl Bounds {
+    pub(crate) fn new<const N: usize, V: ValueFunction<N>>(value: &V, horizon: usize) -> Result<Self> {
+        let stage: Vec<f64> = (0..horizon).map(|i| value.stage_upper_bound(i)).collect();
+        if let Some(step) = stage.iter().position(|b| !b.is_finite()) {
+            return Err(Error::NonFiniteValue { what: "stage upper bound", step });
+        }
+        let terminal = value.terminal_upper_bound();
+        if !terminal.is_finite() {
+            return Err(Error::NonFiniteValue { what: "terminal upper bound", step: horizon });
+        }
+        let mut rest = vec![terminal; horizon + 1];
+        for k in (0..horizon).rev() {
+            rest[k] = rest[k + 1] + stage[k];
+        }
+        let scale = stage.iter().map(|b| b.abs()).sum::<f64>() + terminal.abs();
+        Ok(Self { stage, terminal, rest, scale })
+    }
+
+    /// Tolerance of an expectation against its bound: a weighted mean of values `<= b` is
+    /// `<= b` up to rounding.
+    fn tolerance(bound: f64) -> f64 {
+        1e-9 * (1.0 + bound.abs())
+    }
+
+    /// Whether a subtree whose value cannot exceed `bound` can be cut off: it must be strictly
+    /// worse than the incumbent by more than the rounding error of the accumulated sums, so a
+    /// subtree that could tie (and win the tie-break) is always explored.
+    fn prunable(&self, bound: f64, incumbent: f64) -> bool {
+        bound + 1e-8 * (1.0 + self.scale + bound.abs()) < incumbent
+    }
+}
+
+/// `E{g_depth(x, u)}` over `belief`, checked against the declared bound.
+pub(crate) fn stage_expectation<const N: usize, P, V>(
+    propagator: &P,
+    value: &V,
+    bounds: &Bounds,
+    depth: usize,
+    belief: &P::Belief,
+    input: &P::Input,
+) -> Result<f64>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
+    let e = propagator.expectation(depth, belief, |x| value.stage_value(depth, x, input));
+    if !e.is_finite() {
+        return Err(Error::NonFiniteValue { what: "expected stage value", step: depth });
+    }
+    let bound = bounds.stage[depth];
+    if e > bound + Bounds::tolerance(bound) {
+        return Err(Error::UpperBoundViolated { step: depth, value: e, bound });
+    }
+    Ok(e)
+}
+
+/// `E{g_H(x)}` over `belief`, checked against the declared bound.
+pub(crate) fn terminal_expectation<const N: usize, P, V>(
+    propagator: &P,
+    value: &V,
+    bounds: &Bounds,
+    depth: usize,
+    belief: &P::Belief,
+) -> Result<f64>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
+    let e = propagator.expectation(depth, belief, |x| value.terminal_value(x));
+    if !e.is_finite() {
+        return Err(Error::NonFiniteValue { what: "expected terminal value", step: depth });
+    }
+    if e > bounds.terminal + Bounds::tolerance(bounds.terminal) {
+        return Err(Error::UpperBoundViolated { step: depth, value: e, bound: bounds.terminal });
+    }
+    Ok(e)
+}
+
+fn edge_values<const N: usize, P, V>(
+    propagator: &P,
+    value: &V,
+    bounds: &Bounds,
+    depth: usize,
+    belief: &P::Belief,
+    inputs: &[P::Input],
+    out: &mut [f64],
+) -> Result<()>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
+    for (o, u) in out.iter_mut().zip(inputs) {
+        *o = stage_expectation(propagator, value, bounds, depth, belief, u)?;
+    }
+    Ok(())
+}
+
+fn max_of(values: &[f64]) -> f64 {
+    values.iter().copied().fold(f64::NEG_INFINITY, f64::max)
+}
+
+/// The children of one node, reused from search to search.
+#[derive(Debug, Clone)]
+struct Level<B> {
+    /// Child beliefs, one slot per input.
+    children: Vec<B>,
+    /// Row `u`: expected stage values of child `u` for every input (children not at depth H).
+    child_edges: Vec<f64>,
+    /// Child `u`: max of its row, or its expected terminal value at depth H.
+    look_ahead: Vec<f64>,
+    /// Ordering key of child `u`: edge value plus look-ahead.
+    keys: Vec<f64>,
+    /// Surviving children in search order.
+    order: Vec<usize>,
+}
+
+impl<B: Clone> Level<B> {
+    fn new() -> Self {
+        Self { children: Vec::new(), child_edges: Vec::new(), look_ahead: Vec::new(), keys: Vec::new(), order: Vec::new() }
+    }
+
+    fn prepare(&mut self, template: &B, inputs: usize) {
+        self.children.truncate(inputs);
+        while self.children.len() < inputs {
+            self.children.push(template.clone());
+        }
+        self.child_edges.resize(inputs * inputs, 0.0);
+        self.look_ahead.resize(inputs, 0.0);
+        self.keys.resize(inputs, 0.0);
+        self.order.clear();
+    }
+}
+
+fn prepare_levels<B: Clone>(levels: &mut Vec<Level<B>>, count: usize, template: &B, inputs: usize) {
+    levels.truncate(count);
+    while levels.len() < count {
+        levels.push(Level::new());
+    }
+    for level in levels.iter_mut() {
+        level.prepare(template, inputs);
+    }
+}
+
+/// Mutable state of one (sub)search.
+struct Context<'a, const N: usize, P: Propagator<N>, V, O> {
+    propagator: &'a mut P,
+    value: &'a V,
+    inputs: &'a [P::Input],
+    bounds: &'a Bounds,
+    horizon: usize,
+    observer: &'a mut O,
+    stats: SearchStats,
+    best_value: f64,
+    best_inputs: Vec<usize>,
+    prefix: Vec<usize>,
+}
+
+impl<const N: usize, P, V, O> Context<'_, N, P, V, O>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+    O: SearchObserver,
+{
+    /// Offers the complete sequence in `self.prefix` with value `value` as the incumbent.
+    fn consider(&mut self, value: f64) {
+        self.stats.leaves_evaluated += 1;
+        self.observer.on_leaf(&self.prefix, value);
+        let better = match value.total_cmp(&self.best_value) {
+            Ordering::Greater => true,
+            Ordering::Equal => self.prefix < self.best_inputs,
+            Ordering::Less => false,
+        };
+        if better {
+            self.best_value = value;
+            self.best_inputs.clone_from(&self.prefix);
+        }
+    }
+
+    /// Prunes (and records) the subtree at `self.prefix` if `bound` cannot beat the incumbent.
+    fn try_prune(&mut self, bound: f64) -> bool {
+        if self.bounds.prunable(bound, self.best_value) {
+            self.stats.nodes_pruned += 1;
+            self.observer.on_prune(&self.prefix, bound, self.best_value);
+            true
+        } else {
+            false
+        }
+    }
+
+    /// Generates the children of a node at `depth` (belief `belief`, expected stage values
+    /// `edges` per input, accumulated value `acc`) into `level`: prunes what the bound allows
+    /// before propagating, propagates the rest, evaluates their look-ahead and orders them.
+    fn generate(
+        &mut self,
+        level: &mut Level<P::Belief>,
+        depth: usize,
+        belief: &P::Belief,
+        edges: &[f64],
+        acc: f64,
+    ) -> Result<()> {
+        self.stats.nodes_expanded += 1;
+        let count = self.inputs.len();
+        let leaf_children = depth + 1 == self.horizon;
+        level.order.clear();
+        for u in 0..count {
+            let through = acc + edges[u];
+            self.prefix.push(u);
+            let pruned = self.try_prune(through + self.bounds.rest[depth + 1]);
+            self.prefix.pop();
+            if pruned {
+                continue;
+            }
+            let report = self.propagator.propagate(depth, belief, &self.inputs[u], &mut level.children[u])?;
+            self.stats.propagations += 1;
+            self.stats.reductions += report.reductions;
+            let child = &level.children[u];
+            let look = if leaf_children {
+                terminal_expectation(&*self.propagator, self.value, self.bounds, depth + 1, child)?
+            } else {
+                let row = &mut level.child_edges[u * count..(u + 1) * count];
+                edge_values(&*self.propagator, self.value, self.bounds, depth + 1, child, self.inputs, row)?;
+                max_of(row)
+            };
+            level.look_ahead[u] = look;
+            level.keys[u] = edges[u] + look;
+            level.order.push(u);
+        }
+        // Best look-ahead first; the sort is stable, so equal keys keep ascending input order.
+        let keys = &level.keys;
+        level.order.sort_by(|&a, &b| keys[b].total_cmp(&keys[a]));
+        Ok(())
+    }
+
+    /// Searches the subtree below a node whose children `generate` has put into `level`.
+    fn descend(
+        &mut self,
+        level: &Level<P::Belief>,
+        deeper: &mut [Level<P::Belief>],
+        depth: usize,
+        edges: &[f64],
+        acc: f64,
+    ) -> Result<()> {
+        let count = self.inputs.len();
+        for &u in &level.order {
+            self.descend_child(level, deeper, depth, edges, acc, u, count)?;
+        }
+        Ok(())
+    }
+
+    #[allow(clippy::too_many_arguments)] // internal recursion step
+    fn descend_child(
+        &mut self,
+        level: &Level<P::Belief>,
+        deeper: &mut [Level<P::Belief>],
+        depth: usize,
+        edges: &[f64],
+        acc: f64,
+        u: usize,
+        count: usize,
+    ) -> Result<()> {
+        let through = acc + edges[u];
+        self.prefix.push(u);
+        let result = if depth + 1 == self.horizon {
+            self.consider(through + level.look_ahead[u]);
+            Ok(())
+        } else if self.try_prune(through + level.look_ahead[u] + self.bounds.rest[depth + 2]) {
+            Ok(())
+        } else {
+            let child_edges = &level.child_edges[u * count..(u + 1) * count];
+            self.expand(deeper, depth + 1, &level.children[u], child_edges, through)
+        };
+        self.prefix.pop();
+        result
+    }
+
+    /// Full depth-first branch and bound below a node at `depth`; `levels[0]` holds its
+    /// children.
+    fn expand(
+        &mut self,
+        levels: &mut [Level<P::Belief>],
+        depth: usize,
+        belief: &P::Belief,
+        edges: &[f64],
+        acc: f64,
+    ) -> Result<()> {
+        let Some((level, deeper)) = levels.split_first_mut() else {
+            return Err(Error::InvalidParameter { name: "workspace", reason: "too few levels".into() });
+        };
+        self.generate(level, depth, belief, edges, acc)?;
+        self.descend(level, deeper, depth, edges, acc)
+    }
+
+    /// Value of one complete sequence by direct rollout, summed in the same order as the
+    /// search sums it (so the numbers agree bit for bit).
+    fn rollout(&mut self, root: &P::Belief, sequence: &[usize], scratch: &mut [P::Belief; 2]) -> Result<f64> {
+        let mut acc = 0.0;
+        scratch[0].clone_from(root);
+        for (depth, &u) in sequence.iter().enumerate() {
+            let input = &self.inputs[u];
+            let [current, next] = &mut *scratch;
+            acc += stage_expectation(&*self.propagator, self.value, self.bounds, depth, current, input)?;
+            let report = self.propagator.propagate(depth, current, input, next)?;
+            self.stats.propagations += 1;
+            self.stats.reductions += report.reductions;
+            scratch.swap(0, 1);
+        }
+        Ok(acc + terminal_expectation(&*self.propagator, self.value, self.bounds, sequence.len(), &scratch[0])?)
+    }
+}
+
+/// Depth-first branch-and-bound tree search over input sequences, with reusable workspace.
+///
+/// Children of a node are generated together: a child whose bound (accumulated value, its
+/// edge's expected stage value, and the upper bounds of all later stages) cannot beat the
+/// incumbent is cut off before it is propagated; the others are propagated and ordered by
+/// their one-step look-ahead value (edge value plus the best expected stage value at the
+/// child, or its expected terminal value at depth `H`), best first, lower input index first
+/// among equals, so a good incumbent appears early. The bound is admissible: the returned plan
+/// is exactly the brute-force optimum ([`brute_force`]), including the tie-break (among equal
+/// values the lexicographically smallest index sequence).
+///
+/// A `TreeSearch` keeps its node buffers between calls, so repeated decisions do not
+/// allocate per node; with [`SearchOptions::warm_start`] it also remembers the last plan.
+///
+/// # Example
+/// ```
+/// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, Vector};
+/// use nmpc_tree::{PointPropagator, SearchOptions, TreeSearch, ValueFunction};
+///
+/// /// A 1-D integrator x' = x + u.
+/// struct Integrator;
+/// impl DeterministicTransition<1> for Integrator {
+///     type Input = f64;
+///     fn apply(&self, x: &Vector<1>, u: &f64) -> Vector<1> { x + Vector::<1>::new(*u) }
+/// }
+/// /// Stay close to x = 3.
+/// struct Target;
+/// impl ValueFunction<1> for Target {
+///     type Input = f64;
+///     fn stage_value(&self, _: usize, x: &Vector<1>, _: &f64) -> f64 { -(x[0] - 3.0).abs() }
+///     fn stage_upper_bound(&self, _: usize) -> f64 { 0.0 }
+///     fn terminal_value(&self, x: &Vector<1>) -> f64 { -(x[0] - 3.0).abs() }
+///     fn terminal_upper_bound(&self) -> f64 { 0.0 }
+/// }
+///
+/// let model = AdditiveNoise::new(Integrator, Matrix::<1>::identity() * 0.01)?;
+/// let mut propagator = PointPropagator::new(model);
+/// let mut search = TreeSearch::new(SearchOptions::new(3))?;
+/// let inputs = [-1.0, 0.0, 1.0];
+/// let plan = search.plan(&mut propagator, &Target, &inputs, &Vector::<1>::new(0.0))?;
+/// assert_eq!(plan.inputs, vec![2, 2, 2]); // +1 three times reaches 3
+/// assert!((plan.value - (-3.0 - 2.0 - 1.0)).abs() < 1e-12);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct TreeSearch<B> {
+    options: SearchOptions,
+    levels: Vec<Level<B>>,
+    root_edges: Vec<f64>,
+    previous: Option<Vec<usize>>,
+    scratch: Option<[B; 2]>,
+    #[cfg(feature = "parallel")]
+    subtree_levels: Vec<Vec<Level<B>>>,
+}
+
+impl<B: Clone> TreeSearch<B> {
+    /// A search with the given options.
+    ///
+    /// # Errors
+    /// [`Error::ZeroHorizon`] if `options.horizon == 0`.
+    pub fn new(options: SearchOptions) -> Result<Self> {
+        if options.horizon == 0 {
+            return Err(Error::ZeroHorizon);
+        }
+        Ok(Self {
+            options,
+            levels: Vec::new(),
+            root_edges: Vec::new(),
+            previous: None,
+            scratch: None,
+            #[cfg(feature = "parallel")]
+            subtree_levels: Vec::new(),
+        })
+    }
+
+    /// The options.
+    pub fn options(&self) -> SearchOptions {
+        self.options
+    }
+
+    /// Forgets the previous plan (call when a new closed-loop run starts).
+    pub fn reset(&mut self) {
+        self.previous = None;
+    }
+
+    /// The warm-start sequence the next search would use: the previous plan shifted by one
+    /// step with its last input repeated, if warm start is on and a previous plan exists.
+    pub fn shifted_previous_plan(&self) -> Option<Vec<usize>> {
+        if !self.options.warm_start {
+            return None;
+        }
+        let previous = self.previous.as_ref()?;
+        let last = *previous.last()?;
+        let mut shifted: Vec<usize> = previous.iter().skip(1).copied().collect();
+        shifted.push(last);
+        Some(shifted)
+    }
+
+    /// Finds the best input sequence for the belief `prior` (see the type's documentation).
+    ///
+    /// # Errors
+    /// [`Error::EmptyInputSet`]; the propagator's [`check_horizon`](Propagator::check_horizon),
+    /// [`root`](Propagator::root) and [`propagate`](Propagator::propagate) errors;
+    /// [`Error::NonFiniteValue`] / [`Error::UpperBoundViolated`] for a value function that
+    /// breaks its contract.
+    pub fn plan<const N: usize, P, V>(
+        &mut self,
+        propagator: &mut P,
+        value: &V,
+        inputs: &[P::Input],
+        prior: &P::Prior,
+    ) -> Result<Plan>
+    where
+        P: Propagator<N, Belief = B>,
+        V: ValueFunction<N, Input = P::Input>,
+    {
+        self.plan_observed(propagator, value, inputs, prior, &mut NoObserver)
+    }
+
+    /// [`plan`](Self::plan) reporting prunes and evaluated sequences to `observer`.
+    ///
+    /// # Errors
+    /// As [`plan`](Self::plan).
+    pub fn plan_observed<const N: usize, P, V, O>(
+        &mut self,
+        propagator: &mut P,
+        value: &V,
+        inputs: &[P::Input],
+        prior: &P::Prior,
+        observer: &mut O,
+    ) -> Result<Plan>
+    where
+        P: Propagator<N, Belief = B>,
+        V: ValueFunction<N, Input = P::Input>,
+        O: SearchObserver,
+    {
+        let horizon = self.options.horizon;
+        if inputs.is_empty() {
+            return Err(Error::EmptyInputSet);
+        }
+        propagator.check_horizon(horizon)?;
+        let bounds = Bounds::new(value, horizon)?;
+        let (root, report) = propagator.root(prior, horizon)?;
+        let warm = self.shifted_previous_plan().filter(|s| s.iter().all(|&u| u < inputs.len()));
+        prepare_levels(&mut self.levels, horizon, &root, inputs.len());
+        self.root_edges.resize(inputs.len(), 0.0);
+        let mut cx = Context {
+            propagator,
+            value,
+            inputs,
+            bounds: &bounds,
+            horizon,
+            observer,
+            stats: SearchStats { reductions: report.reductions, ..SearchStats::default() },
+            best_value: f64::NEG_INFINITY,
+            best_inputs: Vec::new(),
+            prefix: Vec::with_capacity(horizon),
+        };
+        if let Some(sequence) = warm {
+            let scratch = self.scratch.get_or_insert_with(|| [root.clone(), root.clone()]);
+            let v = cx.rollout(&root, &sequence, scratch)?;
+            cx.prefix.clone_from(&sequence);
+            cx.consider(v);
+            cx.prefix.clear();
+        }
+        edge_values(&*cx.propagator, value, &bounds, 0, &root, inputs, &mut self.root_edges)?;
+        cx.expand(&mut self.levels, 0, &root, &self.root_edges, 0.0)?;
+        let plan = Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats };
+        self.previous = Some(plan.inputs.clone());
+        Ok(plan)
+    }
+}
+
+/// Exhaustive reference search over all `|U|^H` sequences, with the same interface and the
+/// same numbers as [`TreeSearch`] (values summed in the same order, the same tie-break), for
+/// testing branch and bound. Exponential: small problems only.
+///
+/// # Errors
+/// As [`TreeSearch::plan`], plus [`Error::ZeroHorizon`].
+///
+/// ```
+/// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, Vector};
+/// use nmpc_tree::{brute_force, PointPropagator, SearchOptions, TreeSearch, ValueFunction};
+/// # struct Integrator;
+/// # impl DeterministicTransition<1> for Integrator {
+/// #     type Input = f64;
+/// #     fn apply(&self, x: &Vector<1>, u: &f64) -> Vector<1> { x + Vector::<1>::new(*u) }
+/// # }
+/// # struct Target;
+/// # impl ValueFunction<1> for Target {
+/// #     type Input = f64;
+/// #     fn stage_value(&self, _: usize, x: &Vector<1>, _: &f64) -> f64 { -(x[0] - 3.0).abs() }
+/// #     fn stage_upper_bound(&self, _: usize) -> f64 { 0.0 }
+/// #     fn terminal_value(&self, x: &Vector<1>) -> f64 { -(x[0] - 3.0).abs() }
+/// #     fn terminal_upper_bound(&self) -> f64 { 0.0 }
+/// # }
+/// let mut propagator = PointPropagator::new(AdditiveNoise::new(Integrator, Matrix::<1>::identity())?);
+/// let inputs = [-1.0, 0.0, 1.0];
+/// let x0 = Vector::<1>::new(0.0);
+/// let reference = brute_force(&mut propagator, &Target, &inputs, &x0, 4)?;
+/// let plan = TreeSearch::new(SearchOptions::new(4))?.plan(&mut propagator, &Target, &inputs, &x0)?;
+/// assert_eq!((plan.inputs, plan.value), (reference.inputs, reference.value));
+/// assert!(plan.stats.propagations < reference.stats.propagations);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn brute_force<const N: usize, P, V>(
+    propagator: &mut P,
+    value: &V,
+    inputs: &[P::Input],
+    prior: &P::Prior,
+    horizon: usize,
+) -> Result<Plan>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
+    brute_force_observed(propagator, value, inputs, prior, horizon, &mut NoObserver)
+}
+
+/// [`brute_force`] reporting every evaluated sequence to `observer`.
+///
+/// # Errors
+/// As [`brute_force`].
+pub fn brute_force_observed<const N: usize, P, V, O>(
+    propagator: &mut P,
+    value: &V,
+    inputs: &[P::Input],
+    prior: &P::Prior,
+    horizon: usize,
+    observer: &mut O,
+) -> Result<Plan>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+    O: SearchObserver,
+{
+    if horizon == 0 {
+        return Err(Error::ZeroHorizon);
+    }
+    if inputs.is_empty() {
+        return Err(Error::EmptyInputSet);
+    }
+    propagator.check_horizon(horizon)?;
+    let bounds = Bounds::new(value, horizon)?;
+    let (root, report) = propagator.root(prior, horizon)?;
+    let mut cx = Context {
+        propagator,
+        value,
+        inputs,
+        bounds: &bounds,
+        horizon,
+        observer,
+        stats: SearchStats { reductions: report.reductions, ..SearchStats::default() },
+        best_value: f64::NEG_INFINITY,
+        best_inputs: Vec::new(),
+        prefix: Vec::with_capacity(horizon),
+    };
+    enumerate(&mut cx, 0, &root, 0.0)?;
+    Ok(Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats })
+}
+
+/// Visits every sequence in lexicographic order (so a strict improvement rule keeps the
+/// lexicographically smallest among equal values, as `consider` does).
+fn enumerate<const N: usize, P, V, O>(
+    cx: &mut Context<'_, N, P, V, O>,
+    depth: usize,
+    belief: &P::Belief,
+    acc: f64,
+) -> Result<()>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+    O: SearchObserver,
+{
+    cx.stats.nodes_expanded += 1;
+    for u in 0..cx.inputs.len() {
+        let input = &cx.inputs[u];
+        let through = acc + stage_expectation(&*cx.propagator, cx.value, cx.bounds, depth, belief, input)?;
+        let mut child = belief.clone();
+        let report = cx.propagator.propagate(depth, belief, input, &mut child)?;
+        cx.stats.propagations += 1;
+        cx.stats.reductions += report.reductions;
+        cx.prefix.push(u);
+        if depth + 1 == cx.horizon {
+            let t = terminal_expectation(&*cx.propagator, cx.value, cx.bounds, depth + 1, &child)?;
+            cx.consider(through + t);
+        } else {
+            enumerate(cx, depth + 1, &child, through)?;
+        }
+        cx.prefix.pop();
+    }
+    Ok(())
+}
