@@ -150,7 +150,10 @@ pub(crate) fn noise_mixture<const W: usize>(
     count: usize,
 ) -> Result<DiracMixture<W>> {
     if count == 0 {
-        return Err(Error::InvalidParameter { name: "noise_components", reason: "must be at least 1".into() });
+        return Err(Error::InvalidParameter {
+            name: "noise_components",
+            reason: "must be at least 1".into(),
+        });
     }
     if count == 1 {
         return Ok(DiracMixture::point(*mean)?);
@@ -174,7 +177,10 @@ where
     pub fn new(model: M, reducer: R, schedule: ComponentSchedule, noise_components: usize) -> Result<Self> {
         let mean = model.noise_mean();
         if mean.iter().any(|v| !v.is_finite()) {
-            return Err(Error::InvalidParameter { name: "process noise", reason: "mean is not finite".into() });
+            return Err(Error::InvalidParameter {
+                name: "process noise",
+                reason: "mean is not finite".into(),
+            });
         }
         let noise = noise_mixture(&mean, &model.noise_covariance(), noise_components)?;
         let noise_mean = DiracMixture::point(mean)?;

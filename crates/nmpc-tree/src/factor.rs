@@ -15,7 +15,10 @@ use crate::{Error, Result};
 /// below zero (relative to the largest).
 pub(crate) fn covariance_factor<const D: usize>(cov: &Matrix<D>, what: &'static str) -> Result<Matrix<D>> {
     if cov.iter().any(|v| !v.is_finite()) {
-        return Err(Error::InvalidParameter { name: what, reason: "covariance has non-finite entries".into() });
+        return Err(Error::InvalidParameter {
+            name: what,
+            reason: "covariance has non-finite entries".into(),
+        });
     }
     let sym = (cov + cov.transpose()) * 0.5;
     if let Some(chol) = Cholesky::new(sym) {
@@ -26,7 +29,10 @@ pub(crate) fn covariance_factor<const D: usize>(cov: &Matrix<D>, what: &'static 
     let eigen = SymmetricEigen::new(DMatrix::from_column_slice(D, D, sym.as_slice()));
     let largest = eigen.eigenvalues.iter().fold(0.0_f64, |a, &b| a.max(b.abs()));
     if eigen.eigenvalues.iter().any(|&l| l < -1e-9 * largest.max(f64::MIN_POSITIVE)) {
-        return Err(Error::InvalidParameter { name: what, reason: "covariance is not positive semi-definite".into() });
+        return Err(Error::InvalidParameter {
+            name: what,
+            reason: "covariance is not positive semi-definite".into(),
+        });
     }
     let mut root = DMatrix::<f64>::zeros(D, D);
     for (k, &l) in eigen.eigenvalues.iter().enumerate() {
@@ -49,7 +55,8 @@ mod tests {
         let singular = v * v.transpose();
         let s = covariance_factor(&singular, "test").unwrap_or_else(|_| Matrix::<3>::zeros());
         assert!((s * s.transpose() - singular).norm() < 1e-9);
-        let zero = covariance_factor(&Matrix::<3>::zeros(), "test").unwrap_or_else(|_| Matrix::<3>::identity());
+        let zero =
+            covariance_factor(&Matrix::<3>::zeros(), "test").unwrap_or_else(|_| Matrix::<3>::identity());
         assert!(zero.norm() < 1e-300);
         assert!(covariance_factor(&(-Matrix::<3>::identity()), "test").is_err());
     }

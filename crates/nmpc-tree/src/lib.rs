@@ -14,14 +14,15 @@ mod propagator;
 mod search;
 mod value;
 
-pub use dirac_mixture::{Matrix, Vector};
 pub use dirac_mixture::DiracMixture;
+pub use dirac_mixture::{Matrix, Vector};
 pub use dm::{ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator};
 pub use error::{Error, Result};
 pub use gaussian::{Gaussian, GaussianBelief, GaussianPropagator};
 pub use point::PointPropagator;
 pub use propagator::{Propagator, StepReport};
 pub use search::{
-    NoObserver, Plan, SearchObserver, SearchOptions, SearchStats, TreeSearch, brute_force, brute_force_observed,
+    NoObserver, Plan, SearchObserver, SearchOptions, SearchStats, TreeSearch, brute_force,
+    brute_force_observed,
 };
 pub use value::ValueFunction;

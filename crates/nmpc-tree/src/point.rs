@@ -43,11 +43,7 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> PointPropagator<M
 }
 
 pub(crate) fn check_finite<const N: usize>(x: &Vector<N>, what: &'static str) -> Result<()> {
-    if x.iter().all(|v| v.is_finite()) {
-        Ok(())
-    } else {
-        Err(Error::NonFiniteState { what })
-    }
+    if x.iter().all(|v| v.is_finite()) { Ok(()) } else { Err(Error::NonFiniteState { what }) }
 }
 
 impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for PointPropagator<M, N, W> {

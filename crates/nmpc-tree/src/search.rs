@@ -39,6 +39,7 @@ pub struct SearchStats {
 }
 
 impl SearchStats {
+    #[cfg(feature = "parallel")]
     fn add(&mut self, other: &SearchStats) {
         self.nodes_expanded += other.nodes_expanded;
         self.nodes_pruned += other.nodes_pruned;
@@ -216,7 +217,13 @@ struct Level<B> {
 
 impl<B: Clone> Level<B> {
     fn new() -> Self {
-        Self { children: Vec::new(), child_edges: Vec::new(), look_ahead: Vec::new(), keys: Vec::new(), order: Vec::new() }
+        Self {
+            children: Vec::new(),
+            child_edges: Vec::new(),
+            look_ahead: Vec::new(),
+            keys: Vec::new(),
+            order: Vec::new(),
+        }
     }
 
     fn prepare(&mut self, template: &B, inputs: usize) {
@@ -273,6 +280,20 @@ where
         if better {
             self.best_value = value;
             self.best_inputs.clone_from(&self.prefix);
+        }
+    }
+
+    /// Offers a sequence found elsewhere (a parallel subtree) as the incumbent.
+    #[cfg(feature = "parallel")]
+    fn offer(&mut self, value: f64, sequence: Vec<usize>) {
+        let better = match value.total_cmp(&self.best_value) {
+            Ordering::Greater => true,
+            Ordering::Equal => sequence < self.best_inputs,
+            Ordering::Less => false,
+        };
+        if better {
+            self.best_value = value;
+            self.best_inputs = sequence;
         }
     }
 
@@ -404,7 +425,8 @@ where
             self.stats.reductions += report.reductions;
             scratch.swap(0, 1);
         }
-        Ok(acc + terminal_expectation(&*self.propagator, self.value, self.bounds, sequence.len(), &scratch[0])?)
+        Ok(acc
+            + terminal_expectation(&*self.propagator, self.value, self.bounds, sequence.len(), &scratch[0])?)
     }
 }
 
@@ -700,4 +722,141 @@ where
         cx.prefix.pop();
     }
     Ok(())
+}
+
+#[cfg(feature = "parallel")]
+impl<B: Clone + Send + Sync> TreeSearch<B> {
+    /// [`plan`](Self::plan) with the subtrees below the root searched in parallel (rayon).
+    ///
+    /// The root's children are generated and ordered as in the sequential search; each
+    /// subtree is then searched by its own clone of the propagator and its own workspace,
+    /// starting from the same incumbent (the warm start, if any). The plan and its value are
+    /// identical to the sequential search's (both are the unique optimum under the
+    /// tie-break); the statistics are deterministic too but differ from the sequential ones,
+    /// since subtrees do not share incumbents found concurrently.
+    ///
+    /// # Errors
+    /// As [`plan`](Self::plan).
+    ///
+    /// ```
+    /// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, Vector};
+    /// use nmpc_tree::{PointPropagator, SearchOptions, TreeSearch, ValueFunction};
+    /// # #[derive(Clone)]
+    /// # struct Integrator;
+    /// # impl DeterministicTransition<1> for Integrator {
+    /// #     type Input = f64;
+    /// #     fn apply(&self, x: &Vector<1>, u: &f64) -> Vector<1> { x + Vector::<1>::new(*u) }
+    /// # }
+    /// # struct Target;
+    /// # impl ValueFunction<1> for Target {
+    /// #     type Input = f64;
+    /// #     fn stage_value(&self, _: usize, x: &Vector<1>, _: &f64) -> f64 { -(x[0] - 3.0).abs() }
+    /// #     fn stage_upper_bound(&self, _: usize) -> f64 { 0.0 }
+    /// #     fn terminal_value(&self, x: &Vector<1>) -> f64 { -(x[0] - 3.0).abs() }
+    /// #     fn terminal_upper_bound(&self) -> f64 { 0.0 }
+    /// # }
+    /// let mut propagator = PointPropagator::new(AdditiveNoise::new(Integrator, Matrix::<1>::identity())?);
+    /// let x0 = Vector::<1>::new(0.0);
+    /// let inputs = [-1.0, 0.0, 1.0];
+    /// let options = SearchOptions { horizon: 5, warm_start: false };
+    /// let sequential = TreeSearch::new(options)?.plan(&mut propagator, &Target, &inputs, &x0)?;
+    /// let parallel = TreeSearch::new(options)?.plan_parallel(&mut propagator, &Target, &inputs, &x0)?;
+    /// assert_eq!((sequential.inputs, sequential.value), (parallel.inputs, parallel.value));
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn plan_parallel<const N: usize, P, V>(
+        &mut self,
+        propagator: &mut P,
+        value: &V,
+        inputs: &[P::Input],
+        prior: &P::Prior,
+    ) -> Result<Plan>
+    where
+        P: Propagator<N, Belief = B> + Clone + Send,
+        P::Input: Sync,
+        V: ValueFunction<N, Input = P::Input> + Sync,
+    {
+        use rayon::prelude::*;
+
+        let horizon = self.options.horizon;
+        if inputs.is_empty() {
+            return Err(Error::EmptyInputSet);
+        }
+        propagator.check_horizon(horizon)?;
+        let bounds = Bounds::new(value, horizon)?;
+        let (root, report) = propagator.root(prior, horizon)?;
+        let warm = self.shifted_previous_plan().filter(|s| s.iter().all(|&u| u < inputs.len()));
+        prepare_levels(&mut self.levels, horizon, &root, inputs.len());
+        self.root_edges.resize(inputs.len(), 0.0);
+        let mut observer = NoObserver;
+        let mut cx = Context {
+            propagator,
+            value,
+            inputs,
+            bounds: &bounds,
+            horizon,
+            observer: &mut observer,
+            stats: SearchStats { reductions: report.reductions, ..SearchStats::default() },
+            best_value: f64::NEG_INFINITY,
+            best_inputs: Vec::new(),
+            prefix: Vec::with_capacity(horizon),
+        };
+        if let Some(sequence) = warm {
+            let scratch = self.scratch.get_or_insert_with(|| [root.clone(), root.clone()]);
+            let v = cx.rollout(&root, &sequence, scratch)?;
+            cx.prefix.clone_from(&sequence);
+            cx.consider(v);
+            cx.prefix.clear();
+        }
+        edge_values(&*cx.propagator, value, &bounds, 0, &root, inputs, &mut self.root_edges)?;
+        let Some((root_level, _)) = self.levels.split_first_mut() else {
+            return Err(Error::InvalidParameter { name: "workspace", reason: "too few levels".into() });
+        };
+        cx.generate(root_level, 0, &root, &self.root_edges, 0.0)?;
+        let root_level: &Level<B> = root_level;
+        let order = root_level.order.clone();
+        let count = inputs.len();
+        self.subtree_levels.truncate(order.len());
+        while self.subtree_levels.len() < order.len() {
+            self.subtree_levels.push(Vec::new());
+        }
+        for levels in &mut self.subtree_levels {
+            prepare_levels(levels, horizon - 1, &root, count);
+        }
+        let mut propagators: Vec<P> = order.iter().map(|_| cx.propagator.clone()).collect();
+        let incumbent_value = cx.best_value;
+        let incumbent_inputs = cx.best_inputs.clone();
+        let root_edges = &self.root_edges;
+        let results: Vec<Result<(f64, Vec<usize>, SearchStats)>> = self
+            .subtree_levels
+            .par_iter_mut()
+            .zip(propagators.par_iter_mut())
+            .zip(order.par_iter())
+            .map(|((levels, subtree_propagator), &u)| {
+                let mut no_observer = NoObserver;
+                let mut sub = Context {
+                    propagator: subtree_propagator,
+                    value,
+                    inputs,
+                    bounds: &bounds,
+                    horizon,
+                    observer: &mut no_observer,
+                    stats: SearchStats::default(),
+                    best_value: incumbent_value,
+                    best_inputs: incumbent_inputs.clone(),
+                    prefix: Vec::with_capacity(horizon),
+                };
+                sub.descend_child(root_level, levels, 0, root_edges, 0.0, u, count)?;
+                Ok((sub.best_value, sub.best_inputs, sub.stats))
+            })
+            .collect();
+        for result in results {
+            let (v, sequence, stats) = result?;
+            cx.stats.add(&stats);
+            cx.offer(v, sequence);
+        }
+        let plan = Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats };
+        self.previous = Some(plan.inputs.clone());
+        Ok(plan)
+    }
 }

@@ -6,8 +6,8 @@ mod common;
 
 use common::{Recorder, SlippyUnicycle, SortingReducer, ToyValue, inputs, model, prior_mixture};
 use nmpc_tree::{
-    ComponentSchedule, DiracMixture, DiracMixturePropagator, Error, Gaussian, GaussianPropagator, Matrix, Plan,
-    PointPropagator, Propagator, SearchOptions, TreeSearch, ValueFunction, Vector, brute_force,
+    ComponentSchedule, DiracMixture, DiracMixturePropagator, Error, Gaussian, GaussianPropagator, Matrix,
+    Plan, PointPropagator, Propagator, SearchOptions, TreeSearch, ValueFunction, Vector, brute_force,
     brute_force_observed,
 };
 use proptest::prelude::*;
@@ -332,4 +332,42 @@ fn plan_value_is_the_expected_objective_of_its_sequence() {
     }
     total += belief.expectation(|x| v.terminal_value(x));
     assert!((total - plan.value).abs() < 1e-12, "{total} vs {}", plan.value);
+}
+
+#[cfg(feature = "parallel")]
+#[test]
+fn parallel_search_equals_sequential_for_each_propagator() {
+    let v = toy_value([1.0, 0.15], 0.35, 0.01);
+    let u = inputs(3, 0.4, 0.35);
+    for warm_start in [false, true] {
+        let options = SearchOptions { horizon: 6, warm_start };
+        let prior = prior_mixture([0.0, 0.0, 0.0], 0.15, 30);
+        let mut dm = DiracMixturePropagator::new(
+            model([0.04, 0.04, 0.02]),
+            SortingReducer::default(),
+            ComponentSchedule::new(vec![10, 8, 5, 1, 1, 1]).unwrap(),
+            3,
+        )
+        .unwrap();
+        let mut seq = TreeSearch::new(options).unwrap();
+        let mut par = TreeSearch::new(options).unwrap();
+        for _ in 0..2 {
+            let a = seq.plan(&mut dm, &v, &u, &prior).unwrap();
+            let mut twin = par.clone();
+            let b = par.plan_parallel(&mut dm, &v, &u, &prior).unwrap();
+            let c = twin.plan_parallel(&mut dm.clone(), &v, &u, &prior).unwrap();
+            assert_eq!((a.inputs.clone(), a.value.to_bits()), (b.inputs.clone(), b.value.to_bits()));
+            assert_eq!(b, c, "parallel statistics are deterministic too");
+        }
+        let g0 = Gaussian::new(Vector::<3>::zeros(), Matrix::<3>::identity() * 0.01).unwrap();
+        let mut ekf = GaussianPropagator::new(model([0.04, 0.04, 0.02]), 50, 3).unwrap();
+        let a = TreeSearch::new(options).unwrap().plan(&mut ekf, &v, &u, &g0).unwrap();
+        let b = TreeSearch::new(options).unwrap().plan_parallel(&mut ekf, &v, &u, &g0).unwrap();
+        assert_eq!((a.inputs, a.value.to_bits()), (b.inputs, b.value.to_bits()));
+        let mut point = PointPropagator::new(model([0.0; 3]));
+        let x0 = Vector::<3>::zeros();
+        let a = TreeSearch::new(options).unwrap().plan(&mut point, &v, &u, &x0).unwrap();
+        let b = TreeSearch::new(options).unwrap().plan_parallel(&mut point, &v, &u, &x0).unwrap();
+        assert_eq!((a.inputs, a.value.to_bits()), (b.inputs, b.value.to_bits()));
+    }
 }

@@ -113,14 +113,16 @@ impl<const D: usize> Reduce<D> for SortingReducer {
             return Ok(Reduction { mixture: DiracMixture::point(mean)?, report });
         }
         let cov = input.covariance();
-        let eigen = cov.symmetric_eigen();
-        let mut axis_index = 0;
-        for k in 1..D {
-            if eigen.eigenvalues[k] > eigen.eigenvalues[axis_index] {
-                axis_index = k;
+        // Principal axis by power iteration (deterministic start).
+        let mut axis = Vector::<D>::from_fn(|i, _| 1.0 + i as f64 * 0.1).normalize();
+        for _ in 0..60 {
+            let next = cov * axis;
+            let norm = next.norm();
+            if norm <= 1e-300 {
+                break;
             }
+            axis = next / norm;
         }
-        let axis = eigen.eigenvectors.column(axis_index).into_owned();
         let mut order: Vec<usize> = (0..input.len()).collect();
         let key: Vec<f64> = input.points().iter().map(|p| (p - mean).dot(&axis)).collect();
         order.sort_by(|&a, &b| key[a].total_cmp(&key[b]).then(a.cmp(&b)));
@@ -145,7 +147,11 @@ impl<const D: usize> Reduce<D> for SortingReducer {
         Ok(Reduction { mixture: DiracMixture::uniform(points)?, report })
     }
 
-    fn reduce_from(&mut self, input: &DiracMixture<D>, init: &DiracMixture<D>) -> dm_reduce::Result<Reduction<D>> {
+    fn reduce_from(
+        &mut self,
+        input: &DiracMixture<D>,
+        init: &DiracMixture<D>,
+    ) -> dm_reduce::Result<Reduction<D>> {
         self.reduce(input, init.len())
     }
 }
