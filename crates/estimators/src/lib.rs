@@ -2,40 +2,80 @@
 //! an extended Kalman filter.
 //!
 //! * [`TransitionModel`] / [`MeasurementModel`] describe the system (the extension point, like
-//!   rand's `Distribution`): `x' = a(x, u, w)` with Gaussian process noise `w`, and
-//!   `z = h(x) + v` with Gaussian measurement noise `v`. Jacobians default to central finite
-//!   differences; [`AdditiveNoise`] covers `x' = f(x, u) + w`.
+//!   rand's `Distribution`): `x' = a(x, u, w)` with Gaussian process noise `w` (additive or
+//!   not), and `z = h(x) + v` with Gaussian measurement noise `v` of run-time dimension.
+//!   Jacobians default to central finite differences; [`AdditiveNoise`] wraps a
+//!   [`DeterministicTransition`] `f` into `x' = f(x, u) + w`.
+//! * [`ParticleFilter`]: log-weights, log-sum-exp normalisation, effective sample size,
+//!   systematic / stratified / multinomial / residual [`Resampling`], resampling every step
+//!   (SIR) or below an ESS threshold ([`ResamplePolicy`]), documented recovery from total
+//!   weight collapse ([`UpdateReport::collapsed`]); the belief is a [`DiracMixture`].
+//! * [`ExtendedKalmanFilter`]: Joseph-form update, exactly symmetric covariance, a typed error
+//!   for a non-positive-definite innovation covariance, and the innovation with its covariance
+//!   in every [`EkfUpdateReport`] for gating.
+//! * [`Estimator`]: the interface both filters share (predict, update, mean, covariance).
 //!
 //! # Quick start
 //! ```
-//! use estimators::{MeasurementModel, MeasurementNoise, TransitionModel, Vector, Matrix};
+//! use estimators::{AdditiveNoise, DeterministicTransition, ExtendedKalmanFilter, MeasurementModel};
+//! use estimators::{MeasurementNoise, ParticleFilter, ParticleFilterOptions, Vector, Matrix};
 //! use estimators::nalgebra::DVector;
+//! use rand::SeedableRng;
 //!
-//! /// A 1-D random walk driven by the input, observed directly.
-//! struct Walk;
-//! impl TransitionModel<1, 1> for Walk {
-//!     type Input = f64;
-//!     fn transition(&self, x: &Vector<1>, u: &f64, w: &Vector<1>) -> Vector<1> {
-//!         x + Vector::<1>::new(*u) + w
+//! /// A unicycle: state (x, y, heading), input (step length, turn).
+//! struct Unicycle;
+//! impl DeterministicTransition<3> for Unicycle {
+//!     type Input = (f64, f64);
+//!     fn apply(&self, x: &Vector<3>, u: &(f64, f64)) -> Vector<3> {
+//!         let phi = x[2] + u.1;
+//!         Vector::<3>::new(x[0] + u.0 * phi.cos(), x[1] + u.0 * phi.sin(), phi)
 //!     }
-//!     fn noise_covariance(&self) -> Matrix<1> { Matrix::<1>::new(0.1) }
-//! }
-//! struct Direct;
-//! impl MeasurementModel<1> for Direct {
-//!     fn measurement_dim(&self) -> usize { 1 }
-//!     fn measure_into(&self, x: &Vector<1>, out: &mut DVector<f64>) { out[0] = x[0]; }
-//!     fn noise(&self) -> MeasurementNoise { MeasurementNoise::Diagonal(DVector::from_vec(vec![0.5])) }
 //! }
 //!
-//! let x = Walk.transition(&Vector::<1>::new(0.0), &1.0, &Walk.noise_mean());
-//! assert!(Direct.log_likelihood(&x, &DVector::from_vec(vec![1.0]))? > Direct.log_likelihood(&x, &DVector::from_vec(vec![2.0]))?);
+//! /// Ranges to landmarks; the number of landmarks is only known at run time.
+//! struct Ranges { landmarks: Vec<Vector<2>> }
+//! impl MeasurementModel<3> for Ranges {
+//!     fn measurement_dim(&self) -> usize { self.landmarks.len() }
+//!     fn measure_into(&self, x: &Vector<3>, out: &mut DVector<f64>) {
+//!         for (o, l) in out.iter_mut().zip(&self.landmarks) {
+//!             *o = (x.fixed_rows::<2>(0) - l).norm();
+//!         }
+//!     }
+//!     fn noise(&self) -> MeasurementNoise {
+//!         MeasurementNoise::Diagonal(DVector::from_element(self.landmarks.len(), 0.05))
+//!     }
+//! }
+//!
+//! let q = Matrix::<3>::from_diagonal(&Vector::<3>::new(1e-3, 1e-3, 1e-4));
+//! let model = AdditiveNoise::new(Unicycle, q)?;
+//! let sensor = Ranges { landmarks: vec![Vector::<2>::new(0.0, 0.0), Vector::<2>::new(5.0, 0.0),
+//!                                       Vector::<2>::new(0.0, 5.0), Vector::<2>::new(5.0, 5.0)] };
+//! let (x0, p0) = (Vector::<3>::new(1.0, 1.0, 0.0), Matrix::<3>::identity() * 0.01);
+//!
+//! // The caller owns the random stream: same seed, same estimates.
+//! let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+//! let mut pf = ParticleFilter::from_gaussian(x0, p0, 500, ParticleFilterOptions::default(), &mut rng)?;
+//! let mut ekf = ExtendedKalmanFilter::new(x0, p0)?;
+//!
+//! let u = (0.5, 0.1);
+//! let z = sensor.measure(&Vector::<3>::new(1.5, 1.05, 0.1)); // a measurement from the robot
+//! pf.predict(&model, &u, &mut rng)?;
+//! let pf_report = pf.update(&sensor, &z, &mut rng)?;
+//! ekf.predict(&model, &u)?;
+//! let ekf_report = ekf.update(&sensor, &z)?;
+//!
+//! assert!(pf_report.resampled && !pf_report.collapsed);
+//! assert!(ekf_report.normalized_innovation_squared.is_finite());
+//! assert!((pf.mean() - ekf.mean()).fixed_rows::<2>(0).norm() < 0.05);
+//! let belief = pf.belief(); // a DiracMixture<3> with 500 components
+//! assert_eq!(belief.len(), 500);
 //! # Ok::<(), estimators::Error>(())
 //! ```
 //!
 //! # Reproducibility
 //! Nothing in this crate owns a random number generator: every randomised operation takes
 //! `&mut R where R: rand::Rng + ?Sized` from the caller, so the same seeded generator gives
-//! the same results.
+//! the same results, bit for bit.
 #![deny(missing_docs)]
 
 mod ekf;
