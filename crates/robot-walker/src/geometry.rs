@@ -1,0 +1,331 @@
+//! World geometry: simple polygons (non-convex allowed), a world of obstacles with point and
+//! motion-segment queries, and the reference path with distance, direction and progress.
+//!
+//! Obstacles are triangulated (ear clipping) into one parry2d [`TriMesh`]; its bounding volume
+//! hierarchy makes point and segment queries logarithmic in the number of triangles, so maps with
+//! many obstacles stay fast. Nothing of parry leaks out of this module: callers see [`Point`]s
+//! (nalgebra) and our own types.
+
+use crate::error::GeometryError;
+use parry2d_f64::math::Vector as GlamVector;
+use parry2d_f64::query::{PointQuery, Ray, RayCast};
+use parry2d_f64::shape::{CompositeShapeRef, TriMesh};
+
+/// A point of the plane, in millimetres.
+pub type Point = nalgebra::Vector2<f64>;
+
+/// Twice the signed area of the triangle `(a, b, c)`: positive when counter-clockwise.
+fn cross(a: Point, b: Point, c: Point) -> f64 {
+    (b.x - a.x) * (c.y - a.y) - (b.y - a.y) * (c.x - a.x)
+}
+
+/// Whether `p` lies on the closed segment `[a, b]`, given that the three are collinear.
+fn on_collinear_segment(a: Point, b: Point, p: Point) -> bool {
+    p.x >= a.x.min(b.x) && p.x <= a.x.max(b.x) && p.y >= a.y.min(b.y) && p.y <= a.y.max(b.y)
+}
+
+/// Whether the closed segments `[a, b]` and `[c, d]` share at least one point (exact predicates
+/// on the given coordinates, so touching counts).
+pub(crate) fn segments_intersect(a: Point, b: Point, c: Point, d: Point) -> bool {
+    let d1 = cross(c, d, a);
+    let d2 = cross(c, d, b);
+    let d3 = cross(a, b, c);
+    let d4 = cross(a, b, d);
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    {
+        return true;
+    }
+    (d1 == 0.0 && on_collinear_segment(c, d, a))
+        || (d2 == 0.0 && on_collinear_segment(c, d, b))
+        || (d3 == 0.0 && on_collinear_segment(a, b, c))
+        || (d4 == 0.0 && on_collinear_segment(a, b, d))
+}
+
+/// A simple polygon (edges meet only at shared vertices of neighbouring edges), stored
+/// counter-clockwise. Non-convex shapes are fine.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Polygon {
+    vertices: Vec<Point>,
+}
+
+impl Polygon {
+    /// Validates a polygon given by its vertices in order (either orientation; the closing edge
+    /// from the last vertex back to the first is implied).
+    ///
+    /// # Errors
+    /// [`GeometryError::TooFewVertices`], [`GeometryError::NonFinite`],
+    /// [`GeometryError::RepeatedVertex`], [`GeometryError::ZeroArea`] or
+    /// [`GeometryError::SelfIntersecting`].
+    ///
+    /// ```
+    /// use robot_walker::geometry::{Point, Polygon};
+    /// let square = Polygon::new(vec![
+    ///     Point::new(0.0, 0.0), Point::new(0.0, 10.0), Point::new(10.0, 10.0), Point::new(10.0, 0.0),
+    /// ])?;
+    /// assert_eq!(square.area(), 100.0); // clockwise input is re-oriented
+    /// assert!(square.contains(Point::new(5.0, 5.0)));
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
+    pub fn new(mut vertices: Vec<Point>) -> Result<Self, GeometryError> {
+        let n = vertices.len();
+        if n < 3 {
+            return Err(GeometryError::TooFewVertices { count: n });
+        }
+        if let Some(index) = vertices.iter().position(|p| !(p.x.is_finite() && p.y.is_finite())) {
+            return Err(GeometryError::NonFinite { index });
+        }
+        for i in 0..n {
+            for j in (i + 1)..n {
+                if vertices[i] == vertices[j] {
+                    return Err(GeometryError::RepeatedVertex { first: i, second: j });
+                }
+            }
+        }
+        let doubled_area: f64 = (0..n)
+            .map(|i| {
+                let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+                a.x * b.y - b.x * a.y
+            })
+            .sum();
+        // Relative to the bounding box, so a sliver of a large polygon is caught as well.
+        let (lo, hi) = bounding_box(&vertices);
+        let box_area = (hi.x - lo.x) * (hi.y - lo.y);
+        if doubled_area.abs() <= 1e-12 * box_area.max(f64::MIN_POSITIVE) || box_area <= 0.0 {
+            return Err(GeometryError::ZeroArea);
+        }
+        // Every pair of edges that are not neighbours must be disjoint; neighbours share exactly
+        // their common vertex (a fold-back onto the previous edge is also a self-intersection).
+        for i in 0..n {
+            let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+            for j in (i + 1)..n {
+                let (c, d) = (vertices[j], vertices[(j + 1) % n]);
+                let neighbours = j == i + 1 || (i == 0 && j == n - 1);
+                let bad = if neighbours {
+                    // Shared vertex is b == c (j == i+1) or a == d (closing edge); they overlap
+                    // beyond it only if collinear and folding back.
+                    let (shared, p, q) = if j == i + 1 { (b, a, d) } else { (a, b, c) };
+                    cross(p, shared, q) == 0.0 && (p - shared).dot(&(q - shared)) > 0.0
+                } else {
+                    segments_intersect(a, b, c, d)
+                };
+                if bad {
+                    return Err(GeometryError::SelfIntersecting { first_edge: i, second_edge: j });
+                }
+            }
+        }
+        if doubled_area < 0.0 {
+            vertices.reverse();
+        }
+        Ok(Self { vertices })
+    }
+
+    /// The vertices, counter-clockwise.
+    pub fn vertices(&self) -> &[Point] {
+        &self.vertices
+    }
+
+    /// The enclosed area (mm^2).
+    pub fn area(&self) -> f64 {
+        let n = self.vertices.len();
+        0.5 * (0..n)
+            .map(|i| {
+                let (a, b) = (self.vertices[i], self.vertices[(i + 1) % n]);
+                a.x * b.y - b.x * a.y
+            })
+            .sum::<f64>()
+    }
+
+    /// Point-in-polygon by the crossing rule, directly on the vertices (O(n)); the world uses the
+    /// triangulation and its BVH instead, this is the independent reference.
+    pub fn contains(&self, p: Point) -> bool {
+        let n = self.vertices.len();
+        let mut inside = false;
+        for i in 0..n {
+            let (a, b) = (self.vertices[i], self.vertices[(i + 1) % n]);
+            if (a.y > p.y) != (b.y > p.y) {
+                let x_cross = a.x + (p.y - a.y) * (b.x - a.x) / (b.y - a.y);
+                if p.x < x_cross {
+                    inside = !inside;
+                }
+            }
+        }
+        inside
+    }
+
+    /// The vertices with exactly collinear middle vertices dropped (they cannot be ear tips).
+    fn without_collinear_vertices(&self) -> Vec<Point> {
+        let n = self.vertices.len();
+        (0..n)
+            .filter(|&i| {
+                let prev = self.vertices[(i + n - 1) % n];
+                let next = self.vertices[(i + 1) % n];
+                cross(prev, self.vertices[i], next) != 0.0
+            })
+            .map(|i| self.vertices[i])
+            .collect()
+    }
+}
+
+fn bounding_box(points: &[Point]) -> (Point, Point) {
+    let mut lo = Point::new(f64::INFINITY, f64::INFINITY);
+    let mut hi = Point::new(f64::NEG_INFINITY, f64::NEG_INFINITY);
+    for p in points {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    (lo, hi)
+}
+
+fn to_glam(p: Point) -> GlamVector {
+    GlamVector::new(p.x, p.y)
+}
+
+/// Where a motion segment first meets an obstacle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentHit {
+    /// Index of the obstacle hit.
+    pub obstacle: usize,
+    /// Fraction of the segment travelled before the contact, in `[0, 1]` (0: starts inside).
+    pub fraction: f64,
+}
+
+/// The obstacles of a scenario, with fast point and motion-segment queries.
+#[derive(Clone)]
+pub struct World {
+    obstacles: Vec<Polygon>,
+    /// All obstacles' triangles in one mesh (with its BVH); `None` when there are no obstacles.
+    mesh: Option<TriMesh>,
+    /// Obstacle index of each mesh triangle.
+    triangle_owner: Vec<usize>,
+}
+
+impl std::fmt::Debug for World {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("World")
+            .field("obstacles", &self.obstacles)
+            .field("triangles", &self.triangle_owner.len())
+            .finish()
+    }
+}
+
+impl World {
+    /// Triangulates the obstacles and builds the acceleration structure.
+    ///
+    /// # Errors
+    /// [`GeometryError::Triangulation`] if ear clipping fails on a polygon (validated simple
+    /// polygons always triangulate; this guards against numerically extreme inputs).
+    ///
+    /// ```
+    /// use robot_walker::geometry::{Point, Polygon, World};
+    /// let wall = Polygon::new(vec![
+    ///     Point::new(100.0, -50.0), Point::new(101.0, -50.0), Point::new(101.0, 50.0), Point::new(100.0, 50.0),
+    /// ])?;
+    /// let world = World::new(vec![wall])?;
+    /// // A 60 mm step across the 1 mm wall is caught although both end points are free.
+    /// assert!(world.segment_hit(Point::new(70.0, 0.0), Point::new(130.0, 0.0)).is_some());
+    /// assert!(world.obstacle_at(Point::new(70.0, 0.0)).is_none());
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
+    pub fn new(obstacles: Vec<Polygon>) -> Result<Self, GeometryError> {
+        let mut vertices = Vec::new();
+        let mut indices: Vec<[u32; 3]> = Vec::new();
+        let mut triangle_owner = Vec::new();
+        for (index, polygon) in obstacles.iter().enumerate() {
+            let outline = polygon.without_collinear_vertices();
+            let single =
+                TriMesh::from_polygon(outline.iter().copied().map(to_glam).collect())
+                    .ok_or(GeometryError::Triangulation { obstacle: index })?;
+            let offset = u32::try_from(vertices.len()).map_err(|_| GeometryError::TooLarge)?;
+            vertices.extend_from_slice(single.vertices());
+            for tri in single.indices() {
+                indices.push([tri[0] + offset, tri[1] + offset, tri[2] + offset]);
+                triangle_owner.push(index);
+            }
+        }
+        let mesh = if indices.is_empty() {
+            None
+        } else {
+            Some(TriMesh::new(vertices, indices).map_err(|_| GeometryError::Triangulation { obstacle: 0 })?)
+        };
+        Ok(Self { obstacles, mesh, triangle_owner })
+    }
+
+    /// The obstacles, as given (counter-clockwise).
+    pub fn obstacles(&self) -> &[Polygon] {
+        &self.obstacles
+    }
+
+    /// Number of triangles of the triangulation (for diagnostics).
+    pub fn triangle_count(&self) -> usize {
+        self.triangle_owner.len()
+    }
+
+    /// The obstacle containing `p` (boundary counts as inside), if any.
+    ///
+    /// ```
+    /// use robot_walker::geometry::{Point, Polygon, World};
+    /// let block = Polygon::new(vec![Point::new(0.0, 0.0), Point::new(10.0, 0.0), Point::new(0.0, 10.0)])?;
+    /// let world = World::new(vec![block])?;
+    /// assert_eq!(world.obstacle_at(Point::new(1.0, 1.0)), Some(0));
+    /// assert_eq!(world.obstacle_at(Point::new(9.0, 9.0)), None);
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
+    pub fn obstacle_at(&self, p: Point) -> Option<usize> {
+        let mesh = self.mesh.as_ref()?;
+        if !(p.x.is_finite() && p.y.is_finite()) {
+            return None;
+        }
+        let triangle = CompositeShapeRef(mesh).contains_local_point(to_glam(p))?;
+        self.triangle_owner.get(usize::try_from(triangle).ok()?).copied()
+    }
+
+    /// Whether `p` is inside (or on the boundary of) any obstacle.
+    pub fn is_in_obstacle(&self, p: Point) -> bool {
+        match &self.mesh {
+            Some(mesh) if p.x.is_finite() && p.y.is_finite() => mesh.contains_local_point(to_glam(p)),
+            _ => false,
+        }
+    }
+
+    /// The first contact of the straight motion from `from` to `to` with an obstacle, if any.
+    /// The whole segment is tested (not only its end point), so a step cannot tunnel through a
+    /// wall thinner than the step.
+    ///
+    /// ```
+    /// use robot_walker::geometry::{Point, Polygon, World};
+    /// let block = Polygon::new(vec![
+    ///     Point::new(10.0, -5.0), Point::new(20.0, -5.0), Point::new(20.0, 5.0), Point::new(10.0, 5.0),
+    /// ])?;
+    /// let world = World::new(vec![block])?;
+    /// let hit = world.segment_hit(Point::new(0.0, 0.0), Point::new(40.0, 0.0)).unwrap();
+    /// assert_eq!(hit.obstacle, 0);
+    /// assert!((hit.fraction - 0.25).abs() < 1e-9);
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
+    pub fn segment_hit(&self, from: Point, to: Point) -> Option<SegmentHit> {
+        let mesh = self.mesh.as_ref()?;
+        if let Some(obstacle) = self.obstacle_at(from) {
+            return Some(SegmentHit { obstacle, fraction: 0.0 });
+        }
+        let direction = to - from;
+        if direction.norm_squared() > 0.0 {
+            let ray = Ray::new(to_glam(from), to_glam(direction));
+            if let Some(hit) = mesh.cast_local_ray_and_get_normal(&ray, 1.0, true) {
+                let triangle = usize::try_from(hit.subshape).ok();
+                let fraction = hit.time_of_impact.clamp(0.0, 1.0);
+                let obstacle = triangle
+                    .and_then(|t| self.triangle_owner.get(t).copied())
+                    .or_else(|| self.obstacle_at(from + direction * fraction))
+                    .unwrap_or(0);
+                return Some(SegmentHit { obstacle, fraction });
+            }
+        }
+        // The ray cast excludes a contact exactly at its end; the end point test covers it.
+        self.obstacle_at(to).map(|obstacle| SegmentHit { obstacle, fraction: 1.0 })
+    }
+
+    /// Whether the straight motion from `from` to `to` touches any obstacle.
+    pub fn segment_collides(&self, from: Point, to: Point) -> bool {
+        self.segment_hit(from, to).is_some()
+    }
+}

@@ -1,0 +1,657 @@
+//! Scenario files: TOML -> [`ScenarioConfig`] (serde, unknown keys rejected) ->
+//! [`ScenarioConfig::validate`] -> [`Scenario`], the validated type everything else takes.
+//!
+//! Angles are in degrees in the file and in radians inside; lengths are millimetres throughout.
+//! Every section but `name`, `start`, `path` and `landmarks` is optional and defaults to the
+//! paper's values. The format, key by key:
+//!
+//! ```toml
+//! name = "example"
+//! description = "free text"          # optional
+//! particles = 500                    # particle-filter size (default 500)
+//!
+//! [start]
+//! position_mm = [0.0, 0.0]
+//! heading_deg = 0.0
+//!
+//! [initial_belief]                   # optional; mean defaults to the start pose
+//! position_std_mm = [3.5, 3.5]       # default: one step of process noise
+//! heading_std_deg = 1.0
+//! # position_mm = [..], heading_deg = .. override the mean
+//!
+//! [path]
+//! points_mm = [[0.0, 0.0], [3000.0, 0.0]]
+//!
+//! [[obstacles]]                      # any number; simple polygons, non-convex allowed
+//! name = "block"                     # optional
+//! vertices_mm = [[500.0, 100.0], [600.0, 100.0], [600.0, 200.0], [500.0, 200.0]]
+//!
+//! landmarks_mm = [[0.0, 500.0], [1500.0, -500.0]]   # (top-level key: put it before any table)
+//!
+//! [noise]                            # optional, paper's values
+//! process_position_std_mm = [3.5, 3.5]
+//! process_heading_std_deg = 1.0
+//! measurement_std_mm = 5.0
+//!
+//! [[inputs]]                         # optional; default: 60 mm straight, +25 deg, -25 deg
+//! step_mm = 60.0
+//! turn_deg = 0.0
+//!
+//! [value]                            # optional, paper's values
+//! motion_cost = -0.1
+//! distance_cost = -0.1
+//! distance_scale_mm = 200.0
+//! heading_cost = -0.1
+//! collision_value = -4.0
+//! budget = -4.0
+//! max_steps = 40
+//! ```
+
+use crate::error::{Error, GeometryError, Problem, Result};
+use crate::geometry::{Point, Polygon, SegmentHit, World};
+use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
+use crate::path::{PathTracker, ReferencePath};
+use crate::value::{State, ValueParams, WalkerValue};
+use serde::Deserialize;
+use std::path::{Path, PathBuf};
+
+/// Start pose as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct StartConfig {
+    /// Position (mm).
+    pub position_mm: [f64; 2],
+    /// Heading (degrees).
+    #[serde(default)]
+    pub heading_deg: f64,
+}
+
+/// Initial belief as written in the file (a Gaussian).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BeliefConfig {
+    /// Mean position (mm); default: the start position.
+    pub position_mm: Option<[f64; 2]>,
+    /// Mean heading (degrees); default: the start heading.
+    pub heading_deg: Option<f64>,
+    /// Standard deviation of x and y (mm).
+    #[serde(default = "default_position_std")]
+    pub position_std_mm: [f64; 2],
+    /// Standard deviation of the heading (degrees).
+    #[serde(default = "default_heading_std")]
+    pub heading_std_deg: f64,
+}
+
+/// Reference path as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PathConfig {
+    /// Polyline vertices (mm).
+    pub points_mm: Vec<[f64; 2]>,
+}
+
+/// One obstacle as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ObstacleConfig {
+    /// Optional label (for plots and messages).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Polygon vertices in order (mm), either orientation.
+    pub vertices_mm: Vec<[f64; 2]>,
+}
+
+/// Noise as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NoiseConfig {
+    /// Process-noise standard deviation of x and y per step (mm).
+    #[serde(default = "default_position_std")]
+    pub process_position_std_mm: [f64; 2],
+    /// Process-noise standard deviation of the heading per step (degrees).
+    #[serde(default = "default_heading_std")]
+    pub process_heading_std_deg: f64,
+    /// Range-measurement noise standard deviation (mm).
+    #[serde(default = "default_measurement_std")]
+    pub measurement_std_mm: f64,
+}
+
+impl Default for NoiseConfig {
+    fn default() -> Self {
+        Self {
+            process_position_std_mm: default_position_std(),
+            process_heading_std_deg: default_heading_std(),
+            measurement_std_mm: default_measurement_std(),
+        }
+    }
+}
+
+/// One input of the finite input set, as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InputConfig {
+    /// Step length (mm).
+    pub step_mm: f64,
+    /// Turn applied before the step (degrees).
+    pub turn_deg: f64,
+}
+
+/// Value-function parameters as written in the file.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ValueConfig {
+    /// C_m.
+    #[serde(default = "default_motion_cost")]
+    pub motion_cost: f64,
+    /// Coefficient of the distance cost.
+    #[serde(default = "default_distance_cost")]
+    pub distance_cost: f64,
+    /// Distance (mm) at which the distance cost equals `distance_cost`.
+    #[serde(default = "default_distance_scale")]
+    pub distance_scale_mm: f64,
+    /// Coefficient of the heading cost.
+    #[serde(default = "default_heading_cost")]
+    pub heading_cost: f64,
+    /// Value inside an obstacle.
+    #[serde(default = "default_collision_value")]
+    pub collision_value: f64,
+    /// Cumulative value at which a run stops.
+    #[serde(default = "default_budget")]
+    pub budget: f64,
+    /// Maximum number of steps of a run.
+    #[serde(default = "default_max_steps")]
+    pub max_steps: usize,
+}
+
+impl Default for ValueConfig {
+    fn default() -> Self {
+        let p = ValueParams::default();
+        Self {
+            motion_cost: p.motion_cost,
+            distance_cost: p.distance_cost,
+            distance_scale_mm: p.distance_scale,
+            heading_cost: p.heading_cost,
+            collision_value: p.collision_value,
+            budget: p.budget,
+            max_steps: p.max_steps,
+        }
+    }
+}
+
+fn default_position_std() -> [f64; 2] {
+    [3.5, 3.5]
+}
+fn default_heading_std() -> f64 {
+    1.0
+}
+fn default_measurement_std() -> f64 {
+    5.0
+}
+fn default_particles() -> usize {
+    500
+}
+fn default_motion_cost() -> f64 {
+    ValueParams::default().motion_cost
+}
+fn default_distance_cost() -> f64 {
+    ValueParams::default().distance_cost
+}
+fn default_distance_scale() -> f64 {
+    ValueParams::default().distance_scale
+}
+fn default_heading_cost() -> f64 {
+    ValueParams::default().heading_cost
+}
+fn default_collision_value() -> f64 {
+    ValueParams::default().collision_value
+}
+fn default_budget() -> f64 {
+    ValueParams::default().budget
+}
+fn default_max_steps() -> usize {
+    ValueParams::default().max_steps
+}
+
+/// The paper's input set: 60 mm straight, 60 mm with +25 deg, 60 mm with -25 deg.
+pub fn paper_inputs() -> Vec<WalkerInput> {
+    [0.0, 25.0, -25.0].iter().map(|&deg: &f64| WalkerInput::new(60.0, deg.to_radians())).collect()
+}
+
+/// A scenario as parsed from TOML, before validation (units as in the file).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioConfig {
+    /// Short name.
+    pub name: String,
+    /// Free text.
+    #[serde(default)]
+    pub description: String,
+    /// Particle count of the particle filter.
+    #[serde(default = "default_particles")]
+    pub particles: usize,
+    /// True start pose.
+    pub start: StartConfig,
+    /// Initial belief; default: mean at the start pose, std of one step of process noise.
+    #[serde(default)]
+    pub initial_belief: Option<BeliefConfig>,
+    /// Reference path.
+    pub path: PathConfig,
+    /// Obstacles.
+    #[serde(default)]
+    pub obstacles: Vec<ObstacleConfig>,
+    /// Landmark positions (mm).
+    pub landmarks_mm: Vec<[f64; 2]>,
+    /// Noise.
+    #[serde(default)]
+    pub noise: NoiseConfig,
+    /// The finite input set; default: the paper's.
+    #[serde(default)]
+    pub inputs: Option<Vec<InputConfig>>,
+    /// Value-function parameters.
+    #[serde(default)]
+    pub value: ValueConfig,
+    /// Where the configuration came from (for error messages).
+    #[serde(skip)]
+    pub source: PathBuf,
+}
+
+impl ScenarioConfig {
+    /// Parses TOML text; `source` names it in errors (a file name, or e.g. `"<string>"`).
+    ///
+    /// # Errors
+    /// [`Error::Syntax`] (with line and column), [`Error::UnknownKey`] or [`Error::MissingKey`].
+    pub fn from_toml_str(text: &str, source: impl Into<PathBuf>) -> Result<Self> {
+        let source = source.into();
+        match toml::from_str::<ScenarioConfig>(text) {
+            Ok(mut config) => {
+                config.source = source;
+                Ok(config)
+            }
+            Err(error) => Err(classify_toml_error(&error, text, source)),
+        }
+    }
+
+    /// Checks everything and converts units (degrees to radians).
+    ///
+    /// # Errors
+    /// [`Error::Invalid`] naming the file, the field and the [`Problem`].
+    pub fn validate(&self) -> Result<Scenario> {
+        let invalid = |field: String, problem: Problem| Error::Invalid {
+            file: self.source.clone(),
+            field,
+            problem,
+        };
+        let finite = |field: &str, values: &[f64]| -> Result<()> {
+            match values.iter().find(|v| !v.is_finite()) {
+                Some(&value) => Err(invalid(field.to_string(), Problem::NonFinite { value })),
+                None => Ok(()),
+            }
+        };
+        let positive_std = |field: &str, values: &[f64]| -> Result<()> {
+            match values.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+                Some(&value) => Err(invalid(field.to_string(), Problem::NonPositiveStd { value })),
+                None => Ok(()),
+            }
+        };
+        let point = |p: &[f64; 2]| Point::new(p[0], p[1]);
+
+        if self.particles == 0 {
+            return Err(invalid("particles".into(), Problem::ZeroCount { value: 0 }));
+        }
+        finite("start.position_mm", &self.start.position_mm)?;
+        finite("start.heading_deg", &[self.start.heading_deg])?;
+        let start = State::new(
+            self.start.position_mm[0],
+            self.start.position_mm[1],
+            self.start.heading_deg.to_radians(),
+        );
+
+        let (initial_mean, initial_std) = match &self.initial_belief {
+            None => (start, process_std(&self.noise)),
+            Some(belief) => {
+                let position = belief.position_mm.unwrap_or(self.start.position_mm);
+                let heading = belief.heading_deg.unwrap_or(self.start.heading_deg);
+                finite("initial_belief.position_mm", &position)?;
+                finite("initial_belief.heading_deg", &[heading])?;
+                positive_std("initial_belief.position_std_mm", &belief.position_std_mm)?;
+                positive_std("initial_belief.heading_std_deg", &[belief.heading_std_deg])?;
+                (
+                    State::new(position[0], position[1], heading.to_radians()),
+                    State::new(
+                        belief.position_std_mm[0],
+                        belief.position_std_mm[1],
+                        belief.heading_std_deg.to_radians(),
+                    ),
+                )
+            }
+        };
+
+        let path = ReferencePath::new(self.path.points_mm.iter().map(point).collect())
+            .map_err(|e| invalid("path.points_mm".into(), Problem::Geometry(e)))?;
+
+        let mut polygons = Vec::with_capacity(self.obstacles.len());
+        for (i, obstacle) in self.obstacles.iter().enumerate() {
+            let polygon = Polygon::new(obstacle.vertices_mm.iter().map(point).collect())
+                .map_err(|e| invalid(format!("obstacles[{i}].vertices_mm"), Problem::Geometry(e)))?;
+            polygons.push(polygon);
+        }
+        let world = World::new(polygons).map_err(|e| invalid("obstacles".into(), Problem::Geometry(e)))?;
+        if let Some(obstacle) = world.obstacle_at(Point::new(start.x, start.y)) {
+            return Err(invalid(
+                "start.position_mm".into(),
+                Problem::StartInsideObstacle { obstacle, x: start.x, y: start.y },
+            ));
+        }
+
+        if self.landmarks_mm.is_empty() {
+            return Err(invalid("landmarks_mm".into(), Problem::NoLandmarks));
+        }
+        for (i, l) in self.landmarks_mm.iter().enumerate() {
+            if let Some(index) = l.iter().position(|v| !v.is_finite()) {
+                return Err(invalid(
+                    format!("landmarks_mm[{i}]"),
+                    Problem::Geometry(GeometryError::NonFinite { index }),
+                ));
+            }
+        }
+        let landmarks: Vec<Point> = self.landmarks_mm.iter().map(point).collect();
+
+        positive_std("noise.process_position_std_mm", &self.noise.process_position_std_mm)?;
+        positive_std("noise.process_heading_std_deg", &[self.noise.process_heading_std_deg])?;
+        positive_std("noise.measurement_std_mm", &[self.noise.measurement_std_mm])?;
+
+        let inputs = match &self.inputs {
+            None => paper_inputs(),
+            Some(list) if list.is_empty() => return Err(invalid("inputs".into(), Problem::EmptyInputSet)),
+            Some(list) => {
+                let mut inputs = Vec::with_capacity(list.len());
+                for (i, input) in list.iter().enumerate() {
+                    finite(&format!("inputs[{i}].step_mm"), &[input.step_mm])?;
+                    finite(&format!("inputs[{i}].turn_deg"), &[input.turn_deg])?;
+                    inputs.push(WalkerInput::new(input.step_mm, input.turn_deg.to_radians()));
+                }
+                inputs
+            }
+        };
+
+        let v = &self.value;
+        let value = ValueParams {
+            motion_cost: v.motion_cost,
+            distance_cost: v.distance_cost,
+            distance_scale: v.distance_scale_mm,
+            heading_cost: v.heading_cost,
+            collision_value: v.collision_value,
+            budget: v.budget,
+            max_steps: v.max_steps,
+        };
+        value.check().map_err(|(field, problem)| invalid(format!("value.{field}"), problem))?;
+
+        let process_noise_std = process_std(&self.noise);
+        let transition = WalkerTransition::new(process_noise_std)
+            .map_err(|_| invalid("noise".into(), Problem::NonPositiveStd { value: f64::NAN }))?;
+        let sensor = RangeSensor::new(landmarks.clone(), self.noise.measurement_std_mm)
+            .map_err(|_| invalid("noise.measurement_std_mm".into(), Problem::NoLandmarks))?;
+
+        Ok(Scenario {
+            name: self.name.clone(),
+            description: self.description.clone(),
+            source: self.source.clone(),
+            particles: self.particles,
+            start,
+            initial_mean,
+            initial_std,
+            path,
+            obstacle_names: self.obstacles.iter().map(|o| o.name.clone()).collect(),
+            world,
+            landmarks,
+            inputs,
+            value,
+            transition,
+            sensor,
+        })
+    }
+}
+
+fn process_std(noise: &NoiseConfig) -> State {
+    State::new(
+        noise.process_position_std_mm[0],
+        noise.process_position_std_mm[1],
+        noise.process_heading_std_deg.to_radians(),
+    )
+}
+
+/// Line and column (both from 1) of byte offset `at` in `text`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let at = at.min(text.len());
+    let before = text.get(..at).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let line_start = before.rfind('\n').map_or(0, |i| i + 1);
+    let column = text.get(line_start..at).map_or(1, |s| s.chars().count() + 1);
+    (line, column)
+}
+
+/// The dotted table path in force at byte offset `at` (e.g. `obstacles[2]`), from the last
+/// `[table]` / `[[array]]` header before it; empty at the top level.
+fn table_at(text: &str, at: usize) -> String {
+    let before = text.get(..at.min(text.len())).unwrap_or(text);
+    let mut current = String::new();
+    let mut array_counts: Vec<(String, usize)> = Vec::new();
+    for line in before.lines() {
+        let line = line.trim();
+        if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
+            let name = name.trim().to_string();
+            let count = match array_counts.iter_mut().find(|(n, _)| *n == name) {
+                Some((_, c)) => {
+                    *c += 1;
+                    *c
+                }
+                None => {
+                    array_counts.push((name.clone(), 0));
+                    0
+                }
+            };
+            current = format!("{name}[{count}]");
+        } else if let Some(name) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
+            current = name.trim().to_string();
+        }
+    }
+    current
+}
+
+/// The key assigned on the line holding byte offset `at`, if the line is `key = value`.
+fn key_on_line(text: &str, at: usize) -> Option<String> {
+    let at = at.min(text.len());
+    let line_start = text.get(..at)?.rfind('\n').map_or(0, |i| i + 1);
+    let line = text.get(line_start..)?.lines().next()?;
+    let (key, _) = line.split_once('=')?;
+    let key = key.trim();
+    (!key.is_empty() && !key.starts_with('[') && !key.starts_with('#')).then(|| key.to_string())
+}
+
+fn join(table: &str, key: &str) -> String {
+    if table.is_empty() { key.to_string() } else { format!("{table}.{key}") }
+}
+
+/// The name between the first pair of backticks of a serde message.
+fn quoted(message: &str) -> Option<&str> {
+    let start = message.find('`')? + 1;
+    let len = message.get(start..)?.find('`')?;
+    message.get(start..start + len)
+}
+
+fn classify_toml_error(error: &toml::de::Error, text: &str, file: PathBuf) -> Error {
+    let message = error.message().trim().to_string();
+    let at = error.span().map_or(0, |s| s.start);
+    let (line, column) = line_column(text, at);
+    let table = table_at(text, at);
+    if message.starts_with("unknown field") {
+        let key = quoted(&message).unwrap_or("?");
+        return Error::UnknownKey { file, key: join(&table, key), line, column };
+    }
+    if message.starts_with("missing field") {
+        let key = quoted(&message).unwrap_or("?");
+        // The span covers the table missing the key; name that table.
+        let table = if at == 0 && error.span().is_none_or(|s| s.start == 0) { String::new() } else { table };
+        return Error::MissingKey { file, key: join(&table, key) };
+    }
+    let field = key_on_line(text, at).map(|key| join(&table, &key));
+    Error::Syntax { file, line, column, field, message }
+}
+
+/// A validated scenario (internal units: mm and radians).
+#[derive(Debug, Clone)]
+pub struct Scenario {
+    name: String,
+    description: String,
+    source: PathBuf,
+    particles: usize,
+    start: State,
+    initial_mean: State,
+    initial_std: State,
+    path: ReferencePath,
+    obstacle_names: Vec<Option<String>>,
+    world: World,
+    landmarks: Vec<Point>,
+    inputs: Vec<WalkerInput>,
+    value: ValueParams,
+    transition: WalkerTransition,
+    sensor: RangeSensor,
+}
+
+impl Scenario {
+    /// Reads, parses and validates a scenario file.
+    ///
+    /// # Errors
+    /// [`Error::Io`], and those of [`ScenarioConfig::from_toml_str`] and
+    /// [`ScenarioConfig::validate`].
+    ///
+    /// ```
+    /// let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper-fig2.toml");
+    /// let scenario = robot_walker::Scenario::from_file(path)?;
+    /// assert_eq!(scenario.inputs().len(), 3);
+    /// assert!(scenario.path().length() >= 2500.0);
+    /// # Ok::<(), robot_walker::Error>(())
+    /// ```
+    pub fn from_file(file: impl AsRef<Path>) -> Result<Self> {
+        let file = file.as_ref();
+        let text = std::fs::read_to_string(file).map_err(|source| Error::Io { file: file.to_path_buf(), source })?;
+        Self::from_toml_str(&text, file)
+    }
+
+    /// Parses and validates TOML text; `source` names it in errors.
+    ///
+    /// # Errors
+    /// As [`ScenarioConfig::from_toml_str`] and [`ScenarioConfig::validate`].
+    ///
+    /// ```
+    /// use robot_walker::Scenario;
+    /// let text = r#"
+    /// name = "straight"
+    /// landmarks_mm = [[0.0, 500.0]]
+    /// [start]
+    /// position_mm = [0.0, 0.0]
+    /// heading_deg = 90.0
+    /// [path]
+    /// points_mm = [[0.0, 0.0], [0.0, 1000.0]]
+    /// "#;
+    /// let s = Scenario::from_toml_str(text, "<doc>")?;
+    /// assert!((s.start()[2] - std::f64::consts::FRAC_PI_2).abs() < 1e-15);
+    /// assert_eq!(s.particles(), 500);
+    /// # Ok::<(), robot_walker::Error>(())
+    /// ```
+    pub fn from_toml_str(text: &str, source: impl Into<PathBuf>) -> Result<Self> {
+        ScenarioConfig::from_toml_str(text, source)?.validate()
+    }
+
+    /// Short name.
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+    /// Free-text description.
+    pub fn description(&self) -> &str {
+        &self.description
+    }
+    /// The file (or source name) it was read from.
+    pub fn source(&self) -> &Path {
+        &self.source
+    }
+    /// Particle count of the particle filter.
+    pub fn particles(&self) -> usize {
+        self.particles
+    }
+    /// True start pose `[x mm, y mm, phi rad]`.
+    pub fn start(&self) -> State {
+        self.start
+    }
+    /// Mean of the initial belief.
+    pub fn initial_mean(&self) -> State {
+        self.initial_mean
+    }
+    /// Standard deviations of the initial belief (mm, mm, rad).
+    pub fn initial_std(&self) -> State {
+        self.initial_std
+    }
+    /// Covariance of the initial belief (diagonal).
+    pub fn initial_covariance(&self) -> nalgebra::Matrix3<f64> {
+        nalgebra::Matrix3::from_diagonal(&self.initial_std.component_mul(&self.initial_std))
+    }
+    /// The reference path.
+    pub fn path(&self) -> &ReferencePath {
+        &self.path
+    }
+    /// The reference path's vertices (for drawing).
+    pub fn path_points(&self) -> &[Point] {
+        self.path.points()
+    }
+    /// The obstacle world.
+    pub fn world(&self) -> &World {
+        &self.world
+    }
+    /// The obstacle polygons, counter-clockwise (for drawing).
+    pub fn obstacles(&self) -> &[Polygon] {
+        self.world.obstacles()
+    }
+    /// The optional names of the obstacles, in the same order.
+    pub fn obstacle_names(&self) -> &[Option<String>] {
+        &self.obstacle_names
+    }
+    /// Landmark positions (mm).
+    pub fn landmarks(&self) -> &[Point] {
+        &self.landmarks
+    }
+    /// The finite input set.
+    pub fn inputs(&self) -> &[WalkerInput] {
+        &self.inputs
+    }
+    /// Value-function parameters and stopping rule.
+    pub fn value_params(&self) -> &ValueParams {
+        &self.value
+    }
+    /// The motion model (1) with this scenario's process noise.
+    pub fn transition(&self) -> &WalkerTransition {
+        &self.transition
+    }
+    /// The range sensor (2) to this scenario's landmarks.
+    pub fn sensor(&self) -> &RangeSensor {
+        &self.sensor
+    }
+    /// The paper's value function over this scenario's world and path (global path search;
+    /// anchor it with [`WalkerValue::with_search`] in closed loop).
+    pub fn value_function(&self) -> WalkerValue<'_> {
+        WalkerValue::new(&self.world, &self.path, self.value)
+    }
+    /// The stage value g of a true state (global path search).
+    pub fn stage_value(&self, state: &State) -> f64 {
+        self.value_function().stage_value(state)
+    }
+    /// Collision check of a true motion from `from` to `to` (whole segment, no tunnelling).
+    pub fn motion_hit(&self, from: &State, to: &State) -> Option<SegmentHit> {
+        self.world.segment_hit(Point::new(from.x, from.y), Point::new(to.x, to.y))
+    }
+    /// A path tracker started at the projection of the start position (window
+    /// [`PathTracker::DEFAULT_WINDOW`] each way).
+    pub fn path_tracker(&self) -> PathTracker {
+        let start = self.path.project(Point::new(self.start.x, self.start.y)).progress;
+        PathTracker::new(start, PathTracker::DEFAULT_WINDOW, PathTracker::DEFAULT_WINDOW)
+    }
+}

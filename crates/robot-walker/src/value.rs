@@ -1,0 +1,258 @@
+//! The paper's value function g (a reward: larger is better, every term is <= 0).
+//!
+//! g(x) = `collision_value` (-4) if the position is inside an obstacle, otherwise
+//! C_m + C_d + C_alpha with C_m = `motion_cost` (-0.1),
+//! C_d = `distance_cost` * dist / `distance_scale` (-0.1 * dist / 200 mm) and
+//! C_alpha = `heading_cost` * alpha^2 / pi (-0.1 * alpha^2 / pi), alpha the heading error to the
+//! path direction at the closest path point, wrapped to [-pi, pi].
+//! The input does not enter g, so the terminal value g_{k+H} is the same function.
+
+use crate::error::Problem;
+use crate::geometry::{Point, World};
+use crate::path::{PathProjection, ReferencePath};
+use std::f64::consts::PI;
+
+/// The robot state `[x (mm), y (mm), phi (rad)]`.
+pub type State = nalgebra::Vector3<f64>;
+
+/// Parameters of the value function and of a run's stopping rule (defaults: the paper's).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ValueParams {
+    /// C_m, the fixed motion cost of a step (-0.1).
+    pub motion_cost: f64,
+    /// Coefficient of the distance cost (-0.1): C_d = distance_cost * dist / distance_scale.
+    pub distance_cost: f64,
+    /// Distance at which the distance cost equals `distance_cost` (200 mm).
+    pub distance_scale: f64,
+    /// Coefficient of the heading cost (-0.1): C_alpha = heading_cost * alpha^2 / pi.
+    pub heading_cost: f64,
+    /// Value of a state inside an obstacle (-4).
+    pub collision_value: f64,
+    /// A run stops when the cumulative value reaches this (C_max = -4).
+    pub budget: f64,
+    /// Hard cap on the number of steps of a run (40 = budget / motion cost).
+    pub max_steps: usize,
+}
+
+impl Default for ValueParams {
+    fn default() -> Self {
+        Self {
+            motion_cost: -0.1,
+            distance_cost: -0.1,
+            distance_scale: 200.0,
+            heading_cost: -0.1,
+            collision_value: -4.0,
+            budget: -4.0,
+            max_steps: 40,
+        }
+    }
+}
+
+impl ValueParams {
+    /// Checks the signs that make [`ValueParams::stage_upper_bound`] a true bound; returns the
+    /// field name and the problem.
+    pub(crate) fn check(&self) -> Result<(), (&'static str, Problem)> {
+        let finite = [
+            ("motion_cost", self.motion_cost),
+            ("distance_cost", self.distance_cost),
+            ("distance_scale_mm", self.distance_scale),
+            ("heading_cost", self.heading_cost),
+            ("collision_value", self.collision_value),
+            ("budget", self.budget),
+        ];
+        for (name, value) in finite {
+            if !value.is_finite() {
+                return Err((name, Problem::NonFinite { value }));
+            }
+        }
+        let signs = [
+            ("motion_cost", self.motion_cost, "negative"),
+            ("distance_cost", self.distance_cost, "<= 0"),
+            ("heading_cost", self.heading_cost, "<= 0"),
+            ("budget", self.budget, "negative"),
+        ];
+        for (name, value, expected) in signs {
+            let ok = if expected == "negative" { value < 0.0 } else { value <= 0.0 };
+            if !ok {
+                return Err((name, Problem::WrongSign { value, expected }));
+            }
+        }
+        if self.distance_scale <= 0.0 {
+            return Err((
+                "distance_scale_mm",
+                Problem::WrongSign { value: self.distance_scale, expected: "positive" },
+            ));
+        }
+        if self.collision_value > self.motion_cost {
+            return Err((
+                "collision_value",
+                Problem::WrongSign { value: self.collision_value, expected: "<= motion_cost" },
+            ));
+        }
+        if self.max_steps == 0 {
+            return Err(("max_steps", Problem::ZeroCount { value: 0 }));
+        }
+        Ok(())
+    }
+
+    /// An admissible upper bound of the stage value of any state (for branch and bound): C_m,
+    /// since the distance and heading costs are <= 0 and the collision value is <= C_m.
+    pub fn stage_upper_bound(&self) -> f64 {
+        self.motion_cost
+    }
+
+    /// The stage value given whether the position collides and its path projection.
+    pub fn value_from_projection(&self, heading: f64, collides: bool, projection: &PathProjection) -> f64 {
+        if collides {
+            return self.collision_value;
+        }
+        let alpha = wrap_angle(heading - projection.direction);
+        self.motion_cost
+            + self.distance_cost * projection.distance / self.distance_scale
+            + self.heading_cost * alpha * alpha / PI
+    }
+}
+
+/// Wraps an angle to `[-pi, pi]`.
+///
+/// ```
+/// use robot_walker::value::wrap_angle;
+/// assert!((wrap_angle(3.0 * std::f64::consts::PI / 2.0) + std::f64::consts::PI / 2.0).abs() < 1e-12);
+/// ```
+pub fn wrap_angle(angle: f64) -> f64 {
+    if (-PI..=PI).contains(&angle) {
+        return angle;
+    }
+    let wrapped = (angle + PI).rem_euclid(2.0 * PI) - PI;
+    // rem_euclid can return exactly 2*pi after rounding; keep the result inside the interval.
+    wrapped.clamp(-PI, PI)
+}
+
+/// Where on the path the value function looks for the closest point.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PathSearch {
+    /// The globally closest point.
+    Global,
+    /// The closest point among the segments overlapping the arc-length window `[from, to]`
+    /// (mm): anchor it at the robot's current progress so predicted states are measured against
+    /// the right branch of a path that comes back near itself.
+    Window {
+        /// Start of the window (arc length, mm).
+        from: f64,
+        /// End of the window (arc length, mm).
+        to: f64,
+    },
+}
+
+/// The terms of one evaluation of g, for plots and diagnostics.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageBreakdown {
+    /// The stage value g.
+    pub value: f64,
+    /// Whether the position is inside an obstacle.
+    pub collides: bool,
+    /// The path projection of the position.
+    pub projection: PathProjection,
+    /// Heading error to the path direction (rad, wrapped).
+    pub heading_error: f64,
+}
+
+/// The paper's value function over a world and a reference path.
+#[derive(Debug, Clone, Copy)]
+pub struct WalkerValue<'a> {
+    world: &'a World,
+    path: &'a ReferencePath,
+    params: ValueParams,
+    search: PathSearch,
+}
+
+impl<'a> WalkerValue<'a> {
+    /// The value function of `world` and `path` with the given parameters, global path search.
+    ///
+    /// ```
+    /// use robot_walker::{geometry::{Point, World}, path::ReferencePath, value::{State, ValueParams, WalkerValue}};
+    /// let world = World::new(vec![])?;
+    /// let path = ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(1000.0, 0.0)])?;
+    /// let g = WalkerValue::new(&world, &path, ValueParams::default());
+    /// // 200 mm off the path, heading along it: C_m + C_d = -0.1 - 0.1.
+    /// assert!((g.stage_value(&State::new(500.0, 200.0, 0.0)) + 0.2).abs() < 1e-12);
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
+    pub fn new(world: &'a World, path: &'a ReferencePath, params: ValueParams) -> Self {
+        Self { world, path, params, search: PathSearch::Global }
+    }
+
+    /// The same value function with another path search.
+    pub fn with_search(mut self, search: PathSearch) -> Self {
+        self.search = search;
+        self
+    }
+
+    /// The path search in use.
+    pub fn search(&self) -> PathSearch {
+        self.search
+    }
+
+    /// The parameters.
+    pub fn params(&self) -> &ValueParams {
+        &self.params
+    }
+
+    /// The path projection of a position under the configured search.
+    pub fn project(&self, position: Point) -> PathProjection {
+        match self.search {
+            PathSearch::Global => self.path.project(position),
+            PathSearch::Window { from, to } => self.path.project_in_window(position, from, to),
+        }
+    }
+
+    /// g of a state, with its terms.
+    pub fn breakdown(&self, state: &State) -> StageBreakdown {
+        let position = Point::new(state.x, state.y);
+        let collides = self.world.is_in_obstacle(position) || !state.iter().all(|c| c.is_finite());
+        let projection = self.project(position);
+        let heading_error = wrap_angle(state.z - projection.direction);
+        let value = self.params.value_from_projection(state.z, collides, &projection);
+        StageBreakdown { value, collides, projection, heading_error }
+    }
+
+    /// g of a state (a non-finite state counts as a collision: it is nowhere valid).
+    pub fn stage_value(&self, state: &State) -> f64 {
+        self.breakdown(state).value
+    }
+
+    /// The terminal value g_{k+H}: the same g (the paper's g does not depend on the input).
+    pub fn terminal_value(&self, state: &State) -> f64 {
+        self.stage_value(state)
+    }
+
+    /// The collision value.
+    pub fn collision_value(&self) -> f64 {
+        self.params.collision_value
+    }
+
+    /// Admissible upper bound of [`WalkerValue::stage_value`] over all states.
+    pub fn stage_upper_bound(&self) -> f64 {
+        self.params.stage_upper_bound()
+    }
+}
+
+impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
+    type Input = crate::model::WalkerInput;
+
+    fn stage_value(&self, _step: usize, x: &State, _u: &Self::Input) -> f64 {
+        WalkerValue::stage_value(self, x)
+    }
+
+    fn stage_upper_bound(&self, _step: usize) -> f64 {
+        self.params.stage_upper_bound()
+    }
+
+    fn terminal_value(&self, x: &State) -> f64 {
+        WalkerValue::terminal_value(self, x)
+    }
+
+    fn terminal_upper_bound(&self) -> f64 {
+        self.params.stage_upper_bound()
+    }
+}
