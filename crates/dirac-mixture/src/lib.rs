@@ -27,8 +27,10 @@
 
 pub mod distance;
 mod error;
+pub mod gaussian;
 pub mod lbfgs;
 mod mixture;
+pub mod quadrature;
 pub mod special;
 mod whitening;
 

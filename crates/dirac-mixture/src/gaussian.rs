@@ -1,0 +1,651 @@
+//! LCD-optimal deterministic samples of Gaussian densities.
+//!
+//! A set of `L` equally weighted points for the standard normal `N(0, I_N)` is found once by
+//! minimising the modified Cramér-von Mises distance between the Gaussian and the Dirac
+//! mixture, then cached per (dimension, size, kind). A Gaussian `N(m, C)` is sampled by mapping
+//! the cached set through the Cholesky factor of `C` (as KIT's toolbox does).
+//!
+//! Gaussian-vs-Dirac distance (weighting `b^(1-N)` on `[0, b_max]`):
+//! `D = pi^(N/2) int_0^B b [ (b^2/(1+b^2))^(N/2) - 2 sum_j w_j (2b^2/(1+2b^2))^(N/2)
+//!       exp(-r_j / (2 (1+2b^2))) + sum_ij w_i w_j exp(-T_ij/(4b^2)) ] db`, `r_j = ||y_j||^2`.
+//! The Gaussian-Gaussian (D1) and Gaussian-Dirac (D2) parts have no general closed form and are
+//! integrated by Gauss-Legendre quadrature in `b` (after removing their `B^2/2` parts, which
+//! cancel); the Dirac-Dirac part (D3) is exact ([`crate::distance::pair_integral`]).
+//!
+//! Kinds ([`SampleKind`]):
+//! - [`SampleKind::Optimal`]: the distance-optimal set with mean exactly 0 (its covariance is a
+//!   little smaller than `I`, about `0.95 I` for 25 points in 3-D).
+//! - [`SampleKind::MomentMatched`] (default): the distance minimised *subject to* mean 0 and
+//!   covariance exactly `I` (the points are parametrised through a symmetric whitening, so the
+//!   constraint holds to rounding). This is closer to the Gaussian than correcting the optimal
+//!   set's covariance afterwards.
+//!
+//! Initialisation is deterministic (a Halton sequence through Box-Muller), so every call, thread
+//! and machine gives the same set.
+
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
+
+use crate::distance::{pair_integral_reduced, pi_factor};
+use crate::lbfgs::{Lbfgs, LbfgsOptions};
+use crate::quadrature::gauss_legendre;
+use crate::special::expint_e1;
+use crate::{DiracMixture, Error, Matrix, Result, Vector};
+
+/// The `b_max` used to compute the cached sets.
+pub const SET_B_MAX: f64 = 100.0;
+
+/// Which standard-normal set to use.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum SampleKind {
+    /// Distance-optimal with mean exactly 0 and covariance exactly `I`.
+    #[default]
+    MomentMatched,
+    /// Distance-optimal with mean exactly 0 (covariance slightly below `I`).
+    Optimal,
+}
+
+/// Options of a standard-normal set.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct SetOptions {
+    /// Which set.
+    pub kind: SampleKind,
+    /// Point-symmetric set: points come in pairs `±s` (an odd count adds the origin).
+    pub symmetric: bool,
+}
+
+/// A cached standard-normal Dirac set.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StandardNormalSet {
+    dim: usize,
+    points: Vec<f64>,
+    distance: f64,
+    options: SetOptions,
+}
+
+impl StandardNormalSet {
+    /// Dimension.
+    pub fn dim(&self) -> usize {
+        self.dim
+    }
+    /// Number of points.
+    pub fn count(&self) -> usize {
+        self.points.len() / self.dim
+    }
+    /// Point `j` as a slice of `dim` coordinates.
+    pub fn point(&self, j: usize) -> &[f64] {
+        &self.points[j * self.dim..(j + 1) * self.dim]
+    }
+    /// All coordinates, point-major.
+    pub fn coordinates(&self) -> &[f64] {
+        &self.points
+    }
+    /// Distance of the set to `N(0, I)` at `b_max = SET_B_MAX`.
+    pub fn distance(&self) -> f64 {
+        self.distance
+    }
+    /// Options it was computed with.
+    pub fn options(&self) -> SetOptions {
+        self.options
+    }
+    /// The set as a mixture of statically known dimension.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] if `D` differs from the set's dimension.
+    pub fn to_mixture<const D: usize>(&self) -> Result<DiracMixture<D>> {
+        if D != self.dim {
+            return Err(Error::InvalidParameter {
+                name: "dimension",
+                reason: format!("set has dimension {}, requested {D}", self.dim),
+            });
+        }
+        let points = self.points.chunks_exact(D).map(Vector::<D>::from_column_slice).collect();
+        DiracMixture::uniform(points)
+    }
+}
+
+type CacheKey = (usize, usize, SetOptions);
+
+fn cache() -> &'static Mutex<HashMap<CacheKey, Arc<StandardNormalSet>>> {
+    static CACHE: OnceLock<Mutex<HashMap<CacheKey, Arc<StandardNormalSet>>>> = OnceLock::new();
+    CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+}
+
+/// The LCD-optimal `count`-point set for `N(0, I_dim)`, computed on first use and cached
+/// (thread-safe; concurrent first requests compute it once).
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for `dim == 0` or `count == 0`.
+///
+/// ```
+/// use dirac_mixture::gaussian::{standard_normal_set, SetOptions};
+/// let set = standard_normal_set(2, 5, SetOptions::default())?;
+/// assert_eq!(set.count(), 5);
+/// let mean: f64 = (0..5).map(|j| set.point(j)[0]).sum::<f64>() / 5.0;
+/// assert!(mean.abs() < 1e-12);
+/// # Ok::<(), dirac_mixture::Error>(())
+/// ```
+pub fn standard_normal_set(dim: usize, count: usize, options: SetOptions) -> Result<Arc<StandardNormalSet>> {
+    if dim == 0 {
+        return Err(Error::InvalidParameter { name: "dimension", reason: "must be at least 1".into() });
+    }
+    if count == 0 {
+        return Err(Error::InvalidParameter { name: "count", reason: "must be at least 1".into() });
+    }
+    // Holding the lock while computing makes concurrent first requests wait for one result
+    // instead of computing it twice; sets are small and computed once per process.
+    let mut map = cache().lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some(set) = map.get(&(dim, count, options)) {
+        return Ok(Arc::clone(set));
+    }
+    let set = Arc::new(compute_set(dim, count, options));
+    map.insert((dim, count, options), Arc::clone(&set));
+    Ok(set)
+}
+
+/// The standard-normal set as a mixture of static dimension `D`.
+///
+/// # Errors
+/// As [`standard_normal_set`].
+pub fn standard_normal<const D: usize>(count: usize, options: SetOptions) -> Result<DiracMixture<D>> {
+    standard_normal_set(D, count, options)?.to_mixture()
+}
+
+/// `count` deterministic samples of `N(mean, cov)` (default kind: moment-matched, so the sample
+/// mean and covariance equal `mean` and `cov` to rounding).
+///
+/// # Errors
+/// [`Error::NotPositiveDefinite`] if `cov` has no Cholesky factor; [`Error::NonFiniteArgument`];
+/// [`Error::InvalidParameter`] for `count == 0`.
+///
+/// ```
+/// use dirac_mixture::{gaussian::sample, Matrix, Vector};
+/// let cov = Matrix::<2>::new(4.0, 1.0, 1.0, 2.0);
+/// let dm = sample(&Vector::<2>::new(1.0, -1.0), &cov, 10)?;
+/// assert!((dm.mean() - Vector::<2>::new(1.0, -1.0)).norm() < 1e-12);
+/// assert!((dm.covariance() - cov).norm() < 1e-12);
+/// # Ok::<(), dirac_mixture::Error>(())
+/// ```
+pub fn sample<const D: usize>(mean: &Vector<D>, cov: &Matrix<D>, count: usize) -> Result<DiracMixture<D>> {
+    sample_with(mean, cov, count, SetOptions::default())
+}
+
+/// [`sample`] with explicit [`SetOptions`].
+///
+/// # Errors
+/// As [`sample`].
+pub fn sample_with<const D: usize>(
+    mean: &Vector<D>,
+    cov: &Matrix<D>,
+    count: usize,
+    options: SetOptions,
+) -> Result<DiracMixture<D>> {
+    if mean.iter().chain(cov.iter()).any(|v| !v.is_finite()) {
+        return Err(Error::NonFiniteArgument { what: "mean or covariance" });
+    }
+    let chol = nalgebra::Cholesky::new(*cov).ok_or(Error::NotPositiveDefinite)?;
+    let l = chol.l();
+    let set = standard_normal_set(D, count, options)?;
+    let points =
+        set.coordinates().chunks_exact(D).map(|z| mean + l * Vector::<D>::from_column_slice(z)).collect();
+    DiracMixture::uniform(points)
+}
+
+/// Distance of a Dirac mixture to `N(0, I)` with `b_max` (D1, D2 by quadrature, D3 exact).
+///
+/// # Errors
+/// [`Error::InvalidParameter`] for a non-positive or non-finite `b_max`.
+///
+/// ```
+/// use dirac_mixture::{gaussian::{distance_to_standard_normal, standard_normal, SetOptions}};
+/// let good = standard_normal::<2>(12, SetOptions::default())?;
+/// let d = distance_to_standard_normal(&good, 100.0)?;
+/// assert!(d > 0.0 && d < 0.05);
+/// # Ok::<(), dirac_mixture::Error>(())
+/// ```
+pub fn distance_to_standard_normal<const D: usize>(dm: &DiracMixture<D>, b_max: f64) -> Result<f64> {
+    if !(b_max.is_finite() && b_max > 0.0) {
+        return Err(Error::InvalidParameter {
+            name: "b_max",
+            reason: format!("must be finite and > 0, got {b_max}"),
+        });
+    }
+    let q = BQuadrature::new(D, b_max);
+    let pts: Vec<f64> = dm.points().iter().flat_map(|p| p.iter().copied()).collect();
+    Ok(q.distance(&pts, dm.weights(), None))
+}
+
+/// Quadrature of the Gaussian parts of the distance in `b`, for one dimension and `b_max`.
+struct BQuadrature {
+    dim: usize,
+    b_max: f64,
+    /// `sum_k omega_k b_k ((b_k^2/(1+b_k^2))^(N/2) - 1)`: the reduced D1 integral.
+    gg: f64,
+    /// Per node: `omega_k b_k`, `ln (2b^2/(1+2b^2))^(N/2)`, `1/(2(1+2b^2))`.
+    nodes: Vec<(f64, f64, f64)>,
+}
+
+impl BQuadrature {
+    fn new(dim: usize, b_max: f64) -> Self {
+        // [0, min(1, B)] in b directly; [1, B] in s = ln b, where the integrand tends to a
+        // constant. Both integrands are smooth (analytic) on these pieces.
+        let mut raw: Vec<(f64, f64)> = Vec::new(); // (b, omega * db)
+        let b1 = b_max.min(1.0);
+        let (x, w) = gauss_legendre(24, 0.0, b1);
+        raw.extend(x.into_iter().zip(w));
+        if b_max > 1.0 {
+            let (s, w) = gauss_legendre(48, 0.0, b_max.ln());
+            raw.extend(s.into_iter().zip(w).map(|(s, w)| (s.exp(), w * s.exp())));
+        }
+        let n = dim as f64;
+        let mut gg = 0.0;
+        let mut nodes = Vec::with_capacity(raw.len());
+        for (b, w) in raw {
+            let b2 = b * b;
+            let wb = w * b;
+            // (b^2/(1+b^2))^(N/2) - 1 and (2b^2/(1+2b^2))^(N/2) e^(-r t/2) - 1 with t = 1/(1+2b^2)
+            // are evaluated as expm1 of their logarithms: both tend to 0 as b grows and would
+            // otherwise lose all digits to cancellation against B^2/2.
+            gg += wb * (0.5 * n * (-1.0 / (1.0 + b2)).ln_1p()).exp_m1();
+            let t = 1.0 / (1.0 + 2.0 * b2);
+            nodes.push((wb, 0.5 * n * (-t).ln_1p(), 0.5 * t));
+        }
+        Self { dim, b_max, gg, nodes }
+    }
+
+    /// Distance of points `pts` (point-major) with weights `w` to `N(0, I)`; writes the gradient
+    /// with respect to the coordinates if `grad` is given.
+    fn distance(&self, pts: &[f64], w: &[f64], mut grad: Option<&mut [f64]>) -> f64 {
+        let n = self.dim;
+        let l = w.len();
+        if let Some(g) = grad.as_deref_mut() {
+            g.iter_mut().for_each(|v| *v = 0.0);
+        }
+        // D2 (reduced): sum_j w_j sum_k wb_k (a_k exp(-r_j c_k) - 1)
+        let mut d2 = 0.0;
+        for j in 0..l {
+            let y = &pts[j * n..(j + 1) * n];
+            let r: f64 = y.iter().map(|v| v * v).sum();
+            let mut val = 0.0;
+            let mut dr = 0.0;
+            for &(wb, phi, c) in &self.nodes {
+                let arg = phi - r * c;
+                val += wb * arg.exp_m1();
+                dr -= wb * c * arg.exp();
+            }
+            d2 += w[j] * val;
+            if let Some(g) = grad.as_deref_mut() {
+                // d/dy_j of -2 w_j val(r_j) = -2 w_j dval/dr 2 y_j
+                for k in 0..n {
+                    g[j * n + k] -= 4.0 * w[j] * dr * y[k];
+                }
+            }
+        }
+        // D3 (reduced, exact)
+        let mut d3 = 0.0;
+        let inv4b2 = 0.25 / (self.b_max * self.b_max);
+        for i in 0..l {
+            for j in (i + 1)..l {
+                let mut t = 0.0;
+                for k in 0..n {
+                    let d = pts[i * n + k] - pts[j * n + k];
+                    t += d * d;
+                }
+                let ww = w[i] * w[j];
+                d3 += 2.0 * ww * pair_integral_reduced(t, self.b_max);
+                if t > 0.0 {
+                    if let Some(g) = grad.as_deref_mut() {
+                        let f = 4.0 * ww * (-0.125 * expint_e1(t * inv4b2));
+                        for k in 0..n {
+                            let d = pts[i * n + k] - pts[j * n + k];
+                            g[i * n + k] += f * d;
+                            g[j * n + k] -= f * d;
+                        }
+                    }
+                }
+            }
+        }
+        let k = pi_factor(n);
+        if let Some(g) = grad {
+            g.iter_mut().for_each(|v| *v *= k);
+        }
+        k * (self.gg - 2.0 * d2 + d3)
+    }
+}
+
+/// Deterministic start: Halton points through Box-Muller (pairs of Halton coordinates give two
+/// normal coordinates each).
+fn halton_start(dim: usize, count: usize, offset: usize) -> Vec<f64> {
+    const PRIMES: [usize; 16] = [2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53];
+    let pairs = dim.div_ceil(2);
+    let mut out = vec![0.0; dim * count];
+    for j in 0..count {
+        let idx = j + 1 + offset;
+        for p in 0..pairs {
+            let u1 = radical_inverse(idx, PRIMES[(2 * p) % PRIMES.len()]);
+            let u2 = radical_inverse(idx, PRIMES[(2 * p + 1) % PRIMES.len()]);
+            let r = (-2.0 * u1.max(1e-300).ln()).sqrt();
+            let th = 2.0 * std::f64::consts::PI * u2;
+            out[j * dim + 2 * p] = r * th.cos();
+            if 2 * p + 1 < dim {
+                out[j * dim + 2 * p + 1] = r * th.sin();
+            }
+        }
+    }
+    out
+}
+
+fn radical_inverse(mut i: usize, base: usize) -> f64 {
+    let mut f = 1.0;
+    let mut r = 0.0;
+    while i > 0 {
+        f /= base as f64;
+        r += f * (i % base) as f64;
+        i /= base;
+    }
+    r
+}
+
+/// Expands free parameters into a full point set (identity, or `±s` pairs plus origin).
+fn expand(params: &[f64], dim: usize, count: usize, symmetric: bool, out: &mut [f64]) {
+    if !symmetric {
+        out.copy_from_slice(params);
+        return;
+    }
+    let half = count / 2;
+    for j in 0..half {
+        for k in 0..dim {
+            out[j * dim + k] = params[j * dim + k];
+            out[(j + half) * dim + k] = -params[j * dim + k];
+        }
+    }
+    if count % 2 == 1 {
+        out[2 * half * dim..].iter_mut().for_each(|v| *v = 0.0);
+    }
+}
+
+/// Pulls a gradient on the full set back to the free parameters of [`expand`].
+fn expand_gradient(g_full: &[f64], dim: usize, count: usize, symmetric: bool, g_params: &mut [f64]) {
+    if !symmetric {
+        g_params.copy_from_slice(g_full);
+        return;
+    }
+    let half = count / 2;
+    for j in 0..half {
+        for k in 0..dim {
+            g_params[j * dim + k] = g_full[j * dim + k] - g_full[(j + half) * dim + k];
+        }
+    }
+}
+
+/// Centres `z` and whitens it with the symmetric inverse square root of its covariance, so the
+/// result has mean 0 and covariance `I`. Returns `None` if the covariance is singular.
+struct MomentMatch {
+    w: nalgebra::DMatrix<f64>,
+    v: nalgebra::DMatrix<f64>,
+    lambda: nalgebra::DVector<f64>,
+    mean: nalgebra::DVector<f64>,
+}
+
+impl MomentMatch {
+    fn new(z: &[f64], dim: usize, count: usize) -> Option<Self> {
+        let lf = count as f64;
+        let mut mean = nalgebra::DVector::<f64>::zeros(dim);
+        for j in 0..count {
+            for k in 0..dim {
+                mean[k] += z[j * dim + k] / lf;
+            }
+        }
+        let mut c = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        for j in 0..count {
+            for a in 0..dim {
+                for b in 0..dim {
+                    c[(a, b)] += (z[j * dim + a] - mean[a]) * (z[j * dim + b] - mean[b]) / lf;
+                }
+            }
+        }
+        let eig = c.symmetric_eigen();
+        if eig.eigenvalues.iter().any(|&l| !(l > 1e-300)) {
+            return None;
+        }
+        let v = eig.eigenvectors;
+        let lambda = eig.eigenvalues;
+        let s = nalgebra::DMatrix::from_diagonal(&lambda.map(|l| 1.0 / l.sqrt()));
+        let w = &v * s * v.transpose();
+        Some(Self { w, v, lambda, mean })
+    }
+
+    fn apply(&self, z: &[f64], dim: usize, out: &mut [f64]) {
+        for (zj, oj) in z.chunks_exact(dim).zip(out.chunks_exact_mut(dim)) {
+            for a in 0..dim {
+                oj[a] = (0..dim).map(|b| self.w[(a, b)] * (zj[b] - self.mean[b])).sum();
+            }
+        }
+    }
+
+    /// Gradient with respect to `z` from the gradient `g` with respect to the whitened points.
+    fn pull_back(&self, z: &[f64], g: &[f64], dim: usize, count: usize, out: &mut [f64]) {
+        let lf = count as f64;
+        // M = sum_i u_i g_i^T
+        let mut m = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        for j in 0..count {
+            for a in 0..dim {
+                for b in 0..dim {
+                    m[(a, b)] += (z[j * dim + a] - self.mean[a]) * g[j * dim + b];
+                }
+            }
+        }
+        // dW = V (dC~ o F) V^T with F the divided differences of lambda^(-1/2).
+        let mt = self.v.transpose() * m.transpose() * &self.v;
+        let mut p = nalgebra::DMatrix::<f64>::zeros(dim, dim);
+        for a in 0..dim {
+            for b in 0..dim {
+                let (sa, sb) = (self.lambda[a].sqrt(), self.lambda[b].sqrt());
+                let f = -1.0 / (sa * sb * (sa + sb));
+                p[(a, b)] = f * mt[(a, b)];
+            }
+        }
+        let p = &self.v * p * self.v.transpose();
+        let ps = (&p + p.transpose()) * 0.5;
+        // d/du_i = W g_i + (2/L) P_s u_i; then remove the mean (u_i = z_i - mean(z)).
+        let mut gbar = vec![0.0; dim];
+        for j in 0..count {
+            for a in 0..dim {
+                let mut v = 0.0;
+                for b in 0..dim {
+                    v += self.w[(a, b)] * g[j * dim + b]
+                        + 2.0 / lf * ps[(a, b)] * (z[j * dim + b] - self.mean[b]);
+                }
+                out[j * dim + a] = v;
+                gbar[a] += v / lf;
+            }
+        }
+        for j in 0..count {
+            for a in 0..dim {
+                out[j * dim + a] -= gbar[a];
+            }
+        }
+    }
+}
+
+/// Objective of the set optimisation over free parameters; writes the gradient.
+struct SetProblem {
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    quad: BQuadrature,
+    weights: Vec<f64>,
+    full: Vec<f64>,
+    matched: Vec<f64>,
+    g_full: Vec<f64>,
+    g_matched: Vec<f64>,
+}
+
+impl SetProblem {
+    fn new(dim: usize, count: usize, options: SetOptions) -> Self {
+        let n = dim * count;
+        Self {
+            dim,
+            count,
+            options,
+            quad: BQuadrature::new(dim, SET_B_MAX),
+            weights: vec![1.0 / count as f64; count],
+            full: vec![0.0; n],
+            matched: vec![0.0; n],
+            g_full: vec![0.0; n],
+            g_matched: vec![0.0; n],
+        }
+    }
+
+    fn n_params(&self) -> usize {
+        if self.options.symmetric { self.dim * (self.count / 2) } else { self.dim * self.count }
+    }
+
+    /// Maps parameters to the final point set (into `self.full` or `self.matched`).
+    fn points(&mut self, params: &[f64]) -> Option<Vec<f64>> {
+        expand(params, self.dim, self.count, self.options.symmetric, &mut self.full);
+        match self.options.kind {
+            SampleKind::Optimal => {
+                let mut p = self.full.clone();
+                if !self.options.symmetric {
+                    center(&mut p, self.dim);
+                }
+                Some(p)
+            }
+            SampleKind::MomentMatched => {
+                let mm = MomentMatch::new(&self.full, self.dim, self.count)?;
+                let mut out = vec![0.0; self.full.len()];
+                mm.apply(&self.full, self.dim, &mut out);
+                Some(out)
+            }
+        }
+    }
+
+    fn eval(&mut self, params: &[f64], g: &mut [f64]) -> f64 {
+        let (dim, count, sym) = (self.dim, self.count, self.options.symmetric);
+        expand(params, dim, count, sym, &mut self.full);
+        let value = match self.options.kind {
+            SampleKind::Optimal => {
+                // Mean 0: symmetric sets have it by construction; otherwise the gradient is
+                // projected onto sum_j dy_j = 0 and the start is centred.
+                let v = self.quad.distance(&self.full, &self.weights, Some(&mut self.g_full));
+                if !sym {
+                    center(&mut self.g_full, dim);
+                }
+                v
+            }
+            SampleKind::MomentMatched => {
+                let Some(mm) = MomentMatch::new(&self.full, dim, count) else {
+                    g.iter_mut().for_each(|v| *v = 0.0);
+                    return f64::INFINITY;
+                };
+                mm.apply(&self.full, dim, &mut self.matched);
+                let v = self.quad.distance(&self.matched, &self.weights, Some(&mut self.g_matched));
+                mm.pull_back(&self.full, &self.g_matched, dim, count, &mut self.g_full);
+                v
+            }
+        };
+        expand_gradient(&self.g_full, dim, count, sym, g);
+        value
+    }
+}
+
+fn center(p: &mut [f64], dim: usize) {
+    let count = p.len() / dim;
+    for k in 0..dim {
+        let m: f64 = (0..count).map(|j| p[j * dim + k]).sum::<f64>() / count as f64;
+        (0..count).for_each(|j| p[j * dim + k] -= m);
+    }
+}
+
+fn compute_set(dim: usize, count: usize, options: SetOptions) -> StandardNormalSet {
+    let mut problem = SetProblem::new(dim, count, options);
+    let n = problem.n_params();
+    let finish = |problem: &mut SetProblem, points: Vec<f64>| {
+        let w = problem.weights.clone();
+        let distance = problem.quad.distance(&points, &w, None);
+        StandardNormalSet { dim, points, distance, options }
+    };
+    // Degenerate sizes: no free parameters, or one point (the origin).
+    if count == 1 || n == 0 || (options.kind == SampleKind::MomentMatched && count <= dim) {
+        let points = if count == 1 || options.kind == SampleKind::Optimal || count <= dim {
+            // Moment matching needs more points than dimensions; fall back to the optimal set.
+            let mut o = options;
+            o.kind = SampleKind::Optimal;
+            if n == 0 || count == 1 { vec![0.0; dim * count] } else { compute_set(dim, count, o).points }
+        } else {
+            vec![0.0; dim * count]
+        };
+        return finish(&mut problem, points);
+    }
+    let opts = LbfgsOptions {
+        memory: 12,
+        max_iterations: 3000,
+        gradient_tolerance: 1e-11,
+        relative_tolerance: 1e-15,
+    };
+    let mut ws = Lbfgs::new(n, opts.memory);
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    // A few deterministic starts; the problem is non-convex and sets are computed once.
+    for start in 0..3 {
+        let full = halton_start(dim, count, start * 7919);
+        let mut params: Vec<f64> = if options.symmetric {
+            full[..n].to_vec()
+        } else {
+            let mut p = full;
+            center(&mut p, dim);
+            p
+        };
+        // Start from roughly unit spread (Box-Muller points already are).
+        let report = ws.minimize(&mut params, opts, |x, g| problem.eval(x, g));
+        if best.as_ref().is_none_or(|(v, _)| report.value < *v) {
+            best = Some((report.value, params));
+        }
+    }
+    let params = best.map(|(_, p)| p).unwrap_or_else(|| vec![0.0; n]);
+    let points = problem.points(&params).unwrap_or_else(|| vec![0.0; dim * count]);
+    finish(&mut problem, points)
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used)]
+    use super::*;
+
+    fn check_set_gradient(kind: SampleKind, symmetric: bool) {
+        let (dim, count) = (3, 7);
+        let mut problem = SetProblem::new(dim, count, SetOptions { kind, symmetric });
+        let x = halton_start(dim, count, 3)[..problem.n_params()].to_vec();
+        let mut g = vec![0.0; x.len()];
+        problem.eval(&x, &mut g);
+        let mut gd = vec![0.0; x.len()];
+        for i in 0..x.len() {
+            let h = 1e-5;
+            let (mut xp, mut xm) = (x.clone(), x.clone());
+            xp[i] += h;
+            xm[i] -= h;
+            gd[i] = (problem.eval(&xp, &mut vec![0.0; x.len()]) - problem.eval(&xm, &mut vec![0.0; x.len()]))
+                / (2.0 * h);
+        }
+        if !symmetric {
+            // The optimiser sees the gradient projected onto mean-preserving moves.
+            center(&mut gd, dim);
+        }
+        for i in 0..x.len() {
+            assert!(
+                (g[i] - gd[i]).abs() < 1e-7 * (1.0 + gd[i].abs()),
+                "{kind:?} {symmetric} {i}: {} vs {}",
+                g[i],
+                gd[i]
+            );
+        }
+    }
+
+    #[test]
+    fn set_objective_gradients_match_central_differences() {
+        check_set_gradient(SampleKind::Optimal, false);
+        check_set_gradient(SampleKind::Optimal, true);
+        check_set_gradient(SampleKind::MomentMatched, false);
+        check_set_gradient(SampleKind::MomentMatched, true);
+    }
+}

@@ -1,0 +1,317 @@
+//! Closed forms of the distance against numerical quadrature of their definitions, gradients
+//! against central differences, and the metric's basic properties.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use dirac_mixture::distance::{
+    Form, distance, distance_with_gradient, large_b_constant, lcd, pair_integral, pair_integral_large_b,
+};
+use dirac_mixture::special::expint_e1;
+use dirac_mixture::{DiracMixture, Vector};
+use proptest::prelude::*;
+
+/// Composite Gauss-Kronrod (7-15) quadrature, independent of the crate's Gauss-Legendre rule.
+fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
+    const XGK: [f64; 8] = [
+        0.991_455_371_120_812_6,
+        0.949_107_912_342_758_5,
+        0.864_864_423_359_769_1,
+        0.741_531_185_599_394_4,
+        0.586_087_235_467_691_1,
+        0.405_845_151_377_397_2,
+        0.207_784_955_007_898_5,
+        0.0,
+    ];
+    const WGK: [f64; 8] = [
+        0.022_935_322_010_529_22,
+        0.063_092_092_629_978_55,
+        0.104_790_010_322_250_18,
+        0.140_653_259_715_525_92,
+        0.169_004_726_639_267_9,
+        0.190_350_578_064_785_4,
+        0.204_432_940_075_298_9,
+        0.209_482_141_084_727_83,
+    ];
+    const WG: [f64; 4] =
+        [0.129_484_966_168_869_7, 0.279_705_391_489_276_7, 0.381_830_050_505_118_9, 0.417_959_183_673_469_4];
+    fn gk(f: &dyn Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
+        let (c, h) = (0.5 * (a + b), 0.5 * (b - a));
+        let f0 = f(c);
+        let (mut k, mut g) = (WGK[7] * f0, WG[3] * f0);
+        for i in 0..7 {
+            let s = f(c - h * XGK[i]) + f(c + h * XGK[i]);
+            k += WGK[i] * s;
+            if i % 2 == 1 {
+                g += WG[i / 2] * s;
+            }
+        }
+        (k * h, ((k - g) * h).abs())
+    }
+    // The integrands are smooth, so a fixed composite rule converges fast; the requested
+    // tolerance picks the panel count and is checked against a rule with twice the panels.
+    let composite = |panels: usize| -> (f64, f64) {
+        let h = (b - a) / panels as f64;
+        (0..panels)
+            .map(|i| gk(f, a + i as f64 * h, a + (i + 1) as f64 * h))
+            .fold((0.0, 0.0), |s, v| (s.0 + v.0, s.1 + v.1))
+    };
+    let panels = if tol < 1e-12 { 256 } else { 48 };
+    let (coarse, _) = composite(panels);
+    let (fine, err) = composite(2 * panels);
+    assert!(
+        (fine - coarse).abs() <= 1e3 * tol.max(1e-15 * fine.abs()) + err,
+        "quadrature not converged: {coarse} vs {fine}"
+    );
+    fine
+}
+
+/// Quadrature of the definition: pi^(N/2) int_0^B b [sum +- w w exp(-T/(4 b^2))] db, the
+/// m-integral of (F_x - F_y)^2 done in closed form per pair (checked separately below).
+fn distance_by_quadrature<const D: usize>(x: &DiracMixture<D>, y: &DiracMixture<D>, b_max: f64) -> f64 {
+    let pairs = |a: &DiracMixture<D>, c: &DiracMixture<D>| -> Vec<(f64, f64)> {
+        let mut v = Vec::new();
+        for (p, wp) in a.iter() {
+            for (q, wq) in c.iter() {
+                v.push((wp * wq, (p - q).norm_squared()));
+            }
+        }
+        v
+    };
+    let (xx, xy, yy) = (pairs(x, x), pairs(x, y), pairs(y, y));
+    let k = std::f64::consts::PI.powf(D as f64 / 2.0);
+    let integrand = |b: f64| {
+        if b <= 0.0 {
+            return 0.0;
+        }
+        let s = |ps: &[(f64, f64)]| ps.iter().map(|(w, t)| w * (-t / (4.0 * b * b)).exp()).sum::<f64>();
+        k * b * (s(&xx) - 2.0 * s(&xy) + s(&yy))
+    };
+    simpson(&integrand, 0.0, b_max, 1e-15)
+}
+
+fn mixture<const D: usize>(raw: &[(Vec<f64>, f64)]) -> DiracMixture<D> {
+    let points = raw.iter().map(|(p, _)| Vector::<D>::from_iterator(p.iter().copied())).collect();
+    DiracMixture::new(points, raw.iter().map(|(_, w)| *w).collect()).unwrap()
+}
+
+fn raw_mixture(dim: usize, max_len: usize) -> impl Strategy<Value = Vec<(Vec<f64>, f64)>> {
+    prop::collection::vec((prop::collection::vec(-2.0f64..2.0, dim), 0.05f64..1.0), 1..=max_len)
+}
+
+#[test]
+fn e1_matches_quadrature_of_its_definition() {
+    for &x in &[1e-6, 0.01, 0.3, 0.99, 1.0, 1.5, 4.0, 20.0] {
+        // E1(x) = int_x^inf e^-t / t dt = int_0^inf exp(-x e^s) ds  (t = x e^s)
+        let q = simpson(&|s: f64| (-x * s.exp()).exp(), 0.0, (60.0 / x).ln(), 1e-16);
+        let e = expint_e1(x);
+        assert!((e - q).abs() <= 1e-9 * e, "E1({x}) = {e}, quadrature {q}");
+    }
+    assert!(expint_e1(0.0).is_infinite());
+    assert!(expint_e1(-1.0).is_nan());
+}
+
+#[test]
+fn pair_integral_matches_quadrature() {
+    for &b in &[0.5, 2.0, 10.0] {
+        for &t in &[0.0, 1e-4, 0.3, 2.0, 17.0] {
+            let q = simpson(&|s: f64| s * (-t / (4.0 * s * s)).exp(), 1e-300, b, 1e-15);
+            let e = pair_integral(t, b);
+            assert!((e - q).abs() <= 1e-9 * e.abs().max(1e-12), "I({t}; {b}) = {e} vs {q}");
+        }
+    }
+}
+
+#[test]
+fn lcd_pair_term_matches_quadrature_over_m() {
+    // int (F_x - F_y)^2 dm for single Diracs in 1-D and 2-D equals the closed-form pair terms.
+    let b = 0.7;
+    let t1 = 0.9f64;
+    let x1 = DiracMixture::point(Vector::<1>::new(0.0)).unwrap();
+    let y1 = DiracMixture::point(Vector::<1>::new(t1.sqrt())).unwrap();
+    let q1 = simpson(
+        &|m: f64| {
+            let d = lcd(&x1, &Vector::<1>::new(m), b) - lcd(&y1, &Vector::<1>::new(m), b);
+            d * d
+        },
+        -12.0,
+        12.0,
+        1e-14,
+    );
+    let pair = |t: f64, n: f64| (std::f64::consts::PI * b * b).powf(n / 2.0) * (-t / (4.0 * b * b)).exp();
+    let closed1 = 2.0 * pair(0.0, 1.0) - 2.0 * pair(t1, 1.0);
+    assert!((q1 - closed1).abs() < 1e-10, "{q1} vs {closed1}");
+
+    let x2 = DiracMixture::point(Vector::<2>::new(0.0, 0.0)).unwrap();
+    let y2 = DiracMixture::point(Vector::<2>::new(0.6, -0.5)).unwrap();
+    let t2 = 0.61;
+    let q2 = simpson(
+        &|m0: f64| {
+            simpson(
+                &|m1: f64| {
+                    let m = Vector::<2>::new(m0, m1);
+                    let d = lcd(&x2, &m, b) - lcd(&y2, &m, b);
+                    d * d
+                },
+                -8.0,
+                8.0,
+                1e-12,
+            )
+        },
+        -8.0,
+        8.0,
+        1e-11,
+    );
+    let closed2 = 2.0 * pair(0.0, 2.0) - 2.0 * pair(t2, 2.0);
+    assert!((q2 - closed2).abs() < 1e-8, "{q2} vs {closed2}");
+}
+
+#[test]
+fn large_b_constant_has_the_plus_one() {
+    // Without the +1 (the paper's print) the large-b form would not converge to the exact one.
+    let b = 50.0;
+    assert!((large_b_constant(b) - ((4.0 * b * b).ln() - 0.577_215_664_901_532_9 + 1.0)).abs() < 1e-14);
+    for &t in &[0.01, 0.5, 3.0] {
+        let exact = pair_integral(t, b);
+        let large = pair_integral_large_b(t, b);
+        // The first neglected term of the expansion is -T^2 / (64 B^2).
+        let next = -t * t / (64.0 * b * b);
+        assert!((exact - large - next).abs() < 1e-3 * next.abs() + 1e-12, "T={t}: {exact} vs {large}");
+    }
+}
+
+fn check_against_quadrature<const D: usize>(
+    x: &DiracMixture<D>,
+    y: &DiracMixture<D>,
+    b: f64,
+) -> Result<(), TestCaseError> {
+    let exact = distance(x, y, Form::Exact { b_max: b }).unwrap();
+    let quad = distance_by_quadrature(x, y, b);
+    prop_assert!(
+        (exact - quad).abs() <= 1e-8 * quad.abs().max(1e-6),
+        "D={D}: exact {exact} vs quadrature {quad}"
+    );
+    Ok(())
+}
+
+fn check_gradient<const D: usize>(
+    x: &DiracMixture<D>,
+    y: &DiracMixture<D>,
+    form: Form,
+) -> Result<(), TestCaseError> {
+    let mut g = vec![Vector::<D>::zeros(); x.len()];
+    let d0 = distance_with_gradient(x, y, form, &mut g).unwrap();
+    prop_assert!((d0 - distance(x, y, form).unwrap()).abs() <= 1e-10 * d0.abs().max(1.0));
+    let (points, weights) = x.clone().into_parts();
+    let h = 1e-6;
+    for i in 0..points.len() {
+        for k in 0..D {
+            let mut pp = points.clone();
+            let mut pm = points.clone();
+            pp[i][k] += h;
+            pm[i][k] -= h;
+            let dp = distance(&DiracMixture::new(pp, weights.clone()).unwrap(), y, form).unwrap();
+            let dm = distance(&DiracMixture::new(pm, weights.clone()).unwrap(), y, form).unwrap();
+            let fd = (dp - dm) / (2.0 * h);
+            prop_assert!(
+                (g[i][k] - fd).abs() <= 1e-5 * (1.0 + fd.abs()),
+                "grad[{i}][{k}] {} vs fd {fd}",
+                g[i][k]
+            );
+        }
+    }
+    Ok(())
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn exact_distance_matches_quadrature_1d(x in raw_mixture(1, 6), y in raw_mixture(1, 6), b in 0.3f64..6.0) {
+        check_against_quadrature(&mixture::<1>(&x), &mixture::<1>(&y), b)?;
+    }
+    #[test]
+    fn exact_distance_matches_quadrature_2d(x in raw_mixture(2, 6), y in raw_mixture(2, 6), b in 0.3f64..6.0) {
+        check_against_quadrature(&mixture::<2>(&x), &mixture::<2>(&y), b)?;
+    }
+    #[test]
+    fn exact_distance_matches_quadrature_3d(x in raw_mixture(3, 6), y in raw_mixture(3, 6), b in 0.3f64..6.0) {
+        check_against_quadrature(&mixture::<3>(&x), &mixture::<3>(&y), b)?;
+    }
+    #[test]
+    fn exact_distance_matches_quadrature_4d(x in raw_mixture(4, 5), y in raw_mixture(4, 5), b in 0.3f64..6.0) {
+        check_against_quadrature(&mixture::<4>(&x), &mixture::<4>(&y), b)?;
+    }
+
+    #[test]
+    fn gradients_match_central_differences(x in raw_mixture(3, 5), y in raw_mixture(3, 7), b in 0.5f64..20.0) {
+        let (x, y) = (mixture::<3>(&x), mixture::<3>(&y));
+        check_gradient(&x, &y, Form::Exact { b_max: b })?;
+        check_gradient(&x, &y, Form::LargeB { b_max: b })?;
+        check_gradient(&x, &y, Form::MeanMatched)?;
+    }
+    #[test]
+    fn gradients_match_central_differences_1d_2d(x in raw_mixture(1, 5), y in raw_mixture(2, 5), b in 0.5f64..20.0) {
+        let x1 = mixture::<1>(&x);
+        check_gradient(&x1, &x1.map(|p| p * 1.3).unwrap(), Form::Exact { b_max: b })?;
+        let y2 = mixture::<2>(&y);
+        check_gradient(&y2, &y2.map(|p| p.map(|v| v + 0.2)).unwrap(), Form::LargeB { b_max: b })?;
+    }
+
+    #[test]
+    fn metric_properties(x in raw_mixture(2, 6), y in raw_mixture(2, 6), shift in prop::collection::vec(-5.0f64..5.0, 2), b in 0.5f64..30.0) {
+        let (x, y) = (mixture::<2>(&x), mixture::<2>(&y));
+        let form = Form::Exact { b_max: b };
+        let dxy = distance(&x, &y, form).unwrap();
+        let dyx = distance(&y, &x, form).unwrap();
+        prop_assert!(dxy >= -1e-12 * b * b);
+        prop_assert!(distance(&x, &x, form).unwrap().abs() <= 1e-12 * b * b);
+        prop_assert!((dxy - dyx).abs() <= 1e-12 * (b * b).max(dxy.abs()));
+        let s = Vector::<2>::new(shift[0], shift[1]);
+        let xs = x.map(|p| p + s).unwrap();
+        let ys = y.map(|p| p + s).unwrap();
+        let d_shift = distance(&xs, &ys, form).unwrap();
+        prop_assert!((d_shift - dxy).abs() <= 1e-9 * (b * b).max(1.0));
+    }
+
+    #[test]
+    fn t_terms_sum_to_minus_twice_the_mean_difference(x in raw_mixture(3, 6), y in raw_mixture(3, 6)) {
+        let (x, y) = (mixture::<3>(&x), mixture::<3>(&y));
+        let sum = |a: &DiracMixture<3>, c: &DiracMixture<3>| -> f64 {
+            a.iter().flat_map(|(p, wp)| c.iter().map(move |(q, wq)| wp * wq * (p - q).norm_squared())).sum()
+        };
+        let lhs = sum(&x, &x) - 2.0 * sum(&x, &y) + sum(&y, &y);
+        let rhs = -2.0 * (x.mean() - y.mean()).norm_squared();
+        prop_assert!((lhs - rhs).abs() <= 1e-10 * (1.0 + rhs.abs()));
+    }
+
+    #[test]
+    fn large_b_converges_to_exact_and_mean_matched_is_its_limit(x in raw_mixture(2, 5), y in raw_mixture(2, 5)) {
+        let (x, y) = (mixture::<2>(&x), mixture::<2>(&y));
+        let err = |b: f64| (distance(&x, &y, Form::Exact { b_max: b }).unwrap()
+            - distance(&x, &y, Form::LargeB { b_max: b }).unwrap()).abs();
+        let (e10, e100) = (err(10.0), err(100.0));
+        prop_assert!(e100 <= 0.02 * e10 + 1e-9, "error {e10} at b=10, {e100} at b=100");
+        // MeanMatched differs from LargeB by exactly pi^(N/2) C_b ||dmean||^2 / 4.
+        let b = 40.0;
+        let lb = distance(&x, &y, Form::LargeB { b_max: b }).unwrap();
+        let mm = distance(&x, &y, Form::MeanMatched).unwrap();
+        let corr = std::f64::consts::PI * large_b_constant(b) * (x.mean() - y.mean()).norm_squared() / 4.0;
+        prop_assert!((lb - mm - corr).abs() <= 1e-9 * (1.0 + lb.abs()));
+    }
+}
+
+#[test]
+fn invalid_b_max_is_an_error() {
+    let x = DiracMixture::point(Vector::<1>::new(0.0)).unwrap();
+    for b in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        assert!(matches!(
+            distance(&x, &x, Form::Exact { b_max: b }),
+            Err(dirac_mixture::Error::InvalidParameter { name: "b_max", .. })
+        ));
+        assert!(distance(&x, &x, Form::LargeB { b_max: b }).is_err());
+    }
+    let mut g = vec![Vector::<1>::zeros(); 2];
+    assert!(matches!(
+        distance_with_gradient(&x, &x, Form::MeanMatched, &mut g),
+        Err(dirac_mixture::Error::InvalidParameter { name: "grad", .. })
+    ));
+}
