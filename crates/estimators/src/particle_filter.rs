@@ -124,7 +124,7 @@ pub struct ParticleFilter<const N: usize> {
     particles: Vec<Vector<N>>,
     /// Normalised: `logsumexp(log_weights) == 0`.
     log_weights: Vec<f64>,
-    /// `exp(log_weights)`, kept in sync.
+    /// `exp(log_weights)`, kept in sync (equal to round-off).
     weights: Vec<f64>,
     options: ParticleFilterOptions,
     scratch_particles: Vec<Vector<N>>,
@@ -244,16 +244,21 @@ impl<const N: usize> ParticleFilter<N> {
         let log_evidence = if collapsed {
             f64::NEG_INFINITY
         } else {
-            // log-sum-exp: the largest term is exp(0) = 1, so the sum neither under- nor overflows.
-            let sum: f64 = self.scratch_log_weights.iter().map(|l| (l - max).exp()).sum();
-            let log_normaliser = max + sum.ln();
-            for (lw, posterior) in self.log_weights.iter_mut().zip(&self.scratch_log_weights) {
-                *lw = posterior - log_normaliser;
+            // log-sum-exp: the largest term is exp(0) = 1, so the sum neither under- nor
+            // overflows. The shifted exponentials are kept, so each particle costs one exp.
+            let mut sum = 0.0;
+            for (w, posterior) in self.weights.iter_mut().zip(&self.scratch_log_weights) {
+                *w = (posterior - max).exp();
+                sum += *w;
             }
-            for (w, lw) in self.weights.iter_mut().zip(&self.log_weights) {
-                *w = lw.exp();
+            let log_sum = sum.ln();
+            for ((w, lw), posterior) in
+                self.weights.iter_mut().zip(&mut self.log_weights).zip(&self.scratch_log_weights)
+            {
+                *w /= sum;
+                *lw = posterior - max - log_sum;
             }
-            log_normaliser
+            max + log_sum
         };
 
         let ess = self.ess();

@@ -84,12 +84,14 @@ impl Resampling {
         match self {
             Self::Systematic => {
                 cumulative_weights(weights, total, cumulative);
-                let offset = rng.random::<f64>() / n as f64;
-                select_sorted(cumulative, (0..n).map(|j| offset + j as f64 / n as f64), out);
+                let spacing = 1.0 / n as f64;
+                let offset = rng.random::<f64>() * spacing;
+                select_sorted(cumulative, (0..n).map(|j| offset + j as f64 * spacing), out);
             }
             Self::Stratified => {
                 cumulative_weights(weights, total, cumulative);
-                select_sorted(cumulative, (0..n).map(|j| (j as f64 + rng.random::<f64>()) / n as f64), out);
+                let spacing = 1.0 / n as f64;
+                select_sorted(cumulative, (0..n).map(|j| (j as f64 + rng.random::<f64>()) * spacing), out);
             }
             Self::Multinomial => {
                 cumulative_weights(weights, total, cumulative);
@@ -115,6 +117,9 @@ pub(crate) fn cumulative_weights(weights: &[f64], total: f64, cumulative: &mut V
     }
 }
 
+/// The largest `f64` below 1.
+const LARGEST_BELOW_ONE: f64 = 1.0 - f64::EPSILON / 2.0;
+
 /// For each point of an ascending sequence in `[0, 1)`, pushes the first index `i` with
 /// `cumulative[i] > point` (a zero-weight particle never satisfies this before its
 /// predecessor does).
@@ -122,6 +127,9 @@ pub(crate) fn select_sorted(cumulative: &[f64], points: impl Iterator<Item = f64
     let last = cumulative.len() - 1;
     let mut i = 0;
     for p in points {
+        // A point computed as (j + u) / N can round up to 1; clamping below 1 keeps the
+        // guarded cumulative weight (exactly 1) strictly above every point.
+        let p = p.min(LARGEST_BELOW_ONE);
         while i < last && cumulative[i] <= p {
             i += 1;
         }
@@ -138,8 +146,7 @@ fn multinomial_sorted<R: Rng + ?Sized>(cumulative: &[f64], n: usize, rng: &mut R
     let mut acc = 0.0;
     let points = spacings[..n].iter().map(move |e| {
         acc += e;
-        // Guard against acc/total rounding to exactly 1.
-        (acc / total).min(1.0 - f64::EPSILON / 2.0)
+        acc / total
     });
     select_sorted(cumulative, points, out);
 }
@@ -263,17 +270,17 @@ mod tests {
         cumulative_weights(&weights, 1.0, &mut cumulative);
         assert_eq!(cumulative.last().copied(), Some(1.0));
         let mut out = Vec::new();
-        let largest_point = 1.0 - f64::EPSILON / 2.0; // largest f64 below 1
-        select_sorted(&cumulative, [0.95, largest_point].into_iter(), &mut out);
-        assert_eq!(out, vec![9, 9]);
+        select_sorted(&cumulative, [0.95, LARGEST_BELOW_ONE, 1.0].into_iter(), &mut out);
+        assert_eq!(out, vec![9, 9, 9]);
 
         // With trailing zero weights the guard lands on the last *positive* weight, so a
         // zero-weight particle is never selected by the round-off slack.
         let weights = [0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.1, 0.0, 0.0];
         cumulative_weights(&weights, 1.0, &mut cumulative);
         out.clear();
-        select_sorted(&cumulative, [largest_point].into_iter(), &mut out);
-        assert_eq!(out, vec![9]);
+        // A point that rounded up to exactly 1 must not reach the zero-weight tail either.
+        select_sorted(&cumulative, [LARGEST_BELOW_ONE, 1.0].into_iter(), &mut out);
+        assert_eq!(out, vec![9, 9]);
     }
 
     #[test]
