@@ -9,9 +9,17 @@
 #![deny(missing_docs)]
 
 mod error;
+mod fastmath;
+mod init;
+mod newton;
+pub mod objective;
+mod reducer;
+pub mod synthetic;
 
 pub use dirac_mixture::DiracMixture;
 pub use error::{Error, Result};
+pub use init::Init;
+pub use reducer::{Reducer, ReducerOptions, Solver};
 
 /// A Dirac-mixture reducer.
 ///

@@ -1,0 +1,49 @@
+//! Dev tool: cost of one objective+gradient evaluation, ours vs dirac-mixture's generic one.
+//! `cargo run --release -p dm-reduce --example kernel_speed`
+use dirac_mixture::distance::{Form, distance_with_gradient_cached, self_term};
+use dirac_mixture::{DiracMixture, Vector};
+use dm_reduce::{objective::Objective, synthetic::posterior_like};
+use std::time::Instant;
+
+fn cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
+
+fn main() -> Result<(), dirac_mixture::Error> {
+    for (m, l) in [(500usize, 25usize), (40, 8)] {
+        let (white, _) = posterior_like(m, 42).whiten();
+        let mut obj = Objective::<3>::new();
+        obj.set_target(&white);
+        let x: Vec<f64> = (0..l).flat_map(|i| white.points()[i * (m / l)].iter().copied().collect::<Vec<_>>()).collect();
+        let mut g = vec![0.0; x.len()];
+        let reps = 2_000_000 / (m * l);
+        let (t0, c0) = (Instant::now(), cpu_ns());
+        let mut acc = 0.0;
+        for _ in 0..reps {
+            acc += obj.value_gradient(std::hint::black_box(&x), &mut g);
+        }
+        let (wall, cpu) = (t0.elapsed().as_secs_f64() / reps as f64, (cpu_ns() - c0) as f64 * 1e-9 / reps as f64);
+        let xm = DiracMixture::uniform(x.chunks(3).map(Vector::<3>::from_column_slice).collect())?;
+        let c = self_term(&white, Form::MeanMatched)?;
+        let mut gv = vec![Vector::<3>::zeros(); l];
+        let (t1, c1) = (Instant::now(), cpu_ns());
+        let mut acc2 = 0.0;
+        for _ in 0..reps {
+            acc2 += distance_with_gradient_cached(std::hint::black_box(&xm), &white, Form::MeanMatched, c, &mut gv)?;
+        }
+        let (wall2, cpu2) = (t1.elapsed().as_secs_f64() / reps as f64, (cpu_ns() - c1) as f64 * 1e-9 / reps as f64);
+        let (t2, c2) = (Instant::now(), cpu_ns());
+        for _ in 0..20 {
+            obj.set_target(std::hint::black_box(&white));
+        }
+        let (wall3, cpu3) = (t2.elapsed().as_secs_f64() / 20.0, (cpu_ns() - c2) as f64 * 1e-9 / 20.0);
+        println!(
+            "{m}x{l}: ours {:.1} us wall / {:.1} us cpu; dirac-mixture {:.1} / {:.1}; set_target {:.1} / {:.1}; values {:.12e} {:.12e}",
+            wall * 1e6, cpu * 1e6, wall2 * 1e6, cpu2 * 1e6, wall3 * 1e6, cpu3 * 1e6, acc / reps as f64, acc2 / reps as f64
+        );
+    }
+    Ok(())
+}

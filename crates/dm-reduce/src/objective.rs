@@ -1,0 +1,399 @@
+//! The reduction objective: the modified Cramér-von Mises distance between an equally weighted
+//! set of `L` points and a fixed weighted target of `M` points, with its gradient and Hessian.
+//!
+//! With the means of both sets equal, the distance of `dirac_mixture::distance` does not depend
+//! on `b_max` and reads ([`Form::MeanMatched`](dirac_mixture::distance::Form))
+//!
+//! `D(x) = (pi^(N/2) / 8) [ w^2 sum_ab phi(T_ab) - 2 w sum_aj v_j phi(T_aj) + sum_ij v_i v_j phi(T_ij) ]`
+//!
+//! with `phi(T) = T ln T`, `w = 1/L`, `T` the squared distance of a pair and all sums over
+//! ordered pairs. This module evaluates exactly that formula (the same one the `dirac-mixture`
+//! crate implements generically) with a kernel specialised for the hot loop of a reduction:
+//! the target is stored in lane-blocked structure-of-arrays form, padded with zero-weight
+//! points, so the `L x M` cross term runs as straight-line code over blocks of [`LANES`] pairs
+//! that the compiler vectorises; the logarithm is the branch-free [`ln_positive`]; the
+//! target's self term (`O(M^2)`) is computed once per target and cached; the reduced set's
+//! equal weights are folded into constants.
+//!
+//! The gradient returned is the plain (unconstrained) gradient of `D`; the reducer projects
+//! it onto the fixed-mean subspace.
+
+use crate::fastmath::ln_positive;
+use dirac_mixture::{DiracMixture, Vector};
+
+/// Number of pairs processed together in the cross-term kernel.
+pub const LANES: usize = 8;
+
+/// Squared distances are clamped to this before taking logarithms: `phi(T) -> 0` and
+/// `ln(T) d -> 0` as `T -> 0`, and the clamp reproduces both limits to far below rounding.
+const T_FLOOR: f64 = 1e-300;
+
+/// Pairwise sum of the lanes (fixed order, so deterministic).
+#[inline(always)]
+fn lane_sum(a: &[f64; LANES]) -> f64 {
+    ((a[0] + a[1]) + (a[2] + a[3])) + ((a[4] + a[5]) + (a[6] + a[7]))
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Block<const D: usize> {
+    y: [[f64; LANES]; D],
+    v: [f64; LANES],
+}
+
+/// The reduction objective for one fixed target mixture, with its cached constants.
+///
+/// Positions of the reduced set are passed as a flat slice, point-major
+/// (`x[i * D + k]` is coordinate `k` of point `i`), which is the layout the L-BFGS solver uses.
+///
+/// ```
+/// use dm_reduce::objective::Objective;
+/// use dirac_mixture::{DiracMixture, Vector, distance::{distance, Form}};
+/// let target = DiracMixture::uniform(vec![
+///     Vector::<2>::new(-1.0, 0.0), Vector::<2>::new(1.0, 0.0),
+///     Vector::<2>::new(0.0, -1.0), Vector::<2>::new(0.0, 1.0),
+/// ])?;
+/// let mut objective = Objective::new();
+/// objective.set_target(&target);
+/// let x = [-0.5, -0.5, 0.5, 0.5];
+/// let mut grad = [0.0; 4];
+/// let value = objective.value_gradient(&x, &mut grad);
+/// let reduced = DiracMixture::uniform(vec![Vector::<2>::new(-0.5, -0.5), Vector::<2>::new(0.5, 0.5)])?;
+/// let reference = distance(&reduced, &target, Form::MeanMatched)?;
+/// assert!((value - reference).abs() < 1e-12);
+/// # Ok::<(), dirac_mixture::Error>(())
+/// ```
+#[derive(Debug, Clone)]
+pub struct Objective<const D: usize> {
+    blocks: Vec<Block<D>>,
+    target_len: usize,
+    target_mean: [f64; D],
+    /// `sum_ij v_i v_j phi(T_ij)` over ordered pairs.
+    target_self: f64,
+    /// `pi^(N/2) / 8`.
+    prefactor: f64,
+}
+
+impl<const D: usize> Default for Objective<D> {
+    fn default() -> Self {
+        Self::new()
+    }
+}
+
+impl<const D: usize> Objective<D> {
+    /// An objective without a target (set one with [`set_target`](Self::set_target)).
+    pub fn new() -> Self {
+        Self {
+            blocks: Vec::new(),
+            target_len: 0,
+            target_mean: [0.0; D],
+            target_self: 0.0,
+            prefactor: dirac_mixture::distance::pi_factor(D) / 8.0,
+        }
+    }
+
+    /// Sets the target mixture and computes its cached self term (`O(M^2)`). Reuses the
+    /// workspace's buffers: no allocation once they have grown to the target size.
+    pub fn set_target(&mut self, target: &DiracMixture<D>) {
+        self.set_target_points(target.points().iter().copied(), target.weights());
+    }
+
+    /// [`set_target`](Self::set_target) from positions and (normalised) weights given
+    /// separately, e.g. positions mapped on the fly into whitened coordinates.
+    pub(crate) fn set_target_points(&mut self, points: impl Iterator<Item = Vector<D>>, weights: &[f64]) {
+        let m = weights.len();
+        self.target_len = m;
+        self.blocks.clear();
+        self.blocks.resize(m.div_ceil(LANES), Block { y: [[0.0; LANES]; D], v: [0.0; LANES] });
+        let mut mean = [0.0; D];
+        for (j, (p, &v)) in points.zip(weights).enumerate() {
+            let block = &mut self.blocks[j / LANES];
+            let lane = j % LANES;
+            block.v[lane] = v;
+            for k in 0..D {
+                block.y[k][lane] = p[k];
+                mean[k] += v * p[k];
+            }
+        }
+        self.target_mean = mean;
+        self.target_self = self.compute_target_self();
+    }
+
+    /// Number of target components.
+    pub fn target_len(&self) -> usize {
+        self.target_len
+    }
+
+    /// Weighted mean of the target.
+    pub fn target_mean(&self) -> Vector<D> {
+        Vector::<D>::from(self.target_mean)
+    }
+
+    /// The target's own term of the distance, `(pi^(N/2)/8) sum_ij v_i v_j phi(T_ij)`.
+    pub fn target_self_term(&self) -> f64 {
+        self.prefactor * self.target_self
+    }
+
+    fn target_point(&self, j: usize) -> ([f64; D], f64) {
+        let block = &self.blocks[j / LANES];
+        let lane = j % LANES;
+        let mut p = [0.0; D];
+        for (k, pk) in p.iter_mut().enumerate() {
+            *pk = block.y[k][lane];
+        }
+        (p, block.v[lane])
+    }
+
+    /// `sum_ij v_i v_j phi(T_ij)`: each unordered pair once (blocks from the row's own block on,
+    /// lanes at or before the row masked out), doubled.
+    fn compute_target_self(&self) -> f64 {
+        pulp::Arch::new().dispatch(|| self.compute_target_self_impl())
+    }
+
+    #[inline(always)]
+    fn compute_target_self_impl(&self) -> f64 {
+        let mut total = 0.0;
+        for i in 0..self.target_len {
+            let (yi, vi) = self.target_point(i);
+            if vi == 0.0 {
+                continue;
+            }
+            let first = i / LANES;
+            let mut row = [0.0; LANES];
+            for (b, block) in self.blocks[first..].iter().enumerate() {
+                let mut v = block.v;
+                if b == 0 {
+                    for (lane, vl) in v.iter_mut().enumerate() {
+                        if first * LANES + lane <= i {
+                            *vl = 0.0;
+                        }
+                    }
+                }
+                let mut t = [0.0; LANES];
+                for k in 0..D {
+                    for lane in 0..LANES {
+                        let d = yi[k] - block.y[k][lane];
+                        t[lane] += d * d;
+                    }
+                }
+                for lane in 0..LANES {
+                    let tl = t[lane].max(T_FLOOR);
+                    row[lane] += v[lane] * tl * ln_positive(tl);
+                }
+            }
+            total += vi * lane_sum(&row);
+        }
+        2.0 * total
+    }
+
+    /// Cross sums of one reduced point against the whole target:
+    /// `sum_j v_j phi(T_ij)` and `sum_j v_j ln(T_ij) (x_i - y_j)`.
+    #[inline(always)]
+    fn cross_row(&self, xi: &[f64; D]) -> (f64, [f64; D]) {
+        let mut acc_phi = [0.0; LANES];
+        let mut acc_g = [[0.0; LANES]; D];
+        for block in &self.blocks {
+            let mut d = [[0.0; LANES]; D];
+            let mut t = [0.0; LANES];
+            for k in 0..D {
+                for lane in 0..LANES {
+                    d[k][lane] = xi[k] - block.y[k][lane];
+                    t[lane] += d[k][lane] * d[k][lane];
+                }
+            }
+            let mut vl = [0.0; LANES];
+            for lane in 0..LANES {
+                let tl = t[lane].max(T_FLOOR);
+                vl[lane] = block.v[lane] * ln_positive(tl);
+                acc_phi[lane] += vl[lane] * tl;
+            }
+            for k in 0..D {
+                for lane in 0..LANES {
+                    acc_g[k][lane] += vl[lane] * d[k][lane];
+                }
+            }
+        }
+        let mut g = [0.0; D];
+        for k in 0..D {
+            g[k] = lane_sum(&acc_g[k]);
+        }
+        (lane_sum(&acc_phi), g)
+    }
+
+    /// `sum_j v_j K(T_ij, x_i - y_j)` with `K(T, d) = ln(T) I + 2 d d^T / T`, blocked like
+    /// [`cross_row`](Self::cross_row).
+    #[inline(always)]
+    fn cross_hessian_row(&self, xi: &[f64; D]) -> [[f64; D]; D] {
+        let mut acc_ln = [0.0; LANES];
+        let mut acc_dd = [[[0.0; LANES]; D]; D];
+        for block in &self.blocks {
+            let mut d = [[0.0; LANES]; D];
+            let mut t = [0.0; LANES];
+            for k in 0..D {
+                for lane in 0..LANES {
+                    d[k][lane] = xi[k] - block.y[k][lane];
+                    t[lane] += d[k][lane] * d[k][lane];
+                }
+            }
+            let mut q = [0.0; LANES];
+            for lane in 0..LANES {
+                let tl = t[lane].max(T_FLOOR);
+                acc_ln[lane] += block.v[lane] * ln_positive(tl);
+                q[lane] = 2.0 * block.v[lane] / tl;
+            }
+            for r in 0..D {
+                for c in r..D {
+                    for lane in 0..LANES {
+                        acc_dd[r][c][lane] += q[lane] * d[r][lane] * d[c][lane];
+                    }
+                }
+            }
+        }
+        let mut k = [[0.0; D]; D];
+        let ln_sum = lane_sum(&acc_ln);
+        for r in 0..D {
+            for c in r..D {
+                k[r][c] = lane_sum(&acc_dd[r][c]);
+                k[c][r] = k[r][c];
+            }
+            k[r][r] += ln_sum;
+        }
+        k
+    }
+
+    /// Distance of the equally weighted set `x` (flat, point-major) to the target, writing the
+    /// gradient with respect to `x` into `grad` (same layout).
+    ///
+    /// `x.len()` must be a non-zero multiple of `D` and `grad.len() == x.len()` (checked in debug
+    /// builds; the reducer guarantees it).
+    pub fn value_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
+        // Compiled once per instruction set (AVX2+FMA where available, else the baseline) and
+        // chosen at run time. No floating-point contraction happens (Rust never fuses a * b + c
+        // on its own), so every path performs the same IEEE operations in the same order:
+        // results are bit-identical across machines.
+        pulp::Arch::new().dispatch(|| self.value_gradient_impl(x, grad))
+    }
+
+    #[inline(always)]
+    fn value_gradient_impl(&self, x: &[f64], grad: &mut [f64]) -> f64 {
+        debug_assert!(!x.is_empty() && x.len() % D == 0 && grad.len() == x.len());
+        let l = x.len() / D;
+        let w = 1.0 / l as f64;
+        let point = |i: usize| -> [f64; D] {
+            let mut p = [0.0; D];
+            p.copy_from_slice(&x[i * D..(i + 1) * D]);
+            p
+        };
+        grad.iter_mut().for_each(|g| *g = 0.0);
+        let mut mean = [0.0; D];
+        for i in 0..l {
+            for k in 0..D {
+                mean[k] += x[i * D + k];
+            }
+        }
+        mean.iter_mut().for_each(|m| *m *= w);
+        // Reduced set with itself: each unordered pair once; grad holds sum_b ln(T_ib)(x_i - x_b).
+        let mut self_phi = 0.0;
+        for a in 0..l {
+            let xa = point(a);
+            for b in (a + 1)..l {
+                let mut d = [0.0; D];
+                let mut t = 0.0;
+                for k in 0..D {
+                    d[k] = xa[k] - x[b * D + k];
+                    t += d[k] * d[k];
+                }
+                let t = t.max(T_FLOOR);
+                let ln_t = ln_positive(t);
+                self_phi += t * ln_t;
+                for k in 0..D {
+                    grad[a * D + k] += ln_t * d[k];
+                    grad[b * D + k] -= ln_t * d[k];
+                }
+            }
+        }
+        let mut cross_phi = 0.0;
+        let scale = 4.0 * self.prefactor * w;
+        for i in 0..l {
+            let (phi, g) = self.cross_row(&point(i));
+            cross_phi += phi;
+            for k in 0..D {
+                // The "+1" of phi'(T) = ln T + 1 sums to (mean_y - mean_x) for every point.
+                let gi = &mut grad[i * D + k];
+                *gi = scale * (w * *gi - g[k] + (self.target_mean[k] - mean[k]));
+            }
+        }
+        self.prefactor * (2.0 * w * w * self_phi - 2.0 * w * cross_phi + self.target_self)
+    }
+
+    /// Value only (same cost as [`value_gradient`](Self::value_gradient) minus the gradient
+    /// accumulation; used for reporting).
+    pub fn value(&self, x: &[f64], scratch: &mut [f64]) -> f64 {
+        self.value_gradient(x, scratch)
+    }
+
+    /// Exact Hessian of the distance with respect to `x` (flat, point-major), written densely
+    /// and column-major into `hess` (`n x n`, `n = x.len()`).
+    pub fn hessian(&self, x: &[f64], hess: &mut [f64]) {
+        pulp::Arch::new().dispatch(|| self.hessian_impl(x, hess))
+    }
+
+    #[inline(always)]
+    fn hessian_impl(&self, x: &[f64], hess: &mut [f64]) {
+        let n = x.len();
+        debug_assert!(n > 0 && n % D == 0 && hess.len() == n * n);
+        let l = n / D;
+        let w = 1.0 / l as f64;
+        let scale = 4.0 * self.prefactor * w;
+        hess.iter_mut().for_each(|h| *h = 0.0);
+        // K(T, d) = ln(T) I + 2 d d^T / T is the Jacobian of ln(T) d with respect to d.
+        let pair_block = |d: &[f64; D], t: f64| -> [[f64; D]; D] {
+            let t = t.max(T_FLOOR);
+            let ln_t = ln_positive(t);
+            let two_over_t = 2.0 / t;
+            let mut k = [[0.0; D]; D];
+            for r in 0..D {
+                for c in 0..D {
+                    k[r][c] = two_over_t * d[r] * d[c];
+                }
+                k[r][r] += ln_t;
+            }
+            k
+        };
+        let add = |hess: &mut [f64], bi: usize, bj: usize, f: f64, k: &[[f64; D]; D]| {
+            for r in 0..D {
+                for c in 0..D {
+                    hess[(bj * D + c) * n + bi * D + r] += f * k[r][c];
+                }
+            }
+        };
+        for a in 0..l {
+            for b in (a + 1)..l {
+                let mut d = [0.0; D];
+                let mut t = 0.0;
+                for k in 0..D {
+                    d[k] = x[a * D + k] - x[b * D + k];
+                    t += d[k] * d[k];
+                }
+                let k = pair_block(&d, t);
+                add(hess, a, a, scale * w, &k);
+                add(hess, b, b, scale * w, &k);
+                add(hess, a, b, -scale * w, &k);
+                add(hess, b, a, -scale * w, &k);
+            }
+        }
+        for i in 0..l {
+            let mut xi = [0.0; D];
+            xi.copy_from_slice(&x[i * D..(i + 1) * D]);
+            let acc = self.cross_hessian_row(&xi);
+            add(hess, i, i, -scale, &acc);
+        }
+        // d(-mean_x)/dx_b = -w I for every block pair.
+        for bi in 0..l {
+            for bj in 0..l {
+                for r in 0..D {
+                    hess[(bj * D + r) * n + bi * D + r] -= scale * w;
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,76 @@
+//! Reproducible synthetic inputs for tests, benchmarks and the comparison with KIT's library.
+//!
+//! [`posterior_like`] imitates what the controller reduces: a weighted particle set of the
+//! walking robot's state `(x mm, y mm, heading rad)` — curved (banana-shaped) in position,
+//! correlated with the heading, coordinates in very different units, weights from a range
+//! likelihood, a few duplicates as left by resampling.
+
+use dirac_mixture::{DiracMixture, Vector};
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+fn uniform01(rng: &mut Xoshiro256PlusPlus) -> f64 {
+    ((rng.next_u64() >> 11) as f64 + 0.5) * (1.0 / (1u64 << 53) as f64)
+}
+
+/// A standard-normal draw (Box-Muller; deterministic for a given stream).
+fn normal(rng: &mut Xoshiro256PlusPlus) -> f64 {
+    let u1 = uniform01(rng);
+    let u2 = uniform01(rng);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// A weighted, non-Gaussian 3-D particle set of `m` components (`m >= 1`) from `seed`.
+///
+/// ```
+/// let dm = dm_reduce::synthetic::posterior_like(500, 7);
+/// assert_eq!(dm.len(), 500);
+/// assert!(!dm.is_uniform());
+/// ```
+pub fn posterior_like(m: usize, seed: u64) -> DiracMixture<3> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let m = m.max(1);
+    let mut points = Vec::with_capacity(m);
+    let mut weights = Vec::with_capacity(m);
+    while points.len() < m {
+        let (a, b, c) = (normal(&mut rng), normal(&mut rng), normal(&mut rng));
+        // Banana in (x, y): bend the lateral coordinate with the longitudinal one.
+        let x = 400.0 + 12.0 * a;
+        let y = 150.0 + 6.0 * b + 0.04 * (x - 400.0) * (x - 400.0) / 12.0;
+        let heading = 0.3 + 0.02 * c + 0.0015 * (y - 150.0);
+        let p = Vector::<3>::new(x, y, heading);
+        // Range likelihood to a landmark at (420, 200) with sigma 5 mm, measured range 50 mm.
+        let range = ((x - 420.0).powi(2) + (y - 200.0).powi(2)).sqrt();
+        let w = (-0.5 * ((range - 50.0) / 15.0).powi(2)).exp() + 1e-3;
+        points.push(p);
+        weights.push(w);
+        // Resampling leaves duplicates: repeat about one particle in ten.
+        if points.len() < m && rng.next_u64() % 10 == 0 {
+            points.push(p);
+            weights.push(w);
+        }
+    }
+    // Weights are positive and finite by construction.
+    DiracMixture::new(points, weights).unwrap_or_else(|_| unreachable_mixture())
+}
+
+/// A random mixture of `m` components in `D` dimensions with coordinate scales spanning several
+/// orders of magnitude and random positive weights (for property tests).
+///
+/// ```
+/// let dm = dm_reduce::synthetic::random_mixture::<2>(40, 1);
+/// assert_eq!(dm.len(), 40);
+/// ```
+pub fn random_mixture<const D: usize>(m: usize, seed: u64) -> DiracMixture<D> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let scales: Vec<f64> = (0..D).map(|k| 10f64.powi(k as i32 * 2 - 1)).collect();
+    let points: Vec<Vector<D>> = (0..m.max(1))
+        .map(|_| Vector::<D>::from_fn(|k, _| scales[k] * (normal(&mut rng) + 0.5 * normal(&mut rng).powi(2))))
+        .collect();
+    let weights: Vec<f64> = points.iter().map(|_| 0.1 + uniform01(&mut rng)).collect();
+    DiracMixture::new(points, weights).unwrap_or_else(|_| unreachable_mixture())
+}
+
+fn unreachable_mixture<const D: usize>() -> DiracMixture<D> {
+    DiracMixture::from_parts_unchecked(vec![Vector::<D>::zeros()], vec![1.0])
+}
