@@ -225,6 +225,40 @@ pub fn sample_json(
     })
 }
 
+/// `dm reduce`: reduces `input` to `count` equally weighted Diracs with `dm-reduce`'s default
+/// reducer (mean preserved exactly). Returns the result and a one-line JSON report (distance in
+/// whitened coordinates, iterations, convergence).
+///
+/// # Errors
+/// [`HarnessError::Usage`] for `count == 0`; errors of the mixture; [`HarnessError::InvalidInput`]
+/// if the reducer rejects the input.
+///
+/// ```
+/// use bench_harness::dmtools::{reduce_json, MixtureJson};
+/// let m = MixtureJson::parse(r#"{"points": [[0.0], [1.0], [2.0], [3.0]]}"#, "inline")?;
+/// let (r, _report) = reduce_json(&m, 2)?;
+/// assert_eq!(r.points.len(), 2);
+/// let mean = (r.points[0][0] + r.points[1][0]) / 2.0;
+/// assert!((mean - 1.5).abs() < 1e-12);
+/// # Ok::<(), bench_harness::HarnessError>(())
+/// ```
+pub fn reduce_json(input: &MixtureJson, count: usize) -> Result<(MixtureJson, String)> {
+    use dm_reduce::Reduce;
+    if count == 0 {
+        return Err(HarnessError::Usage { flag: "--count", reason: "must be at least 1".into() });
+    }
+    with_dim!(input.dim()?, D => {
+        let dm = input.to_mixture::<D>()?;
+        let mut reducer = dm_reduce::Reducer::<D>::default();
+        let r = reducer.reduce(&dm, count).map_err(|e| HarnessError::input("--input", e.to_string()))?;
+        let report = serde_json::json!({
+            "input_components": dm.len(), "count": r.mixture.len(), "distance": r.report.distance,
+            "iterations": r.report.iterations, "converged": r.report.converged,
+        });
+        Ok((MixtureJson::from_mixture(&r.mixture), report.to_string()))
+    })
+}
+
 /// Result of `dm distance`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct DistanceJson {

@@ -53,6 +53,8 @@ pub struct RunRecord {
     pub collided: bool,
     /// Where the collision happened (first contact point of the motion segment, mm), if any.
     pub collision_at: Option<[f64; 2]>,
+    /// Index (in the scenario's obstacle list) of the obstacle hit, if any.
+    pub collision_obstacle: Option<usize>,
     /// Why the run ended.
     pub stop: StopReason,
     /// Sum of the true stage values.
@@ -239,6 +241,7 @@ mod tests {
             distance_mm: 100.0 + run as f64 + 0.1,
             collided: false,
             collision_at: None,
+            collision_obstacle: None,
             stop: StopReason::Budget,
             cumulative_value: -4.0,
             decision_ms: vec![1.5, 2.5],

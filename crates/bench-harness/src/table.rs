@@ -239,6 +239,7 @@ mod tests {
             distance_mm: d,
             collided,
             collision_at: None,
+            collision_obstacle: None,
             stop: if collided { StopReason::Collision } else { StopReason::Budget },
             cumulative_value: -4.0,
             decision_ms: t.to_vec(),

@@ -1,0 +1,382 @@
+//! The `pds-bench` command line (clap derive). Exit codes: see [`crate::HarnessError::exit_code`]
+//! and `docs/cli.md`.
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::compare::{CompareOptions, Overrides, Shard, run_compare, run_merge, run_report, write_plots, load_dir};
+use crate::config::{Method, ScenarioFile};
+use crate::dmtools::{KindArg, MixtureJson, distance_json, sample_json};
+use crate::error::{HarnessError, Result};
+use crate::progress::ProgressMode;
+
+/// Stochastic NMPC benchmark harness: reproduces Table I and Fig. 3 of Chlebek, Hekler and
+/// Hanebeck's PDS-SNMPC paper on scenario files, and exposes the Dirac-mixture core as JSON tools.
+///
+/// Exit codes: 0 success, 2 usage error (bad flag or value), 3 invalid input file, 4 I/O error,
+/// 5 a closed-loop run failed.
+#[derive(Debug, Parser)]
+#[command(name = "pds-bench", version, about, long_about)]
+pub struct Cli {
+    /// The command to run.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run the Monte-Carlo comparison: Table I (table.md/csv/json), runs.jsonl, meta.json, Fig. 3 SVGs.
+    Compare(CompareArgs),
+    /// Combine the output directories of shards into one (runs.jsonl, table, plots).
+    Merge(MergeArgs),
+    /// Draw Fig. 3-style trajectories (SVG) from an output directory.
+    Plot(PlotArgs),
+    /// Write a Markdown results page (table, acceptance checks, figures) from an output directory.
+    Report(ReportArgs),
+    /// Validate or draw a scenario file.
+    #[command(subcommand)]
+    Scenario(ScenarioCommand),
+    /// Dirac-mixture tools, JSON in and out: {"points": [[...], ...], "weights": [...]}.
+    #[command(subcommand)]
+    Dm(DmCommand),
+}
+
+fn parse_list(s: &str) -> std::result::Result<Vec<usize>, String> {
+    s.split(',').map(|t| t.trim().parse::<usize>().map_err(|_| format!("'{t}' is not a whole number"))).collect()
+}
+
+fn parse_floats(s: &str) -> std::result::Result<Vec<f64>, String> {
+    s.split(',')
+        .map(|t| {
+            let v: f64 = t.trim().parse().map_err(|_| format!("'{t}' is not a number"))?;
+            if v.is_finite() { Ok(v) } else { Err(format!("'{t}' is not finite")) }
+        })
+        .collect()
+}
+
+/// Arguments of `compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Scenario file (TOML; may carry a [controllers] section).
+    #[arg(long, default_value = "scenarios/paper-fig2.toml")]
+    pub scenario: PathBuf,
+    /// Monte-Carlo runs per method.
+    #[arg(long, default_value_t = 100)]
+    pub runs: u64,
+    /// Methods, comma-separated, in table order.
+    #[arg(long, value_delimiter = ',', default_value = "pds,det,ekf,dm")]
+    pub methods: Vec<Method>,
+    /// Base seed; every run's truth and planner streams derive from it.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Worker threads (0: all cores). Results do not depend on it.
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Run only shard i of n (1-based): the runs with run % n == i - 1.
+    #[arg(long, value_parser = clap::value_parser!(Shard))]
+    pub shard: Option<Shard>,
+    /// Output directory.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+    /// Keep the runs already in OUT/runs.jsonl and do only the missing ones.
+    #[arg(long)]
+    pub resume: bool,
+    /// Do not draw the SVG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+    /// No progress output.
+    #[arg(long, short)]
+    pub quiet: bool,
+    /// Also write a results page (like `report --to FILE`; figures go to FILE's directory/figures).
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+    /// Particle-filter size (default: the scenario's, paper 500).
+    #[arg(long)]
+    pub particles: Option<usize>,
+    /// L_w: Diracs of the process-noise mixture in the pds/dm predictions.
+    #[arg(long)]
+    pub noise_components: Option<usize>,
+    /// PDS component schedule, comma-separated (its length is the horizon).
+    #[arg(long, value_parser = parse_list)]
+    pub pds_schedule: Option<Vec<usize>>,
+    /// Deterministic NMPC horizon.
+    #[arg(long)]
+    pub det_horizon: Option<usize>,
+    /// EKF-NMPC horizon.
+    #[arg(long)]
+    pub ekf_horizon: Option<usize>,
+    /// EKF-NMPC Monte-Carlo samples per expected value.
+    #[arg(long)]
+    pub ekf_mc_samples: Option<usize>,
+    /// Constant-DM NMPC horizon.
+    #[arg(long)]
+    pub dm_horizon: Option<usize>,
+    /// Constant-DM NMPC Diracs.
+    #[arg(long)]
+    pub dm_components: Option<usize>,
+}
+
+/// Arguments of `merge`.
+#[derive(Debug, Args)]
+pub struct MergeArgs {
+    /// Output directories of the shards.
+    #[arg(required = true)]
+    pub dirs: Vec<PathBuf>,
+    /// Where to write the merged outputs.
+    #[arg(long, default_value = "out/merged")]
+    pub out: PathBuf,
+    /// Do not draw the SVG plots.
+    #[arg(long)]
+    pub no_plots: bool,
+}
+
+/// Arguments of `plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Output directory of a comparison (runs.jsonl + meta.json).
+    #[arg(long, default_value = "out")]
+    pub dir: PathBuf,
+    /// Scenario file to draw (default: the one recorded in meta.json).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
+    /// Where to write the SVGs (default: DIR).
+    #[arg(long, short)]
+    pub out: Option<PathBuf>,
+    /// Runs per method to draw.
+    #[arg(long, default_value_t = 25)]
+    pub count: usize,
+}
+
+/// Arguments of `report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Output directory of a comparison.
+    #[arg(long, default_value = "out")]
+    pub dir: PathBuf,
+    /// Markdown file to write.
+    #[arg(long, default_value = "docs/results.md")]
+    pub to: PathBuf,
+    /// Directory for the SVG copies (default: TO's directory/figures).
+    #[arg(long)]
+    pub figures: Option<PathBuf>,
+}
+
+/// `scenario` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum ScenarioCommand {
+    /// Validate a scenario file and print a summary.
+    Check {
+        /// Scenario file.
+        file: PathBuf,
+    },
+    /// Draw a scenario's map as SVG.
+    Show {
+        /// Scenario file.
+        file: PathBuf,
+        /// SVG to write.
+        #[arg(short, long)]
+        out: PathBuf,
+    },
+}
+
+/// `dm` subcommands.
+#[derive(Debug, Subcommand)]
+pub enum DmCommand {
+    /// Deterministic LCD samples of a Gaussian.
+    Sample {
+        /// Dimension (1..=6).
+        #[arg(long)]
+        dim: usize,
+        /// Number of Diracs.
+        #[arg(long)]
+        count: usize,
+        /// Which standard-normal set to map.
+        #[arg(long, value_enum, default_value_t = KindArg::MomentMatched)]
+        kind: KindArg,
+        /// Mean, comma-separated (default 0).
+        #[arg(long, value_parser = parse_floats, allow_hyphen_values = true)]
+        mean: Option<Vec<f64>>,
+        /// Covariance: DIM variances or DIM*DIM row-major entries, comma-separated (default I).
+        #[arg(long, value_parser = parse_floats, allow_hyphen_values = true)]
+        cov: Option<Vec<f64>>,
+        /// Output file (default: standard output).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
+    /// Reduce a mixture to COUNT equally weighted Diracs (mean preserved).
+    Reduce {
+        /// Input mixture (JSON; - for standard input).
+        #[arg(long)]
+        input: PathBuf,
+        /// Number of Diracs of the result.
+        #[arg(long)]
+        count: usize,
+        /// Output file (default: standard output).
+        #[arg(short, long)]
+        out: Option<PathBuf>,
+    },
+    /// Modified Cramér-von Mises distance between two mixtures.
+    Distance {
+        /// First mixture (JSON).
+        a: PathBuf,
+        /// Second mixture (JSON).
+        b: PathBuf,
+        /// Upper kernel width for the exact distance; without it the b_max-free form (equal means only).
+        #[arg(long)]
+        b_max: Option<f64>,
+    },
+}
+
+fn emit(out: Option<&Path>, text: &str) -> Result<()> {
+    match out {
+        Some(p) => std::fs::write(p, text).map_err(|e| HarnessError::io(p, e)),
+        None => {
+            let mut stdout = std::io::stdout().lock();
+            stdout.write_all(text.as_bytes()).map_err(|e| HarnessError::io("<stdout>", e))
+        }
+    }
+}
+
+/// Runs a parsed command line.
+///
+/// # Errors
+/// Whatever the command fails with; [`HarnessError::exit_code`] gives the process exit code.
+pub fn run(cli: Cli) -> Result<()> {
+    match cli.command {
+        Command::Compare(a) => {
+            let opts = CompareOptions {
+                scenario: a.scenario,
+                runs: a.runs,
+                methods: a.methods,
+                seed: a.seed,
+                threads: a.threads,
+                shard: a.shard,
+                out: a.out,
+                resume: a.resume,
+                plots: !a.no_plots,
+                progress: if a.quiet { ProgressMode::Quiet } else { ProgressMode::Auto },
+                overrides: Overrides {
+                    particles: a.particles,
+                    noise_components: a.noise_components,
+                    pds_schedule: a.pds_schedule,
+                    det_horizon: a.det_horizon,
+                    ekf_horizon: a.ekf_horizon,
+                    ekf_mc_samples: a.ekf_mc_samples,
+                    dm_horizon: a.dm_horizon,
+                    dm_components: a.dm_components,
+                },
+            };
+            let outcome = run_compare(&opts)?;
+            emit(None, &outcome.table.to_markdown())?;
+            eprintln!(
+                "{} runs simulated in {:.1} s on {} threads; outputs in {}",
+                outcome.meta.runs_simulated,
+                outcome.meta.wall_seconds,
+                outcome.meta.threads,
+                opts.out.display()
+            );
+            if let Some(to) = a.report {
+                let figures = to.parent().unwrap_or(Path::new("")).join("figures");
+                run_report(&opts.out, &to, &figures)?;
+                eprintln!("results page written to {}", to.display());
+            }
+            Ok(())
+        }
+        Command::Merge(a) => {
+            let (table, missing) = run_merge(&a.dirs, &a.out, !a.no_plots)?;
+            emit(None, &table.to_markdown())?;
+            if !missing.is_empty() {
+                let list: Vec<String> = missing.iter().take(20).map(|(m, r)| format!("{m}#{r}")).collect();
+                eprintln!(
+                    "warning: {} runs missing from the merged set (e.g. {}); run the missing shards",
+                    missing.len(),
+                    list.join(", ")
+                );
+            }
+            Ok(())
+        }
+        Command::Plot(a) => {
+            let (meta, records) = load_dir(&a.dir)?;
+            let scenario_path = a.scenario.unwrap_or_else(|| PathBuf::from(&meta.scenario_path));
+            let file = ScenarioFile::load(&scenario_path)?;
+            let out = a.out.unwrap_or_else(|| a.dir.clone());
+            std::fs::create_dir_all(&out).map_err(|e| HarnessError::io(&out, e))?;
+            for p in write_plots(&out, &file.scenario, &meta.methods, &records, a.count)? {
+                eprintln!("wrote {}", p.display());
+            }
+            Ok(())
+        }
+        Command::Report(a) => {
+            let figures = a.figures.unwrap_or_else(|| a.to.parent().unwrap_or(Path::new("")).join("figures"));
+            let checks = run_report(&a.dir, &a.to, &figures)?;
+            for c in checks {
+                let met = match c.pass {
+                    Some(true) => "yes",
+                    Some(false) => "NO",
+                    None => "n/a",
+                };
+                eprintln!("[{met}] {}: {}", c.criterion, c.measured);
+            }
+            eprintln!("wrote {}", a.to.display());
+            Ok(())
+        }
+        Command::Scenario(ScenarioCommand::Check { file }) => {
+            let f = ScenarioFile::load(&file)?;
+            emit(None, &crate::scenario_summary(&f))
+        }
+        Command::Scenario(ScenarioCommand::Show { file, out }) => {
+            let f = ScenarioFile::load(&file)?;
+            let map = crate::compare::map_view(&f.scenario);
+            crate::plot::draw_map(&out, &map, &[], &format!("scenario {}", f.scenario.name()))?;
+            eprintln!("wrote {}", out.display());
+            Ok(())
+        }
+        Command::Dm(DmCommand::Sample { dim, count, kind, mean, cov, out }) => {
+            let m = sample_json(dim, count, kind, mean.as_deref(), cov.as_deref())?;
+            emit(out.as_deref(), &m.to_json())
+        }
+        Command::Dm(DmCommand::Reduce { input, count, out }) => {
+            let m = MixtureJson::read(&input)?;
+            let (reduced, report) = crate::dmtools::reduce_json(&m, count)?;
+            eprintln!("{report}");
+            emit(out.as_deref(), &reduced.to_json())
+        }
+        Command::Dm(DmCommand::Distance { a, b, b_max }) => {
+            let d = distance_json(&MixtureJson::read(&a)?, &MixtureJson::read(&b)?, b_max)?;
+            let text = serde_json::to_string_pretty(&d).unwrap_or_default() + "\n";
+            emit(None, &text)
+        }
+    }
+}
+
+/// Parses `args` (the first is the program name), runs the command, prints errors to standard
+/// error and returns the process exit code (clap's own: 0 for `--help`/`--version`, 2 for usage).
+///
+/// ```
+/// let code = bench_harness::cli::main_with_args(["pds-bench", "dm", "sample", "--dim", "9", "--count", "3"]);
+/// assert_eq!(code, 2);
+/// ```
+pub fn main_with_args<I, T>(args: I) -> i32
+where
+    I: IntoIterator<Item = T>,
+    T: Into<std::ffi::OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let code = e.exit_code();
+            let _ = e.print();
+            return code;
+        }
+    };
+    match run(cli) {
+        Ok(()) => 0,
+        Err(e) => {
+            eprintln!("error: {e}");
+            e.exit_code()
+        }
+    }
+}

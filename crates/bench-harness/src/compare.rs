@@ -1,0 +1,664 @@
+//! `compare`, `merge`, `plot` and `report`: the Monte-Carlo comparison and its outputs.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::config::{ControllersConfig, Method, ScenarioFile};
+use crate::error::{HarnessError, Result};
+use crate::plot::{MapView, MethodRuns, draw_map};
+use crate::progress::{Progress, ProgressMode};
+use crate::records::{RunLog, RunRecord, index_records, load_runs};
+use crate::seeds::fnv1a64;
+use crate::sim::{RunSetup, simulate};
+use crate::table::{Table, summarise};
+
+/// File names inside an output directory.
+pub const RUNS_FILE: &str = "runs.jsonl";
+/// Metadata of the comparison that produced a directory.
+pub const META_FILE: &str = "meta.json";
+
+/// `--shard i/n`: run only the runs with `run % n == i - 1` (1-based `i`, as Slurm array and GNU
+/// parallel job numbers usually are). Deterministic and disjoint; the union over `i = 1..=n`
+/// is every run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// 1-based shard number.
+    pub index: u64,
+    /// Number of shards.
+    pub count: u64,
+}
+
+impl Shard {
+    /// Whether run `run` belongs to this shard.
+    pub fn contains(self, run: u64) -> bool {
+        run % self.count == self.index - 1
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    /// ```
+    /// use bench_harness::compare::Shard;
+    /// let s: Shard = "2/3".parse()?;
+    /// assert!(s.contains(1) && s.contains(4) && !s.contains(0));
+    /// assert!("0/3".parse::<Shard>().is_err());
+    /// assert!("4/3".parse::<Shard>().is_err());
+    /// # Ok::<(), String>(())
+    /// ```
+    fn from_str(s: &str) -> std::result::Result<Shard, String> {
+        let (i, n) = s.split_once('/').ok_or_else(|| format!("'{s}' is not of the form i/n (e.g. 1/4)"))?;
+        let index: u64 = i.trim().parse().map_err(|_| format!("'{i}' in '{s}' is not a whole number"))?;
+        let count: u64 = n.trim().parse().map_err(|_| format!("'{n}' in '{s}' is not a whole number"))?;
+        if count == 0 {
+            return Err(format!("'{s}': the number of shards must be at least 1"));
+        }
+        if index == 0 || index > count {
+            return Err(format!("'{s}': the shard number must be in 1..={count}"));
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+/// Command-line overrides of the controller settings (applied over the scenario file's).
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct Overrides {
+    /// Particle count.
+    pub particles: Option<usize>,
+    /// L_w.
+    pub noise_components: Option<usize>,
+    /// PDS schedule (its length is the horizon).
+    pub pds_schedule: Option<Vec<usize>>,
+    /// Deterministic NMPC horizon.
+    pub det_horizon: Option<usize>,
+    /// EKF-NMPC horizon.
+    pub ekf_horizon: Option<usize>,
+    /// EKF-NMPC Monte-Carlo samples.
+    pub ekf_mc_samples: Option<usize>,
+    /// Constant-DM horizon.
+    pub dm_horizon: Option<usize>,
+    /// Constant-DM component count.
+    pub dm_components: Option<usize>,
+}
+
+impl Overrides {
+    fn apply(&self, c: &mut ControllersConfig) {
+        if let Some(v) = self.noise_components {
+            c.noise_components = v;
+        }
+        if let Some(v) = &self.pds_schedule {
+            c.pds.schedule.clone_from(v);
+        }
+        if let Some(v) = self.det_horizon {
+            c.det.horizon = v;
+        }
+        if let Some(v) = self.ekf_horizon {
+            c.ekf.horizon = v;
+        }
+        if let Some(v) = self.ekf_mc_samples {
+            c.ekf.mc_samples = v;
+        }
+        if let Some(v) = self.dm_horizon {
+            c.dm.horizon = v;
+        }
+        if let Some(v) = self.dm_components {
+            c.dm.components = v;
+        }
+    }
+}
+
+/// Everything `compare` takes.
+#[derive(Debug, Clone)]
+pub struct CompareOptions {
+    /// Scenario file.
+    pub scenario: PathBuf,
+    /// Runs per method.
+    pub runs: u64,
+    /// Methods, in table order.
+    pub methods: Vec<Method>,
+    /// Base seed.
+    pub seed: u64,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Optional shard.
+    pub shard: Option<Shard>,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Keep and skip the runs already in `runs.jsonl`.
+    pub resume: bool,
+    /// Draw the SVG plots.
+    pub plots: bool,
+    /// Progress display.
+    pub progress: ProgressMode,
+    /// Controller overrides.
+    pub overrides: Overrides,
+}
+
+impl CompareOptions {
+    /// The defaults of the `compare` command (paper scenario, 100 runs, four methods, `out/`).
+    pub fn paper_defaults() -> Self {
+        CompareOptions {
+            scenario: PathBuf::from("scenarios/paper-fig2.toml"),
+            runs: 100,
+            methods: Method::ALL.to_vec(),
+            seed: 1,
+            threads: 0,
+            shard: None,
+            out: PathBuf::from("out"),
+            resume: false,
+            plots: true,
+            progress: ProgressMode::Auto,
+            overrides: Overrides::default(),
+        }
+    }
+}
+
+/// What produced an output directory (`meta.json`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunMeta {
+    /// Harness version.
+    pub version: String,
+    /// Scenario file as given.
+    pub scenario_path: String,
+    /// Scenario name.
+    pub scenario_name: String,
+    /// FNV-1a of the scenario file text.
+    pub scenario_hash: String,
+    /// Base seed.
+    pub seed: u64,
+    /// Runs per method requested.
+    pub runs: u64,
+    /// Methods requested.
+    pub methods: Vec<Method>,
+    /// Shard, if any.
+    pub shard: Option<Shard>,
+    /// Particle count.
+    pub particles: usize,
+    /// Controller settings used.
+    pub controllers: ControllersConfig,
+    /// Fingerprint per method.
+    pub configs: BTreeMap<String, String>,
+    /// Worker threads used by the last invocation.
+    pub threads: usize,
+    /// Wall-clock seconds of the last invocation.
+    pub wall_seconds: f64,
+    /// Runs simulated by the last invocation (fewer than the total after a resume).
+    pub runs_simulated: usize,
+}
+
+fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| HarnessError::io(path, std::io::Error::other(e)))?;
+    std::fs::write(path, text + "\n").map_err(|e| HarnessError::io(path, e))
+}
+
+/// Reads `meta.json` of an output directory.
+///
+/// # Errors
+/// [`HarnessError::Io`] if missing; [`HarnessError::InvalidInput`] if unparsable.
+pub fn read_meta(dir: &Path) -> Result<RunMeta> {
+    let p = dir.join(META_FILE);
+    let text = std::fs::read_to_string(&p).map_err(|e| HarnessError::io(&p, e))?;
+    serde_json::from_str(&text).map_err(|e| HarnessError::input(&p, format!("line {}: {e}", e.line())))
+}
+
+/// The map of a scenario as the plots need it.
+pub fn map_view(scenario: &robot_walker::Scenario) -> MapView {
+    let start = scenario.start();
+    MapView {
+        name: scenario.name().to_string(),
+        obstacles: scenario.obstacles().iter().map(|p| p.vertices().iter().map(|v| [v.x, v.y]).collect()).collect(),
+        path: scenario.path_points().iter().map(|p| [p.x, p.y]).collect(),
+        start: [start[0], start[1], start[2]],
+        landmarks: scenario.landmarks().iter().map(|p| [p.x, p.y]).collect(),
+    }
+}
+
+fn fingerprints(file: &ScenarioFile, controllers: &ControllersConfig, particles: usize, seed: u64) -> BTreeMap<String, String> {
+    Method::ALL
+        .iter()
+        .map(|&m| {
+            let key = serde_json::json!({
+                "scenario": file.text_hash, "seed": seed, "method": m.name(),
+                "settings": controllers.method_json(m, particles),
+            });
+            (m.name().to_string(), format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
+        })
+        .collect()
+}
+
+/// The result of a comparison.
+#[derive(Debug, Clone)]
+pub struct CompareOutcome {
+    /// The table over all runs of this configuration in the directory.
+    pub table: Table,
+    /// The metadata written.
+    pub meta: RunMeta,
+}
+
+/// Runs (or resumes) a comparison and writes all its outputs into `opts.out`.
+///
+/// # Errors
+/// Usage errors for inconsistent options, invalid scenario files, I/O errors, failed runs.
+pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
+    let started = Instant::now();
+    if opts.runs == 0 {
+        return Err(HarnessError::Usage { flag: "--runs", reason: "must be at least 1".into() });
+    }
+    if opts.methods.is_empty() {
+        return Err(HarnessError::Usage { flag: "--methods", reason: "give at least one method".into() });
+    }
+    let mut methods = Vec::new();
+    for m in &opts.methods {
+        if !methods.contains(m) {
+            methods.push(*m);
+        }
+    }
+    let file = ScenarioFile::load(&opts.scenario)?;
+    let mut controllers = file.controllers.clone();
+    opts.overrides.apply(&mut controllers);
+    controllers.validate(Path::new("command line"))?;
+    let particles = opts.overrides.particles.unwrap_or_else(|| file.scenario.particles());
+    if particles == 0 {
+        return Err(HarnessError::Usage { flag: "--particles", reason: "must be at least 1".into() });
+    }
+    let configs = fingerprints(&file, &controllers, particles, opts.seed);
+
+    std::fs::create_dir_all(&opts.out).map_err(|e| HarnessError::io(&opts.out, e))?;
+    let runs_path = opts.out.join(RUNS_FILE);
+    let (log, existing) = RunLog::open(&runs_path, opts.resume)?;
+    let in_scope = |r: &RunRecord| {
+        Method::from_name(&r.method).is_some_and(|m| methods.contains(&m))
+            && r.run < opts.runs
+            && opts.shard.is_none_or(|s| s.contains(r.run))
+    };
+    let mut done = BTreeSet::new();
+    for r in existing.iter().filter(|r| in_scope(r)) {
+        if configs.get(&r.method) != Some(&r.config) {
+            return Err(HarnessError::input(
+                &runs_path,
+                format!(
+                    "holds run {} of method {} made with another scenario, seed or setting (config {}, now {}); \
+                     use a fresh --out or run without --resume",
+                    r.run,
+                    r.method,
+                    r.config,
+                    configs.get(&r.method).map_or("?", String::as_str)
+                ),
+            ));
+        }
+        done.insert((r.method.clone(), r.run));
+    }
+    // Run-major order, so every method progresses evenly and the ETA is representative.
+    let tasks: Vec<(Method, u64)> = (0..opts.runs)
+        .filter(|&r| opts.shard.is_none_or(|s| s.contains(r)))
+        .flat_map(|r| methods.iter().map(move |&m| (m, r)))
+        .filter(|(m, r)| !done.contains(&(m.name().to_string(), *r)))
+        .collect();
+
+    let threads = if opts.threads == 0 { std::thread::available_parallelism().map_or(1, usize::from) } else { opts.threads };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| HarnessError::Usage { flag: "--threads", reason: e.to_string() })?;
+    let label = format!("{} x {} runs", file.scenario.name(), methods.len());
+    let progress = Progress::new(opts.progress, tasks.len() as u64, &label);
+    let setup = RunSetup { scenario: &file.scenario, controllers: &controllers, particles, seed: opts.seed };
+    let result: Result<()> = pool.install(|| {
+        tasks.par_iter().try_for_each(|&(method, run)| {
+            let config = &configs[method.name()];
+            let record = simulate(&setup, method, run, config).map_err(|e| HarnessError::RunFailed {
+                method: method.name().to_string(),
+                run,
+                reason: e.to_string(),
+            })?;
+            log.append(&record)?;
+            progress.inc();
+            Ok(())
+        })
+    });
+    progress.finish();
+    drop(log);
+    result?;
+
+    let meta = RunMeta {
+        version: env!("CARGO_PKG_VERSION").to_string(),
+        scenario_path: opts.scenario.display().to_string(),
+        scenario_name: file.scenario.name().to_string(),
+        scenario_hash: file.text_hash.clone(),
+        seed: opts.seed,
+        runs: opts.runs,
+        methods: methods.clone(),
+        shard: opts.shard,
+        particles,
+        controllers,
+        configs,
+        threads,
+        wall_seconds: started.elapsed().as_secs_f64(),
+        runs_simulated: tasks.len(),
+    };
+    write_json(&opts.out.join(META_FILE), &meta)?;
+    let records: Vec<RunRecord> = load_runs(&runs_path)?
+        .records
+        .into_iter()
+        .filter(|r| in_scope(r) && meta.configs.get(&r.method) == Some(&r.config))
+        .collect();
+    let records: Vec<RunRecord> = index_records(records, &runs_path)?.into_values().collect();
+    let table = write_outputs(&opts.out, &meta, &records, opts.plots.then_some(&file.scenario))?;
+    Ok(CompareOutcome { table, meta })
+}
+
+fn method_names(methods: &[Method]) -> Vec<String> {
+    methods.iter().map(|m| m.name().to_string()).collect()
+}
+
+fn write_outputs(dir: &Path, meta: &RunMeta, records: &[RunRecord], plots: Option<&robot_walker::Scenario>) -> Result<Table> {
+    let table = summarise(&meta.scenario_name, meta.seed, &method_names(&meta.methods), records);
+    table.write_all(dir)?;
+    if let Some(scenario) = plots {
+        write_plots(dir, scenario, &meta.methods, records, 25)?;
+    }
+    Ok(table)
+}
+
+/// Writes `fig3-<method>.svg` per method (its first `count` runs by index) and `fig3-all.svg`.
+///
+/// # Errors
+/// [`HarnessError::Plot`] if a file cannot be written.
+pub fn write_plots(
+    dir: &Path,
+    scenario: &robot_walker::Scenario,
+    methods: &[Method],
+    records: &[RunRecord],
+    count: usize,
+) -> Result<Vec<PathBuf>> {
+    let map = map_view(scenario);
+    let mut groups = Vec::new();
+    for m in methods {
+        let mut all: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
+        all.sort_by_key(|r| r.run);
+        let mean = (!all.is_empty()).then(|| all.iter().map(|r| r.distance_mm).sum::<f64>() / all.len() as f64);
+        all.truncate(count);
+        groups.push(MethodRuns { method: m.name(), runs: all, mean_distance_mm: mean });
+    }
+    let mut written = Vec::new();
+    for g in &groups {
+        let p = dir.join(format!("fig3-{}.svg", g.method));
+        let title = format!("{}: {} ({} runs shown)", map.name, crate::table::method_title(g.method), g.runs.len());
+        draw_map(&p, &map, std::slice::from_ref(g), &title)?;
+        written.push(p);
+    }
+    let p = dir.join("fig3-all.svg");
+    draw_map(&p, &map, &groups, &format!("{}: all methods", map.name))?;
+    written.push(p);
+    Ok(written)
+}
+
+/// `merge DIR... --out OUT`: combines the runs of several output directories (shards) into one
+/// `runs.jsonl`, table, `meta.json` and plots. The directories must come from the same scenario
+/// file, seed and settings; duplicate runs must agree.
+///
+/// # Errors
+/// [`HarnessError::InvalidInput`] for mixed configurations or conflicting runs; I/O errors.
+pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Vec<(String, u64)>)> {
+    let Some(first_dir) = dirs.first() else {
+        return Err(HarnessError::Usage { flag: "DIR", reason: "give at least one directory".into() });
+    };
+    let first = read_meta(first_dir)?;
+    let mut methods = BTreeSet::new();
+    let mut runs = 0;
+    let mut records = Vec::new();
+    let mut wall = 0.0;
+    for d in dirs {
+        let meta = read_meta(d)?;
+        if meta.scenario_hash != first.scenario_hash || meta.seed != first.seed || meta.configs != first.configs {
+            return Err(HarnessError::input(
+                d.join(META_FILE),
+                format!(
+                    "was made with another scenario file, seed or settings than {} (seed {} vs {}, scenario {} vs {})",
+                    first_dir.display(),
+                    meta.seed,
+                    first.seed,
+                    meta.scenario_hash,
+                    first.scenario_hash
+                ),
+            ));
+        }
+        methods.extend(meta.methods.iter().copied());
+        runs = runs.max(meta.runs);
+        wall += meta.wall_seconds;
+        let runs_path = d.join(RUNS_FILE);
+        let loaded = load_runs(&runs_path)?;
+        records.extend(loaded.records.into_iter().filter(|r| first.configs.get(&r.method) == Some(&r.config)));
+    }
+    let merged: Vec<RunRecord> = index_records(records, out)?.into_values().collect();
+    let methods: Vec<Method> = methods.into_iter().collect();
+    let missing: Vec<(String, u64)> = methods
+        .iter()
+        .flat_map(|m| (0..runs).map(move |r| (m.name().to_string(), r)))
+        .filter(|(m, r)| !merged.iter().any(|x| &x.method == m && x.run == *r))
+        .collect();
+    std::fs::create_dir_all(out).map_err(|e| HarnessError::io(out, e))?;
+    let runs_path = out.join(RUNS_FILE);
+    let mut sorted = merged.clone();
+    sorted.sort_by_key(|r| (Method::from_name(&r.method), r.run));
+    let (log, _) = RunLog::open(&runs_path, false)?;
+    for r in &sorted {
+        log.append(r)?;
+    }
+    drop(log);
+    let meta = RunMeta {
+        methods,
+        runs,
+        shard: None,
+        wall_seconds: wall,
+        runs_simulated: 0,
+        ..first
+    };
+    write_json(&out.join(META_FILE), &meta)?;
+    let scenario = if plots { ScenarioFile::load(Path::new(&meta.scenario_path)).ok() } else { None };
+    let table = write_outputs(out, &meta, &sorted, scenario.as_ref().map(|f| &f.scenario))?;
+    Ok((table, missing))
+}
+
+/// Loads the records of an output directory that match its `meta.json`.
+///
+/// # Errors
+/// As [`read_meta`] and [`load_runs`].
+pub fn load_dir(dir: &Path) -> Result<(RunMeta, Vec<RunRecord>)> {
+    let meta = read_meta(dir)?;
+    let runs_path = dir.join(RUNS_FILE);
+    let records = load_runs(&runs_path)?
+        .records
+        .into_iter()
+        .filter(|r| {
+            meta.configs.get(&r.method) == Some(&r.config)
+                && Method::from_name(&r.method).is_some_and(|m| meta.methods.contains(&m))
+                && r.run < meta.runs
+        })
+        .collect::<Vec<_>>();
+    let records = index_records(records, &runs_path)?.into_values().collect();
+    Ok((meta, records))
+}
+
+/// One acceptance criterion of the issue and whether the data meet it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Check {
+    /// The criterion.
+    pub criterion: String,
+    /// What was measured.
+    pub measured: String,
+    /// Met or not; `None` when the data cannot decide (a method missing).
+    pub pass: Option<bool>,
+}
+
+/// The acceptance criteria of the paper reproduction, evaluated on a table.
+pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
+    let row = |m: &str| table.rows.iter().find(|r| r.method == m);
+    let mut checks = Vec::new();
+    let (pds, det, ekf, dm) = (row("pds"), row("det"), row("ekf"), row("dm"));
+    let largest = pds.map(|p| table.rows.iter().all(|r| r.method == "pds" || r.mean_distance_mm < p.mean_distance_mm));
+    checks.push(Check {
+        criterion: "PDS has the largest mean distance of the methods".into(),
+        measured: table.rows.iter().map(|r| format!("{} {:.0} mm", r.method, r.mean_distance_mm)).collect::<Vec<_>>().join(", "),
+        pass: largest,
+    });
+    checks.push(Check {
+        criterion: "PDS collisions <= 2".into(),
+        measured: pds.map_or("-".into(), |p| format!("{} of {}", p.collisions, p.runs)),
+        pass: pds.map(|p| p.collisions <= 2),
+    });
+    checks.push(Check {
+        criterion: "det collisions >= 30".into(),
+        measured: det.map_or("-".into(), |p| format!("{} of {}", p.collisions, p.runs)),
+        pass: det.map(|p| p.collisions >= 30),
+    });
+    for (name, r) in [("ekf", ekf), ("dm", dm)] {
+        checks.push(Check {
+            criterion: format!("{name} covers less distance than PDS"),
+            measured: match (r, pds) {
+                (Some(r), Some(p)) => format!("{:.0} mm vs {:.0} mm", r.mean_distance_mm, p.mean_distance_mm),
+                _ => "-".into(),
+            },
+            pass: r.zip(pds).map(|(r, p)| r.mean_distance_mm < p.mean_distance_mm),
+        });
+    }
+    checks.push(Check {
+        criterion: "PDS median decision time < 20 ms (per-run figures)".into(),
+        measured: pds.map_or("-".into(), |p| format!("{:.2} ms", p.median_decision_ms)),
+        pass: pds.map(|p| p.median_decision_ms < 20.0),
+    });
+    let complete = meta.runs_simulated as u64 == meta.runs * meta.methods.len() as u64 && meta.shard.is_none();
+    checks.push(Check {
+        criterion: "whole comparison < 180 s wall clock (one uninterrupted invocation)".into(),
+        measured: format!(
+            "{:.1} s for {} runs on {} threads{}",
+            meta.wall_seconds,
+            meta.runs_simulated,
+            meta.threads,
+            if complete { "" } else { " (not a single complete invocation)" }
+        ),
+        pass: complete.then_some(meta.wall_seconds < 180.0),
+    });
+    checks
+}
+
+/// `report`: writes a Markdown results page for the output directory `dir` into `to`, with the
+/// SVGs copied next to it into `figures` (linked relatively).
+///
+/// # Errors
+/// I/O errors; errors of [`load_dir`].
+pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
+    let (meta, records) = load_dir(dir)?;
+    let table = summarise(&meta.scenario_name, meta.seed, &method_names(&meta.methods), &records);
+    let checks = acceptance(&table, &meta);
+    std::fs::create_dir_all(figures).map_err(|e| HarnessError::io(figures, e))?;
+    if let Some(parent) = to.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| HarnessError::io(parent, e))?;
+    }
+    let mut fig_links = Vec::new();
+    for name in std::iter::once("all".to_string()).chain(meta.methods.iter().map(|m| m.name().to_string())) {
+        let src = dir.join(format!("fig3-{name}.svg"));
+        if src.exists() {
+            let dst = figures.join(format!("fig3-{name}.svg"));
+            std::fs::copy(&src, &dst).map_err(|e| HarnessError::io(&dst, e))?;
+            fig_links.push((name, relative_link(to, &dst)));
+        }
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "# Results: Table I and Fig. 3 on `{}`\n", meta.scenario_name);
+    let _ = writeln!(
+        s,
+        "*Generated by `pds-bench report` from `{}` — do not edit by hand; re-run the command below.*\n",
+        dir.join(RUNS_FILE).display()
+    );
+    let _ = writeln!(s, "## Setup\n");
+    let _ = writeln!(
+        s,
+        "- Command: `cargo run --release -p bench-harness -- compare --scenario {} --runs {} --seed {}` \
+         then `pds-bench report --dir {}`",
+        meta.scenario_path,
+        meta.runs,
+        meta.seed,
+        dir.display()
+    );
+    let c = &meta.controllers;
+    let _ = writeln!(
+        s,
+        "- Methods: pds schedule {:?} (H = {}), det H = {}, ekf H = {} with {} Monte-Carlo samples, dm H = {} with {} \
+         Diracs; noise DM L_w = {}; particle filter {} particles (SIR).",
+        c.pds.schedule,
+        c.pds.schedule.len(),
+        c.det.horizon,
+        c.ekf.horizon,
+        c.ekf.mc_samples,
+        c.dm.horizon,
+        c.dm.components,
+        c.noise_components,
+        meta.particles
+    );
+    let _ = writeln!(
+        s,
+        "- Machine: {} worker threads; wall clock of the producing invocation {:.1} s for {} runs.\n",
+        meta.threads, meta.wall_seconds, meta.runs_simulated
+    );
+    let _ = writeln!(s, "## Table I\n\n{}", table.to_markdown());
+    let _ = writeln!(s, "## Acceptance criteria\n\n| criterion | measured | met |\n|---|---|---|");
+    for ch in &checks {
+        let met = match ch.pass {
+            Some(true) => "yes",
+            Some(false) => "**no**",
+            None => "n/a",
+        };
+        let _ = writeln!(s, "| {} | {} | {} |", ch.criterion, ch.measured, met);
+    }
+    let _ = writeln!(s, "\n## How the runs ended\n\n| method | budget reached | max steps | collisions | collisions by obstacle |\n|---|---:|---:|---:|---|");
+    for m in &meta.methods {
+        let rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
+        let count = |s: crate::records::StopReason| rs.iter().filter(|r| r.stop == s).count();
+        let mut by_obstacle: BTreeMap<usize, usize> = BTreeMap::new();
+        for r in &rs {
+            if let Some(o) = r.collision_obstacle {
+                *by_obstacle.entry(o).or_default() += 1;
+            }
+        }
+        let obstacles = by_obstacle.iter().map(|(o, n)| format!("#{o}: {n}")).collect::<Vec<_>>().join(", ");
+        let _ = writeln!(
+            s,
+            "| {} | {} | {} | {} | {} |",
+            m.name(),
+            count(crate::records::StopReason::Budget),
+            count(crate::records::StopReason::MaxSteps),
+            count(crate::records::StopReason::Collision),
+            if obstacles.is_empty() { "-".to_string() } else { obstacles }
+        );
+    }
+    if !fig_links.is_empty() {
+        let _ = writeln!(s, "\n## Fig. 3: trajectories (first 25 runs per method)\n");
+        for (name, link) in &fig_links {
+            let _ = writeln!(s, "![{name}]({link})\n");
+        }
+    }
+    std::fs::write(to, s).map_err(|e| HarnessError::io(to, e))?;
+    Ok(checks)
+}
+
+/// A link from the Markdown file `from` to `target`, relative when both share a directory
+/// prefix.
+fn relative_link(from: &Path, target: &Path) -> String {
+    let base = from.parent().unwrap_or(Path::new(""));
+    match target.strip_prefix(base) {
+        Ok(rel) => rel.display().to_string(),
+        Err(_) => target.display().to_string(),
+    }
+}
