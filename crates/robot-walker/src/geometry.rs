@@ -81,6 +81,17 @@ impl Polygon {
                 }
             }
         }
+        // Edges that are not neighbours must be disjoint (checked before the area, so that a
+        // bow tie, whose signed area may cancel, is reported as what it is).
+        let neighbours = |i: usize, j: usize| j == i + 1 || (i == 0 && j == n - 1);
+        for i in 0..n {
+            let (a, b) = (vertices[i], vertices[(i + 1) % n]);
+            for j in (i + 1)..n {
+                if !neighbours(i, j) && segments_intersect(a, b, vertices[j], vertices[(j + 1) % n]) {
+                    return Err(GeometryError::SelfIntersecting { first_edge: i, second_edge: j });
+                }
+            }
+        }
         let doubled_area: f64 = (0..n)
             .map(|i| {
                 let (a, b) = (vertices[i], vertices[(i + 1) % n]);
@@ -90,27 +101,17 @@ impl Polygon {
         // Relative to the bounding box, so a sliver of a large polygon is caught as well.
         let (lo, hi) = bounding_box(&vertices);
         let box_area = (hi.x - lo.x) * (hi.y - lo.y);
-        if doubled_area.abs() <= 1e-12 * box_area.max(f64::MIN_POSITIVE) || box_area <= 0.0 {
+        if box_area <= 0.0 || doubled_area.abs() <= 1e-12 * box_area {
             return Err(GeometryError::ZeroArea);
         }
-        // Every pair of edges that are not neighbours must be disjoint; neighbours share exactly
-        // their common vertex (a fold-back onto the previous edge is also a self-intersection).
+        // Neighbouring edges share exactly their common vertex; collinear and folding back onto
+        // each other (a spike) they overlap.
         for i in 0..n {
-            let (a, b) = (vertices[i], vertices[(i + 1) % n]);
-            for j in (i + 1)..n {
-                let (c, d) = (vertices[j], vertices[(j + 1) % n]);
-                let neighbours = j == i + 1 || (i == 0 && j == n - 1);
-                let bad = if neighbours {
-                    // Shared vertex is b == c (j == i+1) or a == d (closing edge); they overlap
-                    // beyond it only if collinear and folding back.
-                    let (shared, p, q) = if j == i + 1 { (b, a, d) } else { (a, b, c) };
-                    cross(p, shared, q) == 0.0 && (p - shared).dot(&(q - shared)) > 0.0
-                } else {
-                    segments_intersect(a, b, c, d)
-                };
-                if bad {
-                    return Err(GeometryError::SelfIntersecting { first_edge: i, second_edge: j });
-                }
+            let j = (i + 1) % n;
+            let (p, shared, q) = (vertices[i], vertices[j], vertices[(j + 1) % n]);
+            if cross(p, shared, q) == 0.0 && (p - shared).dot(&(q - shared)) > 0.0 {
+                let (first_edge, second_edge) = if j == 0 { (0, n - 1) } else { (i, j) };
+                return Err(GeometryError::SelfIntersecting { first_edge, second_edge });
             }
         }
         if doubled_area < 0.0 {

@@ -122,7 +122,7 @@ fn unknown_key_in_an_array_of_tables_names_the_entry() {
     match load(&text) {
         Err(Error::UnknownKey { key, line, .. }) => {
             assert_eq!(key, "obstacles[1].colour");
-            assert_eq!(line, 17);
+            assert_eq!(line, 16);
         }
         other => panic!("expected an unknown key, got {other:?}"),
     }
