@@ -160,31 +160,36 @@ fn residual<R: Rng + ?Sized>(
 ) {
     let n = weights.len();
     let scaled = |w: f64| n as f64 * w / total;
+    let mut copies = Vec::with_capacity(n);
     let mut deterministic = 0usize;
-    for (i, w) in weights.iter().enumerate() {
+    for w in weights {
         // Clamp so round-off in N w / total can never produce more than N copies in total.
-        let copies = (scaled(*w).floor() as usize).min(n - deterministic);
-        deterministic += copies;
-        out.extend(std::iter::repeat_n(i, copies));
+        let c = (scaled(*w).floor() as usize).min(n - deterministic);
+        deterministic += c;
+        copies.push(c);
     }
     let remaining = n - deterministic;
-    if remaining == 0 {
-        return;
+    if remaining > 0 {
+        let residual_weights: Vec<f64> =
+            weights.iter().map(|w| (scaled(*w) - scaled(*w).floor()).max(0.0)).collect();
+        let residual_total: f64 = residual_weights.iter().sum();
+        if residual_total > 0.0 {
+            cumulative_weights(&residual_weights, residual_total, cumulative);
+        } else {
+            // Only reachable through round-off (all residuals ~ 0 but copies fell short):
+            // fall back to the original weights.
+            cumulative_weights(weights, total, cumulative);
+        }
+        multinomial_sorted(cumulative, remaining, rng, out);
+        for &i in out.iter() {
+            copies[i] += 1;
+        }
     }
-    let residual_weights: Vec<f64> =
-        weights.iter().map(|w| (scaled(*w) - scaled(*w).floor()).max(0.0)).collect();
-    let residual_total: f64 = residual_weights.iter().sum();
-    let mut extra = Vec::with_capacity(remaining);
-    if residual_total > 0.0 {
-        cumulative_weights(&residual_weights, residual_total, cumulative);
-    } else {
-        // Only reachable through round-off (all residuals ~ 0 but copies fell short):
-        // fall back to the original weights.
-        cumulative_weights(weights, total, cumulative);
+    // Expanding the counts yields ascending indices without a sort.
+    out.clear();
+    for (i, c) in copies.into_iter().enumerate() {
+        out.extend(std::iter::repeat_n(i, c));
     }
-    multinomial_sorted(cumulative, remaining, rng, &mut extra);
-    out.extend(extra);
-    out.sort_unstable();
 }
 
 #[cfg(test)]
@@ -296,6 +301,40 @@ mod tests {
                     ),
                     "{scheme:?} accepted {bad:?}"
                 );
+            }
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// For any weights: N indices, ascending, in range, never a zero-weight particle, and
+        /// every particle with N w_i >= 1 survives under systematic and residual resampling.
+        #[test]
+        fn indices_are_valid_for_any_weights(
+            raw in proptest::collection::vec(proptest::prop_oneof![proptest::prelude::Just(0.0), 0.0f64..1.0, 1e-300f64..1e-290], 1..60),
+            seed in 0u64..1000,
+        ) {
+            let mut weights = raw;
+            if weights.iter().all(|w| *w == 0.0) {
+                weights[0] = 1.0;
+            }
+            let total: f64 = weights.iter().sum();
+            let n = weights.len();
+            let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+            let mut idx = Vec::new();
+            for scheme in ALL {
+                scheme.indices(&weights, &mut rng, &mut idx).unwrap();
+                proptest::prop_assert_eq!(idx.len(), n);
+                proptest::prop_assert!(idx.windows(2).all(|p| p[0] <= p[1]));
+                proptest::prop_assert!(idx.iter().all(|&i| i < n && weights[i] > 0.0), "{:?} picked a zero weight", scheme);
+                if matches!(scheme, Resampling::Systematic | Resampling::Residual) {
+                    for (i, w) in weights.iter().enumerate() {
+                        if n as f64 * w / total >= 1.0 + 1e-9 {
+                            proptest::prop_assert!(idx.contains(&i), "{:?} dropped particle {}", scheme, i);
+                        }
+                    }
+                }
             }
         }
     }
