@@ -138,6 +138,25 @@ impl<const N: usize> ParticleFilter<N> {
     ///
     /// # Errors
     /// The errors of [`ParticleFilterOptions::validate`].
+    ///
+    /// # Example
+    /// ```
+    /// use estimators::{DiracMixture, ParticleFilter, ParticleFilterOptions, ResamplePolicy, Resampling, Vector};
+    /// use rand::SeedableRng;
+    ///
+    /// let prior = DiracMixture::new(vec![Vector::<1>::new(-1.0), Vector::<1>::new(1.0)], vec![0.25, 0.75])?;
+    /// let options = ParticleFilterOptions { resampling: Resampling::Residual, policy: ResamplePolicy::EssBelow(0.5) };
+    /// let mut pf = ParticleFilter::new(prior, options)?;
+    /// assert!((pf.mean()[0] - 0.5).abs() < 1e-15);
+    /// assert!((pf.covariance()[(0, 0)] - 0.75).abs() < 1e-15);
+    ///
+    /// // Manual resampling: residual keeps floor(2 * 0.75) = 1 copy of the heavy particle.
+    /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(3);
+    /// pf.resample(&mut rng);
+    /// assert!(pf.particles().contains(&Vector::<1>::new(1.0)));
+    /// assert_eq!(pf.weights(), &[0.5, 0.5]);
+    /// # Ok::<(), estimators::Error>(())
+    /// ```
     pub fn new(prior: DiracMixture<N>, options: ParticleFilterOptions) -> Result<Self> {
         options.validate()?;
         let (particles, weights) = prior.into_parts();
