@@ -254,7 +254,8 @@ pub trait MeasurementModel<const N: usize> {
     ///
     /// Default: the Gaussian log-density of [`residual_into`](Self::residual_into) under
     /// [`noise`](Self::noise). Implementations may return `-inf` for impossible states; the
-    /// particle filter treats NaN like `-inf`.
+    /// particle filter gives weight zero to particles whose value is NaN or `+inf` and counts
+    /// them in [`UpdateReport::invalid_likelihoods`](crate::UpdateReport::invalid_likelihoods).
     fn log_likelihood_with(
         &self,
         x: &Vector<N>,

@@ -332,7 +332,21 @@ impl<const N: usize> ParticleFilter<N> {
         DiracMixture::from_parts_unchecked(self.particles.clone(), self.weights.clone())
     }
 
-    /// Weighted mean of the particles.
+    /// The belief as a weighted Dirac mixture, without copying.
+    ///
+    /// ```
+    /// use estimators::{DiracMixture, ParticleFilter, Vector};
+    /// let prior = DiracMixture::uniform(vec![Vector::<1>::new(0.0), Vector::<1>::new(2.0)])?;
+    /// let belief = ParticleFilter::new(prior.clone(), Default::default())?.into_belief();
+    /// assert_eq!(belief, prior);
+    /// # Ok::<(), estimators::Error>(())
+    /// ```
+    pub fn into_belief(self) -> DiracMixture<N> {
+        DiracMixture::from_parts_unchecked(self.particles, self.weights)
+    }
+
+    /// Weighted (arithmetic) mean of the particles. Components that are angles wrapped to a
+    /// fixed interval need a circular mean instead when the cloud straddles the wrap.
     pub fn mean(&self) -> Vector<N> {
         self.particles.iter().zip(&self.weights).fold(Vector::<N>::zeros(), |acc, (x, w)| acc + x * *w)
     }
