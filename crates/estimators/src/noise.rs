@@ -468,4 +468,37 @@ mod tests {
             Err(Error::NonFinite { .. })
         ));
     }
+
+    struct Range {
+        landmark: Vector<2>,
+    }
+    impl MeasurementModel<2> for Range {
+        fn measurement_dim(&self) -> usize {
+            1
+        }
+        fn measure_into(&self, x: &Vector<2>, out: &mut DVector<f64>) {
+            out[0] = (x - self.landmark).norm();
+        }
+        fn noise(&self) -> MeasurementNoise {
+            MeasurementNoise::Diagonal(DVector::from_element(1, 1.0))
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(64))]
+
+        /// The finite-difference default matches the analytic range Jacobian (x - l)' / |x - l|.
+        /// Central differences with h ~ 6e-6 |x| have truncation error ~ h^2 / d^2 < 1e-8 here.
+        #[test]
+        fn default_measurement_jacobian_matches_analytic_range(
+            x0 in -10.0f64..10.0, x1 in -10.0f64..10.0, l0 in -10.0f64..10.0, l1 in -10.0f64..10.0,
+        ) {
+            let x = Vector::<2>::new(x0, x1);
+            let landmark = Vector::<2>::new(l0, l1);
+            proptest::prop_assume!((x - landmark).norm() > 0.5);
+            let jac = Range { landmark }.jacobian(&x);
+            let exact = (x - landmark) / (x - landmark).norm();
+            proptest::prop_assert!((jac[(0, 0)] - exact[0]).abs() < 1e-7 && (jac[(0, 1)] - exact[1]).abs() < 1e-7);
+        }
+    }
 }
