@@ -97,9 +97,10 @@ fn pf_errors(options: ParticleFilterOptions, particles: usize, data_seed: u64, p
 /// each. Worst cases seen: per-run maximum mean error 0.37 sigma, per-run RMS mean error
 /// 0.095 sigma (~7 i.i.d. standard errors), maximum normalised covariance error 0.65, RMS
 /// covariance error 0.086. The bounds below leave ~25-35% headroom over those worst cases. The
-/// RMS bounds are the sharp ones: a wrong likelihood scale, an ignored noise mean or a biased
-/// resampler moves the RMS mean error well past 0.12 sigma, and 50 particles fail them
-/// (`bounds_reject_an_undersized_filter`).
+/// RMS bounds are the sharp ones. Checked by mutation: ignoring the process-noise mean gives an
+/// RMS mean error of 0.20 sigma; a likelihood with its variance inflated by 1/0.7 gives an RMS
+/// covariance error of 0.111 (systematic) and an RMS mean error of 0.15 sigma (multinomial);
+/// 50 particles fail as well (`bounds_reject_an_undersized_filter`).
 const MAX_MEAN_ERR: f64 = 0.5;
 const RMS_MEAN_ERR: f64 = 0.12;
 const MAX_COV_ERR: f64 = 0.85;
