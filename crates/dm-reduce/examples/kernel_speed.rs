@@ -40,6 +40,15 @@ fn main() -> Result<(), dirac_mixture::Error> {
             obj.set_target(std::hint::black_box(&white));
         }
         let (wall3, cpu3) = (t2.elapsed().as_secs_f64() / 20.0, (cpu_ns() - c2) as f64 * 1e-9 / 20.0);
+        let n = x.len();
+        let mut h = vec![0.0; n * n];
+        let (t4, c4) = (Instant::now(), cpu_ns());
+        let hreps = reps / 4 + 1;
+        for _ in 0..hreps {
+            obj.hessian(std::hint::black_box(&x), &mut h);
+        }
+        let (wall4, cpu4) = (t4.elapsed().as_secs_f64() / hreps as f64, (cpu_ns() - c4) as f64 * 1e-9 / hreps as f64);
+        println!("{m}x{l}: hessian {:.1} us wall / {:.1} us cpu", wall4 * 1e6, cpu4 * 1e6);
         println!(
             "{m}x{l}: ours {:.1} us wall / {:.1} us cpu; dirac-mixture {:.1} / {:.1}; set_target {:.1} / {:.1}; values {:.12e} {:.12e}",
             wall * 1e6, cpu * 1e6, wall2 * 1e6, cpu2 * 1e6, wall3 * 1e6, cpu3 * 1e6, acc / reps as f64, acc2 / reps as f64

@@ -3,7 +3,9 @@
 //! The reduction objective needs `ln T` for every (reduced, input) pair; libm's `ln` is an opaque
 //! call per element, which blocks vectorisation and dominates the cost. This one is a handful of
 //! integer and floating-point operations without branches or table look-ups, accurate to a few
-//! ulp for every positive normal `x`, and deterministic (no FMA, no platform dispatch).
+//! ulp for every positive normal `x`, and deterministic: it uses fused multiply-adds
+//! (`f64::mul_add`, exactly rounded on every platform, a single instruction where FMA exists),
+//! so every code path gives the same bits.
 
 /// Bit pattern of `sqrt(1/2)`: shifting by it moves the mantissa into `[sqrt(1/2), sqrt(2))`,
 /// where the atanh series below converges fastest.
@@ -41,16 +43,16 @@ pub(crate) fn ln_positive(x: f64) -> f64 {
     let s = f / (2.0 + f);
     let z = s * s;
     let mut p = C[9];
-    p = p * z + C[8];
-    p = p * z + C[7];
-    p = p * z + C[6];
-    p = p * z + C[5];
-    p = p * z + C[4];
-    p = p * z + C[3];
-    p = p * z + C[2];
-    p = p * z + C[1];
-    p = p * z + C[0];
-    exponent * std::f64::consts::LN_2 + s * p
+    p = p.mul_add(z, C[8]);
+    p = p.mul_add(z, C[7]);
+    p = p.mul_add(z, C[6]);
+    p = p.mul_add(z, C[5]);
+    p = p.mul_add(z, C[4]);
+    p = p.mul_add(z, C[3]);
+    p = p.mul_add(z, C[2]);
+    p = p.mul_add(z, C[1]);
+    p = p.mul_add(z, C[0]);
+    exponent.mul_add(std::f64::consts::LN_2, s * p)
 }
 
 #[cfg(test)]

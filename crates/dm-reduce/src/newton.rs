@@ -63,13 +63,17 @@ impl Newton {
     }
 
     /// Minimises from `x` (feasible) in place; stops when the largest projected-gradient entry is
-    /// below `gradient_tolerance`, after `max_iterations`, or when no step decreases the value.
+    /// below `gradient_tolerance`, when a step decreases the value by less than
+    /// `relative_tolerance` relative (near a point where a reduced and an input component
+    /// coincide the objective is not twice differentiable and Newton's convergence slows down
+    /// to crawling), when no step decreases the value, or after `max_iterations`.
     pub(crate) fn minimize<const D: usize>(
         &mut self,
         objective: &Objective<D>,
         x: &mut [f64],
         max_iterations: usize,
         gradient_tolerance: f64,
+        relative_tolerance: f64,
         shift_attempts: usize,
     ) -> NewtonReport {
         let n = self.n;
@@ -115,7 +119,7 @@ impl Newton {
                     factored = true;
                     break;
                 }
-                mu = if mu == 0.0 { 1e-10 * diag_scale } else { mu * 10.0 };
+                mu = if mu == 0.0 { 1e-8 * diag_scale } else { mu * 100.0 };
             }
             if !factored {
                 indefinite = true;
@@ -137,6 +141,7 @@ impl Newton {
             }
             let mut t = 1.0;
             let mut accepted = false;
+            let mut decrease = 0.0;
             for _ in 0..30 {
                 for i in 0..n {
                     self.x_trial[i] = x[i] + t * self.step[i];
@@ -144,6 +149,7 @@ impl Newton {
                 let v = objective.value_gradient(&self.x_trial, &mut self.g_trial);
                 evaluations += 1;
                 if v.is_finite() && v <= value + 1e-4 * t * slope {
+                    decrease = value - v;
                     value = v;
                     accepted = true;
                     break;
@@ -156,6 +162,9 @@ impl Newton {
             x.copy_from_slice(&self.x_trial);
             self.grad.copy_from_slice(&self.g_trial);
             project::<D>(&mut self.grad);
+            if decrease <= relative_tolerance * value.abs() {
+                break true;
+            }
         };
         NewtonReport { value, iterations, evaluations, converged, indefinite }
     }

@@ -146,7 +146,7 @@ impl<const D: usize> Objective<D> {
     /// `sum_ij v_i v_j phi(T_ij)`: each unordered pair once (blocks from the row's own block on,
     /// lanes at or before the row masked out), doubled.
     fn compute_target_self(&self) -> f64 {
-        pulp::Arch::new().dispatch(|| self.compute_target_self_impl())
+        pulp::Arch::new().dispatch(TargetSelf(self))
     }
 
     #[inline(always)]
@@ -168,16 +168,14 @@ impl<const D: usize> Objective<D> {
                         }
                     }
                 }
-                let mut t = [0.0; LANES];
-                for k in 0..D {
-                    for lane in 0..LANES {
-                        let d = yi[k] - block.y[k][lane];
-                        t[lane] += d * d;
-                    }
-                }
                 for lane in 0..LANES {
-                    let tl = t[lane].max(T_FLOOR);
-                    row[lane] += v[lane] * tl * ln_positive(tl);
+                    let mut t = 0.0;
+                    for k in 0..D {
+                        let d = yi[k] - block.y[k][lane];
+                        t = d.mul_add(d, t);
+                    }
+                    let tl = t.max(T_FLOOR);
+                    row[lane] = (v[lane] * tl).mul_add(ln_positive(tl), row[lane]);
                 }
             }
             total += vi * lane_sum(&row);
@@ -192,23 +190,19 @@ impl<const D: usize> Objective<D> {
         let mut acc_phi = [0.0; LANES];
         let mut acc_g = [[0.0; LANES]; D];
         for block in &self.blocks {
-            let mut d = [[0.0; LANES]; D];
-            let mut t = [0.0; LANES];
-            for k in 0..D {
-                for lane in 0..LANES {
-                    d[k][lane] = xi[k] - block.y[k][lane];
-                    t[lane] += d[k][lane] * d[k][lane];
-                }
-            }
-            let mut vl = [0.0; LANES];
+            // One fused loop over the lanes, so the loop vectoriser maps lanes to SIMD lanes.
             for lane in 0..LANES {
-                let tl = t[lane].max(T_FLOOR);
-                vl[lane] = block.v[lane] * ln_positive(tl);
-                acc_phi[lane] += vl[lane] * tl;
-            }
-            for k in 0..D {
-                for lane in 0..LANES {
-                    acc_g[k][lane] += vl[lane] * d[k][lane];
+                let mut d = [0.0; D];
+                let mut t = 0.0;
+                for k in 0..D {
+                    d[k] = xi[k] - block.y[k][lane];
+                    t = d[k].mul_add(d[k], t);
+                }
+                let tl = t.max(T_FLOOR);
+                let vl = block.v[lane] * ln_positive(tl);
+                acc_phi[lane] = vl.mul_add(tl, acc_phi[lane]);
+                for k in 0..D {
+                    acc_g[k][lane] = vl.mul_add(d[k], acc_g[k][lane]);
                 }
             }
         }
@@ -226,24 +220,20 @@ impl<const D: usize> Objective<D> {
         let mut acc_ln = [0.0; LANES];
         let mut acc_dd = [[[0.0; LANES]; D]; D];
         for block in &self.blocks {
-            let mut d = [[0.0; LANES]; D];
-            let mut t = [0.0; LANES];
-            for k in 0..D {
-                for lane in 0..LANES {
-                    d[k][lane] = xi[k] - block.y[k][lane];
-                    t[lane] += d[k][lane] * d[k][lane];
-                }
-            }
-            let mut q = [0.0; LANES];
             for lane in 0..LANES {
-                let tl = t[lane].max(T_FLOOR);
-                acc_ln[lane] += block.v[lane] * ln_positive(tl);
-                q[lane] = 2.0 * block.v[lane] / tl;
-            }
-            for r in 0..D {
-                for c in r..D {
-                    for lane in 0..LANES {
-                        acc_dd[r][c][lane] += q[lane] * d[r][lane] * d[c][lane];
+                let mut d = [0.0; D];
+                let mut t = 0.0;
+                for k in 0..D {
+                    d[k] = xi[k] - block.y[k][lane];
+                    t = d[k].mul_add(d[k], t);
+                }
+                let tl = t.max(T_FLOOR);
+                acc_ln[lane] = block.v[lane].mul_add(ln_positive(tl), acc_ln[lane]);
+                let q = 2.0 * block.v[lane] / tl;
+                for r in 0..D {
+                    let qd = q * d[r];
+                    for c in r..D {
+                        acc_dd[r][c][lane] = qd.mul_add(d[c], acc_dd[r][c][lane]);
                     }
                 }
             }
@@ -267,10 +257,10 @@ impl<const D: usize> Objective<D> {
     /// builds; the reducer guarantees it).
     pub fn value_gradient(&self, x: &[f64], grad: &mut [f64]) -> f64 {
         // Compiled once per instruction set (AVX2+FMA where available, else the baseline) and
-        // chosen at run time. No floating-point contraction happens (Rust never fuses a * b + c
-        // on its own), so every path performs the same IEEE operations in the same order:
-        // results are bit-identical across machines.
-        pulp::Arch::new().dispatch(|| self.value_gradient_impl(x, grad))
+        // chosen at run time. Every path performs the same IEEE operations in the same order
+        // (fused multiply-adds only where written as `mul_add`, which is exactly rounded
+        // everywhere), so results are bit-identical across machines.
+        pulp::Arch::new().dispatch(ValueGradient { objective: self, x, grad })
     }
 
     #[inline(always)]
@@ -334,7 +324,7 @@ impl<const D: usize> Objective<D> {
     /// Exact Hessian of the distance with respect to `x` (flat, point-major), written densely
     /// and column-major into `hess` (`n x n`, `n = x.len()`).
     pub fn hessian(&self, x: &[f64], hess: &mut [f64]) {
-        pulp::Arch::new().dispatch(|| self.hessian_impl(x, hess))
+        pulp::Arch::new().dispatch(Hessian { objective: self, x, hess })
     }
 
     #[inline(always)]
@@ -395,5 +385,47 @@ impl<const D: usize> Objective<D> {
                 }
             }
         }
+    }
+}
+
+// Kernel entry points as `pulp::WithSimd` operations: `with_simd` is inlined into pulp's
+// `#[target_feature]` functions, so the whole kernel is compiled for each instruction set.
+// (A closure passed to `dispatch` is not inlined there and would run baseline code.)
+
+struct TargetSelf<'a, const D: usize>(&'a Objective<D>);
+
+impl<const D: usize> pulp::WithSimd for TargetSelf<'_, D> {
+    type Output = f64;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        self.0.compute_target_self_impl()
+    }
+}
+
+struct ValueGradient<'a, const D: usize> {
+    objective: &'a Objective<D>,
+    x: &'a [f64],
+    grad: &'a mut [f64],
+}
+
+impl<const D: usize> pulp::WithSimd for ValueGradient<'_, D> {
+    type Output = f64;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        self.objective.value_gradient_impl(self.x, self.grad)
+    }
+}
+
+struct Hessian<'a, const D: usize> {
+    objective: &'a Objective<D>,
+    x: &'a [f64],
+    hess: &'a mut [f64],
+}
+
+impl<const D: usize> pulp::WithSimd for Hessian<'_, D> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.objective.hessian_impl(self.x, self.hess)
     }
 }

@@ -7,6 +7,11 @@ use crate::{Error, Reduce, Reduction, ReductionReport, Result};
 use dirac_mixture::lbfgs::{Lbfgs, LbfgsOptions};
 use dirac_mixture::{DiracMixture, Vector, Whitening};
 
+/// Levenberg shifts tried per Newton step inside [`Solver::Hybrid`] before handing back to
+/// L-BFGS: zero, then two small ones, so a Hessian that is only numerically singular at a
+/// minimum still gives a step while a clearly indefinite one (far from a minimum) does not.
+const HYBRID_SHIFT_ATTEMPTS: usize = 3;
+
 /// Which optimiser runs from the initial set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Solver {
@@ -227,6 +232,7 @@ impl<const D: usize> Reducer<D> {
             &mut self.x,
             self.options.newton_iterations,
             self.options.newton_gradient_tolerance,
+            self.options.lbfgs.relative_tolerance,
             shift_attempts,
         )
     }
@@ -269,18 +275,22 @@ impl<const D: usize> Reducer<D> {
                 let mut lbfgs_total = 0;
                 for _ in 0..rounds {
                     let budget = lbfgs_iterations.min(self.options.lbfgs.max_iterations.saturating_sub(lbfgs_total));
+                    let mut lbfgs_converged = false;
                     if budget > 0 {
                         let r = self.run_lbfgs(LbfgsOptions { max_iterations: budget, ..self.options.lbfgs });
                         lbfgs_total += r.iterations;
                         iterations += r.iterations;
                         evaluations += r.evaluations;
                         value = r.value;
+                        lbfgs_converged = r.termination.converged();
                     }
-                    let r = self.run_newton(1);
+                    let r = self.run_newton(HYBRID_SHIFT_ATTEMPTS);
                     iterations += r.iterations;
                     evaluations += r.evaluations;
                     value = r.value;
-                    if r.converged {
+                    // L-BFGS converging on its own ends the search too: Newton then only polished
+                    // (or found the Hessian singular there, which does not make the point worse).
+                    if r.converged || lbfgs_converged {
                         converged = true;
                         break;
                     }
