@@ -31,7 +31,8 @@ pub(crate) fn segments_intersect(a: Point, b: Point, c: Point, d: Point) -> bool
     let d2 = cross(c, d, b);
     let d3 = cross(a, b, c);
     let d4 = cross(a, b, d);
-    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
+    if ((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0))
+        && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0))
     {
         return true;
     }
@@ -233,9 +234,8 @@ impl World {
         let mut triangle_owner = Vec::new();
         for (index, polygon) in obstacles.iter().enumerate() {
             let outline = polygon.without_collinear_vertices();
-            let single =
-                TriMesh::from_polygon(outline.iter().copied().map(to_glam).collect())
-                    .ok_or(GeometryError::Triangulation { obstacle: index })?;
+            let single = TriMesh::from_polygon(outline.iter().copied().map(to_glam).collect())
+                .ok_or(GeometryError::Triangulation { obstacle: index })?;
             let offset = u32::try_from(vertices.len()).map_err(|_| GeometryError::TooLarge)?;
             vertices.extend_from_slice(single.vertices());
             for tri in single.indices() {

@@ -117,10 +117,16 @@ impl RangeSensor {
     /// ```
     pub fn new(landmarks: Vec<Point>, noise_std: f64) -> Result<Self> {
         if landmarks.is_empty() {
-            return Err(Error::InvalidArgument { name: "landmarks", reason: "at least one is needed".into() });
+            return Err(Error::InvalidArgument {
+                name: "landmarks",
+                reason: "at least one is needed".into(),
+            });
         }
         if let Some(i) = landmarks.iter().position(|l| !(l.x.is_finite() && l.y.is_finite())) {
-            return Err(Error::InvalidArgument { name: "landmarks", reason: format!("landmark {i} is not finite") });
+            return Err(Error::InvalidArgument {
+                name: "landmarks",
+                reason: format!("landmark {i} is not finite"),
+            });
         }
         if !(noise_std.is_finite() && noise_std > 0.0) {
             return Err(Error::InvalidArgument {

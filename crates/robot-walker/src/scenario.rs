@@ -276,11 +276,8 @@ impl ScenarioConfig {
     /// # Errors
     /// [`Error::Invalid`] naming the file, the field and the [`Problem`].
     pub fn validate(&self) -> Result<Scenario> {
-        let invalid = |field: String, problem: Problem| Error::Invalid {
-            file: self.source.clone(),
-            field,
-            problem,
-        };
+        let invalid =
+            |field: String, problem: Problem| Error::Invalid { file: self.source.clone(), field, problem };
         let finite = |field: &str, values: &[f64]| -> Result<()> {
             match values.iter().find(|v| !v.is_finite()) {
                 Some(&value) => Err(invalid(field.to_string(), Problem::NonFinite { value })),
@@ -534,7 +531,8 @@ impl Scenario {
     /// ```
     pub fn from_file(file: impl AsRef<Path>) -> Result<Self> {
         let file = file.as_ref();
-        let text = std::fs::read_to_string(file).map_err(|source| Error::Io { file: file.to_path_buf(), source })?;
+        let text =
+            std::fs::read_to_string(file).map_err(|source| Error::Io { file: file.to_path_buf(), source })?;
         Self::from_toml_str(&text, file)
     }
 

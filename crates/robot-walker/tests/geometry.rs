@@ -8,20 +8,33 @@ use robot_walker::geometry::{Point, Polygon, World};
 use robot_walker::path::{PathTracker, ReferencePath};
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_4};
 
+/// Equality up to rounding (the values compared are exact in exact arithmetic).
+#[track_caller]
+fn assert_close(actual: f64, expected: f64) {
+    assert!((actual - expected).abs() <= 1e-12 * (1.0 + expected.abs()), "{actual} != {expected}");
+}
+
 fn p(x: f64, y: f64) -> Point {
     Point::new(x, y)
 }
 
 /// L shape: a 200 x 200 square without its upper-right 100 x 100 quarter.
 fn l_shape() -> Polygon {
-    Polygon::new(vec![p(0.0, 0.0), p(200.0, 0.0), p(200.0, 100.0), p(100.0, 100.0), p(100.0, 200.0), p(0.0, 200.0)])
-        .unwrap()
+    Polygon::new(vec![
+        p(0.0, 0.0),
+        p(200.0, 0.0),
+        p(200.0, 100.0),
+        p(100.0, 100.0),
+        p(100.0, 200.0),
+        p(0.0, 200.0),
+    ])
+    .unwrap()
 }
 
 #[test]
 fn l_shape_inside_and_outside() {
     let l = l_shape();
-    assert_eq!(l.area(), 30000.0);
+    assert_close(l.area(), 30000.0);
     let world = World::new(vec![l.clone()]).unwrap();
     for (q, inside) in [
         (p(50.0, 50.0), true),
@@ -43,7 +56,7 @@ fn l_shape_inside_and_outside() {
 #[test]
 fn clockwise_input_is_reoriented() {
     let cw = Polygon::new(vec![p(0.0, 0.0), p(0.0, 10.0), p(10.0, 10.0), p(10.0, 0.0)]).unwrap();
-    assert_eq!(cw.area(), 100.0);
+    assert_close(cw.area(), 100.0);
     assert_eq!(cw.vertices()[0], p(10.0, 0.0));
 }
 
@@ -87,7 +100,7 @@ fn a_step_cannot_tunnel_through_a_thin_wall() {
     assert!(world.segment_hit(p(70.0, 60.0), p(130.0, 60.0)).is_none());
     assert!(world.segment_hit(p(40.0, 0.0), p(99.0, 0.0)).is_none());
     // Starting inside.
-    assert_eq!(world.segment_hit(p(100.5, 0.0), p(160.0, 0.0)).unwrap().fraction, 0.0);
+    assert_close(world.segment_hit(p(100.5, 0.0), p(160.0, 0.0)).unwrap().fraction, 0.0);
     // A zero-length "step".
     assert!(world.segment_hit(p(100.5, 0.0), p(100.5, 0.0)).is_some());
     assert!(world.segment_hit(p(10.0, 0.0), p(10.0, 0.0)).is_none());
@@ -133,7 +146,7 @@ fn elbow() -> ReferencePath {
 #[test]
 fn distance_progress_and_direction_on_a_known_polyline() {
     let path = elbow();
-    assert_eq!(path.length(), 200.0);
+    assert_close(path.length(), 200.0);
     let close = |a: f64, b: f64| (a - b).abs() < 1e-12;
     // On the first segment.
     let q = path.project(p(50.0, 20.0));
@@ -144,7 +157,9 @@ fn distance_progress_and_direction_on_a_known_polyline() {
     assert!(close(q.distance, 20.0) && close(q.progress, 150.0) && close(q.direction, FRAC_PI_2));
     // Outside the corner: the corner itself, direction half way between 0 and pi/2.
     let q = path.project(p(150.0, -50.0));
-    assert!(close(q.distance, 50.0 * 2f64.sqrt()) && close(q.progress, 100.0) && close(q.direction, FRAC_PI_4));
+    assert!(
+        close(q.distance, 50.0 * 2f64.sqrt()) && close(q.progress, 100.0) && close(q.direction, FRAC_PI_4)
+    );
     // Before the start and beyond the end: end points, the end segments' directions.
     let q = path.project(p(-30.0, 40.0));
     assert!(close(q.distance, 50.0) && close(q.progress, 0.0) && close(q.direction, 0.0));
@@ -190,13 +205,13 @@ fn hairpin() -> ReferencePath {
 fn windowed_search_stays_on_the_right_branch() {
     let path = hairpin();
     let robot = p(400.0, 70.0);
-    assert_eq!(path.project(robot).progress, 1700.0); // globally: the way back
+    assert_close(path.project(robot).progress, 1700.0); // globally: the way back
     let q = path.project_in_window(robot, 200.0, 600.0);
     assert_eq!((q.progress, q.distance, q.segment), (400.0, 70.0, 0));
     // A window bound exactly on a vertex admits both segments meeting there.
     assert_eq!(path.project_in_window(p(1050.0, 50.0), 0.0, 1000.0).segment, 1);
     assert_eq!(path.project_in_window(p(1050.0, 50.0), 1100.0, 2000.0).segment, 1);
-    assert_eq!(path.project_in_window(p(1050.0, 50.0), 1100.0, 2000.0).distance, 50.0);
+    assert_close(path.project_in_window(p(1050.0, 50.0), 1100.0, 2000.0).distance, 50.0);
 }
 
 #[test]
@@ -208,12 +223,12 @@ fn tracker_follows_a_robot_that_drifts_towards_the_other_branch() {
     for k in 1..=13 {
         let x = 60.0 * k as f64;
         let q = tracker.update(&path, p(x, 70.0));
-        assert_eq!(q.progress, x);
+        assert_close(q.progress, x);
     }
-    assert_eq!(tracker.best_progress(), 780.0);
+    assert_close(tracker.best_progress(), 780.0);
     // Round the bend and back along the second branch: progress keeps growing.
     for (q, expected) in [(p(1000.0, 50.0), 1050.0), (p(1000.0, 100.0), 1100.0), (p(700.0, 100.0), 1400.0)] {
-        assert_eq!(tracker.update(&path, q).progress, expected);
+        assert_close(tracker.update(&path, q).progress, expected);
     }
 }
 

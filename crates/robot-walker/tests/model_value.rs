@@ -12,6 +12,12 @@ use robot_walker::path::ReferencePath;
 use robot_walker::value::{PathSearch, State, ValueParams, WalkerValue, wrap_angle};
 use std::f64::consts::PI;
 
+/// Equality up to rounding (the values compared are exact in exact arithmetic).
+#[track_caller]
+fn assert_close(actual: f64, expected: f64) {
+    assert!((actual - expected).abs() <= 1e-12 * (1.0 + expected.abs()), "{actual} != {expected}");
+}
+
 fn paper_transition() -> WalkerTransition {
     WalkerTransition::new(Vector::<3>::new(3.5, 3.5, 1f64.to_radians())).unwrap()
 }
@@ -24,13 +30,14 @@ fn transition_at_a_hand_computed_point() {
     let w = Vector::<3>::new(1.0, -1.0, 0.01);
     // heading 0.5: cos 0.5 = 0.8775825618903728, sin 0.5 = 0.479425538604203
     let next = m.transition(&x, &u, &w);
-    let expected = Vector::<3>::new(10.0 + 60.0 * 0.8775825618903728 + 1.0, 20.0 + 60.0 * 0.479425538604203 - 1.0, 0.51);
+    let expected =
+        Vector::<3>::new(10.0 + 60.0 * 0.8775825618903728 + 1.0, 20.0 + 60.0 * 0.479425538604203 - 1.0, 0.51);
     assert!((next - expected).amax() < 1e-12, "{next} vs {expected}");
     // Noise covariance is the paper's diagonal.
     let q = m.noise_covariance();
     assert_eq!((q[(0, 0)], q[(1, 1)]), (12.25, 12.25));
     assert!((q[(2, 2)] - 1f64.to_radians().powi(2)).abs() < 1e-18);
-    assert_eq!(q[(0, 1)], 0.0);
+    assert_close(q[(0, 1)], 0.0);
 }
 
 #[test]
@@ -122,8 +129,9 @@ fn corridor() -> (World, ReferencePath) {
     ])
     .unwrap();
     let world = World::new(vec![block]).unwrap();
-    let path = ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(1000.0, 0.0), Point::new(1000.0, 1000.0)])
-        .unwrap();
+    let path =
+        ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(1000.0, 0.0), Point::new(1000.0, 1000.0)])
+            .unwrap();
     (world, path)
 }
 
@@ -145,14 +153,14 @@ fn value_at_known_poses() {
     // On the second segment the path direction is pi/2.
     assert!(close(g.stage_value(&State::new(1020.0, 500.0, PI / 2.0)), -0.1 - 0.01));
     // Inside the block: the collision value, whatever the heading.
-    assert_eq!(g.stage_value(&State::new(450.0, 150.0, 1.0)), -4.0);
-    assert_eq!(g.terminal_value(&State::new(450.0, 150.0, 1.0)), -4.0);
+    assert_close(g.stage_value(&State::new(450.0, 150.0, 1.0)), -4.0);
+    assert_close(g.terminal_value(&State::new(450.0, 150.0, 1.0)), -4.0);
     let b = g.breakdown(&State::new(450.0, 150.0, 0.0));
     assert!(b.collides && close(b.projection.distance, 150.0));
     // A non-finite state is never valid.
-    assert_eq!(g.stage_value(&State::new(f64::NAN, 0.0, 0.0)), -4.0);
+    assert_close(g.stage_value(&State::new(f64::NAN, 0.0, 0.0)), -4.0);
     // The admissible bound and the trait view agree.
-    assert_eq!(g.stage_upper_bound(), -0.1);
+    assert_close(g.stage_upper_bound(), -0.1);
     let u = WalkerInput::new(60.0, 0.0);
     assert!(close(ValueFunction::stage_value(&g, 3, &State::new(200.0, -100.0, 0.0), &u), -0.15));
     assert!(close(ValueFunction::terminal_value(&g, &State::new(200.0, -100.0, 0.0)), -0.15));
@@ -173,8 +181,8 @@ fn windowed_value_measures_against_the_near_branch() {
 
 #[test]
 fn wrap_angle_edges() {
-    assert_eq!(wrap_angle(PI), PI);
-    assert_eq!(wrap_angle(-PI), -PI);
+    assert_close(wrap_angle(PI), PI);
+    assert_close(wrap_angle(-PI), -PI);
     assert!((wrap_angle(3.0 * PI) - PI).abs() < 1e-12 || (wrap_angle(3.0 * PI) + PI).abs() < 1e-12);
     assert!((wrap_angle(-7.0) - (-7.0 + 2.0 * PI)).abs() < 1e-12);
 }

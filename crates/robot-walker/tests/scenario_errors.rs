@@ -4,6 +4,12 @@
 use robot_walker::{Error, GeometryError, Problem, Scenario};
 use std::path::Path;
 
+/// Equality up to rounding (the values compared are exact in exact arithmetic).
+#[track_caller]
+fn assert_close(actual: f64, expected: f64) {
+    assert!((actual - expected).abs() <= 1e-12 * (1.0 + expected.abs()), "{actual} != {expected}");
+}
+
 /// A minimal valid scenario; tests replace one piece of it.
 const BASE: &str = r#"name = "base"
 landmarks_mm = [[0.0, 500.0], [500.0, -500.0]]
@@ -49,16 +55,24 @@ fn base_is_valid_and_has_paper_defaults() {
     let s = load(BASE).unwrap();
     assert_eq!(s.particles(), 500);
     assert_eq!(s.inputs().len(), 3);
-    assert_eq!(s.inputs()[0].step, 60.0);
+    assert_close(s.inputs()[0].step, 60.0);
     assert!((s.inputs()[1].turn - 25f64.to_radians()).abs() < 1e-15);
     assert!((s.inputs()[2].turn + 25f64.to_radians()).abs() < 1e-15);
     let std = s.transition().noise_std();
     assert_eq!((std[0], std[1]), (3.5, 3.5));
     assert!((std[2] - 1f64.to_radians()).abs() < 1e-15);
-    assert_eq!(s.sensor().noise_std(), 5.0);
+    assert_close(s.sensor().noise_std(), 5.0);
     let v = s.value_params();
     assert_eq!(
-        (v.motion_cost, v.distance_cost, v.distance_scale, v.heading_cost, v.collision_value, v.budget, v.max_steps),
+        (
+            v.motion_cost,
+            v.distance_cost,
+            v.distance_scale,
+            v.heading_cost,
+            v.collision_value,
+            v.budget,
+            v.max_steps
+        ),
         (-0.1, -0.1, 200.0, -0.1, -4.0, -4.0, 40)
     );
     // Default initial belief: mean at the start, one step of process noise.
@@ -75,7 +89,7 @@ fn degrees_in_the_file_are_radians_inside() {
     assert_eq!(s.inputs().len(), 1);
     assert!((s.inputs()[0].turn + std::f64::consts::FRAC_PI_2).abs() < 1e-15);
     assert!((s.initial_std()[2] - 10f64.to_radians()).abs() < 1e-15);
-    assert_eq!(s.initial_std()[0], 3.5); // default position std of the belief
+    assert_close(s.initial_std()[0], 3.5); // default position std of the belief
 }
 
 #[test]
@@ -118,7 +132,9 @@ fn unknown_top_level_key() {
 
 #[test]
 fn unknown_key_in_an_array_of_tables_names_the_entry() {
-    let text = format!("{BASE}\n[[obstacles]]\nvertices_mm = [[0.0, 500.0], [10.0, 500.0], [0.0, 510.0]]\ncolour = 1\n");
+    let text = format!(
+        "{BASE}\n[[obstacles]]\nvertices_mm = [[0.0, 500.0], [10.0, 500.0], [0.0, 510.0]]\ncolour = 1\n"
+    );
     match load(&text) {
         Err(Error::UnknownKey { key, line, .. }) => {
             assert_eq!(key, "obstacles[1].colour");
@@ -229,7 +245,10 @@ fn non_positive_measurement_std() {
 #[test]
 fn non_positive_initial_belief_std() {
     let text = format!("{BASE}\n[initial_belief]\nheading_std_deg = 0.0\n");
-    assert_eq!(invalid(&text), ("initial_belief.heading_std_deg".into(), Problem::NonPositiveStd { value: 0.0 }));
+    assert_eq!(
+        invalid(&text),
+        ("initial_belief.heading_std_deg".into(), Problem::NonPositiveStd { value: 0.0 })
+    );
 }
 
 #[test]
@@ -253,7 +272,10 @@ fn zero_particles() {
 #[test]
 fn value_parameter_with_wrong_sign() {
     let text = format!("{BASE}\n[value]\ndistance_cost = 0.1\n");
-    assert_eq!(invalid(&text), ("value.distance_cost".into(), Problem::WrongSign { value: 0.1, expected: "<= 0" }));
+    assert_eq!(
+        invalid(&text),
+        ("value.distance_cost".into(), Problem::WrongSign { value: 0.1, expected: "<= 0" })
+    );
 }
 
 #[test]

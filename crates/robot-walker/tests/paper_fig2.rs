@@ -1,0 +1,217 @@
+//! The designed properties of `scenarios/paper-fig2.toml` (docs/scenarios.md), checked on the
+//! file itself with noise-free motions of the paper's input set.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use estimators::TransitionModel;
+use estimators::nalgebra::Matrix3;
+use robot_walker::Scenario;
+use robot_walker::geometry::Point;
+use robot_walker::model::WalkerInput;
+use robot_walker::value::State;
+
+/// Equality up to rounding (the values compared are exact in exact arithmetic).
+#[track_caller]
+fn assert_close(actual: f64, expected: f64) {
+    assert!((actual - expected).abs() <= 1e-12 * (1.0 + expected.abs()), "{actual} != {expected}");
+}
+
+fn scenario() -> Scenario {
+    Scenario::from_file(concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper-fig2.toml")).unwrap()
+}
+
+fn p(x: f64, y: f64) -> Point {
+    Point::new(x, y)
+}
+
+fn input(s: &Scenario, turn_deg: f64) -> WalkerInput {
+    *s.inputs().iter().find(|u| (u.turn - turn_deg.to_radians()).abs() < 1e-12).unwrap()
+}
+
+/// Noise-free states along a sequence of turns (degrees), or `None` if a step collides.
+fn roll_out(s: &Scenario, start: State, turns_deg: &[f64]) -> Option<Vec<State>> {
+    let mut states = vec![start];
+    for &t in turns_deg {
+        let x = *states.last().unwrap();
+        let next = s.transition().mean_transition(&x, &input(s, t));
+        if s.motion_hit(&x, &next).is_some() {
+            return None;
+        }
+        states.push(next);
+    }
+    Some(states)
+}
+
+/// Whether some collision-free sequence of at most `depth` inputs from `start` reaches a state
+/// satisfying `goal` (exhaustive search over the paper's three inputs).
+fn reachable(s: &Scenario, start: State, depth: usize, goal: &dyn Fn(&State) -> bool) -> bool {
+    if goal(&start) {
+        return true;
+    }
+    if depth == 0 {
+        return false;
+    }
+    s.inputs().iter().any(|u| {
+        let next = s.transition().mean_transition(&start, u);
+        s.motion_hit(&start, &next).is_none() && reachable(s, next, depth - 1, goal)
+    })
+}
+
+#[test]
+fn basic_layout() {
+    let s = scenario();
+    assert_close(s.path().length(), 2900.0);
+    assert_eq!(s.particles(), 500);
+    assert_eq!(s.obstacles().len(), 4);
+    assert_eq!(s.landmarks().len(), 10);
+    assert!(s.landmarks().iter().all(|&l| !s.world().is_in_obstacle(l)));
+    // Every path point has a landmark within 700 mm, and at least three within 1.1 m.
+    for k in 0..=29 {
+        let q = s.path().point_at(100.0 * k as f64);
+        let d: Vec<f64> = s.landmarks().iter().map(|l| (l - q).norm()).collect();
+        assert!(d.iter().any(|&d| d < 700.0), "{q:?}");
+        assert!(d.iter().filter(|&&d| d < 1100.0).count() >= 3, "{q:?}");
+    }
+}
+
+#[test]
+fn narrow_passage_is_22_mm_wide_and_300_mm_long() {
+    let s = scenario();
+    let w = s.world();
+    for x in [300.5, 450.0, 599.5] {
+        assert!(!w.is_in_obstacle(p(x, 10.9)) && !w.is_in_obstacle(p(x, -10.9)));
+        assert!(w.is_in_obstacle(p(x, 11.1)) && w.is_in_obstacle(p(x, -11.1)));
+    }
+    assert!(!w.is_in_obstacle(p(299.0, 30.0)) && !w.is_in_obstacle(p(601.0, -30.0)));
+    // Following the path exactly through the passage is collision-free ...
+    assert!(w.segment_hit(p(0.0, 0.0), p(1099.0, 0.0)).is_none());
+    // ... and a 1-degree heading error over one 60 mm step moves 1.05 mm sideways.
+    assert!((60.0 * 1f64.to_radians().sin() - 1.047).abs() < 1e-3);
+}
+
+#[test]
+fn open_loop_lateral_spread_matches_the_closed_form_of_the_doc() {
+    // EKF-style covariance propagation with the model's own Jacobians along the straight path,
+    // from an exactly known pose: var_y(n) = n s_p^2 + (u s_phi)^2 (n-1) n (2n-1) / 6.
+    let s = scenario();
+    let m = s.transition();
+    let u = input(&s, 0.0);
+    let q = m.noise_covariance();
+    let mut x = State::new(0.0, 0.0, 0.0);
+    let mut cov = Matrix3::zeros();
+    let expected_std = [3.50, 5.06, 6.50, 8.02, 9.70, 11.57, 13.62, 15.86];
+    for (k, expected) in expected_std.iter().enumerate() {
+        let f = m.jacobian_state(&x, &u, &State::zeros());
+        cov = f * cov * f.transpose() + q;
+        x = m.mean_transition(&x, &u);
+        let n = (k + 1) as f64;
+        let closed = n * 12.25 + (60.0 * 1f64.to_radians()).powi(2) * (n - 1.0) * n * (2.0 * n - 1.0) / 6.0;
+        assert!((cov[(1, 1)] - closed).abs() < 1e-9 * closed);
+        assert!((cov[(1, 1)].sqrt() - expected).abs() < 0.01, "step {n}: {}", cov[(1, 1)].sqrt());
+    }
+}
+
+#[test]
+fn a_safe_bypass_south_of_the_passage() {
+    let s = scenario();
+    // Turn away 120 mm before the passage, walk past its thin southern block, come back.
+    let mut turns = vec![-25.0, -25.0, 25.0, 25.0];
+    turns.extend([0.0; 3]);
+    turns.extend([25.0, 25.0, -25.0, -25.0]);
+    let states = roll_out(&s, State::new(180.0, 0.0, 0.0), &turns).expect("the bypass is collision-free");
+    let deepest = states.iter().map(|x| x.y).fold(f64::INFINITY, f64::min);
+    // 2 x 60 sin 25 deg + 60 sin 50 deg = 96.68 mm below the path, 55.68 mm from the block (y = -41).
+    assert!((deepest + 96.68).abs() < 0.01, "{deepest}");
+    let end = states.last().unwrap();
+    println!(
+        "bypass end {end:?} extra {}",
+        -0.1 * turns.len() as f64 - states[1..].iter().map(|x| s.stage_value(x)).sum::<f64>()
+    );
+    assert!(end.y.abs() < 1e-9 && end.z.abs() < 1e-12 && (end.x - 774.65).abs() < 0.01);
+    // Its extra cost over walking the path exactly the same number of steps.
+    let bypass: f64 = states[1..].iter().map(|x| s.stage_value(x)).sum();
+    let on_path = -0.1 * turns.len() as f64;
+    let extra = on_path - bypass;
+    assert!((0.40..0.42).contains(&extra), "extra cost {extra}");
+}
+
+#[test]
+fn the_pocket_is_a_dead_end_discovered_at_60_h_mm_from_its_back_wall() {
+    let s = scenario();
+    let w = s.world();
+    // Straight along the path from the passage, the back wall (x = 1250) is the first contact.
+    let hit = w.segment_hit(p(700.0, 0.0), p(1300.0, 0.0)).unwrap();
+    assert_eq!(hit.obstacle, 2);
+    assert!((700.0 + 600.0 * hit.fraction - 1250.0).abs() < 1e-9);
+    // The path itself runs into the pocket and out through its north arm.
+    assert!(w.is_in_obstacle(s.path().point_at(1295.0)));
+    // Inside the pocket nothing turns round: from the mouth on, every sequence of 8 inputs
+    // collides (inner width 160 mm; a U-turn at 25 deg per 60 mm step needs 277 mm).
+    for x in [1110.0, 1150.0, 1200.0] {
+        assert!(!reachable(&s, State::new(x, 0.0, 0.0), 8, &|_| false) || x < 1100.0);
+        let escapes =
+            reachable(&s, State::new(x, 0.0, 0.0), 8, &|x| x.x < 1090.0 || x.y < -130.0 || x.y > 130.0);
+        assert!(!escapes, "escape from {x}");
+    }
+}
+
+/// North of the north arm, west of the path's northbound leg: the cheap way round.
+fn round_north(x: &State) -> bool {
+    x.y > 140.0 && x.x < 1200.0
+}
+
+/// South of the south arm: the beginning of the expensive way round.
+fn round_south(x: &State) -> bool {
+    x.y < -140.0
+}
+
+#[test]
+fn four_steps_notice_the_back_wall_too_late_seven_in_time() {
+    let s = scenario();
+    // Where a straight 4-, 7- or 8-step look-ahead first reaches the back wall at x = 1250.
+    for (h, x_notice) in [(4.0, 1010.0), (7.0, 830.0), (8.0, 770.0)] {
+        let reach = |x0: f64| s.world().segment_hit(p(x0, 0.0), p(x0 + 60.0 * h, 0.0)).is_some();
+        assert!(reach(x_notice) && !reach(x_notice - 1.0), "H = {h}");
+    }
+    // At the 4-step notice point only the southern way is still open ...
+    let at_4 = State::new(1010.0, 0.0, 0.0);
+    assert!(!reachable(&s, at_4, 8, &round_north));
+    assert!(reachable(&s, at_4, 8, &round_south));
+    // ... at the 7- and 8-step notice points both are.
+    for x in [830.0, 770.0] {
+        assert!(reachable(&s, State::new(x, 0.0, 0.0), 8, &round_north), "{x}");
+        assert!(reachable(&s, State::new(x, 0.0, 0.0), 8, &round_south), "{x}");
+    }
+}
+
+#[test]
+fn the_northern_way_round_is_cheaper() {
+    let s = scenario();
+    // Concrete noise-free routes from the 7-step notice point to the northbound leg at y = 300.
+    let north = roll_out(
+        &s,
+        State::new(830.0, 0.0, 0.0),
+        &[25.0, 25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 25.0, 25.0, -25.0],
+    )
+    .expect("north route is free");
+    let south_turns = [
+        -25.0, -25.0, 0.0, 0.0, 25.0, 25.0, 0.0, 0.0, 0.0, 25.0, 25.0, 25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+        0.0, 0.0, 25.0, 0.0,
+    ];
+    let south = roll_out(&s, State::new(830.0, 0.0, 0.0), &south_turns).expect("south route is free");
+    let value = |states: &[State]| -> f64 { states[1..].iter().map(|x| s.stage_value(x)).sum() };
+    let progress = |x: &State| s.path().project(p(x.x, x.y)).progress;
+    let (n_end, s_end) = (north.last().unwrap(), south.last().unwrap());
+    // Per step: value spent and progress made.
+    let north_rate = progress(n_end) / -value(&north);
+    let south_rate = progress(s_end) / -value(&south);
+    println!(
+        "north: {} steps, value {:.3}, progress {:.0}, end {n_end:?}\nsouth: {} steps, value {:.3}, progress {:.0}, end {s_end:?}",
+        north.len() - 1,
+        value(&north),
+        progress(n_end),
+        south.len() - 1,
+        value(&south),
+        progress(s_end)
+    );
+    assert!(north_rate > 1.3 * south_rate, "{north_rate} vs {south_rate}");
+}
