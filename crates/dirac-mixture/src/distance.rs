@@ -107,6 +107,29 @@ pub fn pair_integral_large_b(t: f64, b_max: f64) -> f64 {
     0.125 * (4.0 * b_max * b_max - large_b_constant(b_max) * t + t_ln_t(t))
 }
 
+/// `(I(T) - B^2/2, I'(T))` with one logarithm or exponential integral per pair (the hot loop).
+/// `T` must be positive.
+#[inline(always)]
+fn reduced_and_derivative(form: Form, t: f64) -> (f64, f64) {
+    match form {
+        Form::Exact { b_max } => {
+            let b2 = b_max * b_max;
+            let z = t / (4.0 * b2);
+            let e1 = expint_e1(z);
+            (0.5 * b2 * (-z).exp_m1() - 0.125 * t * e1, -0.125 * e1)
+        }
+        Form::LargeB { b_max } => {
+            let c = large_b_constant(b_max);
+            let l = t.ln();
+            (0.125 * t * (l - c), 0.125 * (l + 1.0 - c))
+        }
+        Form::MeanMatched => {
+            let l = t.ln();
+            (0.125 * t * l, 0.125 * (l + 1.0))
+        }
+    }
+}
+
 /// Like [`Form::pair_integral`] but with the `B^2/2` part removed (it cancels in distances).
 #[inline]
 fn reduced(form: Form, t: f64) -> f64 {
@@ -245,11 +268,12 @@ pub fn distance_with_gradient_cached<const D: usize>(
         for j in (i + 1)..p.len() {
             let d = p[i] - p[j];
             let t = d.norm_squared();
-            let ww = w[i] * w[j];
-            xx += ww * reduced(form, t);
             if t > 0.0 {
+                let ww = w[i] * w[j];
+                let (v, dv) = reduced_and_derivative(form, t);
+                xx += ww * v;
                 // d/dx_i of 2 w_i w_j I(T_ij) = 2 w_i w_j I'(T) 2 (x_i - x_j)
-                let g = d * (4.0 * ww * form.pair_integral_derivative(t));
+                let g = d * (4.0 * ww * dv);
                 grad[i] += g;
                 grad[j] -= g;
             }
@@ -262,9 +286,10 @@ pub fn distance_with_gradient_cached<const D: usize>(
         for (yj, vj) in y.iter() {
             let d = pi - yj;
             let t = d.norm_squared();
-            row += vj * reduced(form, t);
             if t > 0.0 {
-                gi += d * (vj * form.pair_integral_derivative(t));
+                let (v, dv) = reduced_and_derivative(form, t);
+                row += vj * v;
+                gi += d * (vj * dv);
             }
         }
         xy += w[i] * row;

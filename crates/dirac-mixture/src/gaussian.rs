@@ -35,6 +35,10 @@ use crate::{DiracMixture, Error, Matrix, Result, Vector};
 /// The `b_max` used to compute the cached sets.
 pub const SET_B_MAX: f64 = 100.0;
 
+/// Deterministic starts per set (the problem is non-convex; three Halton offsets were enough to
+/// beat KIT's sets at every size we compared, see `docs/benchmarks.md`).
+const STARTS: usize = 3;
+
 /// Which standard-normal set to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
 pub enum SampleKind {
@@ -114,8 +118,11 @@ fn cache() -> &'static Mutex<HashMap<CacheKey, Arc<StandardNormalSet>>> {
 /// The LCD-optimal `count`-point set for `N(0, I_dim)`, computed on first use and cached
 /// (thread-safe; concurrent first requests compute it once).
 ///
+/// A single point (`count == 1`) is the origin for every kind.
+///
 /// # Errors
-/// [`Error::InvalidParameter`] for `dim == 0` or `count == 0`.
+/// [`Error::InvalidParameter`] for `dim == 0`, `count == 0`, or a moment-matched set that cannot
+/// have identity covariance (`2 <= count <= dim`, or fewer than `dim` pairs when symmetric).
 ///
 /// ```
 /// use dirac_mixture::gaussian::{standard_normal_set, SetOptions};
@@ -132,6 +139,18 @@ pub fn standard_normal_set(dim: usize, count: usize, options: SetOptions) -> Res
     if count == 0 {
         return Err(Error::InvalidParameter { name: "count", reason: "must be at least 1".into() });
     }
+    let spread = if options.symmetric { count / 2 } else { count - 1 };
+    if options.kind == SampleKind::MomentMatched && count > 1 && spread < dim {
+        return Err(Error::InvalidParameter {
+            name: "count",
+            reason: format!(
+                "{count} {}points cannot have identity covariance in {dim} dimensions (need at least {}); \
+                 use SampleKind::Optimal",
+                if options.symmetric { "symmetric " } else { "" },
+                if options.symmetric { 2 * dim } else { dim + 1 }
+            ),
+        });
+    }
     // Holding the lock while computing makes concurrent first requests wait for one result
     // instead of computing it twice; sets are small and computed once per process.
     let mut map = cache().lock().unwrap_or_else(|poisoned| poisoned.into_inner());
@@ -141,6 +160,12 @@ pub fn standard_normal_set(dim: usize, count: usize, options: SetOptions) -> Res
     let set = Arc::new(compute_set(dim, count, options));
     map.insert((dim, count, options), Arc::clone(&set));
     Ok(set)
+}
+
+/// Computes a set without the cache (for benchmarks of the first computation).
+#[doc(hidden)]
+pub fn compute_uncached(dim: usize, count: usize, options: SetOptions) -> StandardNormalSet {
+    compute_set(dim, count, options)
 }
 
 /// The standard-normal set as a mixture of static dimension `D`.
@@ -231,10 +256,10 @@ impl BQuadrature {
         // constant. Both integrands are smooth (analytic) on these pieces.
         let mut raw: Vec<(f64, f64)> = Vec::new(); // (b, omega * db)
         let b1 = b_max.min(1.0);
-        let (x, w) = gauss_legendre(24, 0.0, b1);
+        let (x, w) = gauss_legendre(16, 0.0, b1);
         raw.extend(x.into_iter().zip(w));
         if b_max > 1.0 {
-            let (s, w) = gauss_legendre(48, 0.0, b_max.ln());
+            let (s, w) = gauss_legendre(32, 0.0, b_max.ln());
             raw.extend(s.into_iter().zip(w).map(|(s, w)| (s.exp(), w * s.exp())));
         }
         let n = dim as f64;
@@ -293,14 +318,14 @@ impl BQuadrature {
                 }
                 let ww = w[i] * w[j];
                 d3 += 2.0 * ww * pair_integral_reduced(t, self.b_max);
-                if t > 0.0 {
-                    if let Some(g) = grad.as_deref_mut() {
-                        let f = 4.0 * ww * (-0.125 * expint_e1(t * inv4b2));
-                        for k in 0..n {
-                            let d = pts[i * n + k] - pts[j * n + k];
-                            g[i * n + k] += f * d;
-                            g[j * n + k] -= f * d;
-                        }
+                if t > 0.0
+                    && let Some(g) = grad.as_deref_mut()
+                {
+                    let f = 4.0 * ww * (-0.125 * expint_e1(t * inv4b2));
+                    for k in 0..n {
+                        let d = pts[i * n + k] - pts[j * n + k];
+                        g[i * n + k] += f * d;
+                        g[j * n + k] -= f * d;
                     }
                 }
             }
@@ -405,7 +430,7 @@ impl MomentMatch {
             }
         }
         let eig = c.symmetric_eigen();
-        if eig.eigenvalues.iter().any(|&l| !(l > 1e-300)) {
+        if eig.eigenvalues.iter().any(|&l| l.is_nan() || l <= 1e-300) {
             return None;
         }
         let v = eig.eigenvectors;
@@ -566,17 +591,9 @@ fn compute_set(dim: usize, count: usize, options: SetOptions) -> StandardNormalS
         let distance = problem.quad.distance(&points, &w, None);
         StandardNormalSet { dim, points, distance, options }
     };
-    // Degenerate sizes: no free parameters, or one point (the origin).
-    if count == 1 || n == 0 || (options.kind == SampleKind::MomentMatched && count <= dim) {
-        let points = if count == 1 || options.kind == SampleKind::Optimal || count <= dim {
-            // Moment matching needs more points than dimensions; fall back to the optimal set.
-            let mut o = options;
-            o.kind = SampleKind::Optimal;
-            if n == 0 || count == 1 { vec![0.0; dim * count] } else { compute_set(dim, count, o).points }
-        } else {
-            vec![0.0; dim * count]
-        };
-        return finish(&mut problem, points);
+    if count == 1 {
+        // A single point: the mean (every kind; the covariance requirement is waived).
+        return finish(&mut problem, vec![0.0; dim]);
     }
     let opts = LbfgsOptions {
         memory: 12,
@@ -587,7 +604,7 @@ fn compute_set(dim: usize, count: usize, options: SetOptions) -> StandardNormalS
     let mut ws = Lbfgs::new(n, opts.memory);
     let mut best: Option<(f64, Vec<f64>)> = None;
     // A few deterministic starts; the problem is non-convex and sets are computed once.
-    for start in 0..3 {
+    for start in 0..STARTS {
         let full = halton_start(dim, count, start * 7919);
         let mut params: Vec<f64> = if options.symmetric {
             full[..n].to_vec()

@@ -173,14 +173,14 @@ impl Lbfgs {
             }
             self.d.iter_mut().for_each(|v| *v = -*v);
             let mut slope = dot(&self.g, &self.d);
-            if !(slope < 0.0) {
+            if slope.is_nan() || slope >= 0.0 {
                 // Not a descent direction (bad curvature information): restart with steepest descent.
                 stored = 0;
                 for (d, g) in self.d.iter_mut().zip(&self.g) {
                     *d = -g * gamma.abs().max(1e-12);
                 }
                 slope = dot(&self.g, &self.d);
-                if !(slope < 0.0) {
+                if slope.is_nan() || slope >= 0.0 {
                     break Termination::GradientTolerance;
                 }
             }

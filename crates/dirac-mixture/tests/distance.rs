@@ -9,60 +9,8 @@ use dirac_mixture::special::expint_e1;
 use dirac_mixture::{DiracMixture, Vector};
 use proptest::prelude::*;
 
-/// Composite Gauss-Kronrod (7-15) quadrature, independent of the crate's Gauss-Legendre rule.
-fn simpson(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
-    const XGK: [f64; 8] = [
-        0.991_455_371_120_812_6,
-        0.949_107_912_342_758_5,
-        0.864_864_423_359_769_1,
-        0.741_531_185_599_394_4,
-        0.586_087_235_467_691_1,
-        0.405_845_151_377_397_2,
-        0.207_784_955_007_898_5,
-        0.0,
-    ];
-    const WGK: [f64; 8] = [
-        0.022_935_322_010_529_22,
-        0.063_092_092_629_978_55,
-        0.104_790_010_322_250_18,
-        0.140_653_259_715_525_92,
-        0.169_004_726_639_267_9,
-        0.190_350_578_064_785_4,
-        0.204_432_940_075_298_9,
-        0.209_482_141_084_727_83,
-    ];
-    const WG: [f64; 4] =
-        [0.129_484_966_168_869_7, 0.279_705_391_489_276_7, 0.381_830_050_505_118_9, 0.417_959_183_673_469_4];
-    fn gk(f: &dyn Fn(f64) -> f64, a: f64, b: f64) -> (f64, f64) {
-        let (c, h) = (0.5 * (a + b), 0.5 * (b - a));
-        let f0 = f(c);
-        let (mut k, mut g) = (WGK[7] * f0, WG[3] * f0);
-        for i in 0..7 {
-            let s = f(c - h * XGK[i]) + f(c + h * XGK[i]);
-            k += WGK[i] * s;
-            if i % 2 == 1 {
-                g += WG[i / 2] * s;
-            }
-        }
-        (k * h, ((k - g) * h).abs())
-    }
-    // The integrands are smooth, so a fixed composite rule converges fast; the requested
-    // tolerance picks the panel count and is checked against a rule with twice the panels.
-    let composite = |panels: usize| -> (f64, f64) {
-        let h = (b - a) / panels as f64;
-        (0..panels)
-            .map(|i| gk(f, a + i as f64 * h, a + (i + 1) as f64 * h))
-            .fold((0.0, 0.0), |s, v| (s.0 + v.0, s.1 + v.1))
-    };
-    let panels = if tol < 1e-12 { 256 } else { 48 };
-    let (coarse, _) = composite(panels);
-    let (fine, err) = composite(2 * panels);
-    assert!(
-        (fine - coarse).abs() <= 1e3 * tol.max(1e-15 * fine.abs()) + err,
-        "quadrature not converged: {coarse} vs {fine}"
-    );
-    fine
-}
+mod common;
+use common::quad;
 
 /// Quadrature of the definition: pi^(N/2) int_0^B b [sum +- w w exp(-T/(4 b^2))] db, the
 /// m-integral of (F_x - F_y)^2 done in closed form per pair (checked separately below).
@@ -85,7 +33,7 @@ fn distance_by_quadrature<const D: usize>(x: &DiracMixture<D>, y: &DiracMixture<
         let s = |ps: &[(f64, f64)]| ps.iter().map(|(w, t)| w * (-t / (4.0 * b * b)).exp()).sum::<f64>();
         k * b * (s(&xx) - 2.0 * s(&xy) + s(&yy))
     };
-    simpson(&integrand, 0.0, b_max, 1e-15)
+    quad(&integrand, 0.0, b_max, 1e-15)
 }
 
 fn mixture<const D: usize>(raw: &[(Vec<f64>, f64)]) -> DiracMixture<D> {
@@ -101,7 +49,7 @@ fn raw_mixture(dim: usize, max_len: usize) -> impl Strategy<Value = Vec<(Vec<f64
 fn e1_matches_quadrature_of_its_definition() {
     for &x in &[1e-6, 0.01, 0.3, 0.99, 1.0, 1.5, 4.0, 20.0] {
         // E1(x) = int_x^inf e^-t / t dt = int_0^inf exp(-x e^s) ds  (t = x e^s)
-        let q = simpson(&|s: f64| (-x * s.exp()).exp(), 0.0, (60.0 / x).ln(), 1e-16);
+        let q = quad(&|s: f64| (-x * s.exp()).exp(), 0.0, (60.0 / x).ln(), 1e-16);
         let e = expint_e1(x);
         assert!((e - q).abs() <= 1e-9 * e, "E1({x}) = {e}, quadrature {q}");
     }
@@ -113,7 +61,7 @@ fn e1_matches_quadrature_of_its_definition() {
 fn pair_integral_matches_quadrature() {
     for &b in &[0.5, 2.0, 10.0] {
         for &t in &[0.0, 1e-4, 0.3, 2.0, 17.0] {
-            let q = simpson(&|s: f64| s * (-t / (4.0 * s * s)).exp(), 1e-300, b, 1e-15);
+            let q = quad(&|s: f64| s * (-t / (4.0 * s * s)).exp(), 1e-300, b, 1e-15);
             let e = pair_integral(t, b);
             assert!((e - q).abs() <= 1e-9 * e.abs().max(1e-12), "I({t}; {b}) = {e} vs {q}");
         }
@@ -127,7 +75,7 @@ fn lcd_pair_term_matches_quadrature_over_m() {
     let t1 = 0.9f64;
     let x1 = DiracMixture::point(Vector::<1>::new(0.0)).unwrap();
     let y1 = DiracMixture::point(Vector::<1>::new(t1.sqrt())).unwrap();
-    let q1 = simpson(
+    let q1 = quad(
         &|m: f64| {
             let d = lcd(&x1, &Vector::<1>::new(m), b) - lcd(&y1, &Vector::<1>::new(m), b);
             d * d
@@ -143,9 +91,9 @@ fn lcd_pair_term_matches_quadrature_over_m() {
     let x2 = DiracMixture::point(Vector::<2>::new(0.0, 0.0)).unwrap();
     let y2 = DiracMixture::point(Vector::<2>::new(0.6, -0.5)).unwrap();
     let t2 = 0.61;
-    let q2 = simpson(
+    let q2 = quad(
         &|m0: f64| {
-            simpson(
+            quad(
                 &|m1: f64| {
                     let m = Vector::<2>::new(m0, m1);
                     let d = lcd(&x2, &m, b) - lcd(&y2, &m, b);
