@@ -84,8 +84,22 @@ impl<const D: usize> Whitening<D> {
             sinv[i] = l.sqrt();
         }
         let v = Matrix::<D>::from_column_slice(eig.eigenvectors.as_slice());
-        let forward = Matrix::<D>::from_diagonal(&s) * v.transpose();
-        let inverse = v * Matrix::<D>::from_diagonal(&sinv);
+        let mut forward = Matrix::<D>::from_diagonal(&s) * v.transpose();
+        let mut inverse = v * Matrix::<D>::from_diagonal(&sinv);
+        if rank == D {
+            // One refinement step: the eigensolver's absolute error (~eps * lambda_max) is large
+            // relative to small eigenvalues of an ill-conditioned covariance; whitening the
+            // already nearly white covariance again removes it.
+            let c2 = forward * sym * forward.transpose();
+            let c2 = (c2 + c2.transpose()) * 0.5;
+            let e2 = nalgebra::DMatrix::from_column_slice(D, D, c2.as_slice()).symmetric_eigen();
+            if e2.eigenvalues.iter().all(|&l| l > 0.5 && l < 2.0) {
+                let v2 = Matrix::<D>::from_column_slice(e2.eigenvectors.as_slice());
+                let l2 = Vector::<D>::from_iterator(e2.eigenvalues.iter().copied());
+                forward = Matrix::<D>::from_diagonal(&l2.map(|l| 1.0 / l.sqrt())) * v2.transpose() * forward;
+                inverse = inverse * v2 * Matrix::<D>::from_diagonal(&l2.map(f64::sqrt));
+            }
+        }
         Ok(Self { mean: *mean, forward, inverse, rank })
     }
 
