@@ -9,6 +9,10 @@ use robot_walker::geometry::Point;
 use robot_walker::model::WalkerInput;
 use robot_walker::value::State;
 
+use rand::SeedableRng;
+use rand_distr::{Distribution, Normal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
 /// Equality up to rounding (the values compared are exact in exact arithmetic).
 #[track_caller]
 fn assert_close(actual: f64, expected: f64) {
@@ -113,9 +117,10 @@ fn open_loop_lateral_spread_matches_the_closed_form_of_the_doc() {
 #[test]
 fn a_safe_bypass_south_of_the_passage() {
     let s = scenario();
-    // Turn away 120 mm before the passage, walk past its thin southern block, come back.
+    // Turn away 120 mm before the passage, walk past its thin southern block, come back once
+    // clear of it (the return starts 27 mm east of the block).
     let mut turns = vec![-25.0, -25.0, 25.0, 25.0];
-    turns.extend([0.0; 3]);
+    turns.extend([0.0; 4]);
     turns.extend([25.0, 25.0, -25.0, -25.0]);
     let states = roll_out(&s, State::new(180.0, 0.0, 0.0), &turns).expect("the bypass is collision-free");
     let deepest = states.iter().map(|x| x.y).fold(f64::INFINITY, f64::min);
@@ -126,12 +131,12 @@ fn a_safe_bypass_south_of_the_passage() {
         "bypass end {end:?} extra {}",
         -0.1 * turns.len() as f64 - states[1..].iter().map(|x| s.stage_value(x)).sum::<f64>()
     );
-    assert!(end.y.abs() < 1e-9 && end.z.abs() < 1e-12 && (end.x - 774.65).abs() < 0.01);
+    assert!(end.y.abs() < 1e-9 && end.z.abs() < 1e-12 && (end.x - 834.65).abs() < 0.01);
     // Its extra cost over walking the path exactly the same number of steps.
     let bypass: f64 = states[1..].iter().map(|x| s.stage_value(x)).sum();
     let on_path = -0.1 * turns.len() as f64;
     let extra = on_path - bypass;
-    assert!((0.40..0.42).contains(&extra), "extra cost {extra}");
+    assert!((0.45..0.47).contains(&extra), "extra cost {extra}");
 }
 
 #[test]
@@ -214,4 +219,59 @@ fn the_northern_way_round_is_cheaper() {
         progress(s_end)
     );
     assert!(north_rate > 1.3 * south_rate, "{north_rate} vs {south_rate}");
+}
+
+/// Open loop under the paper's process noise: for each of `runs` walks of `turns_deg` from
+/// `start`, the step (1-based) of the first collision of the true motion, if any.
+fn first_collisions(
+    s: &Scenario,
+    start: State,
+    turns_deg: &[f64],
+    runs: usize,
+    seed: u64,
+) -> Vec<Option<usize>> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let std = s.transition().noise_std();
+    let noise: Vec<Normal<f64>> = (0..3).map(|i| Normal::new(0.0, std[i]).unwrap()).collect();
+    (0..runs)
+        .map(|_| {
+            let mut x = start;
+            for (k, &t) in turns_deg.iter().enumerate() {
+                let w = State::new(
+                    noise[0].sample(&mut rng),
+                    noise[1].sample(&mut rng),
+                    noise[2].sample(&mut rng),
+                );
+                let next = s.transition().transition(&x, &input(s, t), &w);
+                if s.motion_hit(&x, &next).is_some() {
+                    return Some(k + 1);
+                }
+                x = next;
+            }
+            None
+        })
+        .collect()
+}
+
+#[test]
+fn walking_the_passage_blind_collides_often_the_bypass_almost_never() {
+    let s = scenario();
+    let runs = 4000;
+    // Straight along the centre line from one step before the passage, no feedback: steps 2..6
+    // are inside the 300 mm passage.
+    let through = first_collisions(&s, State::new(240.0, 0.0, 0.0), &[0.0; 6], runs, 7);
+    let within = |n: usize| through.iter().filter(|c| c.is_some_and(|k| k <= n)).count() as f64 / runs as f64;
+    println!("passage, collided within n steps: {:?}", (1..=6).map(within).collect::<Vec<_>>());
+    // The first passage is at least the marginal tail P(|y_n| > 11 mm) of the doc's closed form
+    // (25.7 % at n = 5 from a known pose) and stays below certainty.
+    assert!(within(1) < 0.01);
+    assert!(within(6) > 0.257 && within(6) < 0.6, "{}", within(6));
+    // The bypass from the test above, open loop, 11 steps.
+    let mut turns = vec![-25.0, -25.0, 25.0, 25.0];
+    turns.extend([0.0; 4]);
+    turns.extend([25.0, 25.0, -25.0, -25.0]);
+    let bypass = first_collisions(&s, State::new(180.0, 0.0, 0.0), &turns, runs, 8);
+    let hit = bypass.iter().filter(|c| c.is_some()).count() as f64 / runs as f64;
+    println!("bypass, collided: {hit}, at steps {:?}", bypass.iter().flatten().collect::<Vec<_>>());
+    assert!(hit < 0.005, "{hit}");
 }
