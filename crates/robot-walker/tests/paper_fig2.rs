@@ -78,6 +78,33 @@ fn basic_layout() {
 }
 
 #[test]
+fn one_range_scan_pins_the_position_down_to_a_few_millimetres_everywhere() {
+    // Cramer-Rao bound of one scan (all landmarks, 5 mm each): covariance (sum u u^T / s^2)^-1
+    // with u the unit vectors from the landmarks; its larger axis along the whole path.
+    let s = scenario();
+    let sigma = s.sensor().noise_std();
+    let mut worst: f64 = 0.0;
+    let mut best = f64::INFINITY;
+    let mut minor_range = (f64::INFINITY, 0.0f64);
+    for k in 0..=290 {
+        let q = s.path().point_at(10.0 * k as f64);
+        let mut info = estimators::nalgebra::Matrix2::<f64>::zeros();
+        for l in s.landmarks() {
+            let u = (q - l).normalize();
+            info += u * u.transpose() / (sigma * sigma);
+        }
+        let cov = info.try_inverse().unwrap();
+        let axes = cov.symmetric_eigenvalues();
+        let major = axes.max().sqrt();
+        worst = worst.max(major);
+        best = best.min(major);
+        minor_range = (minor_range.0.min(axes.min().sqrt()), minor_range.1.max(axes.min().sqrt()));
+    }
+    println!("one-scan position std, larger axis: {best:.2}..{worst:.2} mm, smaller axis {minor_range:.2?}");
+    assert!(worst < 3.0 && best > 1.5, "{best} {worst}");
+}
+
+#[test]
 fn narrow_passage_is_22_mm_wide_and_300_mm_long() {
     let s = scenario();
     let w = s.world();
