@@ -66,7 +66,7 @@ def main():
         print(f"{r['m']:>4}->{r['l']:<4} | {kw*1e3:>8.2f}ms {kc*1e3:>8.2f}ms {kit_it:>5} |"
               f" {r['ours_wall_s']*1e3:>8.3f}ms {r['ours_cpu_s']*1e3:>8.3f}ms {r['ours_iterations']:>4} |"
               f" {kw/r['ours_wall_s']:>7.0f} {kc/max(r['ours_cpu_s'],1e-12):>7.0f} |"
-              f" {r['d_kit']:>11.5e} {r['d_ours']:>11.5e} {r['d_ours']/r['d_kit']:>8.5f}")
+              f" {r['d_kit']:>11.5e} {r['d_ours']:>11.5e} {r["d_ours"]/r["d_kit"]:>10.7f}")
     worst = max(abs(r["kit_mean_error"]) for r in rows)
     print(f"(KIT's largest mean error in whitened coordinates: {worst:.1e}; distances: ours, Form::MeanMatched, whitened)")
 

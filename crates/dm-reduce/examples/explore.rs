@@ -1,27 +1,33 @@
-//! Dev tool: distance reached after a given number of L-BFGS iterations, per init.
+//! Dev tool: distance, iterations and time per initialisation strategy and solver.
 //! `cargo run --release -p dm-reduce --example explore`
-use dirac_mixture::lbfgs::LbfgsOptions;
 use dm_reduce::{Init, Reduce, Reducer, ReducerOptions, Solver, synthetic::posterior_like};
+use std::time::Instant;
+
+const SIZES: [(usize, usize); 6] = [(500, 25), (250, 20), (125, 20), (100, 14), (70, 8), (40, 8)];
 
 fn main() -> Result<(), dm_reduce::Error> {
-    for (m, l) in [(500usize, 25usize), (250, 20), (40, 8)] {
-        let input = posterior_like(m, 1000 + m as u64);
-        for (name, init) in [("strided", Init::Strided), ("kmeans", Init::KMeansPlusPlus { seed: 1, lloyd_iterations: 3 })] {
-            for solver in [Solver::Lbfgs, Solver::Hybrid { lbfgs_iterations: 10, rounds: 40 }, Solver::Hybrid { lbfgs_iterations: 15, rounds: 40 }, Solver::Hybrid { lbfgs_iterations: 25, rounds: 40 }] {
-                let mut line = format!("{m}->{l} {name} {solver:?}:");
-                for it in [10, 20, 40, 60, 80, 120, 200, 1000] {
-                    let opts = ReducerOptions {
-                        init,
-                        solver,
-                        lbfgs: LbfgsOptions { max_iterations: it, ..ReducerOptions::default().lbfgs },
-                        newton_iterations: 10,
-                        ..Default::default()
-                    };
-                    let r = Reducer::<3>::new(opts)?.reduce(&input, l)?;
-                    line += &format!(" {it}:{:.6e}({})", r.report.distance, r.report.evaluations);
+    let inits = [
+        ("strided", Init::Strided),
+        ("kmeans++", Init::KMeansPlusPlus { seed: 1, lloyd_iterations: 3 }),
+        ("stdnormal", Init::StandardNormal),
+    ];
+    let solvers = [Solver::Hybrid { lbfgs_iterations: 15, rounds: 40 }];
+    for (solver, coarse_factor) in [(solvers[0], 0), (solvers[0], 3), (solvers[0], 4), (solvers[0], 6)] {
+        for (name, init) in inits {
+            let mut reducer = Reducer::<3>::new(ReducerOptions { init, solver, coarse_factor, ..Default::default() })?;
+            let mut line = format!("coarse {coarse_factor} {name:>9}:");
+            for (m, l) in SIZES {
+                let input = posterior_like(m, 1000 + m as u64);
+                let r = reducer.reduce(&input, l)?;
+                let reps = (20_000 / m).max(5);
+                let t = Instant::now();
+                for _ in 0..reps {
+                    std::hint::black_box(reducer.reduce(&input, l)?);
                 }
-                println!("{line}");
+                let dt = t.elapsed().as_secs_f64() / reps as f64;
+                line += &format!(" | {m}->{l} {:.5e} {}ev {:.2}ms", r.report.distance, r.report.evaluations, dt * 1e3);
             }
+            println!("{line}");
         }
     }
     Ok(())

@@ -1,6 +1,7 @@
 //! Initial positions for the optimisation, all in whitened coordinates.
 
 use dirac_mixture::Vector;
+use dirac_mixture::gaussian::{SampleKind, SetOptions, standard_normal_set};
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
@@ -18,6 +19,11 @@ pub enum Init {
         /// Lloyd iterations after seeding (`0` keeps the seeds).
         lloyd_iterations: usize,
     },
+    /// The LCD-optimal set of `L` points for the standard normal
+    /// ([`dirac_mixture::gaussian`], kind `Optimal`): in the input's whitened coordinates this
+    /// is the Gaussian with the input's mean and covariance. Computed once per `(D, L)` and
+    /// cached for the process (the first use of a size costs one set optimisation).
+    StandardNormal,
 }
 
 impl Default for Init {
@@ -27,6 +33,9 @@ impl Default for Init {
 }
 
 /// Writes `count` initial points (flat, point-major) into `out`.
+///
+/// # Errors
+/// Only [`Init::StandardNormal`] can fail (from the set computation).
 pub(crate) fn initial_points<const D: usize>(
     init: Init,
     points: &[Vector<D>],
@@ -34,9 +43,14 @@ pub(crate) fn initial_points<const D: usize>(
     count: usize,
     out: &mut Vec<f64>,
     scratch: &mut Vec<f64>,
-) {
+) -> crate::Result<()> {
     out.clear();
     match init {
+        Init::StandardNormal => {
+            let options = SetOptions { kind: SampleKind::Optimal, symmetric: false };
+            let set = standard_normal_set(D, count, options)?;
+            out.extend_from_slice(set.coordinates());
+        }
         Init::Strided => {
             let m = points.len();
             for i in 0..count {
@@ -50,6 +64,7 @@ pub(crate) fn initial_points<const D: usize>(
             }
         }
     }
+    Ok(())
 }
 
 fn uniform01(rng: &mut Xoshiro256PlusPlus) -> f64 {

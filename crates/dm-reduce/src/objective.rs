@@ -217,32 +217,39 @@ impl<const D: usize> Objective<D> {
     /// [`cross_row`](Self::cross_row).
     #[inline(always)]
     fn cross_hessian_row(&self, xi: &[f64; D]) -> [[f64; D]; D] {
-        let mut acc_ln = [0.0; LANES];
-        let mut acc_dd = [[[0.0; LANES]; D]; D];
+        // Half-width accumulators: D (D + 1) / 2 + 1 of them at full width would not fit in the
+        // vector registers and spill in the inner loop.
+        const HALF: usize = LANES / 2;
+        let mut acc_ln = [0.0; HALF];
+        let mut acc_dd = [[[0.0; HALF]; D]; D];
         for block in &self.blocks {
-            for lane in 0..LANES {
-                let mut d = [0.0; D];
-                let mut t = 0.0;
-                for k in 0..D {
-                    d[k] = xi[k] - block.y[k][lane];
-                    t = d[k].mul_add(d[k], t);
-                }
-                let tl = t.max(T_FLOOR);
-                acc_ln[lane] = block.v[lane].mul_add(ln_positive(tl), acc_ln[lane]);
-                let q = 2.0 * block.v[lane] / tl;
-                for r in 0..D {
-                    let qd = q * d[r];
-                    for c in r..D {
-                        acc_dd[r][c][lane] = qd.mul_add(d[c], acc_dd[r][c][lane]);
+            for half in 0..2 {
+                for h in 0..HALF {
+                    let lane = half * HALF + h;
+                    let mut d = [0.0; D];
+                    let mut t = 0.0;
+                    for k in 0..D {
+                        d[k] = xi[k] - block.y[k][lane];
+                        t = d[k].mul_add(d[k], t);
+                    }
+                    let tl = t.max(T_FLOOR);
+                    acc_ln[h] = block.v[lane].mul_add(ln_positive(tl), acc_ln[h]);
+                    let q = 2.0 * block.v[lane] / tl;
+                    for r in 0..D {
+                        let qd = q * d[r];
+                        for c in r..D {
+                            acc_dd[r][c][h] = qd.mul_add(d[c], acc_dd[r][c][h]);
+                        }
                     }
                 }
             }
         }
+        let half_sum = |a: &[f64; HALF]| (a[0] + a[1]) + (a[2] + a[3]);
         let mut k = [[0.0; D]; D];
-        let ln_sum = lane_sum(&acc_ln);
+        let ln_sum = half_sum(&acc_ln);
         for r in 0..D {
             for c in r..D {
-                k[r][c] = lane_sum(&acc_dd[r][c]);
+                k[r][c] = half_sum(&acc_dd[r][c]);
                 k[c][r] = k[r][c];
             }
             k[r][r] += ln_sum;

@@ -46,6 +46,10 @@ pub struct ReducerOptions {
     pub newton_iterations: usize,
     /// Newton stops when the largest projected-gradient entry is below this.
     pub newton_gradient_tolerance: f64,
+    /// Coarse-to-fine: when the input has more than `2 * coarse_factor * L` components, the
+    /// solver first runs against the input compressed to `coarse_factor * L` weighted clusters
+    /// and then polishes against the full input. `0` disables the coarse phase.
+    pub coarse_factor: usize,
 }
 
 impl Default for ReducerOptions {
@@ -61,6 +65,7 @@ impl Default for ReducerOptions {
             },
             newton_iterations: 20,
             newton_gradient_tolerance: 1e-10,
+            coarse_factor: 0,
         }
     }
 }
@@ -124,6 +129,9 @@ impl ReducerOptions {
 pub struct Reducer<const D: usize> {
     options: ReducerOptions,
     objective: Objective<D>,
+    coarse: Objective<D>,
+    clusters: Vec<Vector<D>>,
+    cluster_weights: Vec<f64>,
     white: Vec<Vector<D>>,
     x: Vec<f64>,
     scratch: Vec<f64>,
@@ -158,6 +166,9 @@ impl<const D: usize> Reducer<D> {
         Self {
             options,
             objective: Objective::new(),
+            coarse: Objective::new(),
+            clusters: Vec::new(),
+            cluster_weights: Vec::new(),
             white: Vec::new(),
             x: Vec::new(),
             scratch: Vec::new(),
@@ -214,9 +225,9 @@ impl<const D: usize> Reducer<D> {
         self.newton.len() - 1
     }
 
-    fn run_lbfgs(&mut self, options: LbfgsOptions) -> dirac_mixture::lbfgs::LbfgsReport {
+    fn run_lbfgs(&mut self, coarse: bool, options: LbfgsOptions) -> dirac_mixture::lbfgs::LbfgsReport {
         let slot = self.lbfgs_for(self.x.len());
-        let objective = &self.objective;
+        let objective = if coarse { &self.coarse } else { &self.objective };
         self.lbfgs[slot].minimize(&mut self.x, options, |x, g| {
             let f = objective.value_gradient(x, g);
             project::<D>(g);
@@ -225,10 +236,11 @@ impl<const D: usize> Reducer<D> {
     }
 
     /// Newton from `self.x`; `shift_attempts == 1` stops at the first indefinite Hessian.
-    fn run_newton(&mut self, shift_attempts: usize) -> crate::newton::NewtonReport {
+    fn run_newton(&mut self, coarse: bool, shift_attempts: usize) -> crate::newton::NewtonReport {
         let slot = self.newton_for(self.x.len());
+        let objective = if coarse { &self.coarse } else { &self.objective };
         self.newton[slot].minimize(
-            &self.objective,
+            objective,
             &mut self.x,
             self.options.newton_iterations,
             self.options.newton_gradient_tolerance,
@@ -237,61 +249,53 @@ impl<const D: usize> Reducer<D> {
         )
     }
 
-    /// Optimises `self.x` (whitened, feasible) and maps the result back.
-    fn solve(&mut self, input: &DiracMixture<D>, whitening: &Whitening<D>) -> Reduction<D> {
-        let mut target_mean = [0.0; D];
-        target_mean.copy_from_slice(self.objective.target_mean().as_slice());
-        separate_duplicates::<D>(&mut self.x, 1e-3);
-        recentre::<D>(&mut self.x, &target_mean);
-        let n = self.x.len();
-        let (mut iterations, mut evaluations) = (0, 0);
-        let mut converged = true;
-        let mut value = f64::NAN;
+    /// Runs the configured solver on the full (or the coarse) objective from `self.x`.
+    /// `polish`: the start is already near a minimum, so a hybrid solver tries Newton first.
+    fn optimise(&mut self, coarse: bool, polish: bool) -> Stats {
+        let mut stats = Stats { value: f64::NAN, iterations: 0, evaluations: 0, converged: true };
         match self.options.solver {
             Solver::Lbfgs | Solver::LbfgsThenNewton => {
-                let r = self.run_lbfgs(self.options.lbfgs);
-                iterations += r.iterations;
-                evaluations += r.evaluations;
-                converged = r.termination.converged();
-                value = r.value;
+                let r = self.run_lbfgs(coarse, self.options.lbfgs);
+                stats.add(r.value, r.iterations, r.evaluations);
+                stats.converged = r.termination.converged();
                 if self.options.solver == Solver::LbfgsThenNewton {
-                    let r = self.run_newton(40);
-                    iterations += r.iterations;
-                    evaluations += r.evaluations;
+                    let r = self.run_newton(coarse, 40);
+                    stats.add(r.value, r.iterations, r.evaluations);
                     // Newton only polishes here: the L-BFGS verdict stands unless Newton converged.
-                    converged |= r.converged;
-                    value = r.value;
+                    stats.converged |= r.converged;
                 }
             }
             Solver::Newton => {
-                let r = self.run_newton(40);
-                iterations += r.iterations;
-                evaluations += r.evaluations;
-                converged = r.converged;
-                value = r.value;
+                let r = self.run_newton(coarse, 40);
+                stats.add(r.value, r.iterations, r.evaluations);
+                stats.converged = r.converged;
             }
             Solver::Hybrid { lbfgs_iterations, rounds } => {
-                converged = false;
+                stats.converged = false;
+                if polish {
+                    let r = self.run_newton(coarse, HYBRID_SHIFT_ATTEMPTS);
+                    stats.add(r.value, r.iterations, r.evaluations);
+                    if r.converged {
+                        stats.converged = true;
+                        return stats;
+                    }
+                }
                 let mut lbfgs_total = 0;
                 for _ in 0..rounds {
                     let budget = lbfgs_iterations.min(self.options.lbfgs.max_iterations.saturating_sub(lbfgs_total));
                     let mut lbfgs_converged = false;
                     if budget > 0 {
-                        let r = self.run_lbfgs(LbfgsOptions { max_iterations: budget, ..self.options.lbfgs });
+                        let r = self.run_lbfgs(coarse, LbfgsOptions { max_iterations: budget, ..self.options.lbfgs });
                         lbfgs_total += r.iterations;
-                        iterations += r.iterations;
-                        evaluations += r.evaluations;
-                        value = r.value;
+                        stats.add(r.value, r.iterations, r.evaluations);
                         lbfgs_converged = r.termination.converged();
                     }
-                    let r = self.run_newton(HYBRID_SHIFT_ATTEMPTS);
-                    iterations += r.iterations;
-                    evaluations += r.evaluations;
-                    value = r.value;
+                    let r = self.run_newton(coarse, HYBRID_SHIFT_ATTEMPTS);
+                    stats.add(r.value, r.iterations, r.evaluations);
                     // L-BFGS converging on its own ends the search too: Newton then only polished
                     // (or found the Hessian singular there, which does not make the point worse).
                     if r.converged || lbfgs_converged {
-                        converged = true;
+                        stats.converged = true;
                         break;
                     }
                     if budget == 0 {
@@ -300,11 +304,42 @@ impl<const D: usize> Reducer<D> {
                 }
             }
         }
+        stats
+    }
+
+    /// Optimises `self.x` (whitened, feasible) and maps the result back.
+    fn solve(&mut self, input: &DiracMixture<D>, whitening: &Whitening<D>) -> Reduction<D> {
+        let mut target_mean = [0.0; D];
+        target_mean.copy_from_slice(self.objective.target_mean().as_slice());
+        separate_duplicates::<D>(&mut self.x, 1e-3);
+        let n = self.x.len();
+        let l = n / D;
+        let (mut iterations, mut evaluations) = (0, 0);
+        let factor = self.options.coarse_factor;
+        let use_coarse = factor > 0 && input.len() > 2 * factor * l;
+        if use_coarse {
+            // Coarse phase: the same problem against a compressed target of `factor * L`
+            // weighted clusters (several times cheaper per evaluation); it does the long
+            // walk from the initial set, the full problem then only needs polishing.
+            compress(&self.white, input.weights(), factor * l, &mut self.clusters, &mut self.cluster_weights, &mut self.scratch);
+            self.coarse.set_target_points(self.clusters.iter().copied(), &self.cluster_weights);
+            let mut coarse_mean = [0.0; D];
+            coarse_mean.copy_from_slice(self.coarse.target_mean().as_slice());
+            recentre::<D>(&mut self.x, &coarse_mean);
+            let stats = self.optimise(true, false);
+            iterations += stats.iterations;
+            evaluations += stats.evaluations;
+        }
+        recentre::<D>(&mut self.x, &target_mean);
+        let stats = self.optimise(false, use_coarse);
+        iterations += stats.iterations;
+        evaluations += stats.evaluations;
+        let value = stats.value;
+        let mut converged = stats.converged;
         if !value.is_finite() {
             converged = false;
         }
         // Map back and pin the mean in the original coordinates (rounding of the map).
-        let l = n / D;
         let mut points: Vec<Vector<D>> = Vec::with_capacity(l);
         let w = 1.0 / l as f64;
         let mut mean = Vector::<D>::zeros();
@@ -321,6 +356,73 @@ impl<const D: usize> Reducer<D> {
     }
 }
 
+/// Accumulated solver figures of one phase.
+struct Stats {
+    value: f64,
+    iterations: usize,
+    evaluations: usize,
+    converged: bool,
+}
+
+impl Stats {
+    fn add(&mut self, value: f64, iterations: usize, evaluations: usize) {
+        self.value = value;
+        self.iterations += iterations;
+        self.evaluations += evaluations;
+    }
+}
+
+/// Compresses a weighted point set into `count` weighted clusters: strided seeds, then weighted
+/// Lloyd steps. Cluster weights are the summed member weights and the centres are the members'
+/// weighted means, so the compressed set keeps the weighted mean.
+fn compress<const D: usize>(
+    points: &[Vector<D>],
+    weights: &[f64],
+    count: usize,
+    centres: &mut Vec<Vector<D>>,
+    cluster_weights: &mut Vec<f64>,
+    acc: &mut Vec<f64>,
+) {
+    let m = points.len();
+    centres.clear();
+    centres.extend((0..count).map(|c| points[c * m / count]));
+    for _ in 0..COMPRESS_LLOYD_STEPS {
+        acc.clear();
+        acc.resize(count * (D + 1), 0.0);
+        for (p, &w) in points.iter().zip(weights) {
+            let mut best = 0;
+            let mut best_d = f64::INFINITY;
+            for (c, centre) in centres.iter().enumerate() {
+                let d = (p - centre).norm_squared();
+                if d < best_d {
+                    best_d = d;
+                    best = c;
+                }
+            }
+            let a = &mut acc[best * (D + 1)..(best + 1) * (D + 1)];
+            for k in 0..D {
+                a[k] += w * p[k];
+            }
+            a[D] += w;
+        }
+        cluster_weights.clear();
+        for (c, centre) in centres.iter_mut().enumerate() {
+            let a = &acc[c * (D + 1)..(c + 1) * (D + 1)];
+            if a[D] > 0.0 {
+                for k in 0..D {
+                    centre[k] = a[k] / a[D];
+                }
+            }
+            cluster_weights.push(a[D]);
+        }
+    }
+    let total: f64 = cluster_weights.iter().sum();
+    cluster_weights.iter_mut().for_each(|w| *w /= total);
+}
+
+/// Lloyd steps of the coarse-target compression.
+const COMPRESS_LLOYD_STEPS: usize = 2;
+
 enum Prepared<const D: usize> {
     Done(Reduction<D>),
     Ready(Whitening<D>),
@@ -332,7 +434,7 @@ impl<const D: usize> Reduce<D> for Reducer<D> {
             Prepared::Done(done) => return Ok(done),
             Prepared::Ready(whitening) => whitening,
         };
-        initial_points(self.options.init, &self.white, input.weights(), count, &mut self.x, &mut self.scratch);
+        initial_points(self.options.init, &self.white, input.weights(), count, &mut self.x, &mut self.scratch)?;
         Ok(self.solve(input, &whitening))
     }
 
