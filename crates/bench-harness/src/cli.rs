@@ -44,17 +44,29 @@ pub enum Command {
     Dm(DmCommand),
 }
 
-fn parse_list(s: &str) -> std::result::Result<Vec<usize>, String> {
-    s.split(',').map(|t| t.trim().parse::<usize>().map_err(|_| format!("'{t}' is not a whole number"))).collect()
+/// A comma-separated list of whole numbers (one flag value, e.g. `25,20,14,8,1,1,1`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CountList(pub Vec<usize>);
+
+/// A comma-separated list of finite numbers (one flag value, e.g. `1,-2.5`).
+#[derive(Debug, Clone, PartialEq)]
+pub struct FloatList(pub Vec<f64>);
+
+fn parse_list(s: &str) -> std::result::Result<CountList, String> {
+    s.split(',')
+        .map(|t| t.trim().parse::<usize>().map_err(|_| format!("'{t}' is not a whole number")))
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map(CountList)
 }
 
-fn parse_floats(s: &str) -> std::result::Result<Vec<f64>, String> {
+fn parse_floats(s: &str) -> std::result::Result<FloatList, String> {
     s.split(',')
         .map(|t| {
             let v: f64 = t.trim().parse().map_err(|_| format!("'{t}' is not a number"))?;
             if v.is_finite() { Ok(v) } else { Err(format!("'{t}' is not finite")) }
         })
-        .collect()
+        .collect::<std::result::Result<Vec<_>, _>>()
+        .map(FloatList)
 }
 
 /// Arguments of `compare`.
@@ -101,7 +113,7 @@ pub struct CompareArgs {
     pub noise_components: Option<usize>,
     /// PDS component schedule, comma-separated (its length is the horizon).
     #[arg(long, value_parser = parse_list)]
-    pub pds_schedule: Option<Vec<usize>>,
+    pub pds_schedule: Option<CountList>,
     /// Deterministic NMPC horizon.
     #[arg(long)]
     pub det_horizon: Option<usize>,
@@ -198,10 +210,10 @@ pub enum DmCommand {
         kind: KindArg,
         /// Mean, comma-separated (default 0).
         #[arg(long, value_parser = parse_floats, allow_hyphen_values = true)]
-        mean: Option<Vec<f64>>,
+        mean: Option<FloatList>,
         /// Covariance: DIM variances or DIM*DIM row-major entries, comma-separated (default I).
         #[arg(long, value_parser = parse_floats, allow_hyphen_values = true)]
-        cov: Option<Vec<f64>>,
+        cov: Option<FloatList>,
         /// Output file (default: standard output).
         #[arg(short, long)]
         out: Option<PathBuf>,
@@ -234,8 +246,9 @@ fn emit(out: Option<&Path>, text: &str) -> Result<()> {
     match out {
         Some(p) => std::fs::write(p, text).map_err(|e| HarnessError::io(p, e)),
         None => {
-            let mut stdout = std::io::stdout().lock();
-            stdout.write_all(text.as_bytes()).map_err(|e| HarnessError::io("<stdout>", e))
+            // print! (not a raw stdout handle) so test harnesses capture it.
+            print!("{text}");
+            std::io::stdout().flush().map_err(|e| HarnessError::io("<stdout>", e))
         }
     }
 }
@@ -261,7 +274,7 @@ pub fn run(cli: Cli) -> Result<()> {
                 overrides: Overrides {
                     particles: a.particles,
                     noise_components: a.noise_components,
-                    pds_schedule: a.pds_schedule,
+                    pds_schedule: a.pds_schedule.map(|l| l.0),
                     det_horizon: a.det_horizon,
                     ekf_horizon: a.ekf_horizon,
                     ekf_mc_samples: a.ekf_mc_samples,
@@ -335,7 +348,7 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Dm(DmCommand::Sample { dim, count, kind, mean, cov, out }) => {
-            let m = sample_json(dim, count, kind, mean.as_deref(), cov.as_deref())?;
+            let m = sample_json(dim, count, kind, mean.as_ref().map(|l| l.0.as_slice()), cov.as_ref().map(|l| l.0.as_slice()))?;
             emit(out.as_deref(), &m.to_json())
         }
         Command::Dm(DmCommand::Reduce { input, count, out }) => {

@@ -204,6 +204,29 @@ impl Table {
         s
     }
 
+    /// Reads a `table.json` written by [`Table::write_all`].
+    ///
+    /// # Errors
+    /// [`HarnessError::Io`] if unreadable; [`HarnessError::InvalidInput`] if it does not parse.
+    pub fn read_json(path: &Path) -> Result<Table> {
+        let text = std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?;
+        serde_json::from_str(&text)
+            .map_err(|e| HarnessError::input(path, format!("line {}, column {}: {e}", e.line(), e.column())))
+    }
+
+    /// The table without its wall-clock columns (decision times, relative time), for
+    /// comparisons of determinism.
+    pub fn without_timings(&self) -> Table {
+        let mut t = self.clone();
+        for r in &mut t.rows {
+            r.mean_decision_ms = 0.0;
+            r.median_decision_ms = 0.0;
+            r.p95_decision_ms = 0.0;
+            r.relative_time = None;
+        }
+        t
+    }
+
     /// Writes `table.md`, `table.csv` and `table.json` into `dir`.
     ///
     /// # Errors

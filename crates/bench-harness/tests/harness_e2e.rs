@@ -1,0 +1,415 @@
+//! End-to-end tests of `pds-bench`: outputs, table parsing, thread-count determinism, resume
+//! (including a killed child process), shard + merge = whole, and the CLI's error paths.
+//!
+//! Written to be movable verbatim into the root package's `tests/` (it needs only the
+//! `bench-harness` crate): the child process is this test binary itself, re-executed with an
+//! environment variable, so no `CARGO_BIN_EXE_*` is needed.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use bench_harness::cli::main_with_args;
+use bench_harness::records::{RunRecord, load_runs};
+use bench_harness::table::Table;
+
+const CHILD_ENV: &str = "PDS_BENCH_E2E_CHILD_ARGS";
+
+/// A small scenario (short path, one obstacle, few steps) with small controllers in its
+/// `[controllers]` section, so a run takes milliseconds even in a debug build.
+const SCENARIO: &str = r#"
+name = "e2e-small"
+particles = 60
+landmarks_mm = [[0.0, 300.0], [400.0, -300.0], [800.0, 300.0]]
+
+[start]
+position_mm = [0.0, 0.0]
+heading_deg = 0.0
+
+[path]
+points_mm = [[0.0, 0.0], [1200.0, 0.0]]
+
+[[obstacles]]
+name = "block"
+vertices_mm = [[250.0, 20.0], [350.0, 20.0], [350.0, 120.0], [250.0, 120.0]]
+
+[value]
+max_steps = 6
+
+[controllers]
+noise_components = 5
+
+[controllers.pds]
+schedule = [6, 3, 1]
+
+[controllers.det]
+horizon = 3
+
+[controllers.ekf]
+horizon = 2
+mc_samples = 10
+
+[controllers.dm]
+horizon = 2
+components = 4
+"#;
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("pds-bench-e2e-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+fn scenario_file(dir: &Path) -> PathBuf {
+    let p = dir.join("small.toml");
+    std::fs::write(&p, SCENARIO).unwrap();
+    p
+}
+
+fn compare(scenario: &Path, out: &Path, extra: &[&str]) -> i32 {
+    let mut args: Vec<String> = vec![
+        "pds-bench".into(),
+        "compare".into(),
+        "--scenario".into(),
+        scenario.display().to_string(),
+        "--out".into(),
+        out.display().to_string(),
+        "--quiet".into(),
+    ];
+    args.extend(extra.iter().map(|s| s.to_string()));
+    main_with_args(args)
+}
+
+fn sorted_records(dir: &Path) -> Vec<RunRecord> {
+    let mut r: Vec<RunRecord> =
+        load_runs(&dir.join("runs.jsonl")).unwrap().records.iter().map(RunRecord::without_timings).collect();
+    r.sort_by(|a, b| (&a.method, a.run).cmp(&(&b.method, b.run)));
+    r
+}
+
+#[test]
+fn short_compare_produces_all_outputs_and_the_table_parses() {
+    let dir = temp_dir("outputs");
+    let scenario = scenario_file(&dir);
+    let out = dir.join("out");
+    assert_eq!(compare(&scenario, &out, &["--runs", "2", "--threads", "2"]), 0);
+    for f in [
+        "runs.jsonl",
+        "meta.json",
+        "table.md",
+        "table.csv",
+        "table.json",
+        "fig3-pds.svg",
+        "fig3-det.svg",
+        "fig3-ekf.svg",
+        "fig3-dm.svg",
+        "fig3-all.svg",
+    ] {
+        let p = out.join(f);
+        assert!(p.exists() && std::fs::metadata(&p).unwrap().len() > 0, "{f} missing or empty");
+    }
+    let table = Table::read_json(&out.join("table.json")).unwrap();
+    let methods: Vec<&str> = table.rows.iter().map(|r| r.method.as_str()).collect();
+    assert_eq!(methods, ["pds", "det", "ekf", "dm"]);
+    for row in &table.rows {
+        assert_eq!(row.runs, 2);
+        assert!(row.mean_distance_mm.is_finite() && row.mean_decision_ms > 0.0);
+        assert!(row.paper.is_some());
+    }
+    let pds = &table.rows[0];
+    assert!((pds.relative_time.unwrap() - 1.0).abs() < 1e-12);
+    let records = load_runs(&out.join("runs.jsonl")).unwrap().records;
+    assert_eq!(records.len(), 8);
+    for r in &records {
+        assert_eq!(r.truth.len(), r.steps + 1);
+        assert_eq!(r.estimate.len(), r.steps);
+        assert_eq!(r.decision_ms.len(), r.steps);
+        assert!(r.steps <= 6);
+        assert_eq!(r.collided, r.collision_at.is_some());
+    }
+    let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 5);
+    assert!(csv.lines().all(|l| l.split(',').count() == 14), "{csv}");
+    let md = std::fs::read_to_string(out.join("table.md")).unwrap();
+    assert!(md.contains("| PDS-SNMPC (prop.) | 2 |") && md.contains("| 1345 | 0 | 1.00 |"), "{md}");
+    let svg = std::fs::read_to_string(out.join("fig3-all.svg")).unwrap();
+    assert!(svg.contains("<polyline") && svg.contains("<text"));
+
+    // The report is produced from the data.
+    let report = dir.join("docs").join("results.md");
+    let code = main_with_args([
+        "pds-bench",
+        "report",
+        "--dir",
+        out.to_str().unwrap(),
+        "--to",
+        report.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    let text = std::fs::read_to_string(&report).unwrap();
+    assert!(text.contains("## Table I") && text.contains("PDS collisions <= 2"));
+    assert!(dir.join("docs").join("figures").join("fig3-all.svg").exists());
+    assert!(text.contains("](figures/fig3-all.svg)"), "{text}");
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    let dir = temp_dir("threads");
+    let scenario = scenario_file(&dir);
+    let (a, b) = (dir.join("t1"), dir.join("t2"));
+    assert_eq!(compare(&scenario, &a, &["--runs", "3", "--threads", "1", "--no-plots"]), 0);
+    assert_eq!(compare(&scenario, &b, &["--runs", "3", "--threads", "2", "--no-plots"]), 0);
+    let (ra, rb) = (sorted_records(&a), sorted_records(&b));
+    assert_eq!(ra.len(), 12);
+    assert_eq!(ra, rb);
+    let (ta, tb) = (Table::read_json(&a.join("table.json")).unwrap(), Table::read_json(&b.join("table.json")).unwrap());
+    assert_eq!(ta.without_timings(), tb.without_timings());
+    // A different seed changes the runs.
+    let c = dir.join("seed2");
+    assert_eq!(compare(&scenario, &c, &["--runs", "3", "--seed", "2", "--no-plots"]), 0);
+    assert_ne!(sorted_records(&c), ra);
+}
+
+#[test]
+fn resume_redoes_a_truncated_last_line_and_only_missing_runs() {
+    let dir = temp_dir("resume");
+    let scenario = scenario_file(&dir);
+    let whole = dir.join("whole");
+    let args = ["--runs", "3", "--methods", "pds,det", "--no-plots"];
+    assert_eq!(compare(&scenario, &whole, &args), 0);
+    let reference = sorted_records(&whole);
+
+    // Simulate a kill: keep two complete lines and half of the third.
+    let part = dir.join("part");
+    std::fs::create_dir_all(&part).unwrap();
+    let text = std::fs::read_to_string(whole.join("runs.jsonl")).unwrap();
+    let lines: Vec<&str> = text.lines().collect();
+    let cut = format!("{}\n{}\n{}", lines[0], lines[1], &lines[2][..lines[2].len() / 2]);
+    std::fs::write(part.join("runs.jsonl"), cut).unwrap();
+    let mut resumed = args.to_vec();
+    resumed.push("--resume");
+    assert_eq!(compare(&scenario, &part, &resumed), 0);
+    assert_eq!(sorted_records(&part), reference);
+    let meta = std::fs::read_to_string(part.join("meta.json")).unwrap();
+    assert!(meta.contains("\"runs_simulated\": 4"), "{meta}");
+    // Every line of the repaired file is a complete record.
+    assert!(!load_runs(&part.join("runs.jsonl")).unwrap().dropped_partial_line);
+    // Resuming a complete directory simulates nothing and changes nothing.
+    assert_eq!(compare(&scenario, &part, &resumed), 0);
+    assert_eq!(load_runs(&part.join("runs.jsonl")).unwrap().records.len(), 6);
+    // Growing the comparison runs only the new runs.
+    let mut grown = resumed.clone();
+    grown[1] = "4";
+    assert_eq!(compare(&scenario, &part, &grown), 0);
+    assert_eq!(load_runs(&part.join("runs.jsonl")).unwrap().records.len(), 8);
+}
+
+/// Not a test of its own: the body of the child process of the kill test (runs only when the
+/// environment variable is set, i.e. when re-executed by `killed_child_loses_only_runs_in_flight`).
+#[test]
+#[ignore = "helper: child process of the kill test"]
+fn child_process_entry() {
+    if let Ok(args) = std::env::var(CHILD_ENV) {
+        let args: Vec<String> = args.split('\u{1f}').map(str::to_string).collect();
+        std::process::exit(main_with_args(args));
+    }
+}
+
+#[test]
+fn killed_child_loses_only_runs_in_flight() {
+    let dir = temp_dir("kill");
+    let scenario = scenario_file(&dir);
+    let out = dir.join("out");
+    let runs = "40";
+    let args = [
+        "pds-bench",
+        "compare",
+        "--scenario",
+        scenario.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--no-plots",
+        "--threads",
+        "1",
+        "--methods",
+        "pds,dm",
+        "--runs",
+        runs,
+    ];
+    let mut child = Command::new(std::env::current_exe().unwrap())
+        .args(["--exact", "child_process_entry", "--ignored", "--nocapture", "--test-threads", "1"])
+        .env(CHILD_ENV, args.join("\u{1f}"))
+        .spawn()
+        .unwrap();
+    let runs_file = out.join("runs.jsonl");
+    let started = Instant::now();
+    let lines = |p: &Path| std::fs::read_to_string(p).map(|t| t.lines().count()).unwrap_or(0);
+    while lines(&runs_file) < 3 {
+        assert!(child.try_wait().unwrap().is_none(), "child ended before it could be killed");
+        assert!(started.elapsed() < Duration::from_secs(120), "child too slow");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(child.try_wait().unwrap().is_none(), "child finished all runs before the kill");
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success());
+    let kept = load_runs(&runs_file).unwrap().records.len();
+    assert!((3..80).contains(&kept), "{kept} records after the kill");
+
+    // Resume in-process and compare with an uninterrupted comparison.
+    let mut resumed: Vec<&str> = args.to_vec();
+    resumed.push("--resume");
+    assert_eq!(main_with_args(resumed), 0);
+    let whole = dir.join("whole");
+    let mut fresh: Vec<&str> = args.to_vec();
+    fresh[5] = whole.to_str().unwrap();
+    assert_eq!(main_with_args(fresh), 0);
+    assert_eq!(sorted_records(&out), sorted_records(&whole));
+    assert_eq!(sorted_records(&out).len(), 80);
+}
+
+#[test]
+fn shards_merged_equal_the_whole() {
+    let dir = temp_dir("shards");
+    let scenario = scenario_file(&dir);
+    let whole = dir.join("whole");
+    assert_eq!(compare(&scenario, &whole, &["--runs", "5", "--no-plots"]), 0);
+    let (s1, s2, s3) = (dir.join("s1"), dir.join("s2"), dir.join("s3"));
+    for (s, shard) in [(&s1, "1/3"), (&s2, "2/3"), (&s3, "3/3")] {
+        assert_eq!(compare(&scenario, s, &["--runs", "5", "--no-plots", "--shard", shard]), 0);
+    }
+    // Disjoint: 5 runs over 3 shards = 2 + 2 + 1 runs per method.
+    let counts: Vec<usize> = [&s1, &s2, &s3].iter().map(|s| sorted_records(s).len()).collect();
+    assert_eq!(counts, [8, 8, 4]);
+    let merged = dir.join("merged");
+    let code = main_with_args([
+        "pds-bench",
+        "merge",
+        s1.to_str().unwrap(),
+        s2.to_str().unwrap(),
+        s3.to_str().unwrap(),
+        "--out",
+        merged.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    assert_eq!(sorted_records(&merged), sorted_records(&whole));
+    let tm = Table::read_json(&merged.join("table.json")).unwrap();
+    let tw = Table::read_json(&whole.join("table.json")).unwrap();
+    assert_eq!(tm.without_timings(), tw.without_timings());
+    assert!(merged.join("fig3-all.svg").exists());
+    // Merging only some shards still works but the table counts fewer runs.
+    let partial = dir.join("partial");
+    assert_eq!(
+        main_with_args(["pds-bench", "merge", s1.to_str().unwrap(), "--out", partial.to_str().unwrap(), "--no-plots"]),
+        0
+    );
+    assert_eq!(Table::read_json(&partial.join("table.json")).unwrap().rows[0].runs, 2);
+}
+
+#[test]
+fn cli_error_paths_have_their_exit_codes() {
+    let dir = temp_dir("errors");
+    let scenario = scenario_file(&dir);
+    let s = scenario.to_str().unwrap();
+    let out = dir.join("out");
+    let o = out.to_str().unwrap();
+    let run = |args: &[&str]| {
+        let mut v = vec!["pds-bench"];
+        v.extend_from_slice(args);
+        main_with_args(v)
+    };
+    // Help and version succeed.
+    assert_eq!(run(&["--help"]), 0);
+    assert_eq!(run(&["compare", "--help"]), 0);
+    assert_eq!(run(&["dm", "sample", "--help"]), 0);
+    assert_eq!(run(&["--version"]), 0);
+    // Usage errors: 2.
+    assert_eq!(run(&[]), 2);
+    assert_eq!(run(&["frobnicate"]), 2);
+    assert_eq!(run(&["compare", "--no-such-flag"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--shard", "0/2"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--shard", "3/2"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--shard", "two"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--runs", "0"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--runs", "-3"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--methods", "pds,mpc"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--pds-schedule", "5,x"]), 2);
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--particles", "0"]), 2);
+    assert_eq!(run(&["dm", "sample", "--dim", "7", "--count", "3"]), 2);
+    assert_eq!(run(&["dm", "sample", "--dim", "2", "--count", "0"]), 2);
+    assert_eq!(run(&["dm", "sample", "--dim", "2", "--count", "3", "--mean", "1,2,3"]), 2);
+    // Invalid settings from the command line or the file: 3.
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--pds-schedule", "5,8", "--quiet"]), 3);
+    let bad_controllers = dir.join("bad-controllers.toml");
+    std::fs::write(&bad_controllers, SCENARIO.replace("mc_samples = 10", "mc_samples = 0")).unwrap();
+    assert_eq!(run(&["compare", "--scenario", bad_controllers.to_str().unwrap(), "--out", o, "--quiet"]), 3);
+    let unknown_key = dir.join("unknown-key.toml");
+    std::fs::write(&unknown_key, SCENARIO.replace("horizon = 3", "horizon = 3\nhorizn = 4")).unwrap();
+    assert_eq!(run(&["scenario", "check", unknown_key.to_str().unwrap()]), 3);
+    let bad_scenario = dir.join("inside.toml");
+    std::fs::write(&bad_scenario, SCENARIO.replace("position_mm = [0.0, 0.0]", "position_mm = [300.0, 70.0]")).unwrap();
+    assert_eq!(run(&["scenario", "check", bad_scenario.to_str().unwrap()]), 3);
+    let syntax = dir.join("syntax.toml");
+    std::fs::write(&syntax, "name = \"x\"\n[start\n").unwrap();
+    assert_eq!(run(&["scenario", "check", syntax.to_str().unwrap()]), 3);
+    let bad_json = dir.join("bad.json");
+    std::fs::write(&bad_json, "{\"points\": [[1.0], [2.0, 3.0]]}").unwrap();
+    assert_eq!(run(&["dm", "distance", bad_json.to_str().unwrap(), bad_json.to_str().unwrap()]), 3);
+    assert_eq!(run(&["dm", "reduce", "--input", bad_json.to_str().unwrap(), "--count", "1"]), 3);
+    // Missing files: 4.
+    let missing = dir.join("missing.toml");
+    assert_eq!(run(&["compare", "--scenario", missing.to_str().unwrap(), "--out", o]), 4);
+    assert_eq!(run(&["scenario", "check", missing.to_str().unwrap()]), 4);
+    assert_eq!(run(&["merge", dir.join("nope").to_str().unwrap(), "--out", o]), 4);
+    assert_eq!(run(&["plot", "--dir", dir.join("nope").to_str().unwrap()]), 4);
+    // DM tool misuse.
+    let a = dir.join("a.json");
+    let b = dir.join("b.json");
+    std::fs::write(&a, "{\"points\": [[0.0], [2.0]]}").unwrap();
+    std::fs::write(&b, "{\"points\": [[5.0]]}").unwrap();
+    assert_eq!(run(&["dm", "distance", a.to_str().unwrap(), b.to_str().unwrap()]), 2);
+    assert_eq!(run(&["dm", "distance", a.to_str().unwrap(), b.to_str().unwrap(), "--b-max", "10"]), 0);
+    assert_eq!(run(&["dm", "reduce", "--input", a.to_str().unwrap(), "--count", "0"]), 2);
+    // Resume against runs of another configuration, and merging mixed configurations: 3.
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--runs", "1", "--methods", "det", "--quiet", "--no-plots"]), 0);
+    assert_eq!(
+        run(&["compare", "--scenario", s, "--out", o, "--runs", "1", "--methods", "det", "--seed", "9", "--resume", "--quiet"]),
+        3
+    );
+    let other = dir.join("other");
+    let ot = other.to_str().unwrap();
+    assert_eq!(run(&["compare", "--scenario", s, "--out", ot, "--runs", "1", "--methods", "det", "--seed", "9", "--quiet", "--no-plots"]), 0);
+    assert_eq!(run(&["merge", o, ot, "--out", dir.join("m").to_str().unwrap()]), 3);
+    // A corrupt line in the middle of runs.jsonl: 3.
+    let runs = out.join("runs.jsonl");
+    let good = std::fs::read_to_string(&runs).unwrap();
+    std::fs::write(&runs, format!("{{\"method\": 1}}\n{good}")).unwrap();
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--runs", "1", "--methods", "det", "--resume", "--quiet"]), 3);
+}
+
+#[test]
+fn dm_tools_round_trip_through_files() {
+    let dir = temp_dir("dm");
+    let sample = dir.join("s.json");
+    let reduced = dir.join("r.json");
+    let code = main_with_args([
+        "pds-bench", "dm", "sample", "--dim", "2", "--count", "12", "--mean", "1,-2", "--cov", "4,1,1,2", "-o",
+        sample.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    let m = bench_harness::dmtools::MixtureJson::read(&sample).unwrap();
+    assert_eq!(m.points.len(), 12);
+    let code = main_with_args([
+        "pds-bench", "dm", "reduce", "--input", sample.to_str().unwrap(), "--count", "4", "-o", reduced.to_str().unwrap(),
+    ]);
+    assert_eq!(code, 0);
+    let r = bench_harness::dmtools::MixtureJson::read(&reduced).unwrap();
+    assert_eq!(r.points.len(), 4);
+    let mean_y: f64 = r.points.iter().map(|p| p[1]).sum::<f64>() / 4.0;
+    assert!((mean_y + 2.0).abs() < 1e-9);
+    let d = bench_harness::dmtools::distance_json(&r, &m, None).unwrap();
+    assert!(d.distance > 0.0 && d.form == "mean_matched");
+}
