@@ -1,7 +1,7 @@
 //! The Dirac-mixture propagator with a component schedule: PDS-SNMPC (progressive density
 //! simplification) and constant-DM NMPC are the same type with different schedules.
 
-use dirac_mixture::gaussian::{SetOptions, standard_normal};
+use dirac_mixture::gaussian::{SampleKind, SetOptions, standard_normal};
 use dirac_mixture::{DiracMixture, Matrix, Vector};
 use dm_reduce::Reduce;
 use estimators::TransitionModel;
@@ -143,7 +143,8 @@ pub struct DiracMixturePropagator<M, R, const N: usize, const W: usize> {
 }
 
 /// `count` LCD-optimal samples of `N(mean, cov)` (through a factor that exists for singular
-/// `cov` too); `count == 1` is the mean.
+/// `cov` too): moment-matched for `count > W`, distance-optimal otherwise; `count == 1` is the
+/// mean.
 pub(crate) fn noise_mixture<const W: usize>(
     mean: &Vector<W>,
     cov: &Matrix<W>,
@@ -159,7 +160,14 @@ pub(crate) fn noise_mixture<const W: usize>(
         return Ok(DiracMixture::point(*mean)?);
     }
     let factor = covariance_factor(cov, "process noise")?;
-    let standard = standard_normal::<W>(count, SetOptions::default())?;
+    // Moment matching needs more points than dimensions; below that the distance-optimal set
+    // (covariance slightly too small, rank < W) is the best available.
+    let options = if count > W {
+        SetOptions::default()
+    } else {
+        SetOptions { kind: SampleKind::Optimal, ..SetOptions::default() }
+    };
+    let standard = standard_normal::<W>(count, options)?;
     Ok(standard.affine(&factor, mean)?)
 }
 
@@ -201,6 +209,11 @@ where
     /// The model.
     pub fn model(&self) -> &M {
         &self.model
+    }
+
+    /// The reducer (e.g. to read its own statistics).
+    pub fn reducer(&self) -> &R {
+        &self.reducer
     }
 }
 
@@ -280,5 +293,16 @@ where
 
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, _depth: usize, belief: &DiracMixture<N>, f: F) -> f64 {
         belief.expectation(f)
+    }
+
+    fn preview<F: FnMut(&Vector<N>) -> f64>(
+        &self,
+        _depth: usize,
+        belief: &DiracMixture<N>,
+        input: &M::Input,
+        mut f: F,
+    ) -> Option<f64> {
+        let w = &self.noise_mean.points()[0];
+        Some(belief.expectation(|x| f(&self.model.transition(x, input, w))))
     }
 }

@@ -207,9 +207,7 @@ struct Level<B> {
     children: Vec<B>,
     /// Row `u`: expected stage values of child `u` for every input (children not at depth H).
     child_edges: Vec<f64>,
-    /// Child `u`: max of its row, or its expected terminal value at depth H.
-    look_ahead: Vec<f64>,
-    /// Ordering key of child `u`: edge value plus look-ahead.
+    /// Ordering key of child `u`: edge value plus the previewed terminal value.
     keys: Vec<f64>,
     /// Surviving children in search order.
     order: Vec<usize>,
@@ -217,13 +215,7 @@ struct Level<B> {
 
 impl<B: Clone> Level<B> {
     fn new() -> Self {
-        Self {
-            children: Vec::new(),
-            child_edges: Vec::new(),
-            look_ahead: Vec::new(),
-            keys: Vec::new(),
-            order: Vec::new(),
-        }
+        Self { children: Vec::new(), child_edges: Vec::new(), keys: Vec::new(), order: Vec::new() }
     }
 
     fn prepare(&mut self, template: &B, inputs: usize) {
@@ -232,7 +224,6 @@ impl<B: Clone> Level<B> {
             self.children.push(template.clone());
         }
         self.child_edges.resize(inputs * inputs, 0.0);
-        self.look_ahead.resize(inputs, 0.0);
         self.keys.resize(inputs, 0.0);
         self.order.clear();
     }
@@ -308,90 +299,113 @@ where
         }
     }
 
-    /// Generates the children of a node at `depth` (belief `belief`, expected stage values
-    /// `edges` per input, accumulated value `acc`) into `level`: prunes what the bound allows
-    /// before propagating, propagates the rest, evaluates their look-ahead and orders them.
-    fn generate(
+    /// Orders the children of a node at `depth` (belief `belief`, expected stage values
+    /// `edges` per input, accumulated value `acc`) into `level.order`, best first, cutting off
+    /// those the bound already excludes. Nothing is propagated here: the key is the edge value
+    /// plus the propagator's cheap [`preview`](Propagator::preview) of the child's terminal
+    /// value, so an expensive child (a reduction) is only computed when the search reaches it
+    /// and the bound, with the incumbent its elder siblings produced, still admits it.
+    fn order_children(
         &mut self,
         level: &mut Level<P::Belief>,
         depth: usize,
         belief: &P::Belief,
         edges: &[f64],
         acc: f64,
-    ) -> Result<()> {
+    ) {
         self.stats.nodes_expanded += 1;
-        let count = self.inputs.len();
-        let leaf_children = depth + 1 == self.horizon;
         level.order.clear();
-        for u in 0..count {
-            let through = acc + edges[u];
+        for u in 0..self.inputs.len() {
             self.prefix.push(u);
-            let pruned = self.try_prune(through + self.bounds.rest[depth + 1]);
+            let pruned = self.try_prune(acc + edges[u] + self.bounds.rest[depth + 1]);
             self.prefix.pop();
             if pruned {
                 continue;
             }
-            let report = self.propagator.propagate(depth, belief, &self.inputs[u], &mut level.children[u])?;
-            self.stats.propagations += 1;
-            self.stats.reductions += report.reductions;
-            let child = &level.children[u];
-            let look = if leaf_children {
-                terminal_expectation(&*self.propagator, self.value, self.bounds, depth + 1, child)?
-            } else {
-                let row = &mut level.child_edges[u * count..(u + 1) * count];
-                edge_values(&*self.propagator, self.value, self.bounds, depth + 1, child, self.inputs, row)?;
-                max_of(row)
-            };
-            level.look_ahead[u] = look;
-            level.keys[u] = edges[u] + look;
+            let value = self.value;
+            let preview =
+                self.propagator.preview(depth, belief, &self.inputs[u], |x| value.terminal_value(x));
+            // A non-finite preview only affects the order; the real values are checked later.
+            level.keys[u] = edges[u] + preview.filter(|p| p.is_finite()).unwrap_or(0.0);
             level.order.push(u);
         }
-        // Best look-ahead first; the sort is stable, so equal keys keep ascending input order.
+        // The sort is stable, so equal keys keep ascending input order.
         let keys = &level.keys;
         level.order.sort_by(|&a, &b| keys[b].total_cmp(&keys[a]));
-        Ok(())
     }
 
-    /// Searches the subtree below a node whose children `generate` has put into `level`.
+    /// Searches the subtrees below a node whose children `order_children` has ordered.
     fn descend(
         &mut self,
-        level: &Level<P::Belief>,
+        level: &mut Level<P::Belief>,
         deeper: &mut [Level<P::Belief>],
         depth: usize,
+        belief: &P::Belief,
         edges: &[f64],
         acc: f64,
     ) -> Result<()> {
-        let count = self.inputs.len();
-        for &u in &level.order {
-            self.descend_child(level, deeper, depth, edges, acc, u, count)?;
+        for i in 0..level.order.len() {
+            let u = level.order[i];
+            self.descend_child(level, deeper, depth, belief, edges, acc, u)?;
         }
         Ok(())
     }
 
+    /// Child `u` of a node at `depth`: re-checks the bound against the current incumbent,
+    /// propagates, evaluates the child (its terminal value at depth `H`, else its expected
+    /// stage values, which tighten the bound by one stage) and recurses.
     #[allow(clippy::too_many_arguments)] // internal recursion step
     fn descend_child(
         &mut self,
-        level: &Level<P::Belief>,
+        level: &mut Level<P::Belief>,
         deeper: &mut [Level<P::Belief>],
         depth: usize,
+        belief: &P::Belief,
         edges: &[f64],
         acc: f64,
         u: usize,
-        count: usize,
     ) -> Result<()> {
         let through = acc + edges[u];
         self.prefix.push(u);
-        let result = if depth + 1 == self.horizon {
-            self.consider(through + level.look_ahead[u]);
-            Ok(())
-        } else if self.try_prune(through + level.look_ahead[u] + self.bounds.rest[depth + 2]) {
-            Ok(())
-        } else {
-            let child_edges = &level.child_edges[u * count..(u + 1) * count];
-            self.expand(deeper, depth + 1, &level.children[u], child_edges, through)
-        };
+        let result = self.descend_child_inner(level, deeper, depth, belief, through, u);
         self.prefix.pop();
         result
+    }
+
+    fn descend_child_inner(
+        &mut self,
+        level: &mut Level<P::Belief>,
+        deeper: &mut [Level<P::Belief>],
+        depth: usize,
+        belief: &P::Belief,
+        through: f64,
+        u: usize,
+    ) -> Result<()> {
+        if self.try_prune(through + self.bounds.rest[depth + 1]) {
+            return Ok(());
+        }
+        let count = self.inputs.len();
+        let child = &mut level.children[u];
+        let report = self.propagator.propagate(depth, belief, &self.inputs[u], child)?;
+        self.stats.propagations += 1;
+        self.stats.reductions += report.reductions;
+        if depth + 1 == self.horizon {
+            let t = terminal_expectation(&*self.propagator, self.value, self.bounds, depth + 1, child)?;
+            self.consider(through + t);
+            return Ok(());
+        }
+        let row = &mut level.child_edges[u * count..(u + 1) * count];
+        edge_values(&*self.propagator, self.value, self.bounds, depth + 1, child, self.inputs, row)?;
+        if self.try_prune(through + max_of(row) + self.bounds.rest[depth + 2]) {
+            return Ok(());
+        }
+        self.expand(
+            deeper,
+            depth + 1,
+            &level.children[u],
+            &level.child_edges[u * count..(u + 1) * count],
+            through,
+        )
     }
 
     /// Full depth-first branch and bound below a node at `depth`; `levels[0]` holds its
@@ -407,8 +421,8 @@ where
         let Some((level, deeper)) = levels.split_first_mut() else {
             return Err(Error::InvalidParameter { name: "workspace", reason: "too few levels".into() });
         };
-        self.generate(level, depth, belief, edges, acc)?;
-        self.descend(level, deeper, depth, edges, acc)
+        self.order_children(level, depth, belief, edges, acc);
+        self.descend(level, deeper, depth, belief, edges, acc)
     }
 
     /// Value of one complete sequence by direct rollout, summed in the same order as the
@@ -432,14 +446,16 @@ where
 
 /// Depth-first branch-and-bound tree search over input sequences, with reusable workspace.
 ///
-/// Children of a node are generated together: a child whose bound (accumulated value, its
-/// edge's expected stage value, and the upper bounds of all later stages) cannot beat the
-/// incumbent is cut off before it is propagated; the others are propagated and ordered by
-/// their one-step look-ahead value (edge value plus the best expected stage value at the
-/// child, or its expected terminal value at depth `H`), best first, lower input index first
-/// among equals, so a good incumbent appears early. The bound is admissible: the returned plan
-/// is exactly the brute-force optimum ([`brute_force`]), including the tie-break (among equal
-/// values the lexicographically smallest index sequence).
+/// The children of a node are ordered best first by their edge's expected stage value plus
+/// the propagator's cheap [`preview`](Propagator::preview) of the child's terminal value
+/// (lower input index first among equals), so a good incumbent appears early. A child is
+/// propagated only when the search reaches it and its bound still admits it: accumulated
+/// value + edge value + the upper bounds of all later stages (checked again, one stage tighter,
+/// with the child's own expected stage values before its subtree is searched). Children are
+/// thus computed lazily, which matters when a propagation is a reduction. The bound is
+/// admissible, and a subtree that could tie is never cut: the returned plan is exactly the
+/// brute-force optimum ([`brute_force`]), including the tie-break (among equal values the
+/// lexicographically smallest index sequence).
 ///
 /// A `TreeSearch` keeps its node buffers between calls, so repeated decisions do not
 /// allocate per node; with [`SearchOptions::warm_start`] it also remembers the last plan.
@@ -728,8 +744,9 @@ where
 impl<B: Clone + Send + Sync> TreeSearch<B> {
     /// [`plan`](Self::plan) with the subtrees below the root searched in parallel (rayon).
     ///
-    /// The root's children are generated and ordered as in the sequential search; each
-    /// subtree is then searched by its own clone of the propagator and its own workspace,
+    /// The root's children are ordered as in the sequential search; each root child's subtree
+    /// (its propagation included) is then searched by its own clone of the propagator and its
+    /// own workspace,
     /// starting from the same incumbent (the warm start, if any). The plan and its value are
     /// identical to the sequential search's (both are the unique optimum under the
     /// tie-break); the statistics are deterministic too but differ from the sequential ones,
@@ -812,8 +829,7 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
         let Some((root_level, _)) = self.levels.split_first_mut() else {
             return Err(Error::InvalidParameter { name: "workspace", reason: "too few levels".into() });
         };
-        cx.generate(root_level, 0, &root, &self.root_edges, 0.0)?;
-        let root_level: &Level<B> = root_level;
+        cx.order_children(root_level, 0, &root, &self.root_edges, 0.0);
         let order = root_level.order.clone();
         let count = inputs.len();
         self.subtree_levels.truncate(order.len());
@@ -821,12 +837,13 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
             self.subtree_levels.push(Vec::new());
         }
         for levels in &mut self.subtree_levels {
-            prepare_levels(levels, horizon - 1, &root, count);
+            prepare_levels(levels, horizon, &root, count);
         }
         let mut propagators: Vec<P> = order.iter().map(|_| cx.propagator.clone()).collect();
         let incumbent_value = cx.best_value;
         let incumbent_inputs = cx.best_inputs.clone();
         let root_edges = &self.root_edges;
+        let root = &root;
         let results: Vec<Result<(f64, Vec<usize>, SearchStats)>> = self
             .subtree_levels
             .par_iter_mut()
@@ -846,7 +863,13 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
                     best_inputs: incumbent_inputs.clone(),
                     prefix: Vec::with_capacity(horizon),
                 };
-                sub.descend_child(root_level, levels, 0, root_edges, 0.0, u, count)?;
+                let Some((first, deeper)) = levels.split_first_mut() else {
+                    return Err(Error::InvalidParameter {
+                        name: "workspace",
+                        reason: "too few levels".into(),
+                    });
+                };
+                sub.descend_child(first, deeper, 0, root, root_edges, 0.0, u)?;
                 Ok((sub.best_value, sub.best_inputs, sub.stats))
             })
             .collect();

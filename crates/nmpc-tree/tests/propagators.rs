@@ -1,0 +1,179 @@
+//! Propagator semantics: component schedules, the deterministic tail, noise mixtures, the
+//! EKF prediction against the Kalman prediction, Monte-Carlo expectations, reductions counted.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod common;
+
+use common::{SortingReducer, ToyValue, inputs, model, prior_mixture};
+use estimators::{AdditiveNoise, DeterministicTransition, TransitionModel};
+use nmpc_tree::{
+    ComponentSchedule, DiracMixture, DiracMixturePropagator, Gaussian, GaussianPropagator, Matrix,
+    Propagator, SearchOptions, TreeSearch, Vector, brute_force,
+};
+
+/// Walks one input sequence and returns the belief at every depth `0 ..= H`.
+fn walk<P: Propagator<3>>(p: &mut P, prior: &P::Prior, sequence: &[P::Input]) -> Vec<P::Belief> {
+    let (root, _) = p.root(prior, sequence.len()).unwrap();
+    let mut beliefs = vec![root];
+    for (depth, u) in sequence.iter().enumerate() {
+        let mut next = beliefs[depth].clone();
+        p.propagate(depth, &beliefs[depth], u, &mut next).unwrap();
+        beliefs.push(next);
+    }
+    beliefs
+}
+
+#[test]
+fn pds_schedule_component_counts_and_deterministic_tail() {
+    let noise = 5;
+    let m = model([0.0035, 0.0035, 1f64.to_radians()]);
+    let mut p =
+        DiracMixturePropagator::new(m.clone(), SortingReducer::default(), ComponentSchedule::pds(), noise)
+            .unwrap();
+    let prior = prior_mixture([0.0, 0.0, 0.0], 0.02, 100);
+    let u = inputs(3, 0.06, 25f64.to_radians());
+    let sequence = [u[1], u[0], u[2], u[0], u[1], u[1], u[0]];
+    let beliefs = walk(&mut p, &prior, &sequence);
+    let counts: Vec<usize> = beliefs.iter().map(|b| b.len()).collect();
+    assert_eq!(counts, vec![25, 20, 14, 8, 1, 1, 1, 1]);
+    // Reductions keep the product's mean (8 -> 1 is exactly the mean of the product).
+    let mut product = beliefs[3].predict(p.noise(), |x, w| m.transition(x, &sequence[3], w)).unwrap();
+    assert!((product.mean() - beliefs[4].points()[0]).norm() < 1e-12);
+    // After 1 Dirac: the noise at its mean, exactly.
+    for depth in 4..7 {
+        let expected = m.transition(&beliefs[depth].points()[0], &sequence[depth], &m.noise_mean());
+        assert_eq!(beliefs[depth + 1].points()[0], expected);
+    }
+    // The product at depth 0 -> 1 has 25 x L_w components before the reduction to 20.
+    product = beliefs[0].predict(p.noise(), |x, w| m.transition(x, &sequence[0], w)).unwrap();
+    assert_eq!(product.len(), 25 * noise);
+    assert!((product.mean() - beliefs[1].mean()).norm() < 1e-12);
+}
+
+#[test]
+fn constant_schedule_keeps_its_size_and_leaves_the_terminal_product_unreduced() {
+    let m = model([0.0035, 0.0035, 1f64.to_radians()]);
+    let mut p = DiracMixturePropagator::new(
+        m,
+        SortingReducer::default(),
+        ComponentSchedule::constant(20, 4).unwrap(),
+        4,
+    )
+    .unwrap();
+    let prior = prior_mixture([0.0, 0.0, 0.0], 0.02, 20);
+    let u = inputs(3, 0.06, 25f64.to_radians());
+    let beliefs = walk(&mut p, &prior, &[u[0], u[1], u[2], u[0]]);
+    let counts: Vec<usize> = beliefs.iter().map(|b| b.len()).collect();
+    assert_eq!(counts, vec![20, 20, 20, 20, 80]);
+    // A prior smaller than the schedule's first entry is kept as it is.
+    let small = prior_mixture([0.0, 0.0, 0.0], 0.02, 7);
+    let (root, report) = p.root(&small, 4).unwrap();
+    assert_eq!((root.len(), report.reductions), (7, 0));
+}
+
+#[test]
+fn reductions_are_counted_in_the_statistics() {
+    // Brute force over 3 inputs, PDS-like schedule [6, 4, 2, 1, 1]: the root reduces the
+    // 30-Dirac prior once; depth 0->1 and 1->2 reduce with the reducer (3 + 9 calls), 2->3
+    // reduces to the mean (27), the tail and the terminal step do not reduce.
+    let mut p = DiracMixturePropagator::new(
+        model([0.01, 0.01, 0.01]),
+        SortingReducer::default(),
+        ComponentSchedule::new(vec![6, 4, 2, 1, 1]).unwrap(),
+        3,
+    )
+    .unwrap();
+    let v = ToyValue { obstacle: [9.0, 9.0], radius: 0.1, turn_cost: 0.0 };
+    let prior = prior_mixture([0.0, 0.0, 0.0], 0.1, 30);
+    let reference = brute_force(&mut p, &v, &inputs(3, 0.3, 0.3), &prior, 5).unwrap();
+    assert_eq!(reference.stats.reductions, 1 + 3 + 9 + 27);
+    assert_eq!(reference.stats.propagations, 3 + 9 + 27 + 81 + 243);
+}
+
+#[test]
+fn noise_mixture_matches_the_model_noise_moments() {
+    let m = model([0.0035, 0.0035, 1f64.to_radians()]);
+    for l in [4, 5, 7, 10] {
+        let p =
+            DiracMixturePropagator::new(m.clone(), SortingReducer::default(), ComponentSchedule::pds(), l)
+                .unwrap();
+        assert_eq!(p.noise().len(), l);
+        assert!(p.noise().mean().norm() < 1e-14);
+        let cov = p.noise().covariance();
+        assert!((cov - m.noise_covariance()).norm() < 1e-12 * m.noise_covariance().norm(), "L_w = {l}");
+    }
+    let p = DiracMixturePropagator::new(m, SortingReducer::default(), ComponentSchedule::pds(), 1).unwrap();
+    assert_eq!(p.noise().points(), &[Vector::<3>::zeros()]);
+}
+
+/// Linear model x' = A x + B u + w.
+#[derive(Debug, Clone)]
+struct Linear;
+const A: [f64; 9] = [1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.05, 0.0, 0.9];
+impl DeterministicTransition<3> for Linear {
+    type Input = f64;
+    fn apply(&self, x: &Vector<3>, u: &f64) -> Vector<3> {
+        Matrix::<3>::from_row_slice(&A) * x + Vector::<3>::new(0.0, 0.0, *u)
+    }
+    fn jacobian(&self, _x: &Vector<3>, _u: &f64) -> Matrix<3> {
+        Matrix::<3>::from_row_slice(&A)
+    }
+}
+
+#[test]
+fn gaussian_prediction_is_the_kalman_prediction_on_a_linear_model() {
+    let q = Matrix::<3>::new(0.02, 0.01, 0.0, 0.01, 0.03, 0.0, 0.0, 0.0, 0.01);
+    let model = AdditiveNoise::new(Linear, q).unwrap();
+    let mut p = GaussianPropagator::new(model, 4000, 5).unwrap();
+    let p0 = Matrix::<3>::new(0.5, 0.1, 0.0, 0.1, 0.4, 0.05, 0.0, 0.05, 0.3);
+    let prior = Gaussian::new(Vector::<3>::new(1.0, -1.0, 0.5), p0).unwrap();
+    let beliefs = walk(&mut p, &prior, &[0.3, -0.2, 0.1]);
+    let a = Matrix::<3>::from_row_slice(&A);
+    let (mut m, mut c) = (*prior.mean(), *prior.covariance());
+    for (depth, u) in [0.3, -0.2, 0.1].iter().enumerate() {
+        m = a * m + Vector::<3>::new(0.0, 0.0, *u);
+        c = a * c * a.transpose() + q;
+        let b = &beliefs[depth + 1];
+        assert!((b.mean - m).norm() < 1e-12);
+        assert!((b.covariance - c).norm() < 1e-12);
+        // Monte-Carlo expectation of a quadratic: E{(x-m)^T (x-m)} = tr(C), with a 5-sigma
+        // allowance for 4000 samples (the variance of the estimate is 2 tr(C^2) / S).
+        let mc = p.expectation(depth + 1, b, |x| (x - m).norm_squared());
+        let sigma = (2.0 * (c * c).trace() / 4000.0).sqrt();
+        assert!((mc - c.trace()).abs() < 5.0 * sigma, "{mc} vs {}", c.trace());
+        // Depths use different draws.
+        assert_ne!(b.samples[0] - b.mean, beliefs[depth].samples[0] - beliefs[depth].mean);
+    }
+}
+
+#[test]
+fn gaussian_zero_covariance_gives_point_evaluations() {
+    let model = AdditiveNoise::new(Linear, Matrix::<3>::zeros()).unwrap();
+    let mut p = GaussianPropagator::new(model, 10, 1).unwrap();
+    let prior = Gaussian::new(Vector::<3>::new(1.0, 2.0, 3.0), Matrix::<3>::zeros()).unwrap();
+    let beliefs = walk(&mut p, &prior, &[0.5, 0.5]);
+    for b in &beliefs {
+        assert!(b.samples.iter().all(|s| (s - b.mean).norm() < 1e-15));
+        assert!((p.expectation(0, b, |x| x[0]) - b.mean[0]).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn pds_plans_with_the_real_reducer_match_brute_force() {
+    // The workspace reducer (dm-reduce) in the loop, on a small PDS-like schedule.
+    let mut p = DiracMixturePropagator::new(
+        model([0.03, 0.03, 0.02]),
+        dm_reduce::Reducer::<3>::default(),
+        ComponentSchedule::new(vec![8, 6, 3, 1, 1]).unwrap(),
+        4,
+    )
+    .unwrap();
+    let v = ToyValue { obstacle: [1.0, 0.05], radius: 0.3, turn_cost: 0.01 };
+    let u = inputs(3, 0.3, 0.35);
+    let prior: DiracMixture<3> = prior_mixture([0.0, 0.0, 0.0], 0.1, 40);
+    let reference = brute_force(&mut p, &v, &u, &prior, 5).unwrap();
+    let plan = TreeSearch::new(SearchOptions::new(5)).unwrap().plan(&mut p, &v, &u, &prior).unwrap();
+    assert_eq!(plan.inputs, reference.inputs);
+    assert_eq!(plan.value.to_bits(), reference.value.to_bits());
+    assert!(plan.stats.reductions <= reference.stats.reductions);
+}
