@@ -84,22 +84,22 @@ impl ComponentSchedule {
 
 /// Propagates Dirac mixtures along a [`ComponentSchedule`].
 ///
-/// One step from depth `i` with input `u`:
+/// The belief propagated from depth `i` has `schedule[i]` Diracs. One step from depth `i`
+/// with input `u`:
 /// - if `schedule[i] == 1` (deterministic tail): the single point goes to `a(x, u, E{w})`;
-/// - otherwise the Cartesian product of the belief with the noise mixture (`L_w` LCD-optimal
-///   samples of the Gaussian process noise, [`dirac_mixture::gaussian`]) is pushed through
-///   the model (`schedule[i] * L_w` components), then reduced to `schedule[i + 1]` with the
-///   reducer. Reducing to 1 component is the product's mean (what every mean-preserving
-///   reducer returns), computed directly. A reduction is skipped when the product is already
-///   small enough.
-/// - The belief at depth `H` is only evaluated with the terminal value, never propagated, so
-///   it is the unreduced product (more accurate and cheaper than reducing it); after a
-///   deterministic tail it is a point.
+/// - otherwise the Cartesian product of the depth-`i` mixture with the noise mixture (`L_w`
+///   LCD-optimal samples of the Gaussian process noise, [`dirac_mixture::gaussian`]) is
+///   pushed through the model: `schedule[i] * L_w` components, the exact Dirac-mixture
+///   prediction. Expected values at depth `i + 1` are weighted sums over this prediction.
+/// - Only when the search expands the child
+///   ([`prepare_expansion`](Propagator::prepare_expansion)) is the prediction reduced to
+///   `schedule[i + 1]` with the reducer, so children that are evaluated and then cut off by
+///   the bound, and all nodes at depth `H`, never pay for a reduction. Reducing to 1
+///   component is the prediction's mean (what every mean-preserving reducer returns),
+///   computed directly; a reduction is skipped when the prediction is already small enough.
 ///
-/// A prior with more than `schedule[0]` components (e.g. a particle set) is reduced to
-/// `schedule[0]` by [`root`](Propagator::root).
-///
-/// Expected values are weighted sums over the Diracs.
+/// At depth 0 expected values use the prior as given; it is reduced to `schedule[0]` (e.g. a
+/// particle set) when the root is expanded.
 ///
 /// ```
 /// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, Vector};
@@ -124,11 +124,15 @@ impl ComponentSchedule {
 /// let schedule = ComponentSchedule::new(vec![4, 2, 1])?;
 /// let mut p = DiracMixturePropagator::new(model, MeanReducer, schedule, 3)?;
 /// let prior = DiracMixture::uniform((0..4).map(|i| Vector::<1>::new(i as f64)).collect())?;
-/// let (x0, _) = p.root(&prior, 3)?;
+/// let (mut x0, _) = p.root(&prior, 3)?;
+/// p.prepare_expansion(0, &mut x0)?;
 /// let mut x1 = x0.clone();
 /// p.propagate(0, &x0, &1.0, &mut x1)?;
-/// assert_eq!(x1.len(), 2); // 4 x 3 = 12 Diracs reduced to 2
-/// assert!((x1.mean()[0] - 2.5).abs() < 1e-12);
+/// assert_eq!(x1.evaluated().len(), 12); // 4 x 3 Diracs: the prediction
+/// p.prepare_expansion(1, &mut x1)?;
+/// let reduced = x1.propagated().ok_or("not prepared")?;
+/// assert_eq!(reduced.len(), 2); // reduced to schedule[1]
+/// assert!((reduced.mean()[0] - 2.5).abs() < 1e-12);
 /// # Ok::<(), Box<dyn std::error::Error>>(())
 /// ```
 #[derive(Debug, Clone)]
@@ -138,8 +142,48 @@ pub struct DiracMixturePropagator<M, R, const N: usize, const W: usize> {
     schedule: ComponentSchedule,
     noise: DiracMixture<W>,
     noise_mean: DiracMixture<W>,
-    product: DiracMixture<N>,
-    horizon: usize,
+}
+
+/// A node's belief for [`DiracMixturePropagator`]: the mixture its expected values are taken
+/// over and, once the node is expanded, the (reduced) mixture that is propagated further.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MixtureBelief<const N: usize> {
+    evaluated: DiracMixture<N>,
+    reduced: DiracMixture<N>,
+    state: Reduced,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Reduced {
+    /// Not prepared for expansion yet.
+    Pending,
+    /// The evaluated mixture is propagated as it is (small enough already).
+    Same,
+    /// `reduced` holds the reduction.
+    Ready,
+}
+
+impl<const N: usize> MixtureBelief<N> {
+    fn new(evaluated: DiracMixture<N>) -> Self {
+        Self { reduced: evaluated.clone(), evaluated, state: Reduced::Pending }
+    }
+
+    /// The mixture expected values are taken over: the prior at depth 0, the unreduced
+    /// prediction (Cartesian product with the noise mixture through the model) at depth >= 1,
+    /// a single point in the deterministic tail.
+    pub fn evaluated(&self) -> &DiracMixture<N> {
+        &self.evaluated
+    }
+
+    /// The mixture propagated to the children (`schedule[depth]` components, or fewer if the
+    /// evaluated mixture is that small), once the node has been prepared for expansion.
+    pub fn propagated(&self) -> Option<&DiracMixture<N>> {
+        match self.state {
+            Reduced::Pending => None,
+            Reduced::Same => Some(&self.evaluated),
+            Reduced::Ready => Some(&self.reduced),
+        }
+    }
 }
 
 /// `count` LCD-optimal samples of `N(mean, cov)` (through a factor that exists for singular
@@ -192,8 +236,7 @@ where
         }
         let noise = noise_mixture(&mean, &model.noise_covariance(), noise_components)?;
         let noise_mean = DiracMixture::point(mean)?;
-        let product = DiracMixture::point(Vector::<N>::zeros())?;
-        Ok(Self { model, reducer, schedule, noise, noise_mean, product, horizon: 0 })
+        Ok(Self { model, reducer, schedule, noise, noise_mean })
     }
 
     /// The schedule.
@@ -243,7 +286,7 @@ where
 {
     type Input = M::Input;
     type Prior = DiracMixture<N>;
-    type Belief = DiracMixture<N>;
+    type Belief = MixtureBelief<N>;
 
     fn check_horizon(&self, horizon: usize) -> Result<()> {
         if horizon == 0 {
@@ -255,54 +298,62 @@ where
         Ok(())
     }
 
-    fn root(&mut self, prior: &DiracMixture<N>, horizon: usize) -> Result<(DiracMixture<N>, StepReport)> {
+    fn root(&mut self, prior: &DiracMixture<N>, horizon: usize) -> Result<(MixtureBelief<N>, StepReport)> {
         self.check_horizon(horizon)?;
-        self.horizon = horizon;
-        let mut out = prior.clone();
-        let report = reduce_to(&mut self.reducer, prior, self.schedule.counts[0], &mut out)?;
-        Ok((out, report))
+        Ok((MixtureBelief::new(prior.clone()), StepReport::default()))
+    }
+
+    fn prepare_expansion(&mut self, depth: usize, belief: &mut MixtureBelief<N>) -> Result<StepReport> {
+        if belief.state != Reduced::Pending {
+            return Ok(StepReport::default());
+        }
+        let target = self.schedule.counts.get(depth).copied().unwrap_or(1);
+        if target >= belief.evaluated.len() {
+            belief.state = Reduced::Same;
+            return Ok(StepReport::default());
+        }
+        let report = reduce_to(&mut self.reducer, &belief.evaluated, target, &mut belief.reduced)?;
+        belief.state = Reduced::Ready;
+        Ok(report)
     }
 
     fn propagate(
         &mut self,
         depth: usize,
-        belief: &DiracMixture<N>,
+        belief: &MixtureBelief<N>,
         input: &M::Input,
-        out: &mut DiracMixture<N>,
+        out: &mut MixtureBelief<N>,
     ) -> Result<StepReport> {
+        let source = belief.propagated().ok_or_else(|| Error::InvalidParameter {
+            name: "belief",
+            reason: format!("the node at depth {depth} was propagated before prepare_expansion"),
+        })?;
         let model = &self.model;
         let step = |x: &Vector<N>, w: &Vector<W>| model.transition(x, input, w);
-        if self.schedule.is_deterministic_at(depth) {
-            belief.predict_into(&self.noise_mean, step, out)?;
-            return Ok(StepReport::default());
-        }
-        if depth + 1 >= self.horizon {
-            belief.predict_into(&self.noise, step, out)?;
-            return Ok(StepReport::default());
-        }
-        belief.predict_into(&self.noise, step, &mut self.product)?;
-        let target = self.schedule.counts[depth + 1];
-        if target >= self.product.len() {
-            // Nothing to reduce: hand the product over and keep `out`'s buffers for next time.
-            std::mem::swap(out, &mut self.product);
-            Ok(StepReport::default())
-        } else {
-            reduce_to(&mut self.reducer, &self.product, target, out)
-        }
+        let noise = if self.schedule.is_deterministic_at(depth) { &self.noise_mean } else { &self.noise };
+        source.predict_into(noise, step, &mut out.evaluated)?;
+        out.state = Reduced::Pending;
+        Ok(StepReport::default())
     }
 
-    fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, _depth: usize, belief: &DiracMixture<N>, f: F) -> f64 {
-        belief.expectation(f)
+    fn expectation<F: FnMut(&Vector<N>) -> f64>(
+        &self,
+        _depth: usize,
+        belief: &MixtureBelief<N>,
+        f: F,
+    ) -> f64 {
+        belief.evaluated.expectation(f)
     }
 
     fn preview<F: FnMut(&Vector<N>) -> f64>(
         &self,
         _depth: usize,
-        belief: &DiracMixture<N>,
+        belief: &MixtureBelief<N>,
         input: &M::Input,
         mut f: F,
     ) -> Option<f64> {
         let w = &self.noise_mean.points()[0];
-        Some(belief.expectation(|x| f(&self.model.transition(x, input, w))))
+        let source = belief.propagated().unwrap_or(&belief.evaluated);
+        Some(source.expectation(|x| f(&self.model.transition(x, input, w))))
     }
 }

@@ -85,7 +85,7 @@ mod value;
 
 pub use dirac_mixture::DiracMixture;
 pub use dirac_mixture::{Matrix, Vector};
-pub use dm::{ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator};
+pub use dm::{ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator, MixtureBelief};
 pub use error::{Error, Result};
 pub use gaussian::{Gaussian, GaussianBelief, GaussianPropagator};
 pub use point::PointPropagator;

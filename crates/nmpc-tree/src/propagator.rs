@@ -60,6 +60,19 @@ pub trait Propagator<const N: usize> {
         out: &mut Self::Belief,
     ) -> Result<StepReport>;
 
+    /// Called once on a node's belief before its children are propagated (never on nodes at
+    /// depth `H`, nor on nodes the bound cuts off): finishes work needed only to propagate
+    /// further, such as reducing a Dirac-mixture prediction, so that nodes which are only
+    /// evaluated do not pay for it. [`propagate`](Self::propagate) may require it. Default:
+    /// nothing to do.
+    ///
+    /// # Errors
+    /// Implementation-specific (failed reduction, ...).
+    fn prepare_expansion(&mut self, depth: usize, belief: &mut Self::Belief) -> Result<StepReport> {
+        let _ = (depth, belief);
+        Ok(StepReport::default())
+    }
+
     /// The expected value `E{f(x)}` of `f` under `belief` (a node at depth `depth`).
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, depth: usize, belief: &Self::Belief, f: F) -> f64;
 

@@ -399,6 +399,8 @@ where
         if self.try_prune(through + max_of(row) + self.bounds.rest[depth + 2]) {
             return Ok(());
         }
+        let report = self.propagator.prepare_expansion(depth + 1, &mut level.children[u])?;
+        self.stats.reductions += report.reductions;
         self.expand(
             deeper,
             depth + 1,
@@ -434,6 +436,11 @@ where
             let input = &self.inputs[u];
             let [current, next] = &mut *scratch;
             acc += stage_expectation(&*self.propagator, self.value, self.bounds, depth, current, input)?;
+            if depth > 0 {
+                // The root was prepared by the caller.
+                let report = self.propagator.prepare_expansion(depth, current)?;
+                self.stats.reductions += report.reductions;
+            }
             let report = self.propagator.propagate(depth, current, input, next)?;
             self.stats.propagations += 1;
             self.stats.reductions += report.reductions;
@@ -588,7 +595,8 @@ impl<B: Clone> TreeSearch<B> {
         }
         propagator.check_horizon(horizon)?;
         let bounds = Bounds::new(value, horizon)?;
-        let (root, report) = propagator.root(prior, horizon)?;
+        let (mut root, mut report) = propagator.root(prior, horizon)?;
+        report.reductions += propagator.prepare_expansion(0, &mut root)?.reductions;
         let warm = self.shifted_previous_plan().filter(|s| s.iter().all(|&u| u < inputs.len()));
         prepare_levels(&mut self.levels, horizon, &root, inputs.len());
         self.root_edges.resize(inputs.len(), 0.0);
@@ -690,7 +698,8 @@ where
     }
     propagator.check_horizon(horizon)?;
     let bounds = Bounds::new(value, horizon)?;
-    let (root, report) = propagator.root(prior, horizon)?;
+    let (mut root, mut report) = propagator.root(prior, horizon)?;
+    report.reductions += propagator.prepare_expansion(0, &mut root)?.reductions;
     let mut cx = Context {
         propagator,
         value,
@@ -733,6 +742,7 @@ where
             let t = terminal_expectation(&*cx.propagator, cx.value, cx.bounds, depth + 1, &child)?;
             cx.consider(through + t);
         } else {
+            cx.stats.reductions += cx.propagator.prepare_expansion(depth + 1, &mut child)?.reductions;
             enumerate(cx, depth + 1, &child, through)?;
         }
         cx.prefix.pop();
@@ -801,7 +811,8 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
         }
         propagator.check_horizon(horizon)?;
         let bounds = Bounds::new(value, horizon)?;
-        let (root, report) = propagator.root(prior, horizon)?;
+        let (mut root, mut report) = propagator.root(prior, horizon)?;
+        report.reductions += propagator.prepare_expansion(0, &mut root)?.reductions;
         let warm = self.shifted_previous_plan().filter(|s| s.iter().all(|&u| u < inputs.len()));
         prepare_levels(&mut self.levels, horizon, &root, inputs.len());
         self.root_edges.resize(inputs.len(), 0.0);

@@ -11,11 +11,13 @@ use nmpc_tree::{
     Propagator, SearchOptions, TreeSearch, Vector, brute_force,
 };
 
-/// Walks one input sequence and returns the belief at every depth `0 ..= H`.
+/// Walks one input sequence and returns the belief at every depth `0 ..= H` (every node but
+/// the last prepared for expansion, as the search does).
 fn walk<P: Propagator<3>>(p: &mut P, prior: &P::Prior, sequence: &[P::Input]) -> Vec<P::Belief> {
     let (root, _) = p.root(prior, sequence.len()).unwrap();
     let mut beliefs = vec![root];
     for (depth, u) in sequence.iter().enumerate() {
+        p.prepare_expansion(depth, &mut beliefs[depth]).unwrap();
         let mut next = beliefs[depth].clone();
         p.propagate(depth, &beliefs[depth], u, &mut next).unwrap();
         beliefs.push(next);
@@ -34,20 +36,31 @@ fn pds_schedule_component_counts_and_deterministic_tail() {
     let u = inputs(3, 0.06, 25f64.to_radians());
     let sequence = [u[1], u[0], u[2], u[0], u[1], u[1], u[0]];
     let beliefs = walk(&mut p, &prior, &sequence);
-    let counts: Vec<usize> = beliefs.iter().map(|b| b.len()).collect();
-    assert_eq!(counts, vec![25, 20, 14, 8, 1, 1, 1, 1]);
-    // Reductions keep the product's mean (8 -> 1 is exactly the mean of the product).
-    let mut product = beliefs[3].predict(p.noise(), |x, w| m.transition(x, &sequence[3], w)).unwrap();
-    assert!((product.mean() - beliefs[4].points()[0]).norm() < 1e-12);
+    // Propagated mixtures follow the schedule.
+    let propagated: Vec<usize> = beliefs[..7].iter().map(|b| b.propagated().unwrap().len()).collect();
+    assert_eq!(propagated, vec![25, 20, 14, 8, 1, 1, 1]);
+    // Evaluated mixtures: the prior, then the unreduced predictions schedule[i-1] * L_w, then
+    // points in the deterministic tail (depth H included).
+    let evaluated: Vec<usize> = beliefs.iter().map(|b| b.evaluated().len()).collect();
+    assert_eq!(evaluated, vec![100, 25 * noise, 20 * noise, 14 * noise, 8 * noise, 1, 1, 1]);
+    assert!(beliefs[7].propagated().is_none(), "depth H is never prepared");
+    // Each prediction is exactly the product of the reduced parent with the noise mixture.
+    for depth in 0..4 {
+        let parent = beliefs[depth].propagated().unwrap();
+        let product = parent.predict(p.noise(), |x, w| m.transition(x, &sequence[depth], w)).unwrap();
+        assert_eq!(&product, beliefs[depth + 1].evaluated());
+        // Reductions keep the mean.
+        let reduced = beliefs[depth + 1].propagated().unwrap();
+        assert!((reduced.mean() - product.mean()).norm() < 1e-9);
+    }
+    // 8 -> 1 is exactly the mean of the prediction.
+    assert_eq!(beliefs[4].propagated().unwrap().points()[0], beliefs[4].evaluated().mean());
     // After 1 Dirac: the noise at its mean, exactly.
     for depth in 4..7 {
-        let expected = m.transition(&beliefs[depth].points()[0], &sequence[depth], &m.noise_mean());
-        assert_eq!(beliefs[depth + 1].points()[0], expected);
+        let x = beliefs[depth].propagated().unwrap().points()[0];
+        let expected = m.transition(&x, &sequence[depth], &m.noise_mean());
+        assert_eq!(beliefs[depth + 1].evaluated().points(), &[expected]);
     }
-    // The product at depth 0 -> 1 has 25 x L_w components before the reduction to 20.
-    product = beliefs[0].predict(p.noise(), |x, w| m.transition(x, &sequence[0], w)).unwrap();
-    assert_eq!(product.len(), 25 * noise);
-    assert!((product.mean() - beliefs[1].mean()).norm() < 1e-12);
 }
 
 #[test]
@@ -63,19 +76,26 @@ fn constant_schedule_keeps_its_size_and_leaves_the_terminal_product_unreduced() 
     let prior = prior_mixture([0.0, 0.0, 0.0], 0.02, 20);
     let u = inputs(3, 0.06, 25f64.to_radians());
     let beliefs = walk(&mut p, &prior, &[u[0], u[1], u[2], u[0]]);
-    let counts: Vec<usize> = beliefs.iter().map(|b| b.len()).collect();
-    assert_eq!(counts, vec![20, 20, 20, 20, 80]);
+    let propagated: Vec<usize> = beliefs[..4].iter().map(|b| b.propagated().unwrap().len()).collect();
+    assert_eq!(propagated, vec![20, 20, 20, 20]);
+    let evaluated: Vec<usize> = beliefs.iter().map(|b| b.evaluated().len()).collect();
+    assert_eq!(evaluated, vec![20, 80, 80, 80, 80]);
     // A prior smaller than the schedule's first entry is kept as it is.
     let small = prior_mixture([0.0, 0.0, 0.0], 0.02, 7);
-    let (root, report) = p.root(&small, 4).unwrap();
-    assert_eq!((root.len(), report.reductions), (7, 0));
+    let (mut root, _) = p.root(&small, 4).unwrap();
+    let report = p.prepare_expansion(0, &mut root).unwrap();
+    assert_eq!((root.propagated().unwrap().len(), report.reductions), (7, 0));
+    // Propagating an unprepared node is an error, not a silent wrong answer.
+    let mut next = root.clone();
+    let (fresh, _) = p.root(&prior, 4).unwrap();
+    assert!(p.propagate(0, &fresh, &u[0], &mut next).is_err());
 }
 
 #[test]
 fn reductions_are_counted_in_the_statistics() {
     // Brute force over 3 inputs, PDS-like schedule [6, 4, 2, 1, 1]: the root reduces the
-    // 30-Dirac prior once; depth 0->1 and 1->2 reduce with the reducer (3 + 9 calls), 2->3
-    // reduces to the mean (27), the tail and the terminal step do not reduce.
+    // 30-Dirac prior once; the 3 depth-1 and 9 depth-2 nodes reduce with the reducer, the 27
+    // depth-3 nodes reduce to the mean; the tail and depth H do not reduce.
     let mut p = DiracMixturePropagator::new(
         model([0.01, 0.01, 0.01]),
         SortingReducer::default(),

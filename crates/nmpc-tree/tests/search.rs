@@ -325,12 +325,14 @@ fn plan_value_is_the_expected_objective_of_its_sequence() {
     let (mut belief, _) = p.root(&prior, 4).unwrap();
     let mut total = 0.0;
     for (depth, &i) in plan.inputs.iter().enumerate() {
-        total += belief.expectation(|x| v.stage_value(depth, x, &u[i]));
-        let mut next: DiracMixture<3> = belief.clone();
+        let evaluated: &DiracMixture<3> = belief.evaluated();
+        total += evaluated.expectation(|x| v.stage_value(depth, x, &u[i]));
+        p.prepare_expansion(depth, &mut belief).unwrap();
+        let mut next = belief.clone();
         p.propagate(depth, &belief, &u[i], &mut next).unwrap();
         belief = next;
     }
-    total += belief.expectation(|x| v.terminal_value(x));
+    total += belief.evaluated().expectation(|x| v.terminal_value(x));
     assert!((total - plan.value).abs() < 1e-12, "{total} vs {}", plan.value);
 }
 
