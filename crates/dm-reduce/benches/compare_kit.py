@@ -60,13 +60,13 @@ def main():
         sizes.append((m, l))
     rows = [json.loads(line) for line in cargo_example("evaluate", a.dir).splitlines() if line.strip()]
     print(f"{'size':>9} | {'KIT wall':>10} {'KIT cpu':>10} {'it':>5} | {'ours wall':>10} {'ours cpu':>10} {'it':>4} |"
-          f" {'wall x':>7} {'cpu x':>7} | {'D_KIT':>11} {'D_ours':>11} {'ratio':>8}")
+          f" {'wall x':>7} {'cpu x':>7} | {'D_KIT':>11} {'D_ours':>11} {'ratio':>10}")
     for r in rows:
         kw, kc, kit_it = kit_times[(r["m"], r["l"])]
         print(f"{r['m']:>4}->{r['l']:<4} | {kw*1e3:>8.2f}ms {kc*1e3:>8.2f}ms {kit_it:>5} |"
               f" {r['ours_wall_s']*1e3:>8.3f}ms {r['ours_cpu_s']*1e3:>8.3f}ms {r['ours_iterations']:>4} |"
               f" {kw/r['ours_wall_s']:>7.0f} {kc/max(r['ours_cpu_s'],1e-12):>7.0f} |"
-              f" {r['d_kit']:>11.5e} {r['d_ours']:>11.5e} {r["d_ours"]/r["d_kit"]:>10.7f}")
+              f" {r['d_kit']:>11.5e} {r['d_ours']:>11.5e} {r['d_ours']/r['d_kit']:>10.7f}")
     worst = max(abs(r["kit_mean_error"]) for r in rows)
     print(f"(KIT's largest mean error in whitened coordinates: {worst:.1e}; distances: ours, Form::MeanMatched, whitened)")
 

@@ -30,10 +30,9 @@ pub(crate) struct NewtonReport {
     pub value: f64,
     pub iterations: usize,
     pub evaluations: usize,
+    /// `false` also when the Hessian was not positive definite on the subspace within the
+    /// allowed shifts (the iterate is not yet in a locally convex region).
     pub converged: bool,
-    /// Stopped because the Hessian was not positive definite on the subspace within the allowed
-    /// shifts (the iterate is not yet in a locally convex region).
-    pub indefinite: bool,
 }
 
 impl std::fmt::Debug for Newton {
@@ -83,7 +82,6 @@ impl Newton {
         project::<D>(&mut self.grad);
         let mut evaluations = 1;
         let mut iterations = 0;
-        let mut indefinite = false;
         let converged = loop {
             let gnorm = self.grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
             if gnorm <= gradient_tolerance {
@@ -122,7 +120,6 @@ impl Newton {
                 mu = if mu == 0.0 { 1e-8 * diag_scale } else { mu * 100.0 };
             }
             if !factored {
-                indefinite = true;
                 break false;
             }
             for (s, g) in self.step.iter_mut().zip(&self.grad) {
@@ -166,7 +163,7 @@ impl Newton {
                 break true;
             }
         };
-        NewtonReport { value, iterations, evaluations, converged, indefinite }
+        NewtonReport { value, iterations, evaluations, converged }
     }
 }
 

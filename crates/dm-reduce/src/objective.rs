@@ -436,3 +436,90 @@ impl<const D: usize> pulp::WithSimd for Hessian<'_, D> {
         self.objective.hessian_impl(self.x, self.hess)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+    use crate::synthetic::random_mixture;
+    use dirac_mixture::distance::{Form, distance, self_term};
+
+    fn flat<const D: usize>(dm: &DiracMixture<D>) -> Vec<f64> {
+        dm.points().iter().flat_map(|p| p.iter().copied().collect::<Vec<_>>()).collect()
+    }
+
+    fn check_dim<const D: usize>() {
+        for (m, l, seed) in [(37usize, 5usize, 1u64), (9, 4, 2), (64, 11, 3)] {
+            let (target, _) = random_mixture::<D>(m, seed).whiten();
+            let mut objective = Objective::<D>::new();
+            objective.set_target(&target);
+            // Reference self term from dirac-mixture (its generic implementation).
+            let reference_self = self_term(&target, Form::MeanMatched).unwrap();
+            assert!((objective.target_self_term() - reference_self).abs() <= 1e-12 * reference_self.abs().max(1.0));
+            // A reduced set with the target's mean (where MeanMatched is the distance).
+            // (In the target's scale: far-away points make the objective a difference of huge
+            // numbers and finite differences meaningless.)
+            let mut x = flat(&random_mixture::<D>(l, seed + 100).whiten().0);
+            crate::init::recentre::<D>(&mut x, &objective.target_mean().into());
+            let reduced =
+                DiracMixture::uniform(x.chunks(D).map(Vector::<D>::from_column_slice).collect()).unwrap();
+            let mut grad = vec![0.0; x.len()];
+            let value = objective.value_gradient(&x, &mut grad);
+            let reference = distance(&reduced, &target, Form::MeanMatched).unwrap();
+            assert!((value - reference).abs() <= 1e-12 * reference.abs().max(1e-3), "{value} vs {reference}");
+            // Full gradient against central differences (off the constraint too).
+            let h = 1e-6;
+            let mut scratch = vec![0.0; x.len()];
+            for i in 0..x.len() {
+                let mut xp = x.clone();
+                xp[i] += h;
+                let mut xm = x.clone();
+                xm[i] -= h;
+                let fd = (objective.value(&xp, &mut scratch) - objective.value(&xm, &mut scratch)) / (2.0 * h);
+                assert!((fd - grad[i]).abs() <= 1e-7 * (1.0 + grad[i].abs()), "D={D} grad[{i}]: {} vs fd {fd}", grad[i]);
+            }
+            // Hessian against central differences of the gradient.
+            let n = x.len();
+            let mut hess = vec![0.0; n * n];
+            objective.hessian(&x, &mut hess);
+            let mut gp = vec![0.0; n];
+            let mut gm = vec![0.0; n];
+            for c in 0..n {
+                let mut xp = x.clone();
+                xp[c] += h;
+                let mut xm = x.clone();
+                xm[c] -= h;
+                objective.value_gradient(&xp, &mut gp);
+                objective.value_gradient(&xm, &mut gm);
+                for r in 0..n {
+                    let fd = (gp[r] - gm[r]) / (2.0 * h);
+                    let an = hess[c * n + r];
+                    assert!((fd - an).abs() <= 1e-5 * (1.0 + an.abs()), "H[{r},{c}]: {an} vs fd {fd}");
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn value_gradient_and_hessian_match_reference_and_finite_differences() {
+        check_dim::<1>();
+        check_dim::<2>();
+        check_dim::<3>();
+        check_dim::<4>();
+    }
+
+    #[test]
+    fn coinciding_points_give_finite_value_and_gradient() {
+        let target = DiracMixture::uniform(vec![Vector::<2>::new(0.0, 0.0), Vector::<2>::new(1.0, 0.0)]).unwrap();
+        let mut objective = Objective::<2>::new();
+        objective.set_target(&target);
+        // Both reduced points on a target point and on each other.
+        let x = [0.0, 0.0, 0.0, 0.0];
+        let mut grad = [0.0; 4];
+        let value = objective.value_gradient(&x, &mut grad);
+        assert!(value.is_finite() && grad.iter().all(|g| g.is_finite()));
+        let mut hess = [0.0; 16];
+        objective.hessian(&x, &mut hess);
+        assert!(hess.iter().all(|h| h.is_finite()));
+    }
+}

@@ -187,7 +187,9 @@ impl<const D: usize> Reducer<D> {
         if count == 0 {
             return Err(Error::ZeroCount);
         }
-        let whitening = Whitening::of(input);
+        // `Whitening::new` rather than `Whitening::of`: an input whose covariance overflows
+        // (coordinates beyond ~1e154) must be an error, not a silent fall-back.
+        let whitening = Whitening::new(&input.mean(), &input.covariance())?;
         self.white.clear();
         self.white.extend(input.points().iter().map(|p| whitening.to_white(p)));
         if count >= input.len() {
@@ -308,7 +310,7 @@ impl<const D: usize> Reducer<D> {
     }
 
     /// Optimises `self.x` (whitened, feasible) and maps the result back.
-    fn solve(&mut self, input: &DiracMixture<D>, whitening: &Whitening<D>) -> Reduction<D> {
+    fn solve(&mut self, input: &DiracMixture<D>, whitening: &Whitening<D>) -> Result<Reduction<D>> {
         let mut target_mean = [0.0; D];
         target_mean.copy_from_slice(self.objective.target_mean().as_slice());
         separate_duplicates::<D>(&mut self.x, 1e-3);
@@ -352,7 +354,8 @@ impl<const D: usize> Reducer<D> {
         let shift = input.mean() - mean;
         points.iter_mut().for_each(|p| *p += shift);
         let report = ReductionReport { distance: value, iterations, evaluations, converged };
-        Reduction { mixture: DiracMixture::from_parts_unchecked(points, vec![w; l]), report }
+        // Validates the positions: a non-finite result is an error, never a returned mixture.
+        Ok(Reduction { mixture: DiracMixture::uniform(points)?, report })
     }
 }
 
@@ -435,7 +438,7 @@ impl<const D: usize> Reduce<D> for Reducer<D> {
             Prepared::Ready(whitening) => whitening,
         };
         initial_points(self.options.init, &self.white, input.weights(), count, &mut self.x, &mut self.scratch)?;
-        Ok(self.solve(input, &whitening))
+        self.solve(input, &whitening)
     }
 
     fn reduce_from(&mut self, input: &DiracMixture<D>, init: &DiracMixture<D>) -> Result<Reduction<D>> {
@@ -447,6 +450,6 @@ impl<const D: usize> Reduce<D> for Reducer<D> {
         for p in init.points() {
             self.x.extend_from_slice(whitening.to_white(p).as_slice());
         }
-        Ok(self.solve(input, &whitening))
+        self.solve(input, &whitening)
     }
 }

@@ -1,0 +1,295 @@
+//! Behaviour of the reducer through its public API.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use dirac_mixture::distance::{Form, distance};
+use dirac_mixture::lbfgs::LbfgsOptions;
+use dirac_mixture::{DiracMixture, Matrix, Vector, Whitening};
+use dm_reduce::synthetic::{posterior_like, random_mixture};
+use dm_reduce::{Error, Init, Reduce, Reducer, ReducerOptions, Solver};
+use proptest::prelude::*;
+
+/// Distance of `reduced` to `input`, measured in the input's whitened coordinates (what the
+/// reducer minimises).
+fn white_distance<const D: usize>(reduced: &DiracMixture<D>, input: &DiracMixture<D>) -> f64 {
+    let w = Whitening::of(input);
+    distance(&w.whiten(reduced), &w.whiten(input), Form::MeanMatched).unwrap()
+}
+
+fn mean_error<const D: usize>(reduced: &DiracMixture<D>, input: &DiracMixture<D>) -> f64 {
+    let scale = input.mean().norm() + input.covariance().trace().sqrt();
+    (reduced.mean() - input.mean()).norm() / scale
+}
+
+/// The distance of the (re-centred) initial set, i.e. where the optimiser starts.
+fn strided_start<const D: usize>(input: &DiracMixture<D>, count: usize) -> DiracMixture<D> {
+    let m = input.len();
+    let mut pts: Vec<Vector<D>> = (0..count).map(|i| input.points()[i * m / count]).collect();
+    let shift = input.mean() - pts.iter().fold(Vector::<D>::zeros(), |a, p| a + p) / count as f64;
+    pts.iter_mut().for_each(|p| *p += shift);
+    DiracMixture::uniform(pts).unwrap()
+}
+
+fn random_subset<const D: usize>(input: &DiracMixture<D>, count: usize, seed: u64) -> DiracMixture<D> {
+    // A deterministic pseudo-random subset (distinct indices), re-centred onto the input mean so
+    // that the comparison is with the same (mean-matched) distance.
+    let m = input.len();
+    let mut idx: Vec<usize> = (0..m).collect();
+    let mut s = seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1;
+    for i in (1..m).rev() {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        idx.swap(i, (s % (i as u64 + 1)) as usize);
+    }
+    let mut pts: Vec<Vector<D>> = idx[..count].iter().map(|&j| input.points()[j]).collect();
+    let shift = input.mean() - pts.iter().fold(Vector::<D>::zeros(), |a, p| a + p) / count as f64;
+    pts.iter_mut().for_each(|p| *p += shift);
+    DiracMixture::uniform(pts).unwrap()
+}
+
+fn check_reduction<const D: usize>(m: usize, l: usize, seed: u64) {
+    let input = random_mixture::<D>(m, seed);
+    let mut reducer = Reducer::<D>::default();
+    let r = reducer.reduce(&input, l).unwrap();
+    assert_eq!(r.mixture.len(), l);
+    assert!(r.mixture.is_uniform());
+    assert!(mean_error(&r.mixture, &input) < 1e-12, "mean error {}", mean_error(&r.mixture, &input));
+    let d = white_distance(&r.mixture, &input);
+    assert!((d - r.report.distance).abs() <= 1e-9 * d.abs().max(1e-6), "report {} vs {d}", r.report.distance);
+    let d_start = white_distance(&strided_start(&input, l), &input);
+    let d_random = white_distance(&random_subset(&input, l, seed), &input);
+    assert!(d <= d_start, "{d} above the initial guess {d_start}");
+    assert!(d <= d_random, "{d} above a random subset {d_random}");
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(24))]
+
+    #[test]
+    fn reduction_beats_start_and_random_subset_1d(m in 6usize..80, frac in 0.05f64..0.6, seed in 0u64..1000) {
+        check_reduction::<1>(m, ((m as f64 * frac) as usize).clamp(2, m - 1), seed);
+    }
+
+    #[test]
+    fn reduction_beats_start_and_random_subset_2d(m in 6usize..80, frac in 0.05f64..0.6, seed in 0u64..1000) {
+        check_reduction::<2>(m, ((m as f64 * frac) as usize).clamp(2, m - 1), seed);
+    }
+
+    #[test]
+    fn reduction_beats_start_and_random_subset_3d(m in 6usize..80, frac in 0.05f64..0.6, seed in 0u64..1000) {
+        check_reduction::<3>(m, ((m as f64 * frac) as usize).clamp(2, m - 1), seed);
+    }
+
+    #[test]
+    fn reduction_beats_start_and_random_subset_4d(m in 6usize..60, frac in 0.05f64..0.6, seed in 0u64..1000) {
+        check_reduction::<4>(m, ((m as f64 * frac) as usize).clamp(2, m - 1), seed);
+    }
+
+    /// Any finite input: a typed result, never a panic; when it succeeds, the invariants hold.
+    #[test]
+    fn no_panic_on_finite_input(
+        raw in proptest::collection::vec((-1e6f64..1e6, -1e-3f64..1e-3, 0.0f64..10.0), 1..40),
+        dup in 0usize..4,
+        count in 0usize..45,
+    ) {
+        let mut points: Vec<Vector<2>> = raw.iter().map(|&(a, b, _)| Vector::<2>::new(a, b)).collect();
+        let mut weights: Vec<f64> = raw.iter().map(|&(_, _, w)| w).collect();
+        for k in 0..dup.min(points.len()) {
+            points.push(points[k]);
+            weights.push(weights[k]);
+        }
+        if let Ok(input) = DiracMixture::new(points, weights) {
+            let mut reducer = Reducer::<2>::default();
+            match reducer.reduce(&input, count) {
+                Ok(r) => {
+                    prop_assert!(count > 0);
+                    prop_assert_eq!(r.mixture.len(), count.min(input.len()));
+                    let scale = input.mean().norm() + input.covariance().trace().sqrt() + 1.0;
+                    prop_assert!((r.mixture.mean() - input.mean()).norm() <= 1e-12 * scale);
+                }
+                Err(e) => prop_assert_eq!(e, Error::ZeroCount),
+            }
+        }
+    }
+}
+
+#[test]
+fn posterior_like_sizes_converge_with_exact_mean() {
+    let mut reducer = Reducer::<3>::default();
+    for (m, l) in [(250usize, 20usize), (70, 8), (40, 8)] {
+        let input = posterior_like(m, 5 + m as u64);
+        let r = reducer.reduce(&input, l).unwrap();
+        assert!(r.report.converged);
+        assert!(mean_error(&r.mixture, &input) < 1e-12);
+        assert!(r.report.distance > 0.0 && r.report.distance < white_distance(&strided_start(&input, l), &input));
+    }
+}
+
+/// Covariance: the distance does not constrain it; in whitened coordinates the reduced set's
+/// covariance stays within 0.25 (spectral norm) of the identity at these sizes, which is the
+/// tolerance we document.
+#[test]
+fn covariance_close_in_whitened_coordinates() {
+    let mut reducer = Reducer::<3>::default();
+    for (m, l) in [(500usize, 25usize), (250, 20), (125, 20), (100, 14), (70, 8), (40, 8)] {
+        let input = posterior_like(m, 1000 + m as u64);
+        let r = reducer.reduce(&input, l).unwrap();
+        let w = Whitening::of(&input);
+        let c = w.whiten(&r.mixture).covariance() - Matrix::<3>::identity();
+        let norm = c.symmetric_eigenvalues().abs().max();
+        assert!(norm < 0.25, "{m}->{l}: |C_white - I| = {norm}");
+    }
+}
+
+#[test]
+fn deterministic_bit_for_bit_and_independent_of_history() {
+    let input = posterior_like(300, 3);
+    let mut fresh = Reducer::<3>::default();
+    let a = fresh.reduce(&input, 20).unwrap();
+    let mut used = Reducer::<3>::default();
+    for (m, l) in [(100usize, 7usize), (40, 20), (500, 25)] {
+        used.reduce(&posterior_like(m, 9), l).unwrap();
+    }
+    let b = used.reduce(&input, 20).unwrap();
+    let c = fresh.reduce(&input, 20).unwrap();
+    for r in [&b, &c] {
+        assert_eq!(r.report, a.report);
+        for (p, q) in r.mixture.points().iter().zip(a.mixture.points()) {
+            for k in 0..3 {
+                assert_eq!(p[k].to_bits(), q[k].to_bits());
+            }
+        }
+    }
+}
+
+#[test]
+fn trivial_counts() {
+    let input = posterior_like(30, 1);
+    let mut reducer = Reducer::<3>::default();
+    assert_eq!(reducer.reduce(&input, 0), Err(Error::ZeroCount));
+    let one = reducer.reduce(&input, 1).unwrap();
+    assert_eq!(one.mixture.points(), &[input.mean()]);
+    assert!(one.report.distance > 0.0);
+    for count in [30, 31, 1000] {
+        let same = reducer.reduce(&input, count).unwrap();
+        assert_eq!(same.mixture, input);
+        assert_eq!(same.report.distance, 0.0);
+    }
+    // reduce_from follows the same rules through the size of the start set.
+    let same = reducer.reduce_from(&input, &input).unwrap();
+    assert_eq!(same.mixture, input);
+}
+
+#[test]
+fn warm_start_is_cheaper_and_no_worse() {
+    let mut reducer = Reducer::<3>::default();
+    let input = posterior_like(500, 11);
+    let cold = reducer.reduce(&input, 25).unwrap();
+    // The next control step: the belief pushed through a mildly nonlinear motion, and the
+    // previous reduced set pushed through the same motion as the warm start.
+    let motion = |x: &Vector<3>| {
+        let c = (x[2] * 0.5).cos();
+        Vector::<3>::new(x[0] + 30.0 * c, 1.05 * x[1] - 1.0 + 2e-4 * (x[0] - 400.0).powi(2), x[2] + 0.01)
+    };
+    let moved = input.map(motion).unwrap();
+    let start = cold.mixture.map(motion).unwrap();
+    let warm = reducer.reduce_from(&moved, &start).unwrap();
+    let cold_moved = reducer.reduce(&moved, 25).unwrap();
+    assert!(warm.report.converged);
+    assert!(warm.report.evaluations < cold_moved.report.evaluations);
+    // (MeanMatched is the distance only between sets with equal means: compare with the start
+    // moved onto the input's mean, which is where the reducer starts.)
+    let shift = moved.mean() - start.mean();
+    let d_start = white_distance(&start.map(|x| x + shift).unwrap(), &moved);
+    assert!(warm.report.distance <= d_start * (1.0 + 1e-12), "{} vs start {d_start}", warm.report.distance);
+    assert!(mean_error(&warm.mixture, &moved) < 1e-12);
+}
+
+/// Whitening makes the result equivariant under affine maps of the input (up to rounding).
+#[test]
+fn affine_equivariance_from_whitening() {
+    let input = random_mixture::<2>(60, 4);
+    let a = Matrix::<2>::new(1000.0, 0.0, 3.0, 0.001);
+    let b = Vector::<2>::new(-5.0, 7.0);
+    let mapped = input.affine(&a, &b).unwrap();
+    let mut reducer = Reducer::<2>::default();
+    let r1 = reducer.reduce(&input, 9).unwrap();
+    let r2 = reducer.reduce(&mapped, 9).unwrap();
+    assert!((r1.report.distance - r2.report.distance).abs() < 1e-6 * r1.report.distance);
+}
+
+#[test]
+fn every_solver_and_init_improves_on_its_start() {
+    let input = posterior_like(120, 21);
+    let d_start = white_distance(&strided_start(&input, 12), &input);
+    for solver in [Solver::Lbfgs, Solver::Newton, Solver::LbfgsThenNewton, Solver::Hybrid { lbfgs_iterations: 10, rounds: 20 }] {
+        // Pure Newton walks from far away with damped steps: give it room.
+        let mut reducer = Reducer::<3>::new(ReducerOptions { solver, newton_iterations: 200, ..Default::default() }).unwrap();
+        let r = reducer.reduce(&input, 12).unwrap();
+        assert!(r.report.converged, "{solver:?}");
+        assert!(r.report.distance < d_start, "{solver:?}");
+        assert!(mean_error(&r.mixture, &input) < 1e-12);
+    }
+    for init in [Init::KMeansPlusPlus { seed: 3, lloyd_iterations: 2 }, Init::StandardNormal] {
+        let mut reducer = Reducer::<3>::new(ReducerOptions { init, ..Default::default() }).unwrap();
+        let r = reducer.reduce(&input, 12).unwrap();
+        assert!(r.report.converged, "{init:?}");
+        assert!(mean_error(&r.mixture, &input) < 1e-12);
+    }
+    let mut coarse = Reducer::<3>::new(ReducerOptions { coarse_factor: 3, ..Default::default() }).unwrap();
+    let r = coarse.reduce(&input, 12).unwrap();
+    assert!(r.report.distance < d_start && mean_error(&r.mixture, &input) < 1e-12);
+}
+
+#[test]
+fn error_variants() {
+    // ZeroCount.
+    let input = posterior_like(20, 2);
+    assert_eq!(Reducer::<3>::default().reduce(&input, 0), Err(Error::ZeroCount));
+    // InvalidOption, one per checked field.
+    let bad = [
+        ReducerOptions { lbfgs: LbfgsOptions { memory: 0, ..ReducerOptions::default().lbfgs }, ..Default::default() },
+        ReducerOptions {
+            lbfgs: LbfgsOptions { gradient_tolerance: f64::NAN, ..ReducerOptions::default().lbfgs },
+            ..Default::default()
+        },
+        ReducerOptions {
+            lbfgs: LbfgsOptions { relative_tolerance: -1.0, ..ReducerOptions::default().lbfgs },
+            ..Default::default()
+        },
+        ReducerOptions {
+            solver: Solver::Lbfgs,
+            lbfgs: LbfgsOptions { max_iterations: 0, ..ReducerOptions::default().lbfgs },
+            ..Default::default()
+        },
+        ReducerOptions { solver: Solver::Newton, newton_iterations: 0, ..Default::default() },
+        ReducerOptions { newton_gradient_tolerance: f64::INFINITY, ..Default::default() },
+        ReducerOptions { solver: Solver::Hybrid { lbfgs_iterations: 0, rounds: 3 }, ..Default::default() },
+    ];
+    let names = [
+        "lbfgs.memory",
+        "lbfgs.gradient_tolerance",
+        "lbfgs.relative_tolerance",
+        "lbfgs.max_iterations",
+        "newton_iterations",
+        "newton_gradient_tolerance",
+        "solver",
+    ];
+    for (options, expected) in bad.into_iter().zip(names) {
+        match Reducer::<3>::new(options) {
+            Err(Error::InvalidOption { name, .. }) => assert_eq!(name, expected),
+            other => panic!("expected InvalidOption({expected}), got {other:?}"),
+        }
+    }
+    // Mixture (from dirac-mixture): coordinates so large that the covariance overflows.
+    let huge = DiracMixture::uniform(vec![
+        Vector::<2>::new(-1e200, 0.0),
+        Vector::<2>::new(1e200, 1.0),
+        Vector::<2>::new(0.0, 2.0),
+    ])
+    .unwrap();
+    match Reducer::<2>::default().reduce(&huge, 2) {
+        Err(Error::Mixture(dirac_mixture::Error::NonFiniteArgument { .. })) => {}
+        other => panic!("expected Mixture(NonFiniteArgument), got {other:?}"),
+    }
+}
