@@ -320,3 +320,17 @@ fn every_file_in_scenarios_loads() {
     }
     assert!(count >= 1);
 }
+
+#[test]
+fn scenario_is_shareable_across_threads() {
+    fn shareable<T: Send + Sync + Clone>() {}
+    shareable::<Scenario>();
+    shareable::<robot_walker::ScenarioConfig>();
+    // Cloning keeps everything, including the obstacle names for plots.
+    let s = load(BASE).unwrap();
+    let c = s.clone();
+    assert_eq!(c.obstacle_names(), s.obstacle_names());
+    assert_eq!(c.obstacles(), s.obstacles());
+    assert_eq!(c.path_points(), s.path_points());
+    assert_eq!(c.source(), Path::new("test.toml"));
+}
