@@ -344,16 +344,4 @@ where
     ) -> f64 {
         belief.evaluated.expectation(f)
     }
-
-    fn preview<F: FnMut(&Vector<N>) -> f64>(
-        &self,
-        _depth: usize,
-        belief: &MixtureBelief<N>,
-        input: &M::Input,
-        mut f: F,
-    ) -> Option<f64> {
-        let w = &self.noise_mean.points()[0];
-        let source = belief.propagated().unwrap_or(&belief.evaluated);
-        Some(source.expectation(|x| f(&self.model.transition(x, input, w))))
-    }
 }

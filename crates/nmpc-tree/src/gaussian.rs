@@ -231,16 +231,6 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for
         sum / belief.samples.len() as f64
     }
 
-    fn preview<F: FnMut(&Vector<N>) -> f64>(
-        &self,
-        _depth: usize,
-        belief: &GaussianBelief<N>,
-        input: &M::Input,
-        mut f: F,
-    ) -> Option<f64> {
-        Some(f(&self.model.transition(&belief.mean, input, &self.noise_mean)))
-    }
-
     fn reseed(&mut self, seed: u64) {
         self.seed = seed;
     }

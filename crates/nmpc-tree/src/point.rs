@@ -76,14 +76,4 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, _depth: usize, belief: &Vector<N>, mut f: F) -> f64 {
         f(belief)
     }
-
-    fn preview<F: FnMut(&Vector<N>) -> f64>(
-        &self,
-        _depth: usize,
-        belief: &Vector<N>,
-        input: &M::Input,
-        mut f: F,
-    ) -> Option<f64> {
-        Some(f(&self.model.transition(belief, input, &self.noise_mean)))
-    }
 }

@@ -76,22 +76,6 @@ pub trait Propagator<const N: usize> {
     /// The expected value `E{f(x)}` of `f` under `belief` (a node at depth `depth`).
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, depth: usize, belief: &Self::Belief, f: F) -> f64;
 
-    /// A cheap estimate of `E{f(x_{depth+1})}` after applying `input` to `belief` (e.g. the
-    /// belief's points moved with the noise at its mean, without product or reduction), used
-    /// only to order the children of a node, never for values or bounds, so it need not be
-    /// exact. Default: `None` (children are then ordered by their expected stage value and
-    /// input index).
-    fn preview<F: FnMut(&Vector<N>) -> f64>(
-        &self,
-        depth: usize,
-        belief: &Self::Belief,
-        input: &Self::Input,
-        f: F,
-    ) -> Option<f64> {
-        let _ = (depth, belief, input, f);
-        None
-    }
-
     /// Reseeds the propagator's planner random stream (called once per decision by controllers
     /// that need reproducible Monte-Carlo evaluation). Default: nothing to seed.
     fn reseed(&mut self, seed: u64) {

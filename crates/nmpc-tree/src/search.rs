@@ -207,7 +207,9 @@ struct Level<B> {
     children: Vec<B>,
     /// Row `u`: expected stage values of child `u` for every input (children not at depth H).
     child_edges: Vec<f64>,
-    /// Ordering key of child `u`: edge value plus the previewed terminal value.
+    /// Child `u`: max of its row, or its expected terminal value at depth H.
+    look_ahead: Vec<f64>,
+    /// Ordering key of child `u`: edge value plus look-ahead.
     keys: Vec<f64>,
     /// Surviving children in search order.
     order: Vec<usize>,
@@ -215,7 +217,13 @@ struct Level<B> {
 
 impl<B: Clone> Level<B> {
     fn new() -> Self {
-        Self { children: Vec::new(), child_edges: Vec::new(), keys: Vec::new(), order: Vec::new() }
+        Self {
+            children: Vec::new(),
+            child_edges: Vec::new(),
+            look_ahead: Vec::new(),
+            keys: Vec::new(),
+            order: Vec::new(),
+        }
     }
 
     fn prepare(&mut self, template: &B, inputs: usize) {
@@ -224,6 +232,7 @@ impl<B: Clone> Level<B> {
             self.children.push(template.clone());
         }
         self.child_edges.resize(inputs * inputs, 0.0);
+        self.look_ahead.resize(inputs, 0.0);
         self.keys.resize(inputs, 0.0);
         self.order.clear();
     }
@@ -299,115 +308,99 @@ where
         }
     }
 
-    /// Orders the children of a node at `depth` (belief `belief`, expected stage values
-    /// `edges` per input, accumulated value `acc`) into `level.order`, best first, cutting off
-    /// those the bound already excludes. Nothing is propagated here: the key is the edge value
-    /// plus the propagator's cheap [`preview`](Propagator::preview) of the child's terminal
-    /// value, so an expensive child (a reduction) is only computed when the search reaches it
-    /// and the bound, with the incumbent its elder siblings produced, still admits it.
-    fn order_children(
+    /// Generates the children of a node at `depth` (belief `belief`, expected stage values
+    /// `edges` per input, accumulated value `acc`) into `level`: cuts off those the bound
+    /// already excludes, propagates the rest (cheap: expensive work such as a reduction is
+    /// deferred to [`Propagator::prepare_expansion`]), evaluates each child's look-ahead (its
+    /// expected stage values, or its terminal value at depth `H`) and orders them best first.
+    fn generate(
         &mut self,
         level: &mut Level<P::Belief>,
         depth: usize,
         belief: &P::Belief,
         edges: &[f64],
         acc: f64,
-    ) {
+    ) -> Result<()> {
         self.stats.nodes_expanded += 1;
+        let count = self.inputs.len();
+        let leaf_children = depth + 1 == self.horizon;
         level.order.clear();
-        for u in 0..self.inputs.len() {
+        for u in 0..count {
             self.prefix.push(u);
             let pruned = self.try_prune(acc + edges[u] + self.bounds.rest[depth + 1]);
             self.prefix.pop();
             if pruned {
                 continue;
             }
-            let value = self.value;
-            let preview =
-                self.propagator.preview(depth, belief, &self.inputs[u], |x| value.terminal_value(x));
-            // A non-finite preview only affects the order; the real values are checked later.
-            level.keys[u] = edges[u] + preview.filter(|p| p.is_finite()).unwrap_or(0.0);
+            let child = &mut level.children[u];
+            let report = self.propagator.propagate(depth, belief, &self.inputs[u], child)?;
+            self.stats.propagations += 1;
+            self.stats.reductions += report.reductions;
+            let look = if leaf_children {
+                terminal_expectation(&*self.propagator, self.value, self.bounds, depth + 1, child)?
+            } else {
+                let row = &mut level.child_edges[u * count..(u + 1) * count];
+                edge_values(&*self.propagator, self.value, self.bounds, depth + 1, child, self.inputs, row)?;
+                max_of(row)
+            };
+            level.look_ahead[u] = look;
+            level.keys[u] = edges[u] + look;
             level.order.push(u);
         }
         // The sort is stable, so equal keys keep ascending input order.
         let keys = &level.keys;
         level.order.sort_by(|&a, &b| keys[b].total_cmp(&keys[a]));
+        Ok(())
     }
 
-    /// Searches the subtrees below a node whose children `order_children` has ordered.
+    /// Searches the subtrees below a node whose children `generate` has put into `level`.
     fn descend(
         &mut self,
         level: &mut Level<P::Belief>,
         deeper: &mut [Level<P::Belief>],
         depth: usize,
-        belief: &P::Belief,
         edges: &[f64],
         acc: f64,
     ) -> Result<()> {
         for i in 0..level.order.len() {
             let u = level.order[i];
-            self.descend_child(level, deeper, depth, belief, edges, acc, u)?;
+            self.descend_child(level, deeper, depth, edges, acc, u)?;
         }
         Ok(())
     }
 
-    /// Child `u` of a node at `depth`: re-checks the bound against the current incumbent,
-    /// propagates, evaluates the child (its terminal value at depth `H`, else its expected
-    /// stage values, which tighten the bound by one stage) and recurses.
-    #[allow(clippy::too_many_arguments)] // internal recursion step
+    /// Child `u` (already generated): a leaf is offered as the incumbent; otherwise the bound
+    /// is re-checked against the current incumbent, the child is prepared for expansion and
+    /// its subtree searched.
     fn descend_child(
         &mut self,
         level: &mut Level<P::Belief>,
         deeper: &mut [Level<P::Belief>],
         depth: usize,
-        belief: &P::Belief,
         edges: &[f64],
         acc: f64,
         u: usize,
     ) -> Result<()> {
+        let count = self.inputs.len();
         let through = acc + edges[u];
         self.prefix.push(u);
-        let result = self.descend_child_inner(level, deeper, depth, belief, through, u);
+        let result = if depth + 1 == self.horizon {
+            self.consider(through + level.look_ahead[u]);
+            Ok(())
+        } else if self.try_prune(through + level.look_ahead[u] + self.bounds.rest[depth + 2]) {
+            Ok(())
+        } else {
+            match self.propagator.prepare_expansion(depth + 1, &mut level.children[u]) {
+                Ok(report) => {
+                    self.stats.reductions += report.reductions;
+                    let child_edges = &level.child_edges[u * count..(u + 1) * count];
+                    self.expand(deeper, depth + 1, &level.children[u], child_edges, through)
+                }
+                Err(e) => Err(e),
+            }
+        };
         self.prefix.pop();
         result
-    }
-
-    fn descend_child_inner(
-        &mut self,
-        level: &mut Level<P::Belief>,
-        deeper: &mut [Level<P::Belief>],
-        depth: usize,
-        belief: &P::Belief,
-        through: f64,
-        u: usize,
-    ) -> Result<()> {
-        if self.try_prune(through + self.bounds.rest[depth + 1]) {
-            return Ok(());
-        }
-        let count = self.inputs.len();
-        let child = &mut level.children[u];
-        let report = self.propagator.propagate(depth, belief, &self.inputs[u], child)?;
-        self.stats.propagations += 1;
-        self.stats.reductions += report.reductions;
-        if depth + 1 == self.horizon {
-            let t = terminal_expectation(&*self.propagator, self.value, self.bounds, depth + 1, child)?;
-            self.consider(through + t);
-            return Ok(());
-        }
-        let row = &mut level.child_edges[u * count..(u + 1) * count];
-        edge_values(&*self.propagator, self.value, self.bounds, depth + 1, child, self.inputs, row)?;
-        if self.try_prune(through + max_of(row) + self.bounds.rest[depth + 2]) {
-            return Ok(());
-        }
-        let report = self.propagator.prepare_expansion(depth + 1, &mut level.children[u])?;
-        self.stats.reductions += report.reductions;
-        self.expand(
-            deeper,
-            depth + 1,
-            &level.children[u],
-            &level.child_edges[u * count..(u + 1) * count],
-            through,
-        )
     }
 
     /// Full depth-first branch and bound below a node at `depth`; `levels[0]` holds its
@@ -423,8 +416,8 @@ where
         let Some((level, deeper)) = levels.split_first_mut() else {
             return Err(Error::InvalidParameter { name: "workspace", reason: "too few levels".into() });
         };
-        self.order_children(level, depth, belief, edges, acc);
-        self.descend(level, deeper, depth, belief, edges, acc)
+        self.generate(level, depth, belief, edges, acc)?;
+        self.descend(level, deeper, depth, edges, acc)
     }
 
     /// Value of one complete sequence by direct rollout, summed in the same order as the
@@ -453,15 +446,17 @@ where
 
 /// Depth-first branch-and-bound tree search over input sequences, with reusable workspace.
 ///
-/// The children of a node are ordered best first by their edge's expected stage value plus
-/// the propagator's cheap [`preview`](Propagator::preview) of the child's terminal value
-/// (lower input index first among equals), so a good incumbent appears early. A child is
-/// propagated only when the search reaches it and its bound still admits it: accumulated
-/// value + edge value + the upper bounds of all later stages (checked again, one stage tighter,
-/// with the child's own expected stage values before its subtree is searched). Children are
-/// thus computed lazily, which matters when a propagation is a reduction. The bound is
-/// admissible, and a subtree that could tie is never cut: the returned plan is exactly the
-/// brute-force optimum ([`brute_force`]), including the tie-break (among equal values the
+/// The children of a node are generated together: a child whose bound (accumulated value +
+/// its edge's expected stage value + the upper bounds of all later stages) cannot beat the
+/// incumbent is cut off before it is propagated; the others are propagated and ordered by
+/// their one-step look-ahead (edge value plus the best expected stage value at the child, or
+/// its expected terminal value at depth `H`), best first, lower input index first among
+/// equals, so a good incumbent appears early. Before a child's subtree is searched its bound
+/// is checked again, one stage tighter and against the incumbent its elder siblings produced,
+/// and only then is it prepared for expansion ([`Propagator::prepare_expansion`]: the
+/// Dirac-mixture reduction), so evaluated-but-cut-off nodes never pay for a reduction. The
+/// bound is admissible and a subtree that could tie is never cut: the returned plan is exactly
+/// the brute-force optimum ([`brute_force`]), including the tie-break (among equal values the
 /// lexicographically smallest index sequence).
 ///
 /// A `TreeSearch` keeps its node buffers between calls, so repeated decisions do not
@@ -754,9 +749,9 @@ where
 impl<B: Clone + Send + Sync> TreeSearch<B> {
     /// [`plan`](Self::plan) with the subtrees below the root searched in parallel (rayon).
     ///
-    /// The root's children are ordered as in the sequential search; each root child's subtree
-    /// (its propagation included) is then searched by its own clone of the propagator and its
-    /// own workspace,
+    /// The root's children are generated and ordered as in the sequential search; each root
+    /// child's subtree is then searched by its own clone of the propagator and its own
+    /// workspace,
     /// starting from the same incumbent (the warm start, if any). The plan and its value are
     /// identical to the sequential search's (both are the unique optimum under the
     /// tie-break); the statistics are deterministic too but differ from the sequential ones,
@@ -840,7 +835,8 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
         let Some((root_level, _)) = self.levels.split_first_mut() else {
             return Err(Error::InvalidParameter { name: "workspace", reason: "too few levels".into() });
         };
-        cx.order_children(root_level, 0, &root, &self.root_edges, 0.0);
+        cx.generate(root_level, 0, &root, &self.root_edges, 0.0)?;
+        let root_level: &Level<B> = root_level;
         let order = root_level.order.clone();
         let count = inputs.len();
         self.subtree_levels.truncate(order.len());
@@ -848,13 +844,12 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
             self.subtree_levels.push(Vec::new());
         }
         for levels in &mut self.subtree_levels {
-            prepare_levels(levels, horizon, &root, count);
+            prepare_levels(levels, horizon - 1, &root, count);
         }
         let mut propagators: Vec<P> = order.iter().map(|_| cx.propagator.clone()).collect();
         let incumbent_value = cx.best_value;
         let incumbent_inputs = cx.best_inputs.clone();
         let root_edges = &self.root_edges;
-        let root = &root;
         let results: Vec<Result<(f64, Vec<usize>, SearchStats)>> = self
             .subtree_levels
             .par_iter_mut()
@@ -874,13 +869,10 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
                     best_inputs: incumbent_inputs.clone(),
                     prefix: Vec::with_capacity(horizon),
                 };
-                let Some((first, deeper)) = levels.split_first_mut() else {
-                    return Err(Error::InvalidParameter {
-                        name: "workspace",
-                        reason: "too few levels".into(),
-                    });
-                };
-                sub.descend_child(first, deeper, 0, root, root_edges, 0.0, u)?;
+                // Each subtree owns a copy of the root level, so its root child can be prepared
+                // for expansion in place.
+                let mut own = root_level.clone();
+                sub.descend_child(&mut own, levels, 0, root_edges, 0.0, u)?;
                 Ok((sub.best_value, sub.best_inputs, sub.stats))
             })
             .collect();

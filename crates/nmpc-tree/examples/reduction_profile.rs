@@ -1,3 +1,7 @@
+//! Reducer calls and their time per (input size, target size) for PDS-SNMPC decisions (H = 7,
+//! L_w = 5) from the 24 starts of the L_w study, with the workspace reducer.
+//!
+//! Run: `cargo run --release -p nmpc-tree --example reduction_profile`
 #![allow(missing_docs, clippy::unwrap_used)]
 #[path = "../benches/toy.rs"]
 mod toy;
@@ -25,7 +29,6 @@ impl Reduce<3> for Counting {
 fn main() {
     let value = toy::PathValue::default();
     let inputs = toy::inputs();
-    let prior = toy::start_belief(25);
     let mut p = DiracMixturePropagator::new(
         toy::model(),
         Counting(Reducer::default(), Default::default()),
@@ -34,11 +37,21 @@ fn main() {
     )
     .unwrap();
     let t = Instant::now();
-    let plan = TreeSearch::new(SearchOptions { horizon: 7, warm_start: false })
-        .unwrap()
-        .plan(&mut p, &value, &inputs, &prior)
-        .unwrap();
-    println!("{:?} total {:.2} ms", plan.stats, t.elapsed().as_secs_f64() * 1e3);
+    let mut total = nmpc_tree::SearchStats::default();
+    for k in 0..24 {
+        let x = 60.0 + 140.0 * ((k % 4) as f64 / 3.0);
+        let y = -60.0 + 120.0 * (((k / 4) % 3) as f64 / 2.0);
+        let heading = if k / 12 == 0 { -0.2 } else { 0.2 };
+        let prior = toy::belief([x, y, heading], [10.0, 10.0, 2f64.to_radians()], 25);
+        let plan = TreeSearch::new(SearchOptions { horizon: 7, warm_start: false })
+            .unwrap()
+            .plan(&mut p, &value, &inputs, &prior)
+            .unwrap();
+        total.nodes_expanded += plan.stats.nodes_expanded;
+        total.propagations += plan.stats.propagations;
+        total.reductions += plan.stats.reductions;
+    }
+    println!("{:?} total {:.2} ms", total, t.elapsed().as_secs_f64() * 1e3);
     for (k, v) in &p.reducer().1 {
         println!("{k:?}: {} calls, {:.2} ms", v.0, v.1);
     }
