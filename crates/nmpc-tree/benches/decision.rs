@@ -1,7 +1,7 @@
 //! Decision time of the four controllers of the paper on the built-in walker-like problem.
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
-#[path = "toy.rs"]
+#[path = "support/toy.rs"]
 mod toy;
 
 use std::hint::black_box;

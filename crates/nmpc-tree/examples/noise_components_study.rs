@@ -11,7 +11,7 @@
 //! Run: `cargo run --release -p nmpc-tree --example noise_components_study`
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
-#[path = "../benches/toy.rs"]
+#[path = "../benches/support/toy.rs"]
 mod toy;
 
 use std::time::Instant;

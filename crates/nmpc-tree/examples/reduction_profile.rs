@@ -3,7 +3,7 @@
 //!
 //! Run: `cargo run --release -p nmpc-tree --example reduction_profile`
 #![allow(missing_docs, clippy::unwrap_used)]
-#[path = "../benches/toy.rs"]
+#[path = "../benches/support/toy.rs"]
 mod toy;
 use dm_reduce::{Reduce, Reducer, Reduction};
 use nmpc_tree::{ComponentSchedule, DiracMixture, DiracMixturePropagator, SearchOptions, TreeSearch};

@@ -40,6 +40,7 @@ pub fn inputs() -> Vec<[f64; 2]> {
 /// C_m + C_d + C_alpha = -0.1 - 0.1 |y| / 200 - 0.1 alpha^2 / pi.
 #[derive(Debug, Clone)]
 pub struct PathValue {
+    /// Disc obstacles: (centre, radius) in mm.
     pub obstacles: Vec<([f64; 2], f64)>,
 }
 
@@ -51,6 +52,7 @@ impl Default for PathValue {
 }
 
 impl PathValue {
+    /// The value of a pose (state only).
     pub fn pose_value(&self, x: &Vector<3>) -> f64 {
         for (c, r) in &self.obstacles {
             let (dx, dy) = (x[0] - c[0], x[1] - c[1]);
