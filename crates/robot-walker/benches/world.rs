@@ -42,13 +42,17 @@ fn bench_world(c: &mut Criterion) {
     for side in [2usize, 10, 32] {
         let (world, extent) = grid_world(side);
         let points: Vec<Point> =
-            (0..queries).map(|i| halton(i)).map(|(a, b)| Point::new(a * extent, b * extent)).collect();
+            (0..queries).map(halton).map(|(a, b)| Point::new(a * extent, b * extent)).collect();
         let n = side * side;
         group.bench_with_input(BenchmarkId::new("obstacle_at", n), &points, |b, pts| {
             b.iter(|| pts.iter().filter(|&&p| world.obstacle_at(black_box(p)).is_some()).count())
         });
         group.bench_with_input(BenchmarkId::new("crossing_rule_all_polygons", n), &points, |b, pts| {
-            b.iter(|| pts.iter().filter(|&&p| world.obstacles().iter().any(|poly| poly.contains(black_box(p)))).count())
+            b.iter(|| {
+                pts.iter()
+                    .filter(|&&p| world.obstacles().iter().any(|poly| poly.contains(black_box(p))))
+                    .count()
+            })
         });
         let steps: Vec<(Point, Point)> = points
             .iter()
@@ -59,7 +63,9 @@ fn bench_world(c: &mut Criterion) {
             })
             .collect();
         group.bench_with_input(BenchmarkId::new("segment_hit_60mm", n), &steps, |b, s| {
-            b.iter(|| s.iter().filter(|&&(p, q)| world.segment_hit(black_box(p), black_box(q)).is_some()).count())
+            b.iter(|| {
+                s.iter().filter(|&&(p, q)| world.segment_hit(black_box(p), black_box(q)).is_some()).count()
+            })
         });
     }
     group.finish();

@@ -290,7 +290,9 @@ impl World {
 
     /// The first contact of the straight motion from `from` to `to` with an obstacle, if any.
     /// The whole segment is tested (not only its end point), so a step cannot tunnel through a
-    /// wall thinner than the step.
+    /// wall thinner than the step. A segment with a non-finite end point is nowhere and hits
+    /// nothing: check states for finiteness before (the value function counts them as
+    /// collisions).
     ///
     /// ```
     /// use robot_walker::geometry::{Point, Polygon, World};

@@ -483,6 +483,11 @@ fn classify_toml_error(error: &toml::de::Error, text: &str, file: PathBuf) -> Er
     let table = table_at(text, at);
     if message.starts_with("unknown field") {
         let key = quoted(&message).unwrap_or("?");
+        // Inside an inline table (`start = { .., colour = 1 }`) the line's own key is the table.
+        let table = match key_on_line(text, at) {
+            Some(line_key) if line_key != key => join(&table, &line_key),
+            _ => table,
+        };
         return Error::UnknownKey { file, key: join(&table, key), line, column };
     }
     if message.starts_with("missing field") {
@@ -642,7 +647,8 @@ impl Scenario {
     pub fn stage_value(&self, state: &State) -> f64 {
         self.value_function().stage_value(state)
     }
-    /// Collision check of a true motion from `from` to `to` (whole segment, no tunnelling).
+    /// Collision check of a true motion from `from` to `to` (whole segment, no tunnelling; see
+    /// [`World::segment_hit`]).
     pub fn motion_hit(&self, from: &State, to: &State) -> Option<SegmentHit> {
         self.world.segment_hit(Point::new(from.x, from.y), Point::new(to.x, to.y))
     }

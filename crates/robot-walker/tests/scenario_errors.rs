@@ -334,3 +334,16 @@ fn scenario_is_shareable_across_threads() {
     assert_eq!(c.path_points(), s.path_points());
     assert_eq!(c.source(), Path::new("test.toml"));
 }
+
+#[test]
+fn unknown_key_in_an_inline_table() {
+    let text = BASE.replace(
+        "[start]\nposition_mm = [0.0, 0.0]\nheading_deg = 0.0\n",
+        "start = { position_mm = [0.0, 0.0], colour = 1 }\n",
+    );
+    // A top-level inline table (line 4, before the first [table] header).
+    match load(&text) {
+        Err(Error::UnknownKey { key, line, .. }) => assert_eq!((key.as_str(), line), ("start.colour", 4)),
+        other => panic!("expected an unknown key, got {other:?}"),
+    }
+}
