@@ -69,8 +69,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 let whitening = dirac_mixture::Whitening::of(&dm);
                 let d_ours = distance(&whitening.whiten(&ours.mixture), &white, Form::MeanMatched)?;
                 let kit_text = std::fs::read_to_string(dir.join(format!("kit_{m}_{l}.txt")))?;
-                let values: Vec<f64> = kit_text.split_whitespace().map(str::parse).collect::<Result<_, _>>()?;
-                let kit = DiracMixture::uniform(values.chunks(3).map(Vector::<3>::from_column_slice).collect())?;
+                let values: Vec<f64> =
+                    kit_text.split_whitespace().map(str::parse).collect::<Result<_, _>>()?;
+                let kit =
+                    DiracMixture::uniform(values.chunks(3).map(Vector::<3>::from_column_slice).collect())?;
                 let kit_mean_error = (kit.mean() - white.mean()).norm();
                 let d_kit = distance(&kit, &white, Form::MeanMatched)?;
                 let d_kit_large_b = distance(&kit, &white, Form::LargeB { b_max: 100.0 })?;

@@ -14,7 +14,8 @@ fn main() -> Result<(), dm_reduce::Error> {
     let solvers = [Solver::Hybrid { lbfgs_iterations: 15, rounds: 40 }];
     for (solver, coarse_factor) in [(solvers[0], 0), (solvers[0], 3), (solvers[0], 4), (solvers[0], 6)] {
         for (name, init) in inits {
-            let mut reducer = Reducer::<3>::new(ReducerOptions { init, solver, coarse_factor, ..Default::default() })?;
+            let mut reducer =
+                Reducer::<3>::new(ReducerOptions { init, solver, coarse_factor, ..Default::default() })?;
             let mut line = format!("coarse {coarse_factor} {name:>9}:");
             for (m, l) in SIZES {
                 let input = posterior_like(m, 1000 + m as u64);
@@ -25,7 +26,12 @@ fn main() -> Result<(), dm_reduce::Error> {
                     std::hint::black_box(reducer.reduce(&input, l)?);
                 }
                 let dt = t.elapsed().as_secs_f64() / reps as f64;
-                line += &format!(" | {m}->{l} {:.5e} {}ev {:.2}ms", r.report.distance, r.report.evaluations, dt * 1e3);
+                line += &format!(
+                    " | {m}->{l} {:.5e} {}ev {:.2}ms",
+                    r.report.distance,
+                    r.report.evaluations,
+                    dt * 1e3
+                );
             }
             println!("{line}");
         }

@@ -17,7 +17,8 @@ fn main() -> Result<(), dirac_mixture::Error> {
         let (white, _) = posterior_like(m, 42).whiten();
         let mut obj = Objective::<3>::new();
         obj.set_target(&white);
-        let x: Vec<f64> = (0..l).flat_map(|i| white.points()[i * (m / l)].iter().copied().collect::<Vec<_>>()).collect();
+        let x: Vec<f64> =
+            (0..l).flat_map(|i| white.points()[i * (m / l)].iter().copied().collect::<Vec<_>>()).collect();
         let mut g = vec![0.0; x.len()];
         let reps = 2_000_000 / (m * l);
         let (t0, c0) = (Instant::now(), cpu_ns());
@@ -25,16 +26,24 @@ fn main() -> Result<(), dirac_mixture::Error> {
         for _ in 0..reps {
             acc += obj.value_gradient(std::hint::black_box(&x), &mut g);
         }
-        let (wall, cpu) = (t0.elapsed().as_secs_f64() / reps as f64, (cpu_ns() - c0) as f64 * 1e-9 / reps as f64);
+        let (wall, cpu) =
+            (t0.elapsed().as_secs_f64() / reps as f64, (cpu_ns() - c0) as f64 * 1e-9 / reps as f64);
         let xm = DiracMixture::uniform(x.chunks(3).map(Vector::<3>::from_column_slice).collect())?;
         let c = self_term(&white, Form::MeanMatched)?;
         let mut gv = vec![Vector::<3>::zeros(); l];
         let (t1, c1) = (Instant::now(), cpu_ns());
         let mut acc2 = 0.0;
         for _ in 0..reps {
-            acc2 += distance_with_gradient_cached(std::hint::black_box(&xm), &white, Form::MeanMatched, c, &mut gv)?;
+            acc2 += distance_with_gradient_cached(
+                std::hint::black_box(&xm),
+                &white,
+                Form::MeanMatched,
+                c,
+                &mut gv,
+            )?;
         }
-        let (wall2, cpu2) = (t1.elapsed().as_secs_f64() / reps as f64, (cpu_ns() - c1) as f64 * 1e-9 / reps as f64);
+        let (wall2, cpu2) =
+            (t1.elapsed().as_secs_f64() / reps as f64, (cpu_ns() - c1) as f64 * 1e-9 / reps as f64);
         let (t2, c2) = (Instant::now(), cpu_ns());
         for _ in 0..20 {
             obj.set_target(std::hint::black_box(&white));
@@ -47,11 +56,19 @@ fn main() -> Result<(), dirac_mixture::Error> {
         for _ in 0..hreps {
             obj.hessian(std::hint::black_box(&x), &mut h);
         }
-        let (wall4, cpu4) = (t4.elapsed().as_secs_f64() / hreps as f64, (cpu_ns() - c4) as f64 * 1e-9 / hreps as f64);
+        let (wall4, cpu4) =
+            (t4.elapsed().as_secs_f64() / hreps as f64, (cpu_ns() - c4) as f64 * 1e-9 / hreps as f64);
         println!("{m}x{l}: hessian {:.1} us wall / {:.1} us cpu", wall4 * 1e6, cpu4 * 1e6);
         println!(
             "{m}x{l}: ours {:.1} us wall / {:.1} us cpu; dirac-mixture {:.1} / {:.1}; set_target {:.1} / {:.1}; values {:.12e} {:.12e}",
-            wall * 1e6, cpu * 1e6, wall2 * 1e6, cpu2 * 1e6, wall3 * 1e6, cpu3 * 1e6, acc / reps as f64, acc2 / reps as f64
+            wall * 1e6,
+            cpu * 1e6,
+            wall2 * 1e6,
+            cpu2 * 1e6,
+            wall3 * 1e6,
+            cpu3 * 1e6,
+            acc / reps as f64,
+            acc2 / reps as f64
         );
     }
     Ok(())

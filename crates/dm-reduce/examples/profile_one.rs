@@ -4,7 +4,11 @@ use dm_reduce::{Reduce, Reducer, synthetic::posterior_like};
 
 fn main() -> Result<(), dm_reduce::Error> {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();
-    let (m, l, reps) = (args.first().copied().unwrap_or(500), args.get(1).copied().unwrap_or(25), args.get(2).copied().unwrap_or(200));
+    let (m, l, reps) = (
+        args.first().copied().unwrap_or(500),
+        args.get(1).copied().unwrap_or(25),
+        args.get(2).copied().unwrap_or(200),
+    );
     let input = posterior_like(m, 1000 + m as u64);
     let mut reducer = Reducer::<3>::default();
     let mut d = 0.0;

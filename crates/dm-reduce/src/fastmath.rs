@@ -36,8 +36,7 @@ const C: [f64; 10] = [
 #[inline(always)]
 pub(crate) fn ln_positive(x: f64) -> f64 {
     let u = x.to_bits().wrapping_add(ONE_BITS - SQRT_HALF_BITS);
-    let exponent =
-        f64::from_bits(TWO_POW_52_BITS | (u >> 52)) - (TWO_POW_52 + 1023.0);
+    let exponent = f64::from_bits(TWO_POW_52_BITS | (u >> 52)) - (TWO_POW_52 + 1023.0);
     let m = f64::from_bits((u & MANTISSA_MASK) + SQRT_HALF_BITS);
     let f = m - 1.0;
     let s = f / (2.0 + f);

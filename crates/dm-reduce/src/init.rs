@@ -6,10 +6,11 @@ use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// How the initial reduced set is chosen (in the input's whitened coordinates).
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Init {
     /// Every `(M/L)`-th input component (indices `floor(i M / L)`), ignoring weights. Cheap;
     /// what KIT's library does by default.
+    #[default]
     Strided,
     /// Weighted k-means++ seeding (`D^2` sampling with a fixed seed) followed by
     /// `lloyd_iterations` weighted Lloyd steps.
@@ -24,12 +25,6 @@ pub enum Init {
     /// is the Gaussian with the input's mean and covariance. Computed once per `(D, L)` and
     /// cached for the process (the first use of a size costs one set optimisation).
     StandardNormal,
-}
-
-impl Default for Init {
-    fn default() -> Self {
-        Init::Strided
-    }
 }
 
 /// Writes `count` initial points (flat, point-major) into `out`.
@@ -124,7 +119,12 @@ fn kmeans_plus_plus<const D: usize>(
     }
 }
 
-fn lloyd_step<const D: usize>(points: &[Vector<D>], weights: &[f64], centres: &mut [f64], acc: &mut Vec<f64>) {
+fn lloyd_step<const D: usize>(
+    points: &[Vector<D>],
+    weights: &[f64],
+    centres: &mut [f64],
+    acc: &mut Vec<f64>,
+) {
     let count = centres.len() / D;
     acc.clear();
     acc.resize(count * (D + 1), 0.0);

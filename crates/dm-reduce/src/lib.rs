@@ -4,8 +4,48 @@
 //! components that minimise the modified Cramér-von Mises distance of
 //! [`dirac_mixture::distance`] to it, with the mean preserved exactly.
 //!
-//! The public contract is the [`Reduce`] trait, so callers (the tree-search controller) can take
-//! any reducer generically, and the [`Reduction`] / [`ReductionReport`] it returns.
+//! # Quick start
+//! ```
+//! use dm_reduce::{Reduce, Reducer, synthetic::posterior_like};
+//!
+//! let particles = posterior_like(500, 1); // a weighted 3-D particle set (mm, mm, rad)
+//! let mut reducer = Reducer::default();   // keep it: its workspace is reused
+//! let reduced = reducer.reduce(&particles, 25)?;
+//! assert_eq!(reduced.mixture.len(), 25);
+//! assert!((reduced.mixture.mean() - particles.mean()).norm() < 1e-9);
+//! assert!(reduced.report.converged);
+//!
+//! // Next control step: warm-start from the previous result (propagated by the caller).
+//! let again = reducer.reduce_from(&particles, &reduced.mixture)?;
+//! assert!(again.report.evaluations < reduced.report.evaluations);
+//! # Ok::<(), dm_reduce::Error>(())
+//! ```
+//!
+//! # How
+//! - The problem is solved in the input's own whitened coordinates
+//!   ([`dirac_mixture::Whitening`]) and mapped back, so coordinates in different units
+//!   (millimetres and radians) do not distort it; results are equivariant under affine maps.
+//! - The mean is fixed exactly: the start is re-centred and the optimiser works on the gradient
+//!   projected onto the fixed-mean subspace; the result is re-centred once more after mapping
+//!   back. With equal means the distance does not depend on `b_max` (it is
+//!   [`Form::MeanMatched`](dirac_mixture::distance::Form)).
+//! - The objective kernel ([`objective`]) is specialised for this problem (cached target self
+//!   term, folded equal weights, lane-blocked layout, branch-free logarithm) and compiled per
+//!   instruction set with run-time dispatch.
+//! - The default solver ([`Solver::Hybrid`]) alternates a few L-BFGS iterations with Newton
+//!   steps on the exact Hessian (dense Cholesky by `faer`), taken once the Hessian is positive
+//!   definite on the subspace; see `docs/benchmarks.md` for why this won.
+//!
+//! # Contract
+//! The [`Reduce`] trait is what callers (the tree-search controller) take generically;
+//! `count == 1` gives the weighted mean exactly, `count >= M` returns the input unchanged,
+//! `count == 0` is an error.
+//!
+//! # Reproducibility
+//! A reduction is a deterministic function of its arguments and the reducer's options, bit for
+//! bit, independent of what the reducer computed before and of the instruction set the kernel
+//! runs on (same operations in the same order on every path). [`Init::KMeansPlusPlus`] draws
+//! from a `Xoshiro256PlusPlus` stream with the seed given in its options.
 #![deny(missing_docs)]
 
 mod error;

@@ -93,7 +93,8 @@ impl Newton {
             iterations += 1;
             objective.hessian(x, &mut self.hess);
             project_matrix::<D>(&mut self.hess, n, l);
-            let diag_scale = (0..n).map(|i| self.hess[i * n + i].abs()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+            let diag_scale =
+                (0..n).map(|i| self.hess[i * n + i].abs()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
             // alpha (I - P): (I - P) has entries 1/L on the D-diagonals of every block.
             for bi in 0..l {
                 for bj in 0..l {
@@ -133,7 +134,7 @@ impl Newton {
             }
             project::<D>(&mut self.step);
             let slope: f64 = self.step.iter().zip(&self.grad).map(|(s, g)| s * g).sum();
-            if !(slope < 0.0) {
+            if slope.is_nan() || slope >= 0.0 {
                 break true; // no descent direction left at this precision
             }
             let mut t = 1.0;

@@ -272,7 +272,7 @@ impl<const D: usize> Objective<D> {
 
     #[inline(always)]
     fn value_gradient_impl(&self, x: &[f64], grad: &mut [f64]) -> f64 {
-        debug_assert!(!x.is_empty() && x.len() % D == 0 && grad.len() == x.len());
+        debug_assert!(!x.is_empty() && x.len().is_multiple_of(D) && grad.len() == x.len());
         let l = x.len() / D;
         let w = 1.0 / l as f64;
         let point = |i: usize| -> [f64; D] {
@@ -337,7 +337,7 @@ impl<const D: usize> Objective<D> {
     #[inline(always)]
     fn hessian_impl(&self, x: &[f64], hess: &mut [f64]) {
         let n = x.len();
-        debug_assert!(n > 0 && n % D == 0 && hess.len() == n * n);
+        debug_assert!(n > 0 && n.is_multiple_of(D) && hess.len() == n * n);
         let l = n / D;
         let w = 1.0 / l as f64;
         let scale = 4.0 * self.prefactor * w;
@@ -455,7 +455,10 @@ mod tests {
             objective.set_target(&target);
             // Reference self term from dirac-mixture (its generic implementation).
             let reference_self = self_term(&target, Form::MeanMatched).unwrap();
-            assert!((objective.target_self_term() - reference_self).abs() <= 1e-12 * reference_self.abs().max(1.0));
+            assert!(
+                (objective.target_self_term() - reference_self).abs()
+                    <= 1e-12 * reference_self.abs().max(1.0)
+            );
             // A reduced set with the target's mean (where MeanMatched is the distance).
             // (In the target's scale: far-away points make the objective a difference of huge
             // numbers and finite differences meaningless.)
@@ -475,8 +478,13 @@ mod tests {
                 xp[i] += h;
                 let mut xm = x.clone();
                 xm[i] -= h;
-                let fd = (objective.value(&xp, &mut scratch) - objective.value(&xm, &mut scratch)) / (2.0 * h);
-                assert!((fd - grad[i]).abs() <= 1e-7 * (1.0 + grad[i].abs()), "D={D} grad[{i}]: {} vs fd {fd}", grad[i]);
+                let fd =
+                    (objective.value(&xp, &mut scratch) - objective.value(&xm, &mut scratch)) / (2.0 * h);
+                assert!(
+                    (fd - grad[i]).abs() <= 1e-7 * (1.0 + grad[i].abs()),
+                    "D={D} grad[{i}]: {} vs fd {fd}",
+                    grad[i]
+                );
             }
             // Hessian against central differences of the gradient.
             let n = x.len();
@@ -510,7 +518,8 @@ mod tests {
 
     #[test]
     fn coinciding_points_give_finite_value_and_gradient() {
-        let target = DiracMixture::uniform(vec![Vector::<2>::new(0.0, 0.0), Vector::<2>::new(1.0, 0.0)]).unwrap();
+        let target =
+            DiracMixture::uniform(vec![Vector::<2>::new(0.0, 0.0), Vector::<2>::new(1.0, 0.0)]).unwrap();
         let mut objective = Objective::<2>::new();
         objective.set_target(&target);
         // Both reduced points on a target point and on each other.

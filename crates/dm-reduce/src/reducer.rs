@@ -77,10 +77,16 @@ impl ReducerOptions {
             return bad("lbfgs.memory", "must be at least 1".into());
         }
         if !(self.lbfgs.gradient_tolerance >= 0.0 && self.lbfgs.gradient_tolerance.is_finite()) {
-            return bad("lbfgs.gradient_tolerance", format!("must be finite and >= 0, got {}", self.lbfgs.gradient_tolerance));
+            return bad(
+                "lbfgs.gradient_tolerance",
+                format!("must be finite and >= 0, got {}", self.lbfgs.gradient_tolerance),
+            );
         }
         if !(self.lbfgs.relative_tolerance >= 0.0 && self.lbfgs.relative_tolerance.is_finite()) {
-            return bad("lbfgs.relative_tolerance", format!("must be finite and >= 0, got {}", self.lbfgs.relative_tolerance));
+            return bad(
+                "lbfgs.relative_tolerance",
+                format!("must be finite and >= 0, got {}", self.lbfgs.relative_tolerance),
+            );
         }
         if !(self.newton_gradient_tolerance >= 0.0 && self.newton_gradient_tolerance.is_finite()) {
             return bad(
@@ -88,16 +94,17 @@ impl ReducerOptions {
                 format!("must be finite and >= 0, got {}", self.newton_gradient_tolerance),
             );
         }
-        if let Solver::Hybrid { lbfgs_iterations, rounds } = self.solver {
-            if lbfgs_iterations == 0 || rounds == 0 {
-                return bad("solver", "Hybrid needs lbfgs_iterations >= 1 and rounds >= 1".into());
-            }
+        if let Solver::Hybrid { lbfgs_iterations, rounds } = self.solver
+            && (lbfgs_iterations == 0 || rounds == 0)
+        {
+            return bad("solver", "Hybrid needs lbfgs_iterations >= 1 and rounds >= 1".into());
         }
         let needs_lbfgs = matches!(self.solver, Solver::Lbfgs | Solver::LbfgsThenNewton);
         if needs_lbfgs && self.lbfgs.max_iterations == 0 {
             return bad("lbfgs.max_iterations", "must be at least 1 for an L-BFGS solver".into());
         }
-        let needs_newton = matches!(self.solver, Solver::Newton | Solver::LbfgsThenNewton | Solver::Hybrid { .. });
+        let needs_newton =
+            matches!(self.solver, Solver::Newton | Solver::LbfgsThenNewton | Solver::Hybrid { .. });
         if needs_newton && self.newton_iterations == 0 {
             return bad("newton_iterations", "must be at least 1 for a Newton solver".into());
         }
@@ -284,10 +291,12 @@ impl<const D: usize> Reducer<D> {
                 }
                 let mut lbfgs_total = 0;
                 for _ in 0..rounds {
-                    let budget = lbfgs_iterations.min(self.options.lbfgs.max_iterations.saturating_sub(lbfgs_total));
+                    let budget =
+                        lbfgs_iterations.min(self.options.lbfgs.max_iterations.saturating_sub(lbfgs_total));
                     let mut lbfgs_converged = false;
                     if budget > 0 {
-                        let r = self.run_lbfgs(coarse, LbfgsOptions { max_iterations: budget, ..self.options.lbfgs });
+                        let r = self
+                            .run_lbfgs(coarse, LbfgsOptions { max_iterations: budget, ..self.options.lbfgs });
                         lbfgs_total += r.iterations;
                         stats.add(r.value, r.iterations, r.evaluations);
                         lbfgs_converged = r.termination.converged();
@@ -323,7 +332,14 @@ impl<const D: usize> Reducer<D> {
             // Coarse phase: the same problem against a compressed target of `factor * L`
             // weighted clusters (several times cheaper per evaluation); it does the long
             // walk from the initial set, the full problem then only needs polishing.
-            compress(&self.white, input.weights(), factor * l, &mut self.clusters, &mut self.cluster_weights, &mut self.scratch);
+            compress(
+                &self.white,
+                input.weights(),
+                factor * l,
+                &mut self.clusters,
+                &mut self.cluster_weights,
+                &mut self.scratch,
+            );
             self.coarse.set_target_points(self.clusters.iter().copied(), &self.cluster_weights);
             let mut coarse_mean = [0.0; D];
             coarse_mean.copy_from_slice(self.coarse.target_mean().as_slice());
@@ -437,7 +453,14 @@ impl<const D: usize> Reduce<D> for Reducer<D> {
             Prepared::Done(done) => return Ok(done),
             Prepared::Ready(whitening) => whitening,
         };
-        initial_points(self.options.init, &self.white, input.weights(), count, &mut self.x, &mut self.scratch)?;
+        initial_points(
+            self.options.init,
+            &self.white,
+            input.weights(),
+            count,
+            &mut self.x,
+            &mut self.scratch,
+        )?;
         self.solve(input, &whitening)
     }
 

@@ -121,7 +121,9 @@ fn posterior_like_sizes_converge_with_exact_mean() {
         let r = reducer.reduce(&input, l).unwrap();
         assert!(r.report.converged);
         assert!(mean_error(&r.mixture, &input) < 1e-12);
-        assert!(r.report.distance > 0.0 && r.report.distance < white_distance(&strided_start(&input, l), &input));
+        assert!(
+            r.report.distance > 0.0 && r.report.distance < white_distance(&strided_start(&input, l), &input)
+        );
     }
 }
 
@@ -173,7 +175,7 @@ fn trivial_counts() {
     for count in [30, 31, 1000] {
         let same = reducer.reduce(&input, count).unwrap();
         assert_eq!(same.mixture, input);
-        assert_eq!(same.report.distance, 0.0);
+        assert_eq!(same.report.distance.to_bits(), 0.0f64.to_bits());
     }
     // reduce_from follows the same rules through the size of the start set.
     let same = reducer.reduce_from(&input, &input).unwrap();
@@ -222,9 +224,16 @@ fn affine_equivariance_from_whitening() {
 fn every_solver_and_init_improves_on_its_start() {
     let input = posterior_like(120, 21);
     let d_start = white_distance(&strided_start(&input, 12), &input);
-    for solver in [Solver::Lbfgs, Solver::Newton, Solver::LbfgsThenNewton, Solver::Hybrid { lbfgs_iterations: 10, rounds: 20 }] {
+    for solver in [
+        Solver::Lbfgs,
+        Solver::Newton,
+        Solver::LbfgsThenNewton,
+        Solver::Hybrid { lbfgs_iterations: 10, rounds: 20 },
+    ] {
         // Pure Newton walks from far away with damped steps: give it room.
-        let mut reducer = Reducer::<3>::new(ReducerOptions { solver, newton_iterations: 200, ..Default::default() }).unwrap();
+        let mut reducer =
+            Reducer::<3>::new(ReducerOptions { solver, newton_iterations: 200, ..Default::default() })
+                .unwrap();
         let r = reducer.reduce(&input, 12).unwrap();
         assert!(r.report.converged, "{solver:?}");
         assert!(r.report.distance < d_start, "{solver:?}");
@@ -248,7 +257,10 @@ fn error_variants() {
     assert_eq!(Reducer::<3>::default().reduce(&input, 0), Err(Error::ZeroCount));
     // InvalidOption, one per checked field.
     let bad = [
-        ReducerOptions { lbfgs: LbfgsOptions { memory: 0, ..ReducerOptions::default().lbfgs }, ..Default::default() },
+        ReducerOptions {
+            lbfgs: LbfgsOptions { memory: 0, ..ReducerOptions::default().lbfgs },
+            ..Default::default()
+        },
         ReducerOptions {
             lbfgs: LbfgsOptions { gradient_tolerance: f64::NAN, ..ReducerOptions::default().lbfgs },
             ..Default::default()
