@@ -69,7 +69,7 @@ fn decisions(c: &mut Criterion) {
     group.bench_function("pds_h7", |b| {
         b.iter(|| search.plan(&mut pds, &value, &inputs, black_box(&pds_prior)).unwrap())
     });
-    let mut search = TreeSearch::new(SearchOptions::new(7)).unwrap();
+    let mut search = TreeSearch::new(SearchOptions { horizon: 7, warm_start: true }).unwrap();
     search.plan(&mut pds, &value, &inputs, &pds_prior).unwrap();
     group.bench_function("pds_h7_warm_start", |b| {
         b.iter(|| search.plan(&mut pds, &value, &inputs, black_box(&pds_prior)).unwrap())

@@ -104,7 +104,14 @@ fn main() {
             times.push(t[1]);
             let plan = plan.unwrap();
             let sequence: Vec<[f64; 2]> = plan.inputs.iter().map(|&i| inputs[i]).collect();
-            values.push(true_value(&prior, &sequence, &value, 1000 + k as u64));
+            let truth = true_value(&prior, &sequence, &value, 1000 + k as u64);
+            if std::env::var_os("STUDY_VERBOSE").is_some() {
+                eprintln!(
+                    "L_w {lw} tol {tol:e} start {k}: predicted {:.4} true {truth:.4} plan {:?}",
+                    plan.value, plan.inputs
+                );
+            }
+            values.push(truth);
             firsts.push(plan.first_input());
         }
         rows.push((lw, tol, values, firsts, times));

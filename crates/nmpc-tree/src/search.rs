@@ -10,15 +10,16 @@ pub struct SearchOptions {
     /// Prediction horizon `H` (number of inputs in a plan), at least 1.
     pub horizon: usize,
     /// Start each search with the previous plan shifted by one step (its last input repeated)
-    /// as the incumbent. This only speeds the search up: the returned plan is the same as
-    /// without it.
+    /// as the incumbent. The returned plan is the same as without it; whether it saves time
+    /// depends on the problem (the rollout costs `H` propagations and their expansions, see
+    /// `docs/nmpc-tree.md`).
     pub warm_start: bool,
 }
 
 impl SearchOptions {
-    /// Options for horizon `horizon` with warm start on.
+    /// Options for horizon `horizon`, warm start off.
     pub fn new(horizon: usize) -> Self {
-        Self { horizon, warm_start: true }
+        Self { horizon, warm_start: false }
     }
 }
 
@@ -190,6 +191,13 @@ where
     P: Propagator<N>,
     V: ValueFunction<N, Input = P::Input>,
 {
+    if value.stage_value_is_state_only() {
+        if let Some(first) = inputs.first() {
+            let e = stage_expectation(propagator, value, bounds, depth, belief, first)?;
+            out.iter_mut().for_each(|o| *o = e);
+        }
+        return Ok(());
+    }
     for (o, u) in out.iter_mut().zip(inputs) {
         *o = stage_expectation(propagator, value, bounds, depth, belief, u)?;
     }
@@ -427,8 +435,16 @@ where
         scratch[0].clone_from(root);
         for (depth, &u) in sequence.iter().enumerate() {
             let input = &self.inputs[u];
+            let evaluated_with = if self.value.stage_value_is_state_only() { &self.inputs[0] } else { input };
             let [current, next] = &mut *scratch;
-            acc += stage_expectation(&*self.propagator, self.value, self.bounds, depth, current, input)?;
+            acc += stage_expectation(
+                &*self.propagator,
+                self.value,
+                self.bounds,
+                depth,
+                current,
+                evaluated_with,
+            )?;
             if depth > 0 {
                 // The root was prepared by the caller.
                 let report = self.propagator.prepare_expansion(depth, current)?;
@@ -460,7 +476,8 @@ where
 /// lexicographically smallest index sequence).
 ///
 /// A `TreeSearch` keeps its node buffers between calls, so repeated decisions do not
-/// allocate per node; with [`SearchOptions::warm_start`] it also remembers the last plan.
+/// allocate per node (beyond what a propagator's reducer returns); with
+/// [`SearchOptions::warm_start`] it also remembers the last plan.
 ///
 /// # Example
 /// ```
@@ -727,7 +744,10 @@ where
     cx.stats.nodes_expanded += 1;
     for u in 0..cx.inputs.len() {
         let input = &cx.inputs[u];
-        let through = acc + stage_expectation(&*cx.propagator, cx.value, cx.bounds, depth, belief, input)?;
+        // The same numbers as the tree search, which evaluates state-only values once per node.
+        let evaluated_with = if cx.value.stage_value_is_state_only() { &cx.inputs[0] } else { input };
+        let through =
+            acc + stage_expectation(&*cx.propagator, cx.value, cx.bounds, depth, belief, evaluated_with)?;
         let mut child = belief.clone();
         let report = cx.propagator.propagate(depth, belief, input, &mut child)?;
         cx.stats.propagations += 1;

@@ -27,7 +27,9 @@ use dirac_mixture::Vector;
 /// obstacle is penalised wherever it appears on the predicted path, including the last one;
 /// the charge on `x_0` is a constant offset common to all sequences and does not change the
 /// decision (it is still included in the reported value, so the value is the paper's
-/// objective).
+/// objective). Such values should also override
+/// [`stage_value_is_state_only`](Self::stage_value_is_state_only) to return `true`, which saves
+/// one expectation per input at every node.
 ///
 /// # Bounds (admissibility of branch and bound)
 /// [`stage_upper_bound`](Self::stage_upper_bound) and
@@ -81,4 +83,12 @@ pub trait ValueFunction<const N: usize> {
 
     /// An upper bound of [`terminal_value`](Self::terminal_value) over all states.
     fn terminal_upper_bound(&self) -> f64;
+
+    /// Whether [`stage_value`](Self::stage_value) ignores its input argument (a state-only
+    /// value such as the robot's). Returning `true` lets the search take one expectation per
+    /// node instead of one per input (it then evaluates with the first input of the set).
+    /// Default: `false`.
+    fn stage_value_is_state_only(&self) -> bool {
+        false
+    }
 }

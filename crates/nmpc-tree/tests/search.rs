@@ -182,7 +182,7 @@ fn same_problem_gives_the_same_plan_with_fresh_reused_and_warm_started_workspace
     assert_eq!(a, first);
     // Warm start: the second call starts from the first plan shifted; same answer here since
     // the problem did not change, and the shifted plan is offered first.
-    let mut warm = TreeSearch::new(SearchOptions::new(6)).unwrap();
+    let mut warm = TreeSearch::new(SearchOptions { horizon: 6, warm_start: true }).unwrap();
     let w1 = warm.plan(&mut make(), &v, &u, &prior).unwrap();
     assert_eq!(w1.inputs, first.inputs);
     let shifted = warm.shifted_previous_plan().unwrap();
@@ -199,7 +199,7 @@ fn warm_start_on_a_moved_problem_still_matches_brute_force() {
     let v = toy_value([1.0, -0.1], 0.35, 0.01);
     let u = inputs(3, 0.4, 0.35);
     let mut p = PointPropagator::new(model([0.0, 0.0, 0.0]));
-    let mut search = TreeSearch::new(SearchOptions::new(5)).unwrap();
+    let mut search = TreeSearch::new(SearchOptions { horizon: 5, warm_start: true }).unwrap();
     let mut x = Vector::<3>::zeros();
     for _ in 0..4 {
         let plan = search.plan(&mut p, &v, &u, &x).unwrap();
@@ -372,4 +372,43 @@ fn parallel_search_equals_sequential_for_each_propagator() {
         let b = TreeSearch::new(options).unwrap().plan_parallel(&mut point, &v, &u, &x0).unwrap();
         assert_eq!((a.inputs, a.value.to_bits()), (b.inputs, b.value.to_bits()));
     }
+}
+
+/// The toy value without its input cost, declared state-only.
+struct StateOnly(ToyValue);
+impl ValueFunction<3> for StateOnly {
+    type Input = [f64; 2];
+    fn stage_value(&self, _: usize, x: &Vector<3>, _: &[f64; 2]) -> f64 {
+        self.0.pose_value(x)
+    }
+    fn stage_upper_bound(&self, _: usize) -> f64 {
+        -0.1
+    }
+    fn terminal_value(&self, x: &Vector<3>) -> f64 {
+        self.0.pose_value(x)
+    }
+    fn terminal_upper_bound(&self) -> f64 {
+        -0.1
+    }
+    fn stage_value_is_state_only(&self) -> bool {
+        true
+    }
+}
+
+#[test]
+fn state_only_values_give_the_same_plan_as_per_input_evaluation() {
+    let state_only = StateOnly(toy_value([1.0, 0.1], 0.35, 0.0));
+    let per_input = toy_value([1.0, 0.1], 0.35, 0.0);
+    let u = inputs(3, 0.4, 0.35);
+    let prior = prior_mixture([0.0, 0.0, 0.0], 0.15, 12);
+    let mut p = DiracMixturePropagator::new(
+        model([0.04, 0.04, 0.02]),
+        SortingReducer::default(),
+        ComponentSchedule::new(vec![10, 6, 3, 1, 1]).unwrap(),
+        4,
+    )
+    .unwrap();
+    let (a, _) = check_against_brute_force(&mut p, &state_only, &u, &prior, 5);
+    let (b, _) = check_against_brute_force(&mut p, &per_input, &u, &prior, 5);
+    assert_eq!((a.inputs, a.value.to_bits()), (b.inputs, b.value.to_bits()));
 }

@@ -79,6 +79,9 @@ impl ValueFunction<3> for PathValue {
     fn terminal_upper_bound(&self) -> f64 {
         -0.1
     }
+    fn stage_value_is_state_only(&self) -> bool {
+        true
+    }
 }
 
 /// A particle-filter-like belief: `count` equally weighted poses around `center` with
