@@ -3,7 +3,7 @@
 
 Dev tool, not part of `cargo test`. Run from the workspace root:
 
-    python3 crates/dm-reduce/benches/compare_kit.py [--reps N] [--dir DIR]
+    python3 crates/dm-reduce/benches/compare_kit.py [--reps N] [--seed S] [--dir DIR]
 
 1. `cargo run --release --example compare_kit -- write DIR` writes the inputs (the controller's
    sizes, 3-D, each in its own whitened coordinates: the problem both libraries solve).
@@ -32,8 +32,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--reps", type=int, default=3, help="KIT runs per size (median reported)")
     ap.add_argument("--dir", default=os.path.join(ROOT, "target-dm-reduce", "compare_kit"))
+    ap.add_argument("--seed", type=int, default=1000, help="seed base of the inputs (benches use 1000)")
     a = ap.parse_args()
-    cargo_example("write", a.dir)
+    cargo_example("write", a.dir, str(a.seed))
     kit = DiracToDiracApproximation()
     kit_times = {}
     sizes = []
@@ -58,7 +59,7 @@ def main():
                 f.write(" ".join(repr(float(v)) for v in p) + "\n")
         kit_times[(m, l)] = (float(np.median(wall)), float(np.median(cpu)), res.result.iterations)
         sizes.append((m, l))
-    rows = [json.loads(line) for line in cargo_example("evaluate", a.dir).splitlines() if line.strip()]
+    rows = [json.loads(line) for line in cargo_example("evaluate", a.dir, str(a.seed)).splitlines() if line.strip()]
     print(f"{'size':>9} | {'KIT wall':>10} {'KIT cpu':>10} {'it':>5} | {'ours wall':>10} {'ours cpu':>10} {'it':>4} |"
           f" {'wall x':>7} {'cpu x':>7} | {'D_KIT':>11} {'D_ours':>11} {'ratio':>10}")
     for r in rows:
