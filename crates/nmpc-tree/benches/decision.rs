@@ -7,7 +7,8 @@ mod toy;
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use dm_reduce::Reducer;
+use dirac_mixture::lbfgs::LbfgsOptions;
+use dm_reduce::{Reducer, ReducerOptions};
 use nmpc_tree::{
     ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator, Gaussian, GaussianPropagator,
     Matrix, PointPropagator, SearchOptions, TreeSearch, brute_force,
@@ -74,6 +75,21 @@ fn decisions(c: &mut Criterion) {
     group.bench_function("pds_h7_warm_start", |b| {
         b.iter(|| search.plan(&mut pds, &value, &inputs, black_box(&pds_prior)).unwrap())
     });
+    let loose = ReducerOptions {
+        lbfgs: LbfgsOptions { gradient_tolerance: 1e-4, ..ReducerOptions::default().lbfgs },
+        ..ReducerOptions::default()
+    };
+    let mut pds_loose = DiracMixturePropagator::new(
+        toy::model(),
+        Reducer::<3>::new(loose).unwrap(),
+        ComponentSchedule::pds(),
+        DEFAULT_NOISE_COMPONENTS,
+    )
+    .unwrap();
+    let mut search = TreeSearch::new(cold(7)).unwrap();
+    group.bench_function("pds_h7_reducer_tol_1e-4", |b| {
+        b.iter(|| search.plan(&mut pds_loose, &value, &inputs, black_box(&pds_prior)).unwrap())
+    });
     let mut search = TreeSearch::new(cold(4)).unwrap();
     group.bench_function("constant_dm_h4", |b| {
         b.iter(|| search.plan(&mut constant, &value, &inputs, black_box(&dm_prior)).unwrap())
@@ -89,7 +105,6 @@ fn decisions(c: &mut Criterion) {
     group.bench_function("deterministic_h8_brute_force", |b| {
         b.iter(|| brute_force(&mut det, &value, &inputs, black_box(&det_prior), 8).unwrap())
     });
-    let _ = Matrix::<3>::identity();
     group.finish();
 }
 
