@@ -37,6 +37,7 @@ fn solvers(c: &mut Criterion) {
         ("lbfgs", Solver::Lbfgs),
         ("newton", Solver::Newton),
         ("lbfgs_then_newton", Solver::LbfgsThenNewton),
+        ("hybrid10", Solver::Hybrid { lbfgs_iterations: 10, rounds: 40 }),
         ("hybrid15", Solver::Hybrid { lbfgs_iterations: 15, rounds: 40 }),
     ];
     for (m, l) in [(500usize, 25usize), (40, 8)] {

@@ -7,8 +7,8 @@ use std::time::Instant;
 const SIZES: [(usize, usize); 3] = [(500, 25), (250, 20), (125, 20)];
 
 fn main() -> Result<(), dm_reduce::Error> {
-    for memory in [10usize, 30] {
-        for k in [15usize, 30] {
+    for memory in [10usize] {
+        for k in [10usize, 15] {
             let solver = Solver::Hybrid { lbfgs_iterations: k, rounds: 40 };
             let lbfgs = LbfgsOptions { memory, ..ReducerOptions::default().lbfgs };
             let mut reducer = Reducer::<3>::new(ReducerOptions { solver, lbfgs, ..Default::default() })?;
@@ -23,7 +23,13 @@ fn main() -> Result<(), dm_reduce::Error> {
                         std::hint::black_box(reducer.reduce(&input, l)?);
                     }
                     let dt = t.elapsed().as_secs_f64() / reps as f64;
-                    line += &format!(" | {m}->{l} {:.5e} {}it {}ev {:.2}ms", r.report.distance, r.report.iterations, r.report.evaluations, dt * 1e3);
+                    line += &format!(
+                        " | {m}->{l} {:.5e} {}it {}ev {:.2}ms",
+                        r.report.distance,
+                        r.report.iterations,
+                        r.report.evaluations,
+                        dt * 1e3
+                    );
                 }
                 println!("{line}");
             }
