@@ -11,7 +11,7 @@ use dirac_mixture::lbfgs::LbfgsOptions;
 use dm_reduce::{Reducer, ReducerOptions};
 use nmpc_tree::{
     ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator, Gaussian, GaussianPropagator,
-    Matrix, PointPropagator, SearchOptions, TreeSearch, brute_force,
+    PointPropagator, SearchOptions, TreeSearch, brute_force,
 };
 
 fn decisions(c: &mut Criterion) {
