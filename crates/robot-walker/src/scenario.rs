@@ -260,6 +260,29 @@ impl ScenarioConfig {
     ///
     /// # Errors
     /// [`Error::Syntax`] (with line and column), [`Error::UnknownKey`] or [`Error::MissingKey`].
+    ///
+    /// ```
+    /// use robot_walker::{Error, Problem, ScenarioConfig};
+    /// let text = r#"
+    /// name = "two points"
+    /// landmarks_mm = [[0.0, 500.0]]
+    /// [start]
+    /// position_mm = [0.0, 0.0]
+    /// [path]
+    /// points_mm = [[0.0, 0.0], [0.0, 0.0]]
+    /// "#;
+    /// // Parsing only checks the shape; validation finds the zero-length path segment.
+    /// let config = ScenarioConfig::from_toml_str(text, "mine.toml")?;
+    /// match config.validate() {
+    ///     Err(Error::Invalid { field, problem: Problem::Geometry(_), .. }) => assert_eq!(field, "path.points_mm"),
+    ///     other => panic!("{other:?}"),
+    /// }
+    /// // An unknown key is caught while parsing, with its position.
+    /// let typo = text.replace("[start]", "[start]\nheadnig_deg = 5.0");
+    /// let err = ScenarioConfig::from_toml_str(&typo, "mine.toml").unwrap_err();
+    /// assert_eq!(err.to_string(), "mine.toml:5:1: unknown key `start.headnig_deg`");
+    /// # Ok::<(), robot_walker::Error>(())
+    /// ```
     pub fn from_toml_str(text: &str, source: impl Into<PathBuf>) -> Result<Self> {
         let source = source.into();
         match toml::from_str::<ScenarioConfig>(text) {

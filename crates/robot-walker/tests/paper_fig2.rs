@@ -32,6 +32,14 @@ fn input(s: &Scenario, turn_deg: f64) -> WalkerInput {
 }
 
 /// Noise-free states along a sequence of turns (degrees), or `None` if a step collides.
+/// The bypass of the passage: down 122 mm, 3 steps straight, back up.
+fn bypass_turns() -> Vec<f64> {
+    let mut turns = vec![-25.0, -25.0, 25.0, 0.0, 25.0];
+    turns.extend([0.0; 3]);
+    turns.extend([25.0, 25.0, -25.0, 0.0, -25.0]);
+    turns
+}
+
 fn roll_out(s: &Scenario, start: State, turns_deg: &[f64]) -> Option<Vec<State>> {
     let mut states = vec![start];
     for &t in turns_deg {
@@ -144,26 +152,24 @@ fn open_loop_lateral_spread_matches_the_closed_form_of_the_doc() {
 #[test]
 fn a_safe_bypass_south_of_the_passage() {
     let s = scenario();
-    // Turn away 120 mm before the passage, walk past its thin southern block, come back once
-    // clear of it (the return starts 27 mm east of the block).
-    let mut turns = vec![-25.0, -25.0, 25.0, 25.0];
-    turns.extend([0.0; 4]);
-    turns.extend([25.0, 25.0, -25.0, -25.0]);
-    let states = roll_out(&s, State::new(180.0, 0.0, 0.0), &turns).expect("the bypass is collision-free");
+    // Turn away 150 mm before the passage, walk past its southern block, come back once clear
+    // of it (the return crosses the block's depth 64 mm east of it).
+    let turns = bypass_turns();
+    let states = roll_out(&s, State::new(150.0, 0.0, 0.0), &turns).expect("the bypass is collision-free");
     let deepest = states.iter().map(|x| x.y).fold(f64::INFINITY, f64::min);
-    // 2 x 60 sin 25 deg + 60 sin 50 deg = 96.68 mm below the path, 55.68 mm from the block (y = -41).
-    assert!((deepest + 96.68).abs() < 0.01, "{deepest}");
+    // 3 x 60 sin 25 deg + 60 sin 50 deg = 122.03 mm below the path, 46.03 mm from the block (y = -76).
+    assert!((deepest + 122.03).abs() < 0.01, "{deepest}");
     let end = states.last().unwrap();
     println!(
         "bypass end {end:?} extra {}",
         -0.1 * turns.len() as f64 - states[1..].iter().map(|x| s.stage_value(x)).sum::<f64>()
     );
-    assert!(end.y.abs() < 1e-9 && end.z.abs() < 1e-12 && (end.x - 834.65).abs() < 0.01);
+    assert!(end.y.abs() < 1e-9 && end.z.abs() < 1e-12 && (end.x - 853.41).abs() < 0.01, "{end:?}");
     // Its extra cost over walking the path exactly the same number of steps.
     let bypass: f64 = states[1..].iter().map(|x| s.stage_value(x)).sum();
     let on_path = -0.1 * turns.len() as f64;
     let extra = on_path - bypass;
-    assert!((0.45..0.47).contains(&extra), "extra cost {extra}");
+    assert!((0.56..0.59).contains(&extra), "extra cost {extra}");
 }
 
 #[test]
@@ -181,19 +187,19 @@ fn the_pocket_is_a_dead_end_discovered_at_60_h_mm_from_its_back_wall() {
     for x in [1110.0, 1150.0, 1200.0] {
         assert!(!reachable(&s, State::new(x, 0.0, 0.0), 8, &|_| false) || x < 1100.0);
         let escapes =
-            reachable(&s, State::new(x, 0.0, 0.0), 8, &|x| x.x < 1090.0 || x.y < -130.0 || x.y > 130.0);
+            reachable(&s, State::new(x, 0.0, 0.0), 8, &|x| x.x < 1090.0 || x.y < -160.0 || x.y > 160.0);
         assert!(!escapes, "escape from {x}");
     }
 }
 
 /// North of the north arm, west of the path's northbound leg: the cheap way round.
 fn round_north(x: &State) -> bool {
-    x.y > 140.0 && x.x < 1200.0
+    x.y > 180.0 && x.x < 1200.0
 }
 
 /// South of the south arm: the beginning of the expensive way round.
 fn round_south(x: &State) -> bool {
-    x.y < -140.0
+    x.y < -180.0
 }
 
 #[test]
@@ -225,9 +231,11 @@ fn the_northern_way_round_is_cheaper() {
         &[25.0, 25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 25.0, 25.0, -25.0],
     )
     .expect("north route is free");
+    // Down past the south arm, east past the back wall, north along it, west round the block
+    // beside the northbound leg is not needed: rejoin the leg below it.
     let south_turns = [
-        -25.0, -25.0, 0.0, 0.0, 25.0, 25.0, 0.0, 0.0, 0.0, 25.0, 25.0, 25.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-        0.0, 0.0, 25.0, 0.0,
+        -25.0, -25.0, 0.0, 0.0, 25.0, 25.0, 0.0, 0.0, 0.0, 25.0, 25.0, 25.0, 25.0, 0.0, 0.0, 0.0, 0.0, 25.0,
+        0.0, 0.0, -25.0, 0.0,
     ];
     let south = roll_out(&s, State::new(830.0, 0.0, 0.0), &south_turns).expect("south route is free");
     let value = |states: &[State]| -> f64 { states[1..].iter().map(|x| s.stage_value(x)).sum() };
@@ -293,12 +301,73 @@ fn walking_the_passage_blind_collides_often_the_bypass_almost_never() {
     // (25.7 % at n = 5 from a known pose) and stays below certainty.
     assert!(within(1) < 0.01);
     assert!(within(6) > 0.257 && within(6) < 0.6, "{}", within(6));
-    // The bypass from the test above, open loop, 11 steps.
-    let mut turns = vec![-25.0, -25.0, 25.0, 25.0];
-    turns.extend([0.0; 4]);
-    turns.extend([25.0, 25.0, -25.0, -25.0]);
-    let bypass = first_collisions(&s, State::new(180.0, 0.0, 0.0), &turns, runs, 8);
+    // The bypass from the test above, open loop, 13 steps.
+    let turns = bypass_turns();
+    let bypass = first_collisions(&s, State::new(150.0, 0.0, 0.0), &turns, runs, 8);
     let hit = bypass.iter().filter(|c| c.is_some()).count() as f64 / runs as f64;
     println!("bypass, collided: {hit}, at steps {:?}", bypass.iter().flatten().collect::<Vec<_>>());
-    assert!(hit < 0.005, "{hit}");
+    // Open loop for 13 steps: the 8-step spread (15.9 mm) against 46 mm of clearance.
+    assert!(hit < 0.01, "{hit}");
+}
+
+/// Parameters along `a -> b` where it properly crosses edge i of `poly`, with the edge index.
+fn crossings(poly: &[Point], a: Point, b: Point) -> Vec<(f64, usize)> {
+    let n = poly.len();
+    let mut out = Vec::new();
+    for i in 0..n {
+        let (c, d) = (poly[i], poly[(i + 1) % n]);
+        let r = b - a;
+        let q = d - c;
+        let denom = r.x * q.y - r.y * q.x;
+        if denom.abs() < 1e-12 {
+            continue;
+        }
+        let t = ((c.x - a.x) * q.y - (c.y - a.y) * q.x) / denom;
+        let u = ((c.x - a.x) * r.y - (c.y - a.y) * r.x) / denom;
+        if (0.0..=1.0).contains(&t) && (0.0..=1.0).contains(&u) {
+            out.push((t, i));
+        }
+    }
+    out.sort_by(|x, y| x.0.total_cmp(&y.0));
+    out
+}
+
+#[test]
+fn no_60_mm_step_can_jump_over_an_obstacle() {
+    // Planners test predicted states (60 mm apart), not motions, so a wall thinner than a step
+    // could be planned through. Over a dense set of 60 mm steps with both ends free, every
+    // passage through an obstacle must enter and leave through neighbouring edges (a corner
+    // clip), never through opposite faces.
+    let s = scenario();
+    let w = s.world();
+    let mut clips = 0;
+    for i in 0..140 {
+        for j in 0..90 {
+            let a = p(-100.0 + 17.0 * i as f64, -300.0 + 17.0 * j as f64);
+            for k in 0..24 {
+                let angle = (k as f64) * std::f64::consts::TAU / 24.0;
+                let b = a + p(angle.cos(), angle.sin()) * 60.0;
+                if w.is_in_obstacle(a) || w.is_in_obstacle(b) || w.segment_hit(a, b).is_none() {
+                    continue;
+                }
+                for poly in s.obstacles() {
+                    let v = poly.vertices();
+                    let hits = crossings(v, a, b);
+                    for pair in hits.chunks(2) {
+                        if let [(_, e1), (_, e2)] = pair {
+                            let n = v.len();
+                            let neighbours = (e1 + 1) % n == *e2 || (e2 + 1) % n == *e1;
+                            assert!(neighbours, "{a:?} -> {b:?} crosses edges {e1} and {e2}");
+                            clips += 1;
+                        }
+                    }
+                }
+            }
+        }
+    }
+    assert!(clips > 0); // the sampling does reach the obstacles
+    // The detector does see a jump over a 30 mm wall (edges 0 and 2 of the rectangle).
+    let thin = [p(0.0, 80.0), p(100.0, 80.0), p(100.0, 110.0), p(0.0, 110.0)];
+    let hits = crossings(&thin, p(50.0, 65.0), p(50.0, 125.0));
+    assert_eq!(hits.iter().map(|h| h.1).collect::<Vec<_>>(), vec![0, 2]);
 }
