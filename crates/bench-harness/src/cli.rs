@@ -6,7 +6,9 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::compare::{CompareOptions, Overrides, Shard, run_compare, run_merge, run_report, write_plots, load_dir};
+use crate::compare::{
+    CompareOptions, Overrides, Shard, load_dir, run_compare, run_merge, run_report, write_plots,
+};
 use crate::config::{Method, ScenarioFile};
 use crate::dmtools::{KindArg, MixtureJson, distance_json, sample_json};
 use crate::error::{HarnessError, Result};
@@ -348,7 +350,13 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Dm(DmCommand::Sample { dim, count, kind, mean, cov, out }) => {
-            let m = sample_json(dim, count, kind, mean.as_ref().map(|l| l.0.as_slice()), cov.as_ref().map(|l| l.0.as_slice()))?;
+            let m = sample_json(
+                dim,
+                count,
+                kind,
+                mean.as_ref().map(|l| l.0.as_slice()),
+                cov.as_ref().map(|l| l.0.as_slice()),
+            )?;
             emit(out.as_deref(), &m.to_json())
         }
         Command::Dm(DmCommand::Reduce { input, count, out }) => {

@@ -198,7 +198,8 @@ pub struct RunMeta {
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
-    let text = serde_json::to_string_pretty(value).map_err(|e| HarnessError::io(path, std::io::Error::other(e)))?;
+    let text =
+        serde_json::to_string_pretty(value).map_err(|e| HarnessError::io(path, std::io::Error::other(e)))?;
     std::fs::write(path, text + "\n").map_err(|e| HarnessError::io(path, e))
 }
 
@@ -217,14 +218,23 @@ pub fn map_view(scenario: &robot_walker::Scenario) -> MapView {
     let start = scenario.start();
     MapView {
         name: scenario.name().to_string(),
-        obstacles: scenario.obstacles().iter().map(|p| p.vertices().iter().map(|v| [v.x, v.y]).collect()).collect(),
+        obstacles: scenario
+            .obstacles()
+            .iter()
+            .map(|p| p.vertices().iter().map(|v| [v.x, v.y]).collect())
+            .collect(),
         path: scenario.path_points().iter().map(|p| [p.x, p.y]).collect(),
         start: [start[0], start[1], start[2]],
         landmarks: scenario.landmarks().iter().map(|p| [p.x, p.y]).collect(),
     }
 }
 
-fn fingerprints(file: &ScenarioFile, controllers: &ControllersConfig, particles: usize, seed: u64) -> BTreeMap<String, String> {
+fn fingerprints(
+    file: &ScenarioFile,
+    controllers: &ControllersConfig,
+    particles: usize,
+    seed: u64,
+) -> BTreeMap<String, String> {
     Method::ALL
         .iter()
         .map(|&m| {
@@ -306,7 +316,11 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         .filter(|(m, r)| !done.contains(&(m.name().to_string(), *r)))
         .collect();
 
-    let threads = if opts.threads == 0 { std::thread::available_parallelism().map_or(1, usize::from) } else { opts.threads };
+    let threads = if opts.threads == 0 {
+        std::thread::available_parallelism().map_or(1, usize::from)
+    } else {
+        opts.threads
+    };
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
@@ -362,7 +376,12 @@ fn method_names(methods: &[Method]) -> Vec<String> {
     methods.iter().map(|m| m.name().to_string()).collect()
 }
 
-fn write_outputs(dir: &Path, meta: &RunMeta, records: &[RunRecord], plots: Option<&robot_walker::Scenario>) -> Result<Table> {
+fn write_outputs(
+    dir: &Path,
+    meta: &RunMeta,
+    records: &[RunRecord],
+    plots: Option<&robot_walker::Scenario>,
+) -> Result<Table> {
     let table = summarise(&meta.scenario_name, meta.seed, &method_names(&meta.methods), records);
     table.write_all(dir)?;
     if let Some(scenario) = plots {
@@ -387,14 +406,16 @@ pub fn write_plots(
     for m in methods {
         let mut all: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
         all.sort_by_key(|r| r.run);
-        let mean = (!all.is_empty()).then(|| all.iter().map(|r| r.distance_mm).sum::<f64>() / all.len() as f64);
+        let mean =
+            (!all.is_empty()).then(|| all.iter().map(|r| r.distance_mm).sum::<f64>() / all.len() as f64);
         all.truncate(count);
         groups.push(MethodRuns { method: m.name(), runs: all, mean_distance_mm: mean });
     }
     let mut written = Vec::new();
     for g in &groups {
         let p = dir.join(format!("fig3-{}.svg", g.method));
-        let title = format!("{}: {} ({} runs shown)", map.name, crate::table::method_title(g.method), g.runs.len());
+        let title =
+            format!("{}: {} ({} runs shown)", map.name, crate::table::method_title(g.method), g.runs.len());
         draw_map(&p, &map, std::slice::from_ref(g), &title)?;
         written.push(p);
     }
@@ -421,7 +442,10 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Ve
     let mut wall = 0.0;
     for d in dirs {
         let meta = read_meta(d)?;
-        if meta.scenario_hash != first.scenario_hash || meta.seed != first.seed || meta.configs != first.configs {
+        if meta.scenario_hash != first.scenario_hash
+            || meta.seed != first.seed
+            || meta.configs != first.configs
+        {
             return Err(HarnessError::input(
                 d.join(META_FILE),
                 format!(
@@ -439,7 +463,8 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Ve
         wall += meta.wall_seconds;
         let runs_path = d.join(RUNS_FILE);
         let loaded = load_runs(&runs_path)?;
-        records.extend(loaded.records.into_iter().filter(|r| first.configs.get(&r.method) == Some(&r.config)));
+        records
+            .extend(loaded.records.into_iter().filter(|r| first.configs.get(&r.method) == Some(&r.config)));
     }
     let merged: Vec<RunRecord> = index_records(records, out)?.into_values().collect();
     let methods: Vec<Method> = methods.into_iter().collect();
@@ -457,14 +482,7 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Ve
         log.append(r)?;
     }
     drop(log);
-    let meta = RunMeta {
-        methods,
-        runs,
-        shard: None,
-        wall_seconds: wall,
-        runs_simulated: 0,
-        ..first
-    };
+    let meta = RunMeta { methods, runs, shard: None, wall_seconds: wall, runs_simulated: 0, ..first };
     write_json(&out.join(META_FILE), &meta)?;
     let scenario = if plots { ScenarioFile::load(Path::new(&meta.scenario_path)).ok() } else { None };
     let table = write_outputs(out, &meta, &sorted, scenario.as_ref().map(|f| &f.scenario))?;
@@ -507,10 +525,16 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
     let row = |m: &str| table.rows.iter().find(|r| r.method == m);
     let mut checks = Vec::new();
     let (pds, det, ekf, dm) = (row("pds"), row("det"), row("ekf"), row("dm"));
-    let largest = pds.map(|p| table.rows.iter().all(|r| r.method == "pds" || r.mean_distance_mm < p.mean_distance_mm));
+    let largest =
+        pds.map(|p| table.rows.iter().all(|r| r.method == "pds" || r.mean_distance_mm < p.mean_distance_mm));
     checks.push(Check {
         criterion: "PDS has the largest mean distance of the methods".into(),
-        measured: table.rows.iter().map(|r| format!("{} {:.0} mm", r.method, r.mean_distance_mm)).collect::<Vec<_>>().join(", "),
+        measured: table
+            .rows
+            .iter()
+            .map(|r| format!("{} {:.0} mm", r.method, r.mean_distance_mm))
+            .collect::<Vec<_>>()
+            .join(", "),
         pass: largest,
     });
     checks.push(Check {
@@ -538,7 +562,8 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
         measured: pds.map_or("-".into(), |p| format!("{:.2} ms", p.median_decision_ms)),
         pass: pds.map(|p| p.median_decision_ms < 20.0),
     });
-    let complete = meta.runs_simulated as u64 == meta.runs * meta.methods.len() as u64 && meta.shard.is_none();
+    let complete =
+        meta.runs_simulated as u64 == meta.runs * meta.methods.len() as u64 && meta.shard.is_none();
     checks.push(Check {
         criterion: "whole comparison < 180 s wall clock (one uninterrupted invocation)".into(),
         measured: format!(
@@ -622,7 +647,15 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         };
         let _ = writeln!(s, "| {} | {} | {} |", ch.criterion, ch.measured, met);
     }
-    let _ = writeln!(s, "\n## How the runs ended\n\n| method | budget reached | max steps | collisions | collisions by obstacle |\n|---|---:|---:|---:|---|");
+    let world =
+        ScenarioFile::load(Path::new(&meta.scenario_path)).ok().filter(|f| f.text_hash == meta.scenario_hash);
+    let _ = writeln!(
+        s,
+        "\n## How the runs ended\n\nA collision is counted \"between free poses\" when the colliding motion would have ended \
+         outside every obstacle: the step crossed a wall or cut a corner, which a value function that only checks \
+         poses (the paper's g) cannot see.\n\n| method | budget reached | max steps | collisions | between free poses \
+         | collisions by obstacle |\n|---|---:|---:|---:|---:|---|"
+    );
     for m in &meta.methods {
         let rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
         let count = |s: crate::records::StopReason| rs.iter().filter(|r| r.stop == s).count();
@@ -632,14 +665,33 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
                 *by_obstacle.entry(o).or_default() += 1;
             }
         }
-        let obstacles = by_obstacle.iter().map(|(o, n)| format!("#{o}: {n}")).collect::<Vec<_>>().join(", ");
+        let names = world.as_ref().map(|f| f.scenario.obstacle_names().to_vec()).unwrap_or_default();
+        let obstacles = by_obstacle
+            .iter()
+            .map(|(o, n)| match names.get(*o).and_then(Option::as_ref) {
+                Some(name) => format!("#{o} ({name}): {n}"),
+                None => format!("#{o}: {n}"),
+            })
+            .collect::<Vec<_>>()
+            .join("; ");
+        let between_free = world.as_ref().map_or("-".to_string(), |f| {
+            rs.iter()
+                .filter(|r| {
+                    r.collision_motion_end.is_some_and(|e| {
+                        !f.scenario.world().is_in_obstacle(robot_walker::geometry::Point::new(e[0], e[1]))
+                    })
+                })
+                .count()
+                .to_string()
+        });
         let _ = writeln!(
             s,
-            "| {} | {} | {} | {} | {} |",
+            "| {} | {} | {} | {} | {} | {} |",
             m.name(),
             count(crate::records::StopReason::Budget),
             count(crate::records::StopReason::MaxSteps),
             count(crate::records::StopReason::Collision),
+            between_free,
             if obstacles.is_empty() { "-".to_string() } else { obstacles }
         );
     }

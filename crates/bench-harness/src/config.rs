@@ -28,7 +28,9 @@ use serde::{Deserialize, Serialize};
 use crate::error::{HarnessError, Result};
 
 /// The four methods of the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum Method {
     /// PDS-SNMPC: Dirac-mixture prediction with a shrinking component schedule.
@@ -114,7 +116,7 @@ pub struct ControllersConfig {
 }
 
 /// Default L_w when neither the file nor the command line sets it.
-pub const DEFAULT_NOISE_COMPONENTS: usize = 5;
+pub const DEFAULT_NOISE_COMPONENTS: usize = nmpc_tree::DEFAULT_NOISE_COMPONENTS;
 
 impl Default for ControllersConfig {
     fn default() -> Self {
@@ -134,7 +136,8 @@ impl ControllersConfig {
     /// # Errors
     /// [`HarnessError::InvalidInput`] naming the field.
     pub fn validate(&self, origin: &Path) -> Result<()> {
-        let bad = |field: &str, why: &str| Err(HarnessError::input(origin, format!("controllers.{field}: {why}")));
+        let bad =
+            |field: &str, why: &str| Err(HarnessError::input(origin, format!("controllers.{field}: {why}")));
         if self.noise_components == 0 {
             return bad("noise_components", "must be at least 1");
         }
@@ -182,7 +185,9 @@ impl ControllersConfig {
                 "schedule": self.pds.schedule, "noise_components": self.noise_components, "particles": particles
             }),
             Method::Det => serde_json::json!({ "horizon": self.det.horizon, "particles": particles }),
-            Method::Ekf => serde_json::json!({ "horizon": self.ekf.horizon, "mc_samples": self.ekf.mc_samples }),
+            Method::Ekf => {
+                serde_json::json!({ "horizon": self.ekf.horizon, "mc_samples": self.ekf.mc_samples })
+            }
             Method::Dm => serde_json::json!({
                 "horizon": self.dm.horizon, "components": self.dm.components,
                 "noise_components": self.noise_components, "particles": particles
@@ -195,7 +200,10 @@ impl ControllersConfig {
 fn table_header(line: &str) -> Option<&str> {
     let t = line.trim();
     let t = t.split_once('#').map_or(t, |(a, _)| a).trim();
-    let inner = t.strip_prefix("[[").and_then(|s| s.strip_suffix("]]")).or_else(|| t.strip_prefix('[')?.strip_suffix(']'))?;
+    let inner = t
+        .strip_prefix("[[")
+        .and_then(|s| s.strip_suffix("]]"))
+        .or_else(|| t.strip_prefix('[')?.strip_suffix(']'))?;
     let inner = inner.trim();
     let first = inner.chars().next()?;
     (first.is_ascii_alphabetic() || first == '_' || first == '"').then_some(inner)
@@ -245,8 +253,8 @@ impl ScenarioFile {
     pub fn load(path: &Path) -> Result<ScenarioFile> {
         let text = std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?;
         let (rest, own) = split_controllers(&text);
-        let scenario =
-            robot_walker::Scenario::from_toml_str(&rest, path).map_err(|e| HarnessError::input(path, e.to_string()))?;
+        let scenario = robot_walker::Scenario::from_toml_str(&rest, path)
+            .map_err(|e| HarnessError::input(path, e.to_string()))?;
         #[derive(Deserialize, Default)]
         #[serde(deny_unknown_fields)]
         struct Wrapper {

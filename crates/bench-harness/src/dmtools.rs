@@ -57,7 +57,8 @@ impl MixtureJson {
     pub fn read(path: &Path) -> Result<Self> {
         let text = if path.as_os_str() == "-" {
             let mut s = String::new();
-            std::io::Read::read_to_string(&mut std::io::stdin(), &mut s).map_err(|e| HarnessError::io(path, e))?;
+            std::io::Read::read_to_string(&mut std::io::stdin(), &mut s)
+                .map_err(|e| HarnessError::io(path, e))?;
             s
         } else {
             std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?
@@ -67,7 +68,10 @@ impl MixtureJson {
 
     fn check_shape(&self, origin: &Path) -> Result<()> {
         let Some(first) = self.points.first() else {
-            return Err(HarnessError::input(origin, "\"points\" is empty: a mixture needs at least one point"));
+            return Err(HarnessError::input(
+                origin,
+                "\"points\" is empty: a mixture needs at least one point",
+            ));
         };
         let d = first.len();
         if d == 0 || d > MAX_DIM {
@@ -82,13 +86,13 @@ impl MixtureJson {
                 format!("point {i} has {} coordinates, point 0 has {d}", p.len()),
             ));
         }
-        if let Some(w) = &self.weights {
-            if w.len() != self.points.len() {
-                return Err(HarnessError::input(
-                    origin,
-                    format!("{} points but {} weights", self.points.len(), w.len()),
-                ));
-            }
+        if let Some(w) = &self.weights
+            && w.len() != self.points.len()
+        {
+            return Err(HarnessError::input(
+                origin,
+                format!("{} points but {} weights", self.points.len(), w.len()),
+            ));
         }
         Ok(())
     }
@@ -108,7 +112,10 @@ impl MixtureJson {
     /// [`HarnessError::InvalidInput`] if the dimension is not `D`.
     pub fn to_mixture<const D: usize>(&self) -> Result<DiracMixture<D>> {
         if self.dim()? != D {
-            return Err(HarnessError::input("<mixture>", format!("dimension {} where {D} is needed", self.dim()?)));
+            return Err(HarnessError::input(
+                "<mixture>",
+                format!("dimension {} where {D} is needed", self.dim()?),
+            ));
         }
         let points: Vec<Vector<D>> = self.points.iter().map(|p| Vector::<D>::from_column_slice(p)).collect();
         Ok(match &self.weights {
@@ -136,12 +143,30 @@ impl MixtureJson {
 macro_rules! with_dim {
     ($dim:expr, $D:ident => $body:expr) => {
         match $dim {
-            1 => { const $D: usize = 1; $body }
-            2 => { const $D: usize = 2; $body }
-            3 => { const $D: usize = 3; $body }
-            4 => { const $D: usize = 4; $body }
-            5 => { const $D: usize = 5; $body }
-            6 => { const $D: usize = 6; $body }
+            1 => {
+                const $D: usize = 1;
+                $body
+            }
+            2 => {
+                const $D: usize = 2;
+                $body
+            }
+            3 => {
+                const $D: usize = 3;
+                $body
+            }
+            4 => {
+                const $D: usize = 4;
+                $body
+            }
+            5 => {
+                const $D: usize = 5;
+                $body
+            }
+            6 => {
+                const $D: usize = 6;
+                $body
+            }
             d => Err(HarnessError::Usage {
                 flag: "dimension",
                 reason: format!("{d} is not supported; supported dimensions are 1..={MAX_DIM}"),
@@ -294,10 +319,10 @@ pub fn distance_json(a: &MixtureJson, b: &MixtureJson, b_max: Option<f64>) -> Re
     if da != db {
         return Err(HarnessError::Usage { flag: "A B", reason: format!("dimensions differ: {da} and {db}") });
     }
-    if let Some(b) = b_max {
-        if !(b.is_finite() && b > 0.0) {
-            return Err(HarnessError::Usage { flag: "--b-max", reason: format!("{b} must be finite and > 0") });
-        }
+    if let Some(b) = b_max
+        && !(b.is_finite() && b > 0.0)
+    {
+        return Err(HarnessError::Usage { flag: "--b-max", reason: format!("{b} must be finite and > 0") });
     }
     with_dim!(da, D => {
         let x = a.to_mixture::<D>()?;
@@ -344,7 +369,7 @@ mod tests {
     #[test]
     fn every_dimension_dispatches() {
         for d in 1..=MAX_DIM {
-            let m = sample_json(d, 3, KindArg::MomentMatched, None, None).unwrap();
+            let m = sample_json(d, d + 2, KindArg::MomentMatched, None, None).unwrap();
             assert_eq!(m.dim().unwrap(), d);
             let dist = distance_json(&m, &m, None).unwrap();
             assert!(dist.distance.abs() < 1e-9);
@@ -355,14 +380,18 @@ mod tests {
 
     #[test]
     fn sample_moments_and_errors() {
-        let m = sample_json(2, 12, KindArg::MomentMatched, Some(&[3.0, -1.0]), Some(&[2.0, 0.5, 0.5, 1.0])).unwrap();
+        let m = sample_json(2, 12, KindArg::MomentMatched, Some(&[3.0, -1.0]), Some(&[2.0, 0.5, 0.5, 1.0]))
+            .unwrap();
         let dm = m.to_mixture::<2>().unwrap();
         assert!((dm.mean() - Vector::<2>::new(3.0, -1.0)).norm() < 1e-10);
         assert!((dm.covariance() - Matrix::<2>::new(2.0, 0.5, 0.5, 1.0)).norm() < 1e-10);
         assert!(sample_json(2, 4, KindArg::MomentMatched, Some(&[1.0]), None).is_err());
         assert!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[1.0, 2.0, 3.0])).is_err());
         assert!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[1.0, 2.0, 0.0, 1.0])).is_err());
-        assert_eq!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[-1.0, 1.0])).unwrap_err().exit_code(), 3);
+        assert_eq!(
+            sample_json(2, 4, KindArg::MomentMatched, None, Some(&[-1.0, 1.0])).unwrap_err().exit_code(),
+            3
+        );
         assert!(sample_json(2, 0, KindArg::MomentMatched, None, None).is_err());
     }
 
@@ -371,8 +400,12 @@ mod tests {
         let a = MixtureJson { points: vec![vec![0.0, 0.0], vec![2.0, 0.0]], weights: None };
         let b = MixtureJson { points: vec![vec![1.0, 0.0]], weights: None };
         let d = distance_json(&a, &b, Some(5.0)).unwrap();
-        let core = distance(&a.to_mixture::<2>().unwrap(), &b.to_mixture::<2>().unwrap(), Form::Exact { b_max: 5.0 })
-            .unwrap();
+        let core = distance(
+            &a.to_mixture::<2>().unwrap(),
+            &b.to_mixture::<2>().unwrap(),
+            Form::Exact { b_max: 5.0 },
+        )
+        .unwrap();
         assert_eq!(d.distance.to_bits(), core.to_bits());
         let c = MixtureJson { points: vec![vec![5.0, 0.0]], weights: None };
         assert!(distance_json(&a, &c, None).unwrap_err().to_string().contains("--b-max"));

@@ -1,4 +1,41 @@
 //! `bench-harness`: the `pds-bench` binary and the library behind it.
+//!
+//! Closed-loop Monte-Carlo comparison of the paper's four controllers (PDS-SNMPC, deterministic
+//! NMPC, EKF-NMPC, constant-DM NMPC) on scenario files: Table I (`table.md/csv/json`), Fig. 3
+//! (`fig3-*.svg`), one JSON record per run (`runs.jsonl`, resumable), sharding and merging, and
+//! the Dirac-mixture core as JSON tools. The command line is documented in `docs/cli.md`,
+//! sharding and resuming in `docs/scaling.md`.
+//!
+//! # Quick start
+//! From the command line: `cargo run --release -p bench-harness -- compare` (the paper's scenario,
+//! 100 runs, four methods, outputs in `out/`). The same from Rust, here one run of the
+//! deterministic controller:
+//! ```
+//! use bench_harness::compare::{run_compare, CompareOptions};
+//! use bench_harness::config::Method;
+//! use bench_harness::progress::ProgressMode;
+//!
+//! let out = std::env::temp_dir().join(format!("bench-harness-quickstart-{}", std::process::id()));
+//! let opts = CompareOptions {
+//!     scenario: concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper-fig2.toml").into(),
+//!     runs: 1,
+//!     methods: vec![Method::Det],
+//!     out: out.clone(),
+//!     progress: ProgressMode::Quiet,
+//!     plots: false,
+//!     ..CompareOptions::paper_defaults()
+//! };
+//! let outcome = run_compare(&opts)?;
+//! let row = &outcome.table.rows[0];
+//! assert_eq!((row.method.as_str(), row.runs), ("det", 1));
+//! assert!(out.join("runs.jsonl").exists() && out.join("table.json").exists());
+//! # Ok::<(), bench_harness::HarnessError>(())
+//! ```
+//!
+//! # Reproducibility
+//! Every run seeds its truth and planner streams from (seed, method, run index)
+//! ([`seeds`]); the records are identical for any thread count or sharding, apart from the
+//! wall-clock decision times.
 #![deny(missing_docs)]
 
 pub mod cli;
@@ -33,14 +70,26 @@ pub fn scenario_summary(file: &config::ScenarioFile) -> String {
         start[2].to_degrees()
     );
     let _ = writeln!(out, "  path: {} points, {:.0} mm long", s.path_points().len(), s.path().length());
-    let _ = writeln!(out, "  obstacles: {}; landmarks: {}; inputs: {}", s.obstacles().len(), s.landmarks().len(), s.inputs().len());
+    let _ = writeln!(
+        out,
+        "  obstacles: {}; landmarks: {}; inputs: {}",
+        s.obstacles().len(),
+        s.landmarks().len(),
+        s.inputs().len()
+    );
     let p = s.value_params();
     let _ = writeln!(out, "  budget {} , max steps {}, particles {}", p.budget, p.max_steps, s.particles());
     let c = &file.controllers;
     let _ = writeln!(
         out,
         "  controllers: pds {:?}, det H={}, ekf H={} ({} MC), dm H={} L={}, L_w={}",
-        c.pds.schedule, c.det.horizon, c.ekf.horizon, c.ekf.mc_samples, c.dm.horizon, c.dm.components, c.noise_components
+        c.pds.schedule,
+        c.det.horizon,
+        c.ekf.horizon,
+        c.ekf.mc_samples,
+        c.dm.horizon,
+        c.dm.components,
+        c.noise_components
     );
     out
 }

@@ -58,7 +58,8 @@ struct Frame {
 
 impl Frame {
     fn fit(points: impl Iterator<Item = [f64; 2]>, width: u32, height: u32, margin: f64, top: f64) -> Frame {
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut y0, mut x1, mut y1) =
+            (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
         for [x, y] in points {
             if x.is_finite() && y.is_finite() {
                 x0 = x0.min(x);
@@ -138,19 +139,23 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
     for &l in &map.landmarks {
         let (x, y) = frame.px(l);
         let tri = vec![(x, y - 7), (x - 6, y + 5), (x + 6, y + 5), (x, y - 7)];
-        root.draw(&PathElement::new(tri, RGBColor(0, 120, 120).stroke_width(2))).map_err(|e| plot_err(out, e))?;
+        root.draw(&PathElement::new(tri, RGBColor(0, 120, 120).stroke_width(2)))
+            .map_err(|e| plot_err(out, e))?;
     }
     // Trajectories.
     for m in methods {
         let colour = method_colour(m.method);
         for r in &m.runs {
             let pts: Vec<(i32, i32)> = r.truth.iter().map(|p| frame.px([p[0], p[1]])).collect();
-            root.draw(&PathElement::new(pts, colour.mix(0.55).stroke_width(1))).map_err(|e| plot_err(out, e))?;
+            root.draw(&PathElement::new(pts, colour.mix(0.55).stroke_width(1)))
+                .map_err(|e| plot_err(out, e))?;
             if let Some(c) = r.collision_at {
                 let (x, y) = frame.px(c);
                 let red = RGBColor(220, 0, 0).stroke_width(2);
-                root.draw(&PathElement::new(vec![(x - 5, y - 5), (x + 5, y + 5)], red)).map_err(|e| plot_err(out, e))?;
-                root.draw(&PathElement::new(vec![(x - 5, y + 5), (x + 5, y - 5)], red)).map_err(|e| plot_err(out, e))?;
+                root.draw(&PathElement::new(vec![(x - 5, y - 5), (x + 5, y + 5)], red))
+                    .map_err(|e| plot_err(out, e))?;
+                root.draw(&PathElement::new(vec![(x - 5, y + 5), (x + 5, y - 5)], red))
+                    .map_err(|e| plot_err(out, e))?;
             }
         }
     }
@@ -175,8 +180,11 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
     root.draw(&Text::new("reference path", (172, y - 10), font(14.0))).map_err(|e| plot_err(out, e))?;
     root.draw(&Circle::new((300, y - 3), 5, RGBColor(220, 0, 0).filled())).map_err(|e| plot_err(out, e))?;
     root.draw(&Text::new("start", (312, y - 10), font(14.0))).map_err(|e| plot_err(out, e))?;
-    root.draw(&PathElement::new(vec![(372, y + 2), (378, y - 9), (384, y + 2), (372, y + 2)], RGBColor(0, 120, 120)))
-        .map_err(|e| plot_err(out, e))?;
+    root.draw(&PathElement::new(
+        vec![(372, y + 2), (378, y - 9), (384, y + 2), (372, y + 2)],
+        RGBColor(0, 120, 120),
+    ))
+    .map_err(|e| plot_err(out, e))?;
     root.draw(&Text::new("landmarks", (392, y - 10), font(14.0))).map_err(|e| plot_err(out, e))?;
     root.draw(&Text::new("x collision", (490, y - 10), font(14.0).color(&RGBColor(220, 0, 0))))
         .map_err(|e| plot_err(out, e))?;
@@ -186,7 +194,11 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
         root.draw(&PathElement::new(vec![(20, y - 3), (44, y - 3)], colour.stroke_width(3)))
             .map_err(|e| plot_err(out, e))?;
         let caption = match m.mean_distance_mm {
-            Some(d) => format!("{}: {} runs shown, mean distance covered {d:.0} mm", method_title(m.method), m.runs.len()),
+            Some(d) => format!(
+                "{}: {} runs shown, mean distance covered {d:.0} mm",
+                method_title(m.method),
+                m.runs.len()
+            ),
             None => format!("{}: {} runs shown", method_title(m.method), m.runs.len()),
         };
         root.draw(&Text::new(caption, (52, y - 11), font(14.0))).map_err(|e| plot_err(out, e))?;

@@ -43,8 +43,10 @@ impl Progress {
         }
         if use_bar {
             let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
-            let style = ProgressStyle::with_template("{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} runs, ETA {eta}")
-                .unwrap_or_else(|_| ProgressStyle::default_bar());
+            let style = ProgressStyle::with_template(
+                "{msg} [{elapsed_precise}] {wide_bar} {pos}/{len} runs, ETA {eta}",
+            )
+            .unwrap_or_else(|_| ProgressStyle::default_bar());
             bar.set_style(style);
             bar.set_message(label.to_string());
             return Progress { bar: Some(bar), lines: None, total };
@@ -53,7 +55,12 @@ impl Progress {
         let now = Instant::now();
         Progress {
             bar: None,
-            lines: Some(Mutex::new(LineState { done: 0, start: now, last: now, every: Duration::from_secs(5) })),
+            lines: Some(Mutex::new(LineState {
+                done: 0,
+                start: now,
+                last: now,
+                every: Duration::from_secs(5),
+            })),
             total,
         }
     }

@@ -55,6 +55,10 @@ pub struct RunRecord {
     pub collision_at: Option<[f64; 2]>,
     /// Index (in the scenario's obstacle list) of the obstacle hit, if any.
     pub collision_obstacle: Option<usize>,
+    /// Where the colliding motion would have ended without the obstacle (mm). When this point
+    /// lies outside every obstacle, the step crossed a wall or cut a corner between two free
+    /// poses, which a value function that only checks poses cannot see.
+    pub collision_motion_end: Option<[f64; 2]>,
     /// Why the run ended.
     pub stop: StopReason,
     /// Sum of the true stage values.
@@ -62,6 +66,10 @@ pub struct RunRecord {
     /// Wall-clock time of each control decision (conversion to the controller's representation
     /// plus tree search), in ms. The only field that is not a deterministic function of the seed.
     pub decision_ms: Vec<f64>,
+    /// CPU time of the deciding thread for each decision, in ms (Linux: from
+    /// `/proc/thread-self/schedstat`; empty elsewhere). Unlike `decision_ms` it does not grow
+    /// when other processes compete for the cores.
+    pub decision_cpu_ms: Vec<f64>,
     /// True poses `[x mm, y mm, phi rad]`, from the start to the end of the run (`steps + 1`).
     pub truth: Vec<[f64; 3]>,
     /// Estimated poses (the estimator's mean) at each decision (`steps` entries).
@@ -71,7 +79,7 @@ pub struct RunRecord {
 impl RunRecord {
     /// The record without its wall-clock timings, for comparisons of determinism.
     pub fn without_timings(&self) -> RunRecord {
-        RunRecord { decision_ms: Vec::new(), ..self.clone() }
+        RunRecord { decision_ms: Vec::new(), decision_cpu_ms: Vec::new(), ..self.clone() }
     }
 }
 
@@ -160,7 +168,8 @@ impl RunLog {
             return Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, Vec::new()));
         }
         let loaded = load_runs(path)?;
-        let mut file = OpenOptions::new().create(true).read(true).write(true).truncate(false).open(path).map_err(io)?;
+        let mut file =
+            OpenOptions::new().create(true).read(true).write(true).truncate(false).open(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
         if len != loaded.valid_len {
             // A complete record without its newline is kept: finish its line.
@@ -242,9 +251,11 @@ mod tests {
             collided: false,
             collision_at: None,
             collision_obstacle: None,
+            collision_motion_end: None,
             stop: StopReason::Budget,
             cumulative_value: -4.0,
             decision_ms: vec![1.5, 2.5],
+            decision_cpu_ms: vec![1.0, 2.0],
             truth: vec![[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [120.0, 1.0, 0.1]],
             estimate: vec![[0.0, 0.0, 0.0], [59.0, 0.5, 0.01]],
         }
@@ -318,7 +329,7 @@ mod tests {
     #[test]
     fn floats_round_trip_exactly() {
         let mut r = sample("pds", 0);
-        r.distance_mm = 1234.567_890_123_456_7;
+        r.distance_mm = 1_234.567_890_123_456_7;
         r.cumulative_value = -3.999_999_999_999_999_6;
         let s = serde_json::to_string(&r).unwrap();
         let back: RunRecord = serde_json::from_str(&s).unwrap();

@@ -13,14 +13,14 @@
 
 use std::time::Instant;
 
+use dm_reduce::Reducer;
 use estimators::nalgebra::DVector;
 use estimators::{
-    Estimator, ExtendedKalmanFilter, GaussianSampler, MeasurementModel, ParticleFilter, ParticleFilterOptions,
-    TransitionModel,
+    Estimator, ExtendedKalmanFilter, GaussianSampler, MeasurementModel, ParticleFilter,
+    ParticleFilterOptions, TransitionModel,
 };
-use dm_reduce::Reducer;
 use nmpc_tree::{
-    ComponentSchedule, DiracMixture, DiracMixturePropagator, Gaussian, GaussianBelief, GaussianPropagator,
+    ComponentSchedule, DiracMixturePropagator, Gaussian, GaussianBelief, GaussianPropagator, MixtureBelief,
     PointPropagator, Propagator, SearchOptions, TreeSearch,
 };
 use rand::Rng;
@@ -82,7 +82,12 @@ impl Belief {
         }
     }
 
-    fn update<R: Rng + ?Sized>(&mut self, scenario: &Scenario, z: &DVector<f64>, rng: &mut R) -> Result<(), RunError> {
+    fn update<R: Rng + ?Sized>(
+        &mut self,
+        scenario: &Scenario,
+        z: &DVector<f64>,
+        rng: &mut R,
+    ) -> Result<(), RunError> {
         match self {
             Belief::Particles(pf) => {
                 pf.update(scenario.sensor(), z, rng)?;
@@ -94,7 +99,12 @@ impl Belief {
         Ok(())
     }
 
-    fn predict<R: Rng + ?Sized>(&mut self, model: &WalkerTransition, u: &WalkerInput, rng: &mut R) -> Result<(), RunError> {
+    fn predict<R: Rng + ?Sized>(
+        &mut self,
+        model: &WalkerTransition,
+        u: &WalkerInput,
+        rng: &mut R,
+    ) -> Result<(), RunError> {
         match self {
             Belief::Particles(pf) => pf.predict(model, u, rng)?,
             Belief::Gaussian(ekf) => ekf.predict(model, u)?,
@@ -110,10 +120,13 @@ enum Controller {
     /// pds and dm: the PF posterior reduced to a Dirac mixture, propagated along a schedule.
     Mixture {
         propagator: Box<DiracMixturePropagator<WalkerTransition, Reducer<3>, 3, 3>>,
-        search: TreeSearch<DiracMixture<3>>,
+        search: TreeSearch<MixtureBelief<3>>,
     },
     /// ekf: the EKF's Gaussian, linearised prediction, Monte-Carlo expected values.
-    Gaussian { propagator: GaussianPropagator<WalkerTransition, 3, 3>, search: TreeSearch<GaussianBelief<3>> },
+    Gaussian {
+        propagator: Box<GaussianPropagator<WalkerTransition, 3, 3>>,
+        search: TreeSearch<GaussianBelief<3>>,
+    },
 }
 
 impl Controller {
@@ -140,7 +153,7 @@ impl Controller {
             Method::Pds => mixture(ComponentSchedule::new(c.pds.schedule.clone())?),
             Method::Dm => mixture(ComponentSchedule::constant(c.dm.components, c.dm.horizon)?),
             Method::Ekf => Ok(Controller::Gaussian {
-                propagator: GaussianPropagator::new(model, c.ekf.mc_samples, 0)?,
+                propagator: Box::new(GaussianPropagator::new(model, c.ekf.mc_samples, 0)?),
                 search: TreeSearch::new(SearchOptions::new(c.ekf.horizon))?,
             }),
         }
@@ -157,7 +170,13 @@ impl Controller {
     /// Index of the input to apply, planning from `belief` with the value function's path
     /// search anchored at the estimate's progress `progress`. `planner_seed` seeds this
     /// decision's Monte-Carlo samples (ekf).
-    fn decide(&mut self, scenario: &Scenario, belief: &Belief, progress: f64, planner_seed: u64) -> Result<usize, RunError> {
+    fn decide(
+        &mut self,
+        scenario: &Scenario,
+        belief: &Belief,
+        progress: f64,
+        planner_seed: u64,
+    ) -> Result<usize, RunError> {
         let step = scenario.inputs().iter().map(|u| u.step.abs()).fold(0.0, f64::max);
         let window = PathSearch::Window {
             from: progress - PathTracker::DEFAULT_WINDOW,
@@ -166,19 +185,28 @@ impl Controller {
         let value = scenario.value_function().with_search(window);
         let inputs = scenario.inputs();
         let plan = match (self, belief) {
-            (Controller::Point { propagator, search }, b) => search.plan(propagator, &value, inputs, &b.mean())?,
+            (Controller::Point { propagator, search }, b) => {
+                search.plan(propagator, &value, inputs, &b.mean())?
+            }
             (Controller::Mixture { propagator, search }, Belief::Particles(pf)) => {
                 search.plan(propagator.as_mut(), &value, inputs, &pf.belief())?
             }
             (Controller::Gaussian { propagator, search }, Belief::Gaussian(ekf)) => {
                 propagator.reseed(planner_seed);
                 let prior = Gaussian::new(ekf.mean(), ekf.covariance())?;
-                search.plan(propagator, &value, inputs, &prior)?
+                search.plan(propagator.as_mut(), &value, inputs, &prior)?
             }
             _ => return Err(RunError::Unsupported("controller and estimator do not match".into())),
         };
         Ok(plan.first_input())
     }
+}
+
+/// CPU time consumed by the calling thread so far, in ns (Linux; `None` elsewhere). The first
+/// field of `/proc/thread-self/schedstat` is the time spent on the CPU.
+fn thread_cpu_ns() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    text.split_whitespace().next()?.parse().ok()
 }
 
 fn pose(x: &State) -> [f64; 3] {
@@ -208,7 +236,10 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
     let mut x: State = initial.sample(&mut truth_rng);
 
     let mut belief = match method {
-        Method::Ekf => Belief::Gaussian(ExtendedKalmanFilter::new(scenario.initial_mean(), scenario.initial_covariance())?),
+        Method::Ekf => Belief::Gaussian(ExtendedKalmanFilter::new(
+            scenario.initial_mean(),
+            scenario.initial_covariance(),
+        )?),
         _ => Belief::Particles(ParticleFilter::from_gaussian(
             scenario.initial_mean(),
             scenario.initial_covariance(),
@@ -229,6 +260,8 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
     let mut cumulative = 0.0;
     let mut collision_at = None;
     let mut collision_obstacle = None;
+    let mut collision_motion_end = None;
+    let mut decision_cpu_ms = Vec::new();
     let mut stop = StopReason::MaxSteps;
     let budget_reached = |v: f64| v <= params.budget + 1e-9 * params.budget.abs().max(1.0);
 
@@ -244,9 +277,13 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
         estimate.push(pose(&est));
         let progress = planner_tracker.update(path, Point::new(est[0], est[1])).progress;
 
+        let cpu0 = thread_cpu_ns();
         let t0 = Instant::now();
         let u_index = controller.decide(scenario, &belief, progress, planner_rng.next_u64())?;
         decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
+        if let (Some(a), Some(b)) = (cpu0, thread_cpu_ns()) {
+            decision_cpu_ms.push(b.saturating_sub(a) as f64 * 1e-6);
+        }
         let u = scenario.inputs()[u_index];
 
         // True motion (truth stream: one process-noise draw every step).
@@ -256,6 +293,7 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
             let contact = x + (next - x) * hit.fraction;
             collision_at = Some([contact[0], contact[1]]);
             collision_obstacle = Some(hit.obstacle);
+            collision_motion_end = Some([next[0], next[1]]);
             truth.push(pose(&contact));
             truth_tracker.update(path, Point::new(contact[0], contact[1]));
             cumulative += params.collision_value;
@@ -286,10 +324,85 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
         collided: collision_at.is_some(),
         collision_at,
         collision_obstacle,
+        collision_motion_end,
         stop,
         cumulative_value: cumulative,
+        decision_cpu_ms: if decision_cpu_ms.len() == decision_ms.len() {
+            decision_cpu_ms
+        } else {
+            Vec::new()
+        },
         decision_ms,
         truth,
         estimate,
     })
+}
+
+impl Controller {
+    fn reset(&mut self) {
+        match self {
+            Controller::Point { search, .. } => search.reset(),
+            Controller::Mixture { search, .. } => search.reset(),
+            Controller::Gaussian { search, .. } => search.reset(),
+        }
+    }
+}
+
+/// One method's controller with its estimator at the scenario start, after the first
+/// measurement (noise-free, at the start pose): what the decision benchmark times.
+pub struct StartDecision<'a> {
+    scenario: &'a Scenario,
+    controller: Controller,
+    belief: Belief,
+    progress: f64,
+}
+
+impl<'a> StartDecision<'a> {
+    /// Builds the estimator (PF with `setup.particles`, or the EKF) and the controller of
+    /// `method`, and applies one noise-free measurement at the start pose.
+    ///
+    /// # Errors
+    /// As [`simulate`].
+    pub fn new(setup: &RunSetup<'a>, method: Method) -> Result<Self, RunError> {
+        let scenario = setup.scenario;
+        let seeds = RunSeeds::derive(setup.seed, method.name(), 0);
+        let mut rng = seeds.planner_rng();
+        let mut belief = match method {
+            Method::Ekf => Belief::Gaussian(ExtendedKalmanFilter::new(
+                scenario.initial_mean(),
+                scenario.initial_covariance(),
+            )?),
+            _ => Belief::Particles(ParticleFilter::from_gaussian(
+                scenario.initial_mean(),
+                scenario.initial_covariance(),
+                setup.particles,
+                ParticleFilterOptions::default(),
+                &mut rng,
+            )?),
+        };
+        let start = scenario.start();
+        belief.update(scenario, &scenario.sensor().measure(&start), &mut rng)?;
+        let est = belief.mean();
+        let progress = scenario.path_tracker().update(scenario.path(), Point::new(est[0], est[1])).progress;
+        Ok(StartDecision { scenario, controller: Controller::new(method, setup)?, belief, progress })
+    }
+
+    /// The particle-filter posterior (None for the EKF method), e.g. to time the PF -> DM
+    /// reduction on its own.
+    pub fn particles(&self) -> Option<estimators::DiracMixture<3>> {
+        match &self.belief {
+            Belief::Particles(pf) => Some(pf.belief()),
+            Belief::Gaussian(_) => None,
+        }
+    }
+
+    /// One decision from scratch (the search's warm start is cleared first): conversion of the
+    /// belief to the controller's representation plus the tree search. Returns the input index.
+    ///
+    /// # Errors
+    /// As [`simulate`].
+    pub fn decide(&mut self) -> Result<usize, RunError> {
+        self.controller.reset();
+        self.controller.decide(self.scenario, &self.belief, self.progress, 7)
+    }
 }

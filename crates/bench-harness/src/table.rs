@@ -65,6 +65,8 @@ pub struct MethodSummary {
     pub median_decision_ms: f64,
     /// 95th percentile of the decision time, ms.
     pub p95_decision_ms: f64,
+    /// Median CPU time of the deciding thread per decision, ms (`None` if not recorded).
+    pub median_decision_cpu_ms: Option<f64>,
     /// `mean_decision_ms / mean_decision_ms(pds)`; `None` when PDS is not in the table.
     pub relative_time: Option<f64>,
     /// The paper's figures for this method, if it is one of the paper's four.
@@ -107,13 +109,16 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[String], records: &[RunRe
             let mean = |f: &dyn Fn(&RunRecord) -> f64| rs.iter().map(|r| f(r)).sum::<f64>() / nf;
             let mean_distance_mm = mean(&|r| r.distance_mm);
             let std_distance_mm = if n > 1 {
-                (rs.iter().map(|r| (r.distance_mm - mean_distance_mm).powi(2)).sum::<f64>() / (nf - 1.0)).sqrt()
+                (rs.iter().map(|r| (r.distance_mm - mean_distance_mm).powi(2)).sum::<f64>() / (nf - 1.0))
+                    .sqrt()
             } else {
                 0.0
             };
             let mut times: Vec<f64> = rs.iter().flat_map(|r| r.decision_ms.iter().copied()).collect();
             let mean_decision_ms = times.iter().sum::<f64>() / times.len() as f64;
             times.sort_by(f64::total_cmp);
+            let mut cpu: Vec<f64> = rs.iter().flat_map(|r| r.decision_cpu_ms.iter().copied()).collect();
+            cpu.sort_by(f64::total_cmp);
             MethodSummary {
                 method: m.clone(),
                 runs: n,
@@ -125,6 +130,7 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[String], records: &[RunRe
                 mean_decision_ms,
                 median_decision_ms: percentile(&times, 0.5),
                 p95_decision_ms: percentile(&times, 0.95),
+                median_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.5)),
                 relative_time: None,
                 paper: paper_row(m),
             }
@@ -150,13 +156,13 @@ impl Table {
         let _ = writeln!(s, "Scenario `{}`, seed {}.\n", self.scenario, self.seed);
         s.push_str(
             "| Method | runs | mean distance [mm] | std [mm] | collisions | mean decision [ms] | median decision [ms] \
-             | rel. calc. time | paper distance [mm] | paper collisions | paper rel. time |\n",
+             | median decision CPU [ms] | rel. calc. time | paper distance [mm] | paper collisions | paper rel. time |\n",
         );
-        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
         for r in &self.rows {
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {} | {} | {} |",
+                "| {} | {} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} |",
                 method_title(&r.method),
                 r.runs,
                 r.mean_distance_mm,
@@ -164,6 +170,7 @@ impl Table {
                 r.collisions,
                 r.mean_decision_ms,
                 r.median_decision_ms,
+                opt(r.median_decision_cpu_ms, 2),
                 opt(r.relative_time, 2),
                 opt(r.paper.map(|p| p.distance_mm), 0),
                 r.paper.map_or_else(|| "-".to_string(), |p| p.collisions.to_string()),
@@ -177,14 +184,14 @@ impl Table {
     pub fn to_csv(&self) -> String {
         let mut s = String::from(
             "method,runs,mean_distance_mm,std_distance_mm,collisions,mean_steps,mean_cumulative_value,\
-             mean_decision_ms,median_decision_ms,p95_decision_ms,relative_time,paper_distance_mm,\
+             mean_decision_ms,median_decision_ms,p95_decision_ms,median_decision_cpu_ms,relative_time,paper_distance_mm,\
              paper_collisions,paper_relative_time\n",
         );
         let o = |v: Option<f64>| v.map_or_else(String::new, |x| format!("{x}"));
         for r in &self.rows {
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.method,
                 r.runs,
                 r.mean_distance_mm,
@@ -195,6 +202,7 @@ impl Table {
                 r.mean_decision_ms,
                 r.median_decision_ms,
                 r.p95_decision_ms,
+                o(r.median_decision_cpu_ms),
                 o(r.relative_time),
                 o(r.paper.map(|p| p.distance_mm)),
                 r.paper.map_or_else(String::new, |p| p.collisions.to_string()),
@@ -222,6 +230,7 @@ impl Table {
             r.mean_decision_ms = 0.0;
             r.median_decision_ms = 0.0;
             r.p95_decision_ms = 0.0;
+            r.median_decision_cpu_ms = None;
             r.relative_time = None;
         }
         t
@@ -263,9 +272,11 @@ mod tests {
             collided,
             collision_at: None,
             collision_obstacle: None,
+            collision_motion_end: None,
             stop: if collided { StopReason::Collision } else { StopReason::Budget },
             cumulative_value: -4.0,
             decision_ms: t.to_vec(),
+            decision_cpu_ms: vec![],
             truth: vec![],
             estimate: vec![],
         }

@@ -131,7 +131,7 @@ fn short_compare_produces_all_outputs_and_the_table_parses() {
     }
     let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5);
-    assert!(csv.lines().all(|l| l.split(',').count() == 14), "{csv}");
+    assert!(csv.lines().all(|l| l.split(',').count() == 15), "{csv}");
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
     assert!(md.contains("| PDS-SNMPC (prop.) | 2 |") && md.contains("| 1345 | 0 | 1.00 |"), "{md}");
     let svg = std::fs::read_to_string(out.join("fig3-all.svg")).unwrap();
@@ -164,7 +164,8 @@ fn results_do_not_depend_on_the_thread_count() {
     let (ra, rb) = (sorted_records(&a), sorted_records(&b));
     assert_eq!(ra.len(), 12);
     assert_eq!(ra, rb);
-    let (ta, tb) = (Table::read_json(&a.join("table.json")).unwrap(), Table::read_json(&b.join("table.json")).unwrap());
+    let (ta, tb) =
+        (Table::read_json(&a.join("table.json")).unwrap(), Table::read_json(&b.join("table.json")).unwrap());
     assert_eq!(ta.without_timings(), tb.without_timings());
     // A different seed changes the runs.
     let c = dir.join("seed2");
@@ -303,7 +304,14 @@ fn shards_merged_equal_the_whole() {
     // Merging only some shards still works but the table counts fewer runs.
     let partial = dir.join("partial");
     assert_eq!(
-        main_with_args(["pds-bench", "merge", s1.to_str().unwrap(), "--out", partial.to_str().unwrap(), "--no-plots"]),
+        main_with_args([
+            "pds-bench",
+            "merge",
+            s1.to_str().unwrap(),
+            "--out",
+            partial.to_str().unwrap(),
+            "--no-plots"
+        ]),
         0
     );
     assert_eq!(Table::read_json(&partial.join("table.json")).unwrap().rows[0].runs, 2);
@@ -350,7 +358,11 @@ fn cli_error_paths_have_their_exit_codes() {
     std::fs::write(&unknown_key, SCENARIO.replace("horizon = 3", "horizon = 3\nhorizn = 4")).unwrap();
     assert_eq!(run(&["scenario", "check", unknown_key.to_str().unwrap()]), 3);
     let bad_scenario = dir.join("inside.toml");
-    std::fs::write(&bad_scenario, SCENARIO.replace("position_mm = [0.0, 0.0]", "position_mm = [300.0, 70.0]")).unwrap();
+    std::fs::write(
+        &bad_scenario,
+        SCENARIO.replace("position_mm = [0.0, 0.0]", "position_mm = [300.0, 70.0]"),
+    )
+    .unwrap();
     assert_eq!(run(&["scenario", "check", bad_scenario.to_str().unwrap()]), 3);
     let syntax = dir.join("syntax.toml");
     std::fs::write(&syntax, "name = \"x\"\n[start\n").unwrap();
@@ -374,20 +386,81 @@ fn cli_error_paths_have_their_exit_codes() {
     assert_eq!(run(&["dm", "distance", a.to_str().unwrap(), b.to_str().unwrap(), "--b-max", "10"]), 0);
     assert_eq!(run(&["dm", "reduce", "--input", a.to_str().unwrap(), "--count", "0"]), 2);
     // Resume against runs of another configuration, and merging mixed configurations: 3.
-    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--runs", "1", "--methods", "det", "--quiet", "--no-plots"]), 0);
     assert_eq!(
-        run(&["compare", "--scenario", s, "--out", o, "--runs", "1", "--methods", "det", "--seed", "9", "--resume", "--quiet"]),
+        run(&[
+            "compare",
+            "--scenario",
+            s,
+            "--out",
+            o,
+            "--runs",
+            "1",
+            "--methods",
+            "det",
+            "--quiet",
+            "--no-plots"
+        ]),
+        0
+    );
+    assert_eq!(
+        run(&[
+            "compare",
+            "--scenario",
+            s,
+            "--out",
+            o,
+            "--runs",
+            "1",
+            "--methods",
+            "det",
+            "--seed",
+            "9",
+            "--resume",
+            "--quiet"
+        ]),
         3
     );
     let other = dir.join("other");
     let ot = other.to_str().unwrap();
-    assert_eq!(run(&["compare", "--scenario", s, "--out", ot, "--runs", "1", "--methods", "det", "--seed", "9", "--quiet", "--no-plots"]), 0);
+    assert_eq!(
+        run(&[
+            "compare",
+            "--scenario",
+            s,
+            "--out",
+            ot,
+            "--runs",
+            "1",
+            "--methods",
+            "det",
+            "--seed",
+            "9",
+            "--quiet",
+            "--no-plots"
+        ]),
+        0
+    );
     assert_eq!(run(&["merge", o, ot, "--out", dir.join("m").to_str().unwrap()]), 3);
     // A corrupt line in the middle of runs.jsonl: 3.
     let runs = out.join("runs.jsonl");
     let good = std::fs::read_to_string(&runs).unwrap();
     std::fs::write(&runs, format!("{{\"method\": 1}}\n{good}")).unwrap();
-    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--runs", "1", "--methods", "det", "--resume", "--quiet"]), 3);
+    assert_eq!(
+        run(&[
+            "compare",
+            "--scenario",
+            s,
+            "--out",
+            o,
+            "--runs",
+            "1",
+            "--methods",
+            "det",
+            "--resume",
+            "--quiet"
+        ]),
+        3
+    );
 }
 
 #[test]
@@ -396,14 +469,33 @@ fn dm_tools_round_trip_through_files() {
     let sample = dir.join("s.json");
     let reduced = dir.join("r.json");
     let code = main_with_args([
-        "pds-bench", "dm", "sample", "--dim", "2", "--count", "12", "--mean", "1,-2", "--cov", "4,1,1,2", "-o",
+        "pds-bench",
+        "dm",
+        "sample",
+        "--dim",
+        "2",
+        "--count",
+        "12",
+        "--mean",
+        "1,-2",
+        "--cov",
+        "4,1,1,2",
+        "-o",
         sample.to_str().unwrap(),
     ]);
     assert_eq!(code, 0);
     let m = bench_harness::dmtools::MixtureJson::read(&sample).unwrap();
     assert_eq!(m.points.len(), 12);
     let code = main_with_args([
-        "pds-bench", "dm", "reduce", "--input", sample.to_str().unwrap(), "--count", "4", "-o", reduced.to_str().unwrap(),
+        "pds-bench",
+        "dm",
+        "reduce",
+        "--input",
+        sample.to_str().unwrap(),
+        "--count",
+        "4",
+        "-o",
+        reduced.to_str().unwrap(),
     ]);
     assert_eq!(code, 0);
     let r = bench_harness::dmtools::MixtureJson::read(&reduced).unwrap();
