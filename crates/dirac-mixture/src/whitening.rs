@@ -104,9 +104,11 @@ impl<const D: usize> Whitening<D> {
     }
 
     /// The whitening of a mixture by its own mean and covariance.
+    ///
+    /// A mixture's covariance is PSD by construction, so this cannot fail except when the
+    /// covariance overflows (coordinates beyond about 1e154): then the map is a pure translation
+    /// and [`rank`](Self::rank) is 0. Use [`Whitening::new`] to get that case as an error.
     pub fn of(dm: &DiracMixture<D>) -> Self {
-        // A mixture's covariance is finite and PSD by construction, so `new` cannot fail on it
-        // except through rounding; fall back to a pure translation in that case.
         Self::new(&dm.mean(), &dm.covariance()).unwrap_or(Self {
             mean: dm.mean(),
             forward: Matrix::identity(),
