@@ -559,7 +559,12 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
     }
     checks.push(Check {
         criterion: "PDS median decision time < 20 ms (per-run figures)".into(),
-        measured: pds.map_or("-".into(), |p| format!("{:.2} ms", p.median_decision_ms)),
+        measured: pds.map_or("-".into(), |p| {
+            let cpu = p
+                .median_decision_cpu_ms
+                .map_or(String::new(), |c| format!(" wall clock ({c:.2} ms CPU of the deciding thread)"));
+            format!("{:.2} ms{cpu}", p.median_decision_ms)
+        }),
         pass: pds.map(|p| p.median_decision_ms < 20.0),
     });
     let complete =

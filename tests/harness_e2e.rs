@@ -1,7 +1,7 @@
 //! End-to-end tests of `pds-bench`: outputs, table parsing, thread-count determinism, resume
 //! (including a killed child process), shard + merge = whole, and the CLI's error paths.
 //!
-//! Written to be movable verbatim into the root package's `tests/` (it needs only the
+//! Lives in the root package's `tests/` (it needs only the
 //! `bench-harness` crate): the child process is this test binary itself, re-executed with an
 //! environment variable, so no `CARGO_BIN_EXE_*` is needed.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
