@@ -441,6 +441,26 @@ fn cli_error_paths_have_their_exit_codes() {
         0
     );
     assert_eq!(run(&["merge", o, ot, "--out", dir.join("m").to_str().unwrap()]), 3);
+    // The truth's collision rule is part of the configuration too.
+    assert_eq!(
+        run(&[
+            "compare",
+            "--scenario",
+            s,
+            "--out",
+            o,
+            "--runs",
+            "1",
+            "--methods",
+            "det",
+            "--collision",
+            "pose",
+            "--resume",
+            "--quiet"
+        ]),
+        3
+    );
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--collision", "wall"]), 2);
     // A corrupt line in the middle of runs.jsonl: 3.
     let runs = out.join("runs.jsonl");
     let good = std::fs::read_to_string(&runs).unwrap();

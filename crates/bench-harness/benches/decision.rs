@@ -16,6 +16,7 @@ fn decisions(c: &mut Criterion) {
         controllers: &scenario.controllers,
         particles: scenario.scenario.particles(),
         seed: 1,
+        collision: bench_harness::sim::CollisionCheck::Segment,
     };
     let mut group = c.benchmark_group("decision_at_start");
     for method in Method::ALL {

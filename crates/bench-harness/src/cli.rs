@@ -131,6 +131,10 @@ pub struct CompareArgs {
     /// Constant-DM NMPC Diracs.
     #[arg(long)]
     pub dm_components: Option<usize>,
+    /// Collision rule of the truth: `segment` (a step's motion meets an obstacle; default) or
+    /// `pose` (the reached pose is inside one, the rule of the paper's g; a diagnostic).
+    #[arg(long, value_enum, default_value_t = crate::sim::CollisionCheck::Segment)]
+    pub collision: crate::sim::CollisionCheck,
 }
 
 /// Arguments of `merge`.
@@ -283,6 +287,7 @@ pub fn run(cli: Cli) -> Result<()> {
                     dm_horizon: a.dm_horizon,
                     dm_components: a.dm_components,
                 },
+                collision: a.collision,
             };
             let outcome = run_compare(&opts)?;
             emit(None, &outcome.table.to_markdown())?;

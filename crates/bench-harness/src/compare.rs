@@ -15,7 +15,7 @@ use crate::plot::{MapView, MethodRuns, draw_map};
 use crate::progress::{Progress, ProgressMode};
 use crate::records::{RunLog, RunRecord, index_records, load_runs};
 use crate::seeds::fnv1a64;
-use crate::sim::{RunSetup, simulate};
+use crate::sim::{CollisionCheck, RunSetup, simulate};
 use crate::table::{Table, summarise};
 
 /// File names inside an output directory.
@@ -143,6 +143,8 @@ pub struct CompareOptions {
     pub progress: ProgressMode,
     /// Controller overrides.
     pub overrides: Overrides,
+    /// Collision rule of the truth simulation.
+    pub collision: CollisionCheck,
 }
 
 impl CompareOptions {
@@ -160,6 +162,7 @@ impl CompareOptions {
             plots: true,
             progress: ProgressMode::Auto,
             overrides: Overrides::default(),
+            collision: CollisionCheck::Segment,
         }
     }
 }
@@ -195,6 +198,9 @@ pub struct RunMeta {
     pub wall_seconds: f64,
     /// Runs simulated by the last invocation (fewer than the total after a resume).
     pub runs_simulated: usize,
+    /// Collision rule of the truth simulation.
+    #[serde(default)]
+    pub collision: CollisionCheck,
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
@@ -234,14 +240,19 @@ fn fingerprints(
     controllers: &ControllersConfig,
     particles: usize,
     seed: u64,
+    collision: CollisionCheck,
 ) -> BTreeMap<String, String> {
     Method::ALL
         .iter()
         .map(|&m| {
-            let key = serde_json::json!({
+            let mut key = serde_json::json!({
                 "scenario": file.text_hash, "seed": seed, "method": m.name(),
                 "settings": controllers.method_json(m, particles),
             });
+            // The default rule is left out of the key, so fingerprints of earlier outputs stay valid.
+            if collision != CollisionCheck::Segment {
+                key["collision"] = serde_json::json!(collision);
+            }
             (m.name().to_string(), format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
         })
         .collect()
@@ -282,7 +293,7 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
     if particles == 0 {
         return Err(HarnessError::Usage { flag: "--particles", reason: "must be at least 1".into() });
     }
-    let configs = fingerprints(&file, &controllers, particles, opts.seed);
+    let configs = fingerprints(&file, &controllers, particles, opts.seed, opts.collision);
 
     std::fs::create_dir_all(&opts.out).map_err(|e| HarnessError::io(&opts.out, e))?;
     let runs_path = opts.out.join(RUNS_FILE);
@@ -327,7 +338,13 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         .map_err(|e| HarnessError::Usage { flag: "--threads", reason: e.to_string() })?;
     let label = format!("{} x {} runs", file.scenario.name(), methods.len());
     let progress = Progress::new(opts.progress, tasks.len() as u64, &label);
-    let setup = RunSetup { scenario: &file.scenario, controllers: &controllers, particles, seed: opts.seed };
+    let setup = RunSetup {
+        scenario: &file.scenario,
+        controllers: &controllers,
+        particles,
+        seed: opts.seed,
+        collision: opts.collision,
+    };
     let result: Result<()> = pool.install(|| {
         tasks.par_iter().try_for_each(|&(method, run)| {
             let config = &configs[method.name()];
@@ -360,6 +377,7 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         threads,
         wall_seconds: started.elapsed().as_secs_f64(),
         runs_simulated: tasks.len(),
+        collision: opts.collision,
     };
     write_json(&opts.out.join(META_FILE), &meta)?;
     let records: Vec<RunRecord> = load_runs(&runs_path)?
@@ -615,11 +633,13 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
     let _ = writeln!(s, "## Setup\n");
     let _ = writeln!(
         s,
-        "- Command: `cargo run --release -p bench-harness -- compare --scenario {} --runs {} --seed {}` \
+        "- Command: `cargo run --release -p bench-harness -- compare --scenario {} --runs {} --seed {}{} --out {}` \
          then `pds-bench report --dir {}`",
         meta.scenario_path,
         meta.runs,
         meta.seed,
+        if meta.collision == CollisionCheck::Pose { " --collision pose" } else { "" },
+        dir.display(),
         dir.display()
     );
     let c = &meta.controllers;
@@ -636,6 +656,21 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         c.dm.components,
         c.noise_components,
         meta.particles
+    );
+    let _ = writeln!(
+        s,
+        "- Truth collision rule: `{}` ({}).",
+        match meta.collision {
+            CollisionCheck::Segment => "segment",
+            CollisionCheck::Pose => "pose",
+        },
+        match meta.collision {
+            CollisionCheck::Segment => "a run ends when the motion segment of a step meets an obstacle",
+            CollisionCheck::Pose => {
+                "diagnostic: a run ends when a pose reached lies inside an obstacle, the rule of the paper's value \
+                 function that the planners optimise; segments crossing a corner between two free poses do not count"
+            }
+        }
     );
     let _ = writeln!(
         s,

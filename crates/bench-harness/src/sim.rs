@@ -35,6 +35,22 @@ use crate::config::{ControllersConfig, Method};
 use crate::records::{RunRecord, StopReason};
 use crate::seeds::RunSeeds;
 
+/// How the truth simulation decides that the robot collided.
+#[derive(
+    Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum,
+)]
+#[serde(rename_all = "snake_case")]
+pub enum CollisionCheck {
+    /// The motion segment of a step meets an obstacle (no tunnelling, no corner cutting): the
+    /// issue's definition and the default.
+    #[default]
+    Segment,
+    /// The pose reached by a step lies inside an obstacle: the rule of the paper's value
+    /// function g, the one the planners see. A diagnostic: the difference to `segment` counts
+    /// the collisions that no pose-based planner can anticipate.
+    Pose,
+}
+
 /// Everything a run needs besides its identity.
 #[derive(Debug, Clone, Copy)]
 pub struct RunSetup<'a> {
@@ -46,6 +62,8 @@ pub struct RunSetup<'a> {
     pub particles: usize,
     /// Base seed.
     pub seed: u64,
+    /// Collision rule of the truth simulation.
+    pub collision: CollisionCheck,
 }
 
 /// What can go wrong inside a run (converted into [`crate::HarnessError::RunFailed`]).
@@ -289,7 +307,13 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
         // True motion (truth stream: one process-noise draw every step).
         let w = process_noise.sample(&mut truth_rng);
         let next = transition.transition(&x, &u, &w);
-        if let Some(hit) = scenario.motion_hit(&x, &next) {
+        let hit = match setup.collision {
+            CollisionCheck::Segment => scenario.motion_hit(&x, &next),
+            CollisionCheck::Pose => world
+                .obstacle_at(Point::new(next[0], next[1]))
+                .map(|obstacle| robot_walker::geometry::SegmentHit { obstacle, fraction: 1.0 }),
+        };
+        if let Some(hit) = hit {
             let contact = x + (next - x) * hit.fraction;
             collision_at = Some([contact[0], contact[1]]);
             collision_obstacle = Some(hit.obstacle);
