@@ -66,9 +66,15 @@ impl WalkerTransition {
 
     /// The noise-free next state.
     pub fn mean_transition(&self, x: &Vector<3>, u: &WalkerInput) -> Vector<3> {
-        let heading = x[2] + u.turn;
-        Vector::<3>::new(x[0] + u.step * heading.cos(), x[1] + u.step * heading.sin(), heading)
+        nominal_step(x, u)
     }
+}
+
+/// The noise-free motion (1) of the paper: turn by `u.turn`, then step `u.step` along the new
+/// heading.
+pub fn nominal_step(x: &Vector<3>, u: &WalkerInput) -> Vector<3> {
+    let heading = x[2] + u.turn;
+    Vector::<3>::new(x[0] + u.step * heading.cos(), x[1] + u.step * heading.sin(), heading)
 }
 
 impl TransitionModel<3, 3> for WalkerTransition {

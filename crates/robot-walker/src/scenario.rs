@@ -45,13 +45,14 @@
 //! collision_value = -4.0
 //! budget = -4.0
 //! max_steps = 40
+//! collision_check = "motion"         # or "pose": the paper's g (see value::CollisionCheck)
 //! ```
 
 use crate::error::{Error, GeometryError, Problem, Result};
 use crate::geometry::{Point, Polygon, SegmentHit, World};
 use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
 use crate::path::{PathTracker, ReferencePath};
-use crate::value::{State, ValueParams, WalkerValue};
+use crate::value::{CollisionCheck, State, ValueParams, WalkerValue};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -161,6 +162,10 @@ pub struct ValueConfig {
     /// Maximum number of steps of a run.
     #[serde(default = "default_max_steps")]
     pub max_steps: usize,
+    /// Which collisions the planner's value function sees: "motion" (default) or "pose" (the
+    /// paper's g).
+    #[serde(default)]
+    pub collision_check: CollisionCheck,
 }
 
 impl Default for ValueConfig {
@@ -174,6 +179,7 @@ impl Default for ValueConfig {
             collision_value: p.collision_value,
             budget: p.budget,
             max_steps: p.max_steps,
+            collision_check: p.collision_check,
         }
     }
 }
@@ -403,6 +409,7 @@ impl ScenarioConfig {
             collision_value: v.collision_value,
             budget: v.budget,
             max_steps: v.max_steps,
+            collision_check: v.collision_check,
         };
         value.check().map_err(|(field, problem)| invalid(format!("value.{field}"), problem))?;
 

@@ -5,7 +5,13 @@
 //! C_d = `distance_cost` * dist / `distance_scale` (-0.1 * dist / 200 mm) and
 //! C_alpha = `heading_cost` * alpha^2 / pi (-0.1 * alpha^2 / pi), alpha the heading error to the
 //! path direction at the closest path point, wrapped to [-pi, pi].
-//! The input does not enter g, so the terminal value g_{k+H} is the same function.
+//! The input does not enter the paper's g, so the terminal value g_{k+H} is the same function.
+//!
+//! Collision check ([`CollisionCheck`]): the paper's g looks at poses only. Our closed loop ends a
+//! run when a true *motion segment* touches an obstacle (no tunnelling, no corner cutting), so by
+//! default the planner's stage value g_i(x_i, u_i) also returns the collision value when the
+//! noise-free motion from `x_i` under `u_i` crosses an obstacle ([`CollisionCheck::Motion`]).
+//! With [`CollisionCheck::Pose`] it is exactly the paper's g. See `docs/results.md` for why.
 
 use crate::error::Problem;
 use crate::geometry::{Point, World};
@@ -15,7 +21,20 @@ use std::f64::consts::PI;
 /// The robot state `[x (mm), y (mm), phi (rad)]`.
 pub type State = nalgebra::Vector3<f64>;
 
-/// Parameters of the value function and of a run's stopping rule (defaults: the paper's).
+/// Which collisions the planner's value function sees.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum CollisionCheck {
+    /// The paper's g: a state collides when its position is inside an obstacle.
+    Pose,
+    /// Also the noise-free motion segment from a state under the chosen input: the event that
+    /// ends a closed-loop run (default).
+    #[default]
+    Motion,
+}
+
+/// Parameters of the value function and of a run's stopping rule (defaults: the paper's, plus
+/// the motion collision check, see [`CollisionCheck`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct ValueParams {
     /// C_m, the fixed motion cost of a step (-0.1).
@@ -32,6 +51,8 @@ pub struct ValueParams {
     pub budget: f64,
     /// Hard cap on the number of steps of a run (40 = budget / motion cost).
     pub max_steps: usize,
+    /// Which collisions the planner's stage value sees.
+    pub collision_check: CollisionCheck,
 }
 
 impl Default for ValueParams {
@@ -44,6 +65,7 @@ impl Default for ValueParams {
             collision_value: -4.0,
             budget: -4.0,
             max_steps: 40,
+            collision_check: CollisionCheck::Motion,
         }
     }
 }
@@ -226,6 +248,35 @@ impl<'a> WalkerValue<'a> {
         self.stage_value(state)
     }
 
+    /// The planner's stage value g_i(x_i, u_i): [`WalkerValue::stage_value`] of the state, or
+    /// the collision value if [`CollisionCheck::Motion`] is on and the noise-free motion from
+    /// `state` under `input` crosses an obstacle.
+    ///
+    /// ```
+    /// use robot_walker::{geometry::{Point, Polygon, World}, model::WalkerInput, path::ReferencePath};
+    /// use robot_walker::value::{State, ValueParams, WalkerValue};
+    /// // A 20 mm wall between x = 100 and 120: a 60 mm step from x = 80 jumps over it.
+    /// let wall = Polygon::new(vec![Point::new(100.0, -50.0), Point::new(120.0, -50.0),
+    ///     Point::new(120.0, 50.0), Point::new(100.0, 50.0)])?;
+    /// let world = World::new(vec![wall])?;
+    /// let path = ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(1000.0, 0.0)])?;
+    /// let g = WalkerValue::new(&world, &path, ValueParams::default());
+    /// let x = State::new(80.0, 0.0, 0.0);
+    /// assert!(g.stage_value(&State::new(140.0, 0.0, 0.0)) > -1.0); // the landing pose is free
+    /// assert_eq!(g.stage_value_with_input(&x, &WalkerInput::new(60.0, 0.0)), -4.0);
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
+    pub fn stage_value_with_input(&self, state: &State, input: &crate::model::WalkerInput) -> f64 {
+        let value = self.stage_value(state);
+        if self.params.collision_check == CollisionCheck::Motion && value > self.params.collision_value {
+            let end = crate::model::nominal_step(state, input);
+            if self.world.segment_hit(Point::new(state.x, state.y), Point::new(end.x, end.y)).is_some() {
+                return self.params.collision_value;
+            }
+        }
+        value
+    }
+
     /// The collision value.
     pub fn collision_value(&self) -> f64 {
         self.params.collision_value
@@ -240,8 +291,12 @@ impl<'a> WalkerValue<'a> {
 impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
     type Input = crate::model::WalkerInput;
 
-    fn stage_value(&self, _step: usize, x: &State, _u: &Self::Input) -> f64 {
-        WalkerValue::stage_value(self, x)
+    fn stage_value(&self, _step: usize, x: &State, u: &Self::Input) -> f64 {
+        self.stage_value_with_input(x, u)
+    }
+
+    fn stage_value_is_state_only(&self) -> bool {
+        self.params.collision_check == CollisionCheck::Pose
     }
 
     fn stage_upper_bound(&self, _step: usize) -> f64 {
