@@ -1,5 +1,5 @@
 //! The planner's collision check: pose (the paper's g) or motion segment (default).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, clippy::float_cmp)] // -4 is returned exactly
 
 use nmpc_tree::ValueFunction;
 use robot_walker::Scenario;
