@@ -3,7 +3,7 @@
 
 Dev tool, not part of `cargo test`. Run from the workspace root:
 
-    python3 crates/dm-reduce/benches/compare_kit.py [--reps N] [--seed S] [--dir DIR]
+    python3 crates/dm-reduce/benches/compare_kit.py [--reps N] [--seed S] [--dir DIR] [--reuse-kit]
 
 1. `cargo run --release --example compare_kit -- write DIR` writes the inputs (the controller's
    sizes, 3-D, each in its own whitened coordinates: the problem both libraries solve).
@@ -12,6 +12,8 @@ Dev tool, not part of `cargo test`. Run from the workspace root:
 3. `cargo run --release --example compare_kit -- evaluate DIR` times our reducer on the same
    inputs (median of many runs, including whitening and mapping back) and measures both results
    with our distance (Form::MeanMatched in the whitened coordinates).
+   `--reuse-kit` skips step 2 and reuses KIT's results and times saved by an earlier run in DIR
+   (KIT is deterministic; its runs dominate the script's time).
 4. This script prints, per size, both times (wall and CPU), the ratios and both distances.
 """
 import argparse, json, os, subprocess, sys, time
@@ -31,9 +33,16 @@ def cargo_example(*args):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--reps", type=int, default=3, help="KIT runs per size (median reported)")
-    ap.add_argument("--dir", default=os.path.join(ROOT, "target-dm-reduce", "compare_kit"))
+    ap.add_argument("--dir", default=None, help="default: target-dm-reduce/compare_kit/seed<S>")
     ap.add_argument("--seed", type=int, default=1000, help="seed base of the inputs (benches use 1000)")
+    ap.add_argument("--reuse-kit", action="store_true", help="reuse KIT results saved in DIR")
     a = ap.parse_args()
+    if a.dir is None:
+        a.dir = os.path.join(ROOT, "target-dm-reduce", "compare_kit", f"seed{a.seed}")
+    if a.reuse_kit:
+        saved = json.load(open(os.path.join(a.dir, "kit_times.json")))
+        report(a, {(r["m"], r["l"]): (r["wall"], r["cpu"], r["it"]) for r in saved})
+        return
     cargo_example("write", a.dir, str(a.seed))
     kit = DiracToDiracApproximation()
     kit_times = {}
@@ -59,6 +68,12 @@ def main():
                 f.write(" ".join(repr(float(v)) for v in p) + "\n")
         kit_times[(m, l)] = (float(np.median(wall)), float(np.median(cpu)), res.result.iterations)
         sizes.append((m, l))
+    with open(os.path.join(a.dir, "kit_times.json"), "w") as f:
+        json.dump([{"m": m, "l": l, "wall": w, "cpu": c, "it": i} for (m, l), (w, c, i) in kit_times.items()], f)
+    report(a, kit_times)
+
+
+def report(a, kit_times):
     rows = [json.loads(line) for line in cargo_example("evaluate", a.dir, str(a.seed)).splitlines() if line.strip()]
     print(f"{'size':>9} | {'KIT wall':>10} {'KIT cpu':>10} {'it':>5} | {'ours wall':>10} {'ours cpu':>10} {'it':>4} |"
           f" {'wall x':>7} {'cpu x':>7} | {'D_KIT':>11} {'D_ours':>11} {'ratio':>10}")

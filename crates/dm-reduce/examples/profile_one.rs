@@ -9,7 +9,8 @@ fn main() -> Result<(), dm_reduce::Error> {
         args.get(1).copied().unwrap_or(25),
         args.get(2).copied().unwrap_or(200),
     );
-    let input = posterior_like(m, 1000 + m as u64);
+    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(1000);
+    let input = posterior_like(m, seed + m as u64);
     let mut reducer = Reducer::<3>::default();
     let mut d = 0.0;
     for _ in 0..reps {

@@ -16,6 +16,7 @@ use faer::{Conj, MatMut, MatRef, Par};
 pub(crate) struct Newton {
     n: usize,
     hess: Vec<f64>,
+    hess_trial: Vec<f64>,
     factor: Vec<f64>,
     grad: Vec<f64>,
     step: Vec<f64>,
@@ -48,6 +49,7 @@ impl Newton {
         Self {
             n,
             hess: vec![0.0; n * n],
+            hess_trial: vec![0.0; n * n],
             factor: vec![0.0; n * n],
             grad: vec![0.0; n],
             step: vec![0.0; n],
@@ -167,6 +169,146 @@ impl Newton {
         NewtonReport { value, iterations, evaluations, converged }
     }
 }
+
+impl Newton {
+    /// Trust-region Newton (Levenberg-Marquardt form) from `x` (feasible), in place: the step
+    /// solves `(P H P + alpha (I - P) + lambda I) s = -P g`, and `lambda` adapts to how well the
+    /// quadratic model predicted the actual decrease (shrunk after good steps, grown after poor
+    /// or rejected ones, kept across iterations). Unlike a line search on the pure Newton step,
+    /// this makes steady progress where the Hessian is indefinite, so no L-BFGS phase is needed
+    /// to reach the locally convex region. A rejected step costs one evaluation and one
+    /// factorisation of the same Hessian. Stops as [`minimize`](Self::minimize) does.
+    pub(crate) fn minimize_trust_region<const D: usize>(
+        &mut self,
+        objective: &Objective<D>,
+        x: &mut [f64],
+        max_iterations: usize,
+        gradient_tolerance: f64,
+        relative_tolerance: f64,
+    ) -> NewtonReport {
+        let n = self.n;
+        debug_assert_eq!(x.len(), n);
+        let l = n / D;
+        // Every evaluation computes the Hessian too (one fused pass over the pairs, cheaper than
+        // a separate Hessian after each accepted step); rejected steps waste only that surplus.
+        let mut value = objective.value_gradient_hessian(x, &mut self.grad, &mut self.hess);
+        project::<D>(&mut self.grad);
+        let mut evaluations = 1;
+        let mut iterations = 0;
+        let mut lambda = f64::NAN; // set relative to the Hessian's scale at the first iteration
+        let mut need_hessian = true;
+        let mut diag_scale = 1.0;
+        let converged = loop {
+            let gnorm = self.grad.iter().fold(0.0f64, |m, g| m.max(g.abs()));
+            if gnorm <= gradient_tolerance {
+                break true;
+            }
+            if iterations >= max_iterations || !value.is_finite() {
+                break false;
+            }
+            iterations += 1;
+            if need_hessian {
+                project_matrix::<D>(&mut self.hess, n, l);
+                diag_scale =
+                    (0..n).map(|i| self.hess[i * n + i].abs()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
+                for bi in 0..l {
+                    for bj in 0..l {
+                        for r in 0..D {
+                            self.hess[(bj * D + r) * n + bi * D + r] += diag_scale / l as f64;
+                        }
+                    }
+                }
+                if lambda.is_nan() {
+                    lambda = TR_INITIAL_LAMBDA * diag_scale;
+                }
+                need_hessian = false;
+            }
+            // Factorise with the current lambda, raising it until the matrix is positive definite.
+            let mut factored = false;
+            for _ in 0..TR_MAX_FACTOR_ATTEMPTS {
+                self.factor.copy_from_slice(&self.hess);
+                for i in 0..n {
+                    self.factor[i * n + i] += lambda;
+                }
+                let a = MatMut::from_column_major_slice_mut(&mut self.factor, n, n);
+                let stack = MemStack::new(&mut self.stack);
+                if llt::factor::cholesky_in_place(a, Default::default(), Par::Seq, stack, Default::default())
+                    .is_ok()
+                {
+                    factored = true;
+                    break;
+                }
+                lambda = (lambda * TR_GROW).max(TR_MIN_RAISE * diag_scale);
+            }
+            if !factored {
+                break false;
+            }
+            for (s, g) in self.step.iter_mut().zip(&self.grad) {
+                *s = -g;
+            }
+            {
+                let lfac = MatRef::from_column_major_slice(&self.factor, n, n);
+                let rhs = MatMut::from_column_major_slice_mut(&mut self.step, n, 1);
+                let stack = MemStack::new(&mut self.stack);
+                llt::solve::solve_in_place_with_conj(lfac, Conj::No, rhs, Par::Seq, stack);
+            }
+            project::<D>(&mut self.step);
+            let slope: f64 = self.step.iter().zip(&self.grad).map(|(s, g)| s * g).sum();
+            if slope.is_nan() || slope >= 0.0 {
+                break true; // no descent direction left at this precision
+            }
+            let step_sq: f64 = self.step.iter().map(|s| s * s).sum();
+            // Model decrease: -(g^T s + s^T H s / 2) with s^T (H + lambda I) s = -g^T s.
+            let predicted = 0.5 * (-slope + lambda * step_sq);
+            for i in 0..n {
+                self.x_trial[i] = x[i] + self.step[i];
+            }
+            let v = objective.value_gradient_hessian(&self.x_trial, &mut self.g_trial, &mut self.hess_trial);
+            evaluations += 1;
+            let actual = value - v;
+            let rho = if v.is_finite() { actual / predicted } else { f64::NEG_INFINITY };
+            if rho > TR_ACCEPT {
+                x.copy_from_slice(&self.x_trial);
+                self.grad.copy_from_slice(&self.g_trial);
+                project::<D>(&mut self.grad);
+                value = v;
+                std::mem::swap(&mut self.hess, &mut self.hess_trial);
+                need_hessian = true;
+                if rho > TR_GOOD {
+                    lambda *= TR_SHRINK;
+                } else if rho < TR_POOR {
+                    lambda *= TR_GROW;
+                }
+                if actual <= relative_tolerance * value.abs() {
+                    break true;
+                }
+            } else {
+                if predicted <= relative_tolerance * value.abs() {
+                    break true; // the model promises nothing measurable: numerically at a minimum
+                }
+                lambda = (lambda * TR_GROW).max(TR_MIN_RAISE * diag_scale);
+            }
+        };
+        NewtonReport { value, iterations, evaluations, converged }
+    }
+}
+
+/// Initial Levenberg parameter of the trust-region Newton, relative to the Hessian's scale.
+const TR_INITIAL_LAMBDA: f64 = 1e-3;
+/// Smallest raise of the Levenberg parameter, relative to the Hessian's scale.
+const TR_MIN_RAISE: f64 = 1e-6;
+/// Factor by which the Levenberg parameter grows after a poor or rejected step.
+const TR_GROW: f64 = 4.0;
+/// Factor by which it shrinks after a step the model predicted well.
+const TR_SHRINK: f64 = 0.25;
+/// Steps with an actual/predicted decrease ratio above this are accepted.
+const TR_ACCEPT: f64 = 1e-4;
+/// Ratio above which the model counts as good (lambda shrinks).
+const TR_GOOD: f64 = 0.75;
+/// Ratio below which it counts as poor (lambda grows).
+const TR_POOR: f64 = 0.25;
+/// Factorisation attempts per iteration before giving up.
+const TR_MAX_FACTOR_ATTEMPTS: usize = 60;
 
 /// Projects a flat point-major vector onto the fixed-mean subspace (removes its mean point).
 pub(crate) fn project<const D: usize>(g: &mut [f64]) {

@@ -257,6 +257,140 @@ impl<const D: usize> Objective<D> {
         k
     }
 
+    /// Value, gradient and Hessian sums of one reduced point against the whole target in one
+    /// pass (the pair's distance and logarithm are shared): `sum_j v_j phi(T_ij)`,
+    /// `sum_j v_j ln(T_ij) (x_i - y_j)` and `sum_j v_j K(T_ij, x_i - y_j)`.
+    #[inline(always)]
+    fn cross_all_row(&self, xi: &[f64; D]) -> (f64, [f64; D], [[f64; D]; D]) {
+        // Half-width accumulators, as in `cross_hessian_row`, so they stay in registers.
+        const HALF: usize = LANES / 2;
+        let mut acc_phi = [0.0; HALF];
+        let mut acc_g = [[0.0; HALF]; D];
+        let mut acc_ln = [0.0; HALF];
+        let mut acc_dd = [[[0.0; HALF]; D]; D];
+        for block in &self.blocks {
+            for half in 0..2 {
+                for h in 0..HALF {
+                    let lane = half * HALF + h;
+                    let mut d = [0.0; D];
+                    let mut t = 0.0;
+                    for k in 0..D {
+                        d[k] = xi[k] - block.y[k][lane];
+                        t = d[k].mul_add(d[k], t);
+                    }
+                    let tl = t.max(T_FLOOR);
+                    let vl = block.v[lane] * ln_positive(tl);
+                    acc_phi[h] = vl.mul_add(tl, acc_phi[h]);
+                    acc_ln[h] += vl;
+                    for k in 0..D {
+                        acc_g[k][h] = vl.mul_add(d[k], acc_g[k][h]);
+                    }
+                    let q = 2.0 * block.v[lane] / tl;
+                    for r in 0..D {
+                        let qd = q * d[r];
+                        for c in r..D {
+                            acc_dd[r][c][h] = qd.mul_add(d[c], acc_dd[r][c][h]);
+                        }
+                    }
+                }
+            }
+        }
+        let half_sum = |a: &[f64; HALF]| (a[0] + a[1]) + (a[2] + a[3]);
+        let mut g = [0.0; D];
+        let mut k = [[0.0; D]; D];
+        let ln_sum = half_sum(&acc_ln);
+        for r in 0..D {
+            g[r] = half_sum(&acc_g[r]);
+            for c in r..D {
+                k[r][c] = half_sum(&acc_dd[r][c]);
+                k[c][r] = k[r][c];
+            }
+            k[r][r] += ln_sum;
+        }
+        (half_sum(&acc_phi), g, k)
+    }
+
+    /// Value, gradient and exact Hessian in one pass over the pairs (cheaper than
+    /// [`value_gradient`](Self::value_gradient) plus [`hessian`](Self::hessian), which share
+    /// every distance and logarithm). Same layouts as those two; the value agrees with
+    /// [`value_gradient`](Self::value_gradient) to rounding (the sums are grouped differently).
+    pub fn value_gradient_hessian(&self, x: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
+        pulp::Arch::new().dispatch(ValueGradientHessian { objective: self, x, grad, hess })
+    }
+
+    #[inline(always)]
+    fn value_gradient_hessian_impl(&self, x: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
+        let n = x.len();
+        debug_assert!(n > 0 && n.is_multiple_of(D) && grad.len() == n && hess.len() == n * n);
+        let l = n / D;
+        let w = 1.0 / l as f64;
+        let scale = 4.0 * self.prefactor * w;
+        grad.iter_mut().for_each(|g| *g = 0.0);
+        hess.iter_mut().for_each(|h| *h = 0.0);
+        let mut mean = [0.0; D];
+        for i in 0..l {
+            for k in 0..D {
+                mean[k] += x[i * D + k];
+            }
+        }
+        mean.iter_mut().for_each(|m| *m *= w);
+        let add = |hess: &mut [f64], bi: usize, bj: usize, f: f64, k: &[[f64; D]; D]| {
+            for r in 0..D {
+                for c in 0..D {
+                    hess[(bj * D + c) * n + bi * D + r] += f * k[r][c];
+                }
+            }
+        };
+        let mut self_phi = 0.0;
+        for a in 0..l {
+            for b in (a + 1)..l {
+                let mut d = [0.0; D];
+                let mut t = 0.0;
+                for k in 0..D {
+                    d[k] = x[a * D + k] - x[b * D + k];
+                    t += d[k] * d[k];
+                }
+                let t = t.max(T_FLOOR);
+                let ln_t = ln_positive(t);
+                self_phi += t * ln_t;
+                let two_over_t = 2.0 / t;
+                let mut k = [[0.0; D]; D];
+                for r in 0..D {
+                    grad[a * D + r] += ln_t * d[r];
+                    grad[b * D + r] -= ln_t * d[r];
+                    for c in 0..D {
+                        k[r][c] = two_over_t * d[r] * d[c];
+                    }
+                    k[r][r] += ln_t;
+                }
+                add(hess, a, a, scale * w, &k);
+                add(hess, b, b, scale * w, &k);
+                add(hess, a, b, -scale * w, &k);
+                add(hess, b, a, -scale * w, &k);
+            }
+        }
+        let mut cross_phi = 0.0;
+        for i in 0..l {
+            let mut xi = [0.0; D];
+            xi.copy_from_slice(&x[i * D..(i + 1) * D]);
+            let (phi, g, k) = self.cross_all_row(&xi);
+            cross_phi += phi;
+            for r in 0..D {
+                let gi = &mut grad[i * D + r];
+                *gi = scale * (w * *gi - g[r] + (self.target_mean[r] - mean[r]));
+            }
+            add(hess, i, i, -scale, &k);
+        }
+        for bi in 0..l {
+            for bj in 0..l {
+                for r in 0..D {
+                    hess[(bj * D + r) * n + bi * D + r] -= scale * w;
+                }
+            }
+        }
+        self.prefactor * (2.0 * w * w * self_phi - 2.0 * w * cross_phi + self.target_self)
+    }
+
     /// Distance of the equally weighted set `x` (flat, point-major) to the target, writing the
     /// gradient with respect to `x` into `grad` (same layout).
     ///
@@ -423,6 +557,21 @@ impl<const D: usize> pulp::WithSimd for ValueGradient<'_, D> {
     }
 }
 
+struct ValueGradientHessian<'a, const D: usize> {
+    objective: &'a Objective<D>,
+    x: &'a [f64],
+    grad: &'a mut [f64],
+    hess: &'a mut [f64],
+}
+
+impl<const D: usize> pulp::WithSimd for ValueGradientHessian<'_, D> {
+    type Output = f64;
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) -> f64 {
+        self.objective.value_gradient_hessian_impl(self.x, self.grad, self.hess)
+    }
+}
+
 struct Hessian<'a, const D: usize> {
     objective: &'a Objective<D>,
     x: &'a [f64],
@@ -514,6 +663,30 @@ mod tests {
         check_dim::<2>();
         check_dim::<3>();
         check_dim::<4>();
+    }
+
+    #[test]
+    fn fused_value_gradient_hessian_matches_separate_kernels() {
+        fn check<const D: usize>() {
+            let (target, _) = random_mixture::<D>(53, 7).whiten();
+            let mut objective = Objective::<D>::new();
+            objective.set_target(&target);
+            let x = flat(&random_mixture::<D>(6, 8).whiten().0);
+            let n = x.len();
+            let (mut g1, mut g2) = (vec![0.0; n], vec![0.0; n]);
+            let (mut h1, mut h2) = (vec![0.0; n * n], vec![0.0; n * n]);
+            let v1 = objective.value_gradient(&x, &mut g1);
+            objective.hessian(&x, &mut h1);
+            let v2 = objective.value_gradient_hessian(&x, &mut g2, &mut h2);
+            assert!((v1 - v2).abs() <= 1e-13 * v1.abs().max(1.0), "D={D}: {v1} vs {v2}");
+            for (a, b) in g1.iter().zip(&g2).chain(h1.iter().zip(&h2)) {
+                assert!((a - b).abs() <= 1e-12 * (1.0 + a.abs()), "D={D}: {a} vs {b}");
+            }
+        }
+        check::<1>();
+        check::<2>();
+        check::<3>();
+        check::<4>();
     }
 
     #[test]

@@ -30,6 +30,9 @@ pub enum Solver {
         /// Maximum rounds.
         rounds: usize,
     },
+    /// Trust-region Newton (Levenberg-Marquardt form) with the exact Hessian on the fixed-mean
+    /// subspace, from the start to convergence; at most `newton_iterations` iterations.
+    TrustRegion,
 }
 
 /// Settings of a [`Reducer`]. Build with struct-update syntax from [`Default`] and pass to
@@ -50,27 +53,59 @@ pub struct ReducerOptions {
     /// solver first runs against the input compressed to `coarse_factor * L` weighted clusters
     /// and then polishes against the full input. `0` disables the coarse phase.
     pub coarse_factor: usize,
+    /// Further initialisations tried by [`Reduce::reduce`] after [`init`](Self::init): every
+    /// start is optimised to convergence by the configured solver, and the result with the
+    /// lowest final distance wins (the earliest start on ties). The problem has many local
+    /// minima a fraction of a percent to a few percent apart, and no single start finds the
+    /// lowest one on every input (`docs/benchmarks.md` has the figures); the cost is one full
+    /// optimisation per start. A start whose initialisation fails is skipped. Empty: a single
+    /// start (fastest). Ignored by [`Reduce::reduce_from`] (a warm start is already in a good
+    /// basin).
+    pub race_starts: Vec<Init>,
+    /// Iteration budget of every start in the race (the solver's iteration limit: Newton
+    /// iterations, hybrid rounds or L-BFGS iterations); the winner then runs on to convergence.
+    /// `0`: every start runs to convergence.
+    pub race_iterations: usize,
 }
 
 impl Default for ReducerOptions {
     fn default() -> Self {
         Self {
             init: Init::default(),
-            solver: Solver::Hybrid { lbfgs_iterations: 15, rounds: 40 },
+            solver: Solver::TrustRegion,
             lbfgs: LbfgsOptions {
                 memory: 10,
                 max_iterations: 1000,
                 gradient_tolerance: 1e-8,
                 relative_tolerance: 1e-12,
             },
-            newton_iterations: 20,
+            newton_iterations: 100,
             newton_gradient_tolerance: 1e-10,
             coarse_factor: 0,
+            race_starts: Vec::new(),
+            race_iterations: 0,
         }
     }
 }
 
 impl ReducerOptions {
+    /// These options with the solver's iteration limit set to `budget`.
+    fn truncated(&self, budget: usize) -> Self {
+        let mut o = self.clone();
+        match o.solver {
+            Solver::Lbfgs => o.lbfgs.max_iterations = budget,
+            Solver::Hybrid { lbfgs_iterations, .. } => {
+                o.solver = Solver::Hybrid { lbfgs_iterations, rounds: budget }
+            }
+            Solver::Newton | Solver::TrustRegion => o.newton_iterations = budget,
+            Solver::LbfgsThenNewton => {
+                o.lbfgs.max_iterations = budget;
+                o.newton_iterations = budget;
+            }
+        }
+        o
+    }
+
     fn validate(&self) -> Result<()> {
         let bad = |name, reason: String| Err(Error::InvalidOption { name, reason });
         if self.lbfgs.memory == 0 {
@@ -103,8 +138,10 @@ impl ReducerOptions {
         if needs_lbfgs && self.lbfgs.max_iterations == 0 {
             return bad("lbfgs.max_iterations", "must be at least 1 for an L-BFGS solver".into());
         }
-        let needs_newton =
-            matches!(self.solver, Solver::Newton | Solver::LbfgsThenNewton | Solver::Hybrid { .. });
+        let needs_newton = matches!(
+            self.solver,
+            Solver::Newton | Solver::LbfgsThenNewton | Solver::Hybrid { .. } | Solver::TrustRegion
+        );
         if needs_newton && self.newton_iterations == 0 {
             return bad("newton_iterations", "must be at least 1 for a Newton solver".into());
         }
@@ -140,7 +177,12 @@ pub struct Reducer<const D: usize> {
     clusters: Vec<Vector<D>>,
     cluster_weights: Vec<f64>,
     white: Vec<Vector<D>>,
+    order: Vec<usize>,
+    merged_weight: Vec<f64>,
+    target_points: Vec<Vector<D>>,
+    target_weights: Vec<f64>,
     x: Vec<f64>,
+    best_x: Vec<f64>,
     scratch: Vec<f64>,
     lbfgs: Vec<Lbfgs>,
     newton: Vec<Newton>,
@@ -177,7 +219,12 @@ impl<const D: usize> Reducer<D> {
             clusters: Vec::new(),
             cluster_weights: Vec::new(),
             white: Vec::new(),
+            order: Vec::new(),
+            merged_weight: Vec::new(),
+            target_points: Vec::new(),
+            target_weights: Vec::new(),
             x: Vec::new(),
+            best_x: Vec::new(),
             scratch: Vec::new(),
             lbfgs: Vec::new(),
             newton: Vec::new(),
@@ -203,7 +250,18 @@ impl<const D: usize> Reducer<D> {
             let report = ReductionReport { distance: 0.0, iterations: 0, evaluations: 0, converged: true };
             return Ok(Prepared::Done(Reduction { mixture: input.clone(), report }));
         }
-        self.objective.set_target_points(self.white.iter().copied(), input.weights());
+        // Coinciding input components (left by resampling) are merged into one target point
+        // with the summed weight: the same objective, with fewer pairs to evaluate.
+        merge_duplicates(
+            input.points(),
+            &self.white,
+            input.weights(),
+            &mut self.order,
+            &mut self.merged_weight,
+            &mut self.target_points,
+            &mut self.target_weights,
+        );
+        self.objective.set_target_points(self.target_points.iter().copied(), &self.target_weights);
         if count == 1 {
             let mean = input.mean();
             let mut z = [0.0; D];
@@ -274,6 +332,19 @@ impl<const D: usize> Reducer<D> {
                     stats.converged |= r.converged;
                 }
             }
+            Solver::TrustRegion => {
+                let slot = self.newton_for(self.x.len());
+                let objective = if coarse { &self.coarse } else { &self.objective };
+                let r = self.newton[slot].minimize_trust_region(
+                    objective,
+                    &mut self.x,
+                    self.options.newton_iterations,
+                    self.options.newton_gradient_tolerance,
+                    self.options.lbfgs.relative_tolerance,
+                );
+                stats.add(r.value, r.iterations, r.evaluations);
+                stats.converged = r.converged;
+            }
             Solver::Newton => {
                 let r = self.run_newton(coarse, 40);
                 stats.add(r.value, r.iterations, r.evaluations);
@@ -318,13 +389,12 @@ impl<const D: usize> Reducer<D> {
         stats
     }
 
-    /// Optimises `self.x` (whitened, feasible) and maps the result back.
-    fn solve(&mut self, input: &DiracMixture<D>, whitening: &Whitening<D>) -> Result<Reduction<D>> {
+    /// Optimises `self.x` (whitened) in place with the mean fixed to the target's.
+    fn optimise_start(&mut self, input: &DiracMixture<D>) -> Stats {
         let mut target_mean = [0.0; D];
         target_mean.copy_from_slice(self.objective.target_mean().as_slice());
         separate_duplicates::<D>(&mut self.x, 1e-3);
-        let n = self.x.len();
-        let l = n / D;
+        let l = self.x.len() / D;
         let (mut iterations, mut evaluations) = (0, 0);
         let factor = self.options.coarse_factor;
         let use_coarse = factor > 0 && input.len() > 2 * factor * l;
@@ -352,11 +422,18 @@ impl<const D: usize> Reducer<D> {
         let stats = self.optimise(false, use_coarse);
         iterations += stats.iterations;
         evaluations += stats.evaluations;
-        let value = stats.value;
-        let mut converged = stats.converged;
-        if !value.is_finite() {
-            converged = false;
-        }
+        let converged = stats.converged && stats.value.is_finite();
+        Stats { value: stats.value, iterations, evaluations, converged }
+    }
+
+    /// Maps the optimised `self.x` back to the input's coordinates.
+    fn finish(
+        &self,
+        input: &DiracMixture<D>,
+        whitening: &Whitening<D>,
+        stats: Stats,
+    ) -> Result<Reduction<D>> {
+        let l = self.x.len() / D;
         // Map back and pin the mean in the original coordinates (rounding of the map).
         let mut points: Vec<Vector<D>> = Vec::with_capacity(l);
         let w = 1.0 / l as f64;
@@ -369,7 +446,12 @@ impl<const D: usize> Reducer<D> {
         }
         let shift = input.mean() - mean;
         points.iter_mut().for_each(|p| *p += shift);
-        let report = ReductionReport { distance: value, iterations, evaluations, converged };
+        let report = ReductionReport {
+            distance: stats.value,
+            iterations: stats.iterations,
+            evaluations: stats.evaluations,
+            converged: stats.converged,
+        };
         // Validates the positions: a non-finite result is an error, never a returned mixture.
         Ok(Reduction { mixture: DiracMixture::uniform(points)?, report })
     }
@@ -439,6 +521,46 @@ fn compress<const D: usize>(
     cluster_weights.iter_mut().for_each(|w| *w /= total);
 }
 
+/// Merges components at bit-identical positions: writes the whitened position of each distinct
+/// component (in the order of first occurrence) with the summed weight of its copies. Sorting
+/// indices by position bits finds the copies in `O(M log M)`; buffers are reused.
+#[allow(clippy::too_many_arguments)]
+fn merge_duplicates<const D: usize>(
+    points: &[Vector<D>],
+    white: &[Vector<D>],
+    weights: &[f64],
+    order: &mut Vec<usize>,
+    merged_weight: &mut Vec<f64>,
+    out_points: &mut Vec<Vector<D>>,
+    out_weights: &mut Vec<f64>,
+) {
+    let m = points.len();
+    order.clear();
+    order.extend(0..m);
+    let key = |i: usize| -> [u64; D] { std::array::from_fn(|k| points[i][k].to_bits()) };
+    // Index as the last key: a total order, so the result does not depend on the sort algorithm.
+    order.sort_unstable_by(|&a, &b| key(a).cmp(&key(b)).then(a.cmp(&b)));
+    merged_weight.clear();
+    merged_weight.resize(m, 0.0);
+    let mut run_start = 0;
+    for r in 0..m {
+        let same = r > 0 && key(order[r]) == key(order[run_start]);
+        if !same {
+            run_start = r;
+        }
+        // The run's first entry is its smallest index; copies add in index order.
+        merged_weight[order[run_start]] += weights[order[r]];
+    }
+    out_points.clear();
+    out_weights.clear();
+    for i in 0..m {
+        if merged_weight[i] > 0.0 {
+            out_points.push(white[i]);
+            out_weights.push(merged_weight[i]);
+        }
+    }
+}
+
 /// Lloyd steps of the coarse-target compression.
 const COMPRESS_LLOYD_STEPS: usize = 2;
 
@@ -461,7 +583,48 @@ impl<const D: usize> Reduce<D> for Reducer<D> {
             &mut self.x,
             &mut self.scratch,
         )?;
-        self.solve(input, &whitening)
+        if self.options.race_starts.is_empty() {
+            let stats = self.optimise_start(input);
+            return self.finish(input, &whitening, stats);
+        }
+        // The race: every start gets the truncated budget (or the full one when
+        // `race_iterations == 0`); the lowest value wins and, if truncated, runs on to convergence.
+        let full = self.options.clone();
+        let truncated = full.race_iterations > 0;
+        if truncated {
+            self.options = full.truncated(full.race_iterations);
+        }
+        let mut best = self.optimise_start(input);
+        self.best_x.clone_from(&self.x);
+        let (mut iterations, mut evaluations) = (best.iterations, best.evaluations);
+        for k in 0..full.race_starts.len() {
+            let init = full.race_starts[k];
+            if initial_points(init, &self.white, input.weights(), count, &mut self.x, &mut self.scratch)
+                .is_err()
+            {
+                continue;
+            }
+            let stats = self.optimise_start(input);
+            iterations += stats.iterations;
+            evaluations += stats.evaluations;
+            // `<`: ties keep the earlier start, and a NaN never wins.
+            if stats.value < best.value || !best.value.is_finite() && stats.value.is_finite() {
+                best = stats;
+                self.best_x.clone_from(&self.x);
+            }
+        }
+        self.x.clone_from(&self.best_x);
+        if truncated {
+            self.options = full;
+            if !best.converged {
+                best = self.optimise_start(input);
+                iterations += best.iterations;
+                evaluations += best.evaluations;
+            }
+        }
+        best.iterations = iterations;
+        best.evaluations = evaluations;
+        self.finish(input, &whitening, best)
     }
 
     fn reduce_from(&mut self, input: &DiracMixture<D>, init: &DiracMixture<D>) -> Result<Reduction<D>> {
@@ -473,6 +636,7 @@ impl<const D: usize> Reduce<D> for Reducer<D> {
         for p in init.points() {
             self.x.extend_from_slice(whitening.to_white(p).as_slice());
         }
-        self.solve(input, &whitening)
+        let stats = self.optimise_start(input);
+        self.finish(input, &whitening, stats)
     }
 }
