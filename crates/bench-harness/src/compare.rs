@@ -692,8 +692,8 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
     let _ = writeln!(
         s,
         "\n## How the runs ended\n\nA collision is counted \"between free poses\" when the colliding motion would have ended \
-         outside every obstacle: the step crossed a wall or cut a corner, which a value function that only checks \
-         poses (the paper's g) cannot see.\n\n| method | budget reached | max steps | collisions | between free poses \
+         outside every obstacle: the step crossed a wall or cut a corner, which a planner whose value function \
+         checks only poses (the paper's g; robot-walker's `collision_check = \"pose\"`) cannot see.\n\n| method | budget reached | max steps | collisions | between free poses \
          | collisions by obstacle |\n|---|---:|---:|---:|---:|---|"
     );
     for m in &meta.methods {
