@@ -39,12 +39,13 @@ fn solvers(c: &mut Criterion) {
         ("lbfgs_then_newton", Solver::LbfgsThenNewton),
         ("hybrid10", Solver::Hybrid { lbfgs_iterations: 10, rounds: 40 }),
         ("hybrid15", Solver::Hybrid { lbfgs_iterations: 15, rounds: 40 }),
+        ("trust_region", Solver::TrustRegion),
     ];
     for (m, l) in [(500usize, 25usize), (40, 8)] {
         let dm = input(m);
         for (name, solver) in variants {
             let options = ReducerOptions { solver, newton_iterations: 200, ..Default::default() };
-            let options = if solver == Solver::Lbfgs || matches!(solver, Solver::Hybrid { .. }) {
+            let options = if matches!(solver, Solver::Lbfgs | Solver::Hybrid { .. } | Solver::TrustRegion) {
                 ReducerOptions { newton_iterations: ReducerOptions::default().newton_iterations, ..options }
             } else {
                 options
@@ -78,6 +79,22 @@ fn inits(c: &mut Criterion) {
     g.finish();
 }
 
+/// The full three-start race (`race_starts`), against the single default start.
+fn race(c: &mut Criterion) {
+    let mut g = c.benchmark_group("race");
+    let starts = vec![Init::KMeansPlusPlus { seed: 1, lloyd_iterations: 3 }, Init::StandardNormal];
+    for (m, l) in [(500usize, 25usize), (125, 20), (40, 8)] {
+        let dm = input(m);
+        let mut reducer =
+            Reducer::<3>::new(ReducerOptions { race_starts: starts.clone(), ..Default::default() }).unwrap();
+        reducer.reduce(&dm, l).unwrap();
+        g.bench_function(BenchmarkId::new("three_starts", format!("{m}->{l}")), |b| {
+            b.iter(|| reducer.reduce(black_box(&dm), l).unwrap())
+        });
+    }
+    g.finish();
+}
+
 fn warm_start(c: &mut Criterion) {
     let mut g = c.benchmark_group("warm_start");
     let dm = input(500);
@@ -107,6 +124,9 @@ fn kernel(c: &mut Criterion) {
     });
     let mut hess = vec![0.0; x.len() * x.len()];
     g.bench_function("dm-reduce hessian", |b| b.iter(|| objective.hessian(black_box(&x), &mut hess)));
+    g.bench_function("dm-reduce value_gradient_hessian (fused)", |b| {
+        b.iter(|| objective.value_gradient_hessian(black_box(&x), &mut grad, &mut hess))
+    });
     g.bench_function("dm-reduce set_target (self term)", |b| {
         b.iter(|| objective.set_target(black_box(&white)))
     });
@@ -121,5 +141,5 @@ fn kernel(c: &mut Criterion) {
     g.finish();
 }
 
-criterion_group!(benches, reduce_sizes, solvers, inits, warm_start, kernel);
+criterion_group!(benches, reduce_sizes, solvers, inits, race, warm_start, kernel);
 criterion_main!(benches);

@@ -32,9 +32,15 @@
 //! - The objective kernel ([`objective`]) is specialised for this problem (cached target self
 //!   term, folded equal weights, lane-blocked layout, branch-free logarithm) and compiled per
 //!   instruction set with run-time dispatch.
-//! - The default solver ([`Solver::Hybrid`]) alternates a few L-BFGS iterations with Newton
-//!   steps on the exact Hessian (dense Cholesky by `faer`), taken once the Hessian is positive
-//!   definite on the subspace; see `docs/benchmarks.md` for why this won.
+//! - The default solver ([`Solver::TrustRegion`]) is Newton's method with the exact Hessian on
+//!   the fixed-mean subspace (dense Cholesky by `faer`) inside a Levenberg-Marquardt trust
+//!   region, evaluating value, gradient and Hessian in one fused pass over the pairs; see
+//!   `docs/benchmarks.md` for why this won over L-BFGS and the L-BFGS/Newton hybrid.
+//! - Bit-identical input components (copies left by resampling) are merged into one target
+//!   point with the summed weight before optimising (the same objective, fewer pairs).
+//! - The problem is non-convex with many local minima a fraction of a percent apart;
+//!   [`ReducerOptions::race_starts`] optimises further starts and keeps the best, at the cost of
+//!   one full optimisation per start (off by default).
 //!
 //! # Contract
 //! The [`Reduce`] trait is what callers (the tree-search controller) take generically;

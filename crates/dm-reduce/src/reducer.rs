@@ -1,4 +1,5 @@
-//! The default reducer: whitening, exact mean, L-BFGS and/or Newton, reusable workspace.
+//! The default reducer: whitening, exact mean, trust-region Newton (or L-BFGS variants), optional
+//! multi-start race, reusable workspace.
 
 use crate::init::{Init, initial_points, recentre, separate_duplicates};
 use crate::newton::{Newton, project};
@@ -31,7 +32,8 @@ pub enum Solver {
         rounds: usize,
     },
     /// Trust-region Newton (Levenberg-Marquardt form) with the exact Hessian on the fixed-mean
-    /// subspace, from the start to convergence; at most `newton_iterations` iterations.
+    /// subspace, from the start to convergence; at most `newton_iterations` iterations. The
+    /// default: fewest evaluations, each computing value, gradient and Hessian in one pass.
     TrustRegion,
 }
 
@@ -43,9 +45,11 @@ pub struct ReducerOptions {
     pub init: Init,
     /// Optimiser.
     pub solver: Solver,
-    /// L-BFGS settings (used by [`Solver::Lbfgs`] and [`Solver::LbfgsThenNewton`]).
+    /// L-BFGS settings (used by [`Solver::Lbfgs`], [`Solver::LbfgsThenNewton`] and
+    /// [`Solver::Hybrid`]; `relative_tolerance` also stops the Newton solvers).
     pub lbfgs: LbfgsOptions,
-    /// Maximum Newton iterations (used by [`Solver::Newton`] and [`Solver::LbfgsThenNewton`]).
+    /// Maximum Newton iterations (per Newton phase of [`Solver::Hybrid`]; in total for
+    /// [`Solver::TrustRegion`], [`Solver::Newton`] and [`Solver::LbfgsThenNewton`]).
     pub newton_iterations: usize,
     /// Newton stops when the largest projected-gradient entry is below this.
     pub newton_gradient_tolerance: f64,

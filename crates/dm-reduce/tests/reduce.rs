@@ -229,6 +229,7 @@ fn every_solver_and_init_improves_on_its_start() {
         Solver::Newton,
         Solver::LbfgsThenNewton,
         Solver::Hybrid { lbfgs_iterations: 10, rounds: 20 },
+        Solver::TrustRegion,
     ] {
         // Pure Newton walks from far away with damped steps: give it room.
         let mut reducer =
@@ -248,6 +249,80 @@ fn every_solver_and_init_improves_on_its_start() {
     let mut coarse = Reducer::<3>::new(ReducerOptions { coarse_factor: 3, ..Default::default() }).unwrap();
     let r = coarse.reduce(&input, 12).unwrap();
     assert!(r.report.distance < d_start && mean_error(&r.mixture, &input) < 1e-12);
+}
+
+/// The race runs every start exactly as a single-start reducer with that initialisation would
+/// and keeps the lowest: its distance is the minimum of theirs, bit for bit, and its cost their sum.
+#[test]
+fn race_keeps_the_best_of_its_starts() {
+    let starts = [Init::Strided, Init::KMeansPlusPlus { seed: 1, lloyd_iterations: 3 }, Init::StandardNormal];
+    for (m, l, seed) in [(125usize, 20usize, 2125u64), (100, 14, 4100), (60, 8, 7)] {
+        let input = posterior_like(m, seed);
+        let singles: Vec<_> = starts
+            .iter()
+            .map(|&init| {
+                Reducer::<3>::new(ReducerOptions { init, ..Default::default() })
+                    .unwrap()
+                    .reduce(&input, l)
+                    .unwrap()
+            })
+            .collect();
+        let options = ReducerOptions { race_starts: starts[1..].to_vec(), ..Default::default() };
+        let raced = Reducer::<3>::new(options.clone()).unwrap().reduce(&input, l).unwrap();
+        let best = singles.iter().map(|r| r.report.distance).fold(f64::INFINITY, f64::min);
+        assert_eq!(raced.report.distance.to_bits(), best.to_bits(), "{m}->{l}");
+        let winner = singles.iter().find(|r| r.report.distance.to_bits() == best.to_bits()).unwrap();
+        assert_eq!(raced.mixture, winner.mixture);
+        let evaluations: usize = singles.iter().map(|r| r.report.evaluations).sum();
+        assert_eq!(raced.report.evaluations, evaluations);
+        assert!(raced.report.converged && mean_error(&raced.mixture, &input) < 1e-12);
+        // Deterministic, and a truncated race still converges and beats the start.
+        let again = Reducer::<3>::new(options.clone()).unwrap().reduce(&input, l).unwrap();
+        assert_eq!(again, raced);
+        let truncated = Reducer::<3>::new(ReducerOptions { race_iterations: 3, ..options })
+            .unwrap()
+            .reduce(&input, l)
+            .unwrap();
+        assert!(truncated.report.converged);
+        assert!(truncated.report.distance < white_distance(&strided_start(&input, l), &input));
+    }
+}
+
+/// Copies of a component (as left by resampling) are merged into one target point with the
+/// summed weight: the same problem, so the same result as on the merged input, to rounding.
+#[test]
+fn duplicates_are_merged_without_changing_the_problem() {
+    let base = random_mixture::<3>(40, 17);
+    let mut points = base.points().to_vec();
+    let mut weights = base.weights().to_vec();
+    for i in (0..40).step_by(3) {
+        points.push(base.points()[i]);
+        weights.push(base.weights()[i]);
+    }
+    let with_copies = DiracMixture::new(points, weights).unwrap();
+    let merged_weights: Vec<f64> =
+        (0..40).map(|i| base.weights()[i] * if i % 3 == 0 { 2.0 } else { 1.0 }).collect();
+    let merged = DiracMixture::new(base.points().to_vec(), merged_weights).unwrap();
+    let start = strided_start(&base, 7);
+    let mut reducer = Reducer::<3>::default();
+    let a = reducer.reduce_from(&with_copies, &start).unwrap();
+    let b = reducer.reduce_from(&merged, &start).unwrap();
+    assert!((a.report.distance - b.report.distance).abs() <= 1e-9 * b.report.distance);
+    // And the reported distance is the distance to the input with its copies.
+    let d = white_distance(&a.mixture, &with_copies);
+    assert!((d - a.report.distance).abs() <= 1e-9 * d);
+    // The same minimum, possibly reached with the points in another order (rounding differs
+    // along the way): every point of one result has a counterpart in the other.
+    let w = Whitening::of(&merged);
+    for p in a.mixture.points() {
+        let nearest = b
+            .mixture
+            .points()
+            .iter()
+            .map(|q| (w.to_white(p) - w.to_white(q)).norm())
+            .fold(f64::INFINITY, f64::min);
+        assert!(nearest <= 1e-5, "{p}: nearest counterpart {nearest} away (whitened)");
+    }
 }
 
 #[test]
