@@ -601,12 +601,42 @@ impl<B: Clone> TreeSearch<B> {
         V: ValueFunction<N, Input = P::Input>,
         O: SearchObserver,
     {
-        let horizon = self.options.horizon;
+        let bounds = self.bounds(propagator, value, inputs)?;
+        let (root, mut cx) = self.begin(propagator, value, inputs, prior, &bounds, observer)?;
+        cx.expand(&mut self.levels, 0, &root, &self.root_edges, 0.0)?;
+        Ok(self.finish(cx))
+    }
+
+    /// Validates a search's arguments and returns its pruning bounds.
+    fn bounds<const N: usize, P, V>(&self, propagator: &P, value: &V, inputs: &[P::Input]) -> Result<Bounds>
+    where
+        P: Propagator<N, Belief = B>,
+        V: ValueFunction<N, Input = P::Input>,
+    {
         if inputs.is_empty() {
             return Err(Error::EmptyInputSet);
         }
-        propagator.check_horizon(horizon)?;
-        let bounds = Bounds::new(value, horizon)?;
+        propagator.check_horizon(self.options.horizon)?;
+        Bounds::new(value, self.options.horizon)
+    }
+
+    /// What every search does before descending: the root belief prepared for expansion, the
+    /// workspace sized, the warm-start incumbent, and the root's edge values.
+    fn begin<'c, const N: usize, P, V, O>(
+        &mut self,
+        propagator: &'c mut P,
+        value: &'c V,
+        inputs: &'c [P::Input],
+        prior: &P::Prior,
+        bounds: &'c Bounds,
+        observer: &'c mut O,
+    ) -> Result<(B, Context<'c, N, P, V, O>)>
+    where
+        P: Propagator<N, Belief = B>,
+        V: ValueFunction<N, Input = P::Input>,
+        O: SearchObserver,
+    {
+        let horizon = self.options.horizon;
         let (mut root, mut report) = propagator.root(prior, horizon)?;
         report.reductions += propagator.prepare_expansion(0, &mut root)?.reductions;
         let warm = self.shifted_previous_plan().filter(|s| s.iter().all(|&u| u < inputs.len()));
@@ -616,7 +646,7 @@ impl<B: Clone> TreeSearch<B> {
             propagator,
             value,
             inputs,
-            bounds: &bounds,
+            bounds,
             horizon,
             observer,
             stats: SearchStats { reductions: report.reductions, ..SearchStats::default() },
@@ -631,11 +661,18 @@ impl<B: Clone> TreeSearch<B> {
             cx.consider(v);
             cx.prefix.clear();
         }
-        edge_values(&*cx.propagator, value, &bounds, 0, &root, inputs, &mut self.root_edges)?;
-        cx.expand(&mut self.levels, 0, &root, &self.root_edges, 0.0)?;
+        edge_values(&*cx.propagator, value, bounds, 0, &root, inputs, &mut self.root_edges)?;
+        Ok((root, cx))
+    }
+
+    /// The plan of a finished search, remembered for the next warm start.
+    fn finish<const N: usize, P, V, O>(&mut self, cx: Context<'_, N, P, V, O>) -> Plan
+    where
+        P: Propagator<N, Belief = B>,
+    {
         let plan = Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats };
         self.previous = Some(plan.inputs.clone());
-        Ok(plan)
+        plan
     }
 }
 
@@ -821,37 +858,9 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
         use rayon::prelude::*;
 
         let horizon = self.options.horizon;
-        if inputs.is_empty() {
-            return Err(Error::EmptyInputSet);
-        }
-        propagator.check_horizon(horizon)?;
-        let bounds = Bounds::new(value, horizon)?;
-        let (mut root, mut report) = propagator.root(prior, horizon)?;
-        report.reductions += propagator.prepare_expansion(0, &mut root)?.reductions;
-        let warm = self.shifted_previous_plan().filter(|s| s.iter().all(|&u| u < inputs.len()));
-        prepare_levels(&mut self.levels, horizon, &root, inputs.len());
-        self.root_edges.resize(inputs.len(), 0.0);
+        let bounds = self.bounds(propagator, value, inputs)?;
         let mut observer = NoObserver;
-        let mut cx = Context {
-            propagator,
-            value,
-            inputs,
-            bounds: &bounds,
-            horizon,
-            observer: &mut observer,
-            stats: SearchStats { reductions: report.reductions, ..SearchStats::default() },
-            best_value: f64::NEG_INFINITY,
-            best_inputs: Vec::new(),
-            prefix: Vec::with_capacity(horizon),
-        };
-        if let Some(sequence) = warm {
-            let scratch = self.scratch.get_or_insert_with(|| [root.clone(), root.clone()]);
-            let v = cx.rollout(&root, &sequence, scratch)?;
-            cx.prefix.clone_from(&sequence);
-            cx.consider(v);
-            cx.prefix.clear();
-        }
-        edge_values(&*cx.propagator, value, &bounds, 0, &root, inputs, &mut self.root_edges)?;
+        let (root, mut cx) = self.begin(propagator, value, inputs, prior, &bounds, &mut observer)?;
         let Some((root_level, _)) = self.levels.split_first_mut() else {
             return Err(Error::InvalidParameter { name: "workspace", reason: "too few levels".into() });
         };
@@ -901,8 +910,6 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
             cx.stats.add(&stats);
             cx.offer(v, sequence);
         }
-        let plan = Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats };
-        self.previous = Some(plan.inputs.clone());
-        Ok(plan)
+        Ok(self.finish(cx))
     }
 }
