@@ -17,6 +17,7 @@ pub(crate) struct Newton {
     n: usize,
     hess: Vec<f64>,
     hess_trial: Vec<f64>,
+    row_means: Vec<f64>,
     factor: Vec<f64>,
     grad: Vec<f64>,
     step: Vec<f64>,
@@ -50,6 +51,7 @@ impl Newton {
             n,
             hess: vec![0.0; n * n],
             hess_trial: vec![0.0; n * n],
+            row_means: Vec::new(),
             factor: vec![0.0; n * n],
             grad: vec![0.0; n],
             step: vec![0.0; n],
@@ -94,7 +96,7 @@ impl Newton {
             }
             iterations += 1;
             objective.hessian(x, &mut self.hess);
-            project_matrix::<D>(&mut self.hess, n, l);
+            project_matrix::<D>(&mut self.hess, n, &mut self.row_means);
             let diag_scale =
                 (0..n).map(|i| self.hess[i * n + i].abs()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
             // alpha (I - P): (I - P) has entries 1/L on the D-diagonals of every block.
@@ -208,7 +210,7 @@ impl Newton {
             }
             iterations += 1;
             if need_hessian {
-                project_matrix::<D>(&mut self.hess, n, l);
+                project_matrix::<D>(&mut self.hess, n, &mut self.row_means);
                 diag_scale =
                     (0..n).map(|i| self.hess[i * n + i].abs()).fold(0.0, f64::max).max(f64::MIN_POSITIVE);
                 for bi in 0..l {
@@ -328,24 +330,30 @@ pub(crate) fn project<const D: usize>(g: &mut [f64]) {
 }
 
 /// `H <- P H P` for a column-major `n x n` matrix: project every column, then every row.
-fn project_matrix<const D: usize>(h: &mut [f64], n: usize, _l: usize) {
+/// Both passes run down contiguous columns (`row_means` holds, per row and coordinate, the mean
+/// over the blocks); the sums run over the blocks in the same order as a row-by-row pass would.
+fn project_matrix<const D: usize>(h: &mut [f64], n: usize, row_means: &mut Vec<f64>) {
     for c in 0..n {
         project::<D>(&mut h[c * n..(c + 1) * n]);
     }
-    // Rows: the matrix is symmetric, so projecting rows equals projecting columns of the
-    // transpose; do it in place over row vectors with stride n.
     let l = n / D;
-    for r in 0..n {
-        let mut m = [0.0; D];
-        for i in 0..l {
-            for k in 0..D {
-                m[k] += h[(i * D + k) * n + r];
+    // row_means[k * n + r] = (1/L) sum_i h[r, i D + k].
+    row_means.clear();
+    row_means.resize(D * n, 0.0);
+    for i in 0..l {
+        for k in 0..D {
+            let col = &h[(i * D + k) * n..(i * D + k + 1) * n];
+            for (m, v) in row_means[k * n..(k + 1) * n].iter_mut().zip(col) {
+                *m += v;
             }
         }
+    }
+    row_means.iter_mut().for_each(|m| *m /= l as f64);
+    for i in 0..l {
         for k in 0..D {
-            let mk = m[k] / l as f64;
-            for i in 0..l {
-                h[(i * D + k) * n + r] -= mk;
+            let col = &mut h[(i * D + k) * n..(i * D + k + 1) * n];
+            for (v, m) in col.iter_mut().zip(&row_means[k * n..(k + 1) * n]) {
+                *v -= m;
             }
         }
     }
