@@ -66,8 +66,8 @@ pub struct RunRecord {
     /// Wall-clock time of each control decision (conversion to the controller's representation
     /// plus tree search), in ms. The only field that is not a deterministic function of the seed.
     pub decision_ms: Vec<f64>,
-    /// CPU time of the deciding thread for each decision, in ms (Linux: from
-    /// `/proc/thread-self/schedstat`; empty elsewhere). Unlike `decision_ms` it does not grow
+    /// CPU time of the deciding thread for each decision, in ms (the thread CPU-time clock;
+    /// empty where the platform has none). Unlike `decision_ms` it does not grow
     /// when other processes compete for the cores.
     pub decision_cpu_ms: Vec<f64>,
     /// True poses `[x mm, y mm, phi rad]`, from the start to the end of the run (`steps + 1`).

@@ -220,11 +220,11 @@ impl Controller {
     }
 }
 
-/// CPU time consumed by the calling thread so far, in ns (Linux; `None` elsewhere). The first
-/// field of `/proc/thread-self/schedstat` is the time spent on the CPU.
-fn thread_cpu_ns() -> Option<u64> {
-    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
-    text.split_whitespace().next()?.parse().ok()
+/// CPU-time clock of the calling thread (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, ns
+/// resolution; `None` where unsupported). `/proc/thread-self/schedstat`, used before, advances
+/// only at scheduler ticks (4 ms here), which made short decisions read as 0 ms.
+fn thread_cpu_clock() -> Option<cpu_time::ThreadTime> {
+    cpu_time::ThreadTime::try_now().ok()
 }
 
 fn pose(x: &State) -> [f64; 3] {
@@ -295,12 +295,12 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
         estimate.push(pose(&est));
         let progress = planner_tracker.update(path, Point::new(est[0], est[1])).progress;
 
-        let cpu0 = thread_cpu_ns();
+        let cpu0 = thread_cpu_clock();
         let t0 = Instant::now();
         let u_index = controller.decide(scenario, &belief, progress, planner_rng.next_u64())?;
         decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        if let (Some(a), Some(b)) = (cpu0, thread_cpu_ns()) {
-            decision_cpu_ms.push(b.saturating_sub(a) as f64 * 1e-6);
+        if let Some(elapsed) = cpu0.and_then(|c| c.try_elapsed().ok()) {
+            decision_cpu_ms.push(elapsed.as_secs_f64() * 1e3);
         }
         let u = scenario.inputs()[u_index];
 
