@@ -227,6 +227,29 @@ fn thread_cpu_clock() -> Option<cpu_time::ThreadTime> {
     cpu_time::ThreadTime::try_now().ok()
 }
 
+/// The estimator's initial belief: the scenario's initial Gaussian, as an EKF for `ekf` and
+/// as `particles` particles drawn from the planner stream otherwise.
+fn initial_belief<R: rand::Rng + ?Sized>(
+    scenario: &Scenario,
+    method: Method,
+    particles: usize,
+    rng: &mut R,
+) -> Result<Belief, RunError> {
+    Ok(match method {
+        Method::Ekf => Belief::Gaussian(ExtendedKalmanFilter::new(
+            scenario.initial_mean(),
+            scenario.initial_covariance(),
+        )?),
+        _ => Belief::Particles(ParticleFilter::from_gaussian(
+            scenario.initial_mean(),
+            scenario.initial_covariance(),
+            particles,
+            ParticleFilterOptions::default(),
+            rng,
+        )?),
+    })
+}
+
 fn pose(x: &State) -> [f64; 3] {
     [x[0], x[1], x[2]]
 }
@@ -253,19 +276,7 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
     let process_noise = GaussianSampler::process_noise(transition)?;
     let mut x: State = initial.sample(&mut truth_rng);
 
-    let mut belief = match method {
-        Method::Ekf => Belief::Gaussian(ExtendedKalmanFilter::new(
-            scenario.initial_mean(),
-            scenario.initial_covariance(),
-        )?),
-        _ => Belief::Particles(ParticleFilter::from_gaussian(
-            scenario.initial_mean(),
-            scenario.initial_covariance(),
-            setup.particles,
-            ParticleFilterOptions::default(),
-            &mut planner_rng,
-        )?),
-    };
+    let mut belief = initial_belief(scenario, method, setup.particles, &mut planner_rng)?;
     let mut controller = Controller::new(method, setup)?;
 
     let mut truth_tracker = scenario.path_tracker();
@@ -391,19 +402,7 @@ impl<'a> StartDecision<'a> {
         let scenario = setup.scenario;
         let seeds = RunSeeds::derive(setup.seed, method.name(), 0);
         let mut rng = seeds.planner_rng();
-        let mut belief = match method {
-            Method::Ekf => Belief::Gaussian(ExtendedKalmanFilter::new(
-                scenario.initial_mean(),
-                scenario.initial_covariance(),
-            )?),
-            _ => Belief::Particles(ParticleFilter::from_gaussian(
-                scenario.initial_mean(),
-                scenario.initial_covariance(),
-                setup.particles,
-                ParticleFilterOptions::default(),
-                &mut rng,
-            )?),
-        };
+        let mut belief = initial_belief(scenario, method, setup.particles, &mut rng)?;
         let start = scenario.start();
         belief.update(scenario, &scenario.sensor().measure(&start), &mut rng)?;
         let est = belief.mean();
