@@ -33,7 +33,9 @@ fn distance_by_quadrature<const D: usize>(x: &DiracMixture<D>, y: &DiracMixture<
         let s = |ps: &[(f64, f64)]| ps.iter().map(|(w, t)| w * (-t / (4.0 * b * b)).exp()).sum::<f64>();
         k * b * (s(&xx) - 2.0 * s(&xy) + s(&yy))
     };
-    quad(&integrand, 0.0, b_max, 1e-15)
+    // In s = ln b the transition of exp(-T/(4b^2)) sits near s = ln(sqrt(T)/2) for every T, so
+    // close pairs (tiny T) are resolved as well as distant ones; [0, 1e-9] adds < 1e-17.
+    quad(&|s: f64| integrand(s.exp()) * s.exp(), (1e-9f64).ln(), b_max.ln(), 1e-15)
 }
 
 fn mixture<const D: usize>(raw: &[(Vec<f64>, f64)]) -> DiracMixture<D> {

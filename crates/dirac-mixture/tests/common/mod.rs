@@ -49,8 +49,10 @@ pub fn quad(f: &dyn Fn(f64) -> f64, a: f64, b: f64, tol: f64) -> f64 {
     let panels = if tol < 1e-12 { 256 } else { 48 };
     let (coarse, _) = composite(panels);
     let (fine, err) = composite(2 * panels);
+    // The reference must be far more accurate than the 1e-8 the tests ask of the closed forms:
+    // require agreement of the two panel counts to 1e-10 relative (or the requested tolerance).
     assert!(
-        (fine - coarse).abs() <= 1e3 * tol.max(1e-15 * fine.abs()) + err,
+        (fine - coarse).abs() <= 1e-10 * fine.abs().max(1e-6) + 1e3 * tol + err,
         "quadrature not converged: {coarse} vs {fine}"
     );
     fine
