@@ -3,7 +3,7 @@
 
 Dev tool, not part of `cargo test`. Run from the workspace root:
 
-    python3 crates/dm-reduce/benches/compare_kit.py [--reps N] [--seed S] [--dir DIR] [--reuse-kit]
+    python3 crates/dm-reduce/benches/compare_kit.py [--reps N] [--seed S] [--kind K] [--dir DIR] [--reuse-kit]
 
 1. `cargo run --release --example compare_kit -- write DIR` writes the inputs (the controller's
    sizes, 3-D, each in its own whitened coordinates: the problem both libraries solve).
@@ -35,15 +35,17 @@ def main():
     ap.add_argument("--reps", type=int, default=3, help="KIT runs per size (median reported)")
     ap.add_argument("--dir", default=None, help="default: target-dm-reduce/compare_kit/seed<S>")
     ap.add_argument("--seed", type=int, default=1000, help="seed base of the inputs (benches use 1000)")
+    ap.add_argument("--kind", default="posterior", help="input kind: posterior, gaussian, bimodal, tree")
     ap.add_argument("--reuse-kit", action="store_true", help="reuse KIT results saved in DIR")
     a = ap.parse_args()
     if a.dir is None:
-        a.dir = os.path.join(ROOT, "target-dm-reduce", "compare_kit", f"seed{a.seed}")
+        sub = f"seed{a.seed}" if a.kind == "posterior" else f"{a.kind}-seed{a.seed}"
+        a.dir = os.path.join(ROOT, "target-dm-reduce", "compare_kit", sub)
     if a.reuse_kit:
         saved = json.load(open(os.path.join(a.dir, "kit_times.json")))
         report(a, {(r["m"], r["l"]): (r["wall"], r["cpu"], r["it"]) for r in saved})
         return
-    cargo_example("write", a.dir, str(a.seed))
+    cargo_example("write", a.dir, str(a.seed), a.kind)
     kit = DiracToDiracApproximation()
     kit_times = {}
     sizes = []
@@ -74,7 +76,7 @@ def main():
 
 
 def report(a, kit_times):
-    rows = [json.loads(line) for line in cargo_example("evaluate", a.dir, str(a.seed)).splitlines() if line.strip()]
+    rows = [json.loads(line) for line in cargo_example("evaluate", a.dir, str(a.seed), a.kind).splitlines() if line.strip()]
     print(f"{'size':>9} | {'KIT wall':>10} {'KIT cpu':>10} {'it':>5} | {'ours wall':>10} {'ours cpu':>10} {'it':>4} |"
           f" {'wall x':>7} {'cpu x':>7} | {'D_KIT':>11} {'D_ours':>11} {'ratio':>10}")
     for r in rows:

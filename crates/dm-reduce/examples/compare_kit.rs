@@ -1,22 +1,23 @@
 //! The Rust half of the side-by-side comparison with KIT's C++ library
 //! (`benches/compare_kit.py` drives it; see `docs/benchmarks.md`).
 //!
-//! `compare_kit write DIR [SEED]` writes the benchmark inputs (the controller's sizes, 3-D) as JSON:
+//! `compare_kit write DIR [SEED [KIND]]` writes the benchmark inputs (the controller's sizes, 3-D) as JSON:
 //! the input mixture in its own whitened coordinates (the problem both libraries solve).
-//! `compare_kit evaluate DIR [SEED]` times our reducer on the same inputs and measures both our result
+//! `compare_kit evaluate DIR [SEED [KIND]]` times our reducer on the same inputs and measures both our result
 //! and KIT's (read from `DIR/kit_M_L.txt`, one point per line, whitened coordinates) with our
-//! distance, printing one JSON object per size.
+//! distance, printing one JSON object per size. KIND is a [`dm_reduce::synthetic::by_kind`] name
+//! (default `posterior`); the input of size `M` is drawn with seed `SEED + M`.
 use dirac_mixture::distance::{Form, distance};
 use dirac_mixture::{DiracMixture, Vector};
-use dm_reduce::{Reduce, Reducer, synthetic::posterior_like};
+use dm_reduce::{Reduce, Reducer, synthetic::by_kind};
 use std::fmt::Write as _;
 use std::time::Instant;
 
 /// The controller's sizes (input M -> reduced L).
 const SIZES: [(usize, usize); 6] = [(500, 25), (250, 20), (125, 20), (100, 14), (70, 8), (40, 8)];
 
-fn input(m: usize, seed: u64) -> DiracMixture<3> {
-    posterior_like(m, seed + m as u64)
+fn input(kind: &str, m: usize, seed: u64) -> Result<DiracMixture<3>, String> {
+    by_kind(kind, m, seed + m as u64).ok_or_else(|| format!("unknown input kind {kind:?}"))
 }
 
 /// CPU time of this thread in ns (robust against the shared machine's time slicing).
@@ -36,13 +37,14 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().collect();
     let (mode, dir) = match (args.get(1), args.get(2)) {
         (Some(m), Some(d)) => (m.as_str(), std::path::PathBuf::from(d)),
-        _ => return Err("usage: compare_kit write|evaluate DIR [SEED]".into()),
+        _ => return Err("usage: compare_kit write|evaluate DIR [SEED [KIND]]".into()),
     };
     // Seed base of the inputs (1000 is what the criterion benches use).
     let seed: u64 = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(1000);
+    let kind = args.get(4).map_or("posterior", String::as_str);
     std::fs::create_dir_all(&dir)?;
     for (m, l) in SIZES {
-        let dm = input(m, seed);
+        let dm = input(kind, m, seed)?;
         let (white, _) = dm.whiten();
         match mode {
             "write" => {

@@ -13,7 +13,7 @@ fn cpu_ns() -> u64 {
 }
 
 fn main() -> Result<(), dirac_mixture::Error> {
-    for (m, l) in [(500usize, 25usize), (40, 8)] {
+    for (m, l) in [(500usize, 25usize), (250, 20), (125, 20), (40, 8)] {
         let (white, _) = posterior_like(m, 42).whiten();
         let mut obj = Objective::<3>::new();
         obj.set_target(&white);
@@ -59,6 +59,16 @@ fn main() -> Result<(), dirac_mixture::Error> {
         let (wall4, cpu4) =
             (t4.elapsed().as_secs_f64() / hreps as f64, (cpu_ns() - c4) as f64 * 1e-9 / hreps as f64);
         println!("{m}x{l}: hessian {:.1} us wall / {:.1} us cpu", wall4 * 1e6, cpu4 * 1e6);
+        let (t5, c5) = (Instant::now(), cpu_ns());
+        let mut bits = 0u64;
+        for _ in 0..hreps {
+            let v = obj.value_gradient_hessian(std::hint::black_box(&x), &mut g, &mut h);
+            bits = v.to_bits();
+        }
+        let (wall5, cpu5) =
+            (t5.elapsed().as_secs_f64() / hreps as f64, (cpu_ns() - c5) as f64 * 1e-9 / hreps as f64);
+        let hash = g.iter().chain(&h).fold(bits, |a, v| a.rotate_left(5) ^ v.to_bits());
+        println!("{m}x{l}: fused {:.1} us wall / {:.1} us cpu; bits {hash:016x}", wall5 * 1e6, cpu5 * 1e6);
         println!(
             "{m}x{l}: ours {:.1} us wall / {:.1} us cpu; dirac-mixture {:.1} / {:.1}; set_target {:.1} / {:.1}; values {:.12e} {:.12e}",
             wall * 1e6,

@@ -93,6 +93,33 @@ impl Default for ReducerOptions {
 }
 
 impl ReducerOptions {
+    /// The default solver with a race of three starts: strided, then weighted k-means++ seeds
+    /// (seed 1) with three Lloyd steps, then the same seeds without Lloyd steps; the lowest of
+    /// the three converged distances wins. About three times the cost of the default single
+    /// start for a lower distance: on the 120 benchmark cases of `docs/benchmarks.md` (six
+    /// sizes, 20 input sets of four kinds) its distance was no larger than that of KIT's
+    /// library on 119, the single start's on 99 (the problem has many local minima and which
+    /// one a start reaches depends on the solver's path). For offline use or where the
+    /// distance matters more than time; the controller uses the default.
+    ///
+    /// ```
+    /// use dm_reduce::{Reduce, Reducer, ReducerOptions, synthetic::posterior_like};
+    /// let input = posterior_like(100, 7);
+    /// let single = Reducer::<3>::default().reduce(&input, 14)?;
+    /// let thorough = Reducer::<3>::new(ReducerOptions::thorough())?.reduce(&input, 14)?;
+    /// assert!(thorough.report.distance <= single.report.distance);
+    /// # Ok::<(), dm_reduce::Error>(())
+    /// ```
+    pub fn thorough() -> Self {
+        Self {
+            race_starts: vec![
+                Init::KMeansPlusPlus { seed: 1, lloyd_iterations: 3 },
+                Init::KMeansPlusPlus { seed: 1, lloyd_iterations: 0 },
+            ],
+            ..Self::default()
+        }
+    }
+
     /// These options with the solver's iteration limit set to `budget`.
     fn truncated(&self, budget: usize) -> Self {
         let mut o = self.clone();

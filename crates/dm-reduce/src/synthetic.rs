@@ -54,6 +54,88 @@ pub fn posterior_like(m: usize, seed: u64) -> DiracMixture<3> {
     DiracMixture::new(points, weights).unwrap_or_else(|_| unreachable_mixture())
 }
 
+/// A correlated Gaussian particle set of `m` equally weighted components in (mm, mm, rad)
+/// (`m >= 1`), as a Kalman-like belief gives.
+///
+/// ```
+/// let dm = dm_reduce::synthetic::gaussian_like(100, 3);
+/// assert_eq!(dm.len(), 100);
+/// assert!(dm.is_uniform());
+/// ```
+pub fn gaussian_like(m: usize, seed: u64) -> DiracMixture<3> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let points = (0..m.max(1))
+        .map(|_| {
+            let (a, b, c) = (normal(&mut rng), normal(&mut rng), normal(&mut rng));
+            Vector::<3>::new(400.0 + 15.0 * a, 150.0 + 6.0 * a + 8.0 * b, 0.3 + 0.003 * b + 0.03 * c)
+        })
+        .collect();
+    DiracMixture::uniform(points).unwrap_or_else(|_| unreachable_mixture())
+}
+
+/// A two-mode weighted particle set (an ambiguous range measurement: the robot is on one of two
+/// corridors) of `m` components (`m >= 1`) in (mm, mm, rad), modes of unequal mass.
+///
+/// ```
+/// let dm = dm_reduce::synthetic::bimodal(70, 3);
+/// assert_eq!(dm.len(), 70);
+/// ```
+pub fn bimodal(m: usize, seed: u64) -> DiracMixture<3> {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut points = Vec::with_capacity(m.max(1));
+    let mut weights = Vec::with_capacity(m.max(1));
+    for _ in 0..m.max(1) {
+        let (a, b, c) = (normal(&mut rng), normal(&mut rng), normal(&mut rng));
+        let second = rng.next_u64() % 3 == 0;
+        let (cx, cy, h) = if second { (460.0, 90.0, -0.2) } else { (400.0, 150.0, 0.3) };
+        points.push(Vector::<3>::new(cx + 10.0 * a, cy + 5.0 * b + 3.0 * a, h + 0.04 * c));
+        weights.push(0.5 + uniform01(&mut rng));
+    }
+    DiracMixture::new(points, weights).unwrap_or_else(|_| unreachable_mixture())
+}
+
+/// What a node of the PDS tree reduces: an equally weighted belief of `m / 5` poses (a banana),
+/// each moved by one step of a unicycle-like walker under 5 deterministic noise samples (turn and
+/// stride), so `m` components (rounded down to a multiple of 5, at least 5) in (mm, mm, rad)
+/// that come in clusters of 5.
+///
+/// ```
+/// let dm = dm_reduce::synthetic::tree_node_like(125, 3);
+/// assert_eq!(dm.len(), 125);
+/// ```
+pub fn tree_node_like(m: usize, seed: u64) -> DiracMixture<3> {
+    // A 5-point standard-normal-like set in (turn, stride) (symmetric, unit covariance).
+    const NOISE: [(f64, f64); 5] = [(0.0, 0.0), (1.58, 0.0), (-1.58, 0.0), (0.0, 1.58), (0.0, -1.58)];
+    let lx = (m / 5).max(1);
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
+    let mut points = Vec::with_capacity(5 * lx);
+    for _ in 0..lx {
+        let (a, b, c) = (normal(&mut rng), normal(&mut rng), normal(&mut rng));
+        let x = 400.0 + 10.0 * a;
+        let y = 150.0 + 5.0 * b + 0.03 * (x - 400.0) * (x - 400.0) / 10.0;
+        let heading = 0.3 + 0.03 * c + 0.002 * (y - 150.0);
+        for (turn, stride) in NOISE {
+            let h = heading + 0.05 * turn;
+            let s = 60.0 * (1.0 + 0.08 * stride);
+            points.push(Vector::<3>::new(x + s * h.cos(), y + s * h.sin(), h));
+        }
+    }
+    DiracMixture::uniform(points).unwrap_or_else(|_| unreachable_mixture())
+}
+
+/// The synthetic input kinds by name (for the benchmark tools): `posterior` ([`posterior_like`]),
+/// `gaussian` ([`gaussian_like`]), `bimodal` ([`bimodal`]), `tree` ([`tree_node_like`]).
+/// `None` for an unknown name.
+pub fn by_kind(kind: &str, m: usize, seed: u64) -> Option<DiracMixture<3>> {
+    match kind {
+        "posterior" => Some(posterior_like(m, seed)),
+        "gaussian" => Some(gaussian_like(m, seed)),
+        "bimodal" => Some(bimodal(m, seed)),
+        "tree" => Some(tree_node_like(m, seed)),
+        _ => None,
+    }
+}
+
 /// A random mixture of `m` components in `D` dimensions with coordinate scales spanning several
 /// orders of magnitude and random positive weights (for property tests).
 ///

@@ -4,7 +4,7 @@
 use dirac_mixture::distance::{Form, distance};
 use dirac_mixture::lbfgs::LbfgsOptions;
 use dirac_mixture::{DiracMixture, Matrix, Vector, Whitening};
-use dm_reduce::synthetic::{posterior_like, random_mixture};
+use dm_reduce::synthetic::{by_kind, posterior_like, random_mixture};
 use dm_reduce::{Error, Init, Reduce, Reducer, ReducerOptions, Solver};
 use proptest::prelude::*;
 
@@ -125,6 +125,30 @@ fn posterior_like_sizes_converge_with_exact_mean() {
             r.report.distance > 0.0 && r.report.distance < white_distance(&strided_start(&input, l), &input)
         );
     }
+}
+
+/// Every benchmark input kind (unimodal, two modes of unequal mass, clustered tree-node
+/// products) converges with the exact mean, and the thorough preset is never above the default
+/// (its race starts with the default's start and keeps the lowest).
+#[test]
+fn every_input_kind_converges_and_thorough_is_no_worse() {
+    let mut single = Reducer::<3>::default();
+    let mut thorough = Reducer::<3>::new(ReducerOptions::thorough()).unwrap();
+    for kind in ["posterior", "gaussian", "bimodal", "tree"] {
+        for (m, l) in [(125usize, 20usize), (40, 8)] {
+            let input = by_kind(kind, m, 77 + m as u64).unwrap();
+            let a = single.reduce(&input, l).unwrap();
+            let b = thorough.reduce(&input, l).unwrap();
+            for r in [&a, &b] {
+                assert!(r.report.converged, "{kind} {m}->{l}");
+                assert!(mean_error(&r.mixture, &input) < 1e-12, "{kind} {m}->{l}");
+                assert!(r.report.distance < white_distance(&strided_start(&input, l), &input));
+            }
+            assert!(b.report.distance <= a.report.distance, "{kind} {m}->{l}");
+            assert!(b.report.evaluations > a.report.evaluations);
+        }
+    }
+    assert!(by_kind("no such kind", 10, 1).is_none());
 }
 
 /// Covariance: the distance does not constrain it; in whitened coordinates the reduced set's
