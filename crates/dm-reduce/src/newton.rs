@@ -179,7 +179,8 @@ impl Newton {
     /// or rejected ones, kept across iterations). Unlike a line search on the pure Newton step,
     /// this makes steady progress where the Hessian is indefinite, so no L-BFGS phase is needed
     /// to reach the locally convex region. A rejected step costs one evaluation and one
-    /// factorisation of the same Hessian. Stops as [`minimize`](Self::minimize) does.
+    /// factorisation of the same Hessian. No point moves farther than `max_step` in one step
+    /// (a longer step is scaled down). Stops as [`minimize`](Self::minimize) does.
     pub(crate) fn minimize_trust_region<const D: usize>(
         &mut self,
         objective: &Objective<D>,
@@ -187,6 +188,7 @@ impl Newton {
         max_iterations: usize,
         gradient_tolerance: f64,
         relative_tolerance: f64,
+        max_step: f64,
     ) -> NewtonReport {
         let n = self.n;
         debug_assert_eq!(x.len(), n);
@@ -261,7 +263,19 @@ impl Newton {
             }
             let step_sq: f64 = self.step.iter().map(|s| s * s).sum();
             // Model decrease: -(g^T s + s^T H s / 2) with s^T (H + lambda I) s = -g^T s.
-            let predicted = 0.5 * (-slope + lambda * step_sq);
+            let mut predicted = 0.5 * (-slope + lambda * step_sq);
+            // No point moves farther than `max_step` in one iteration: the step is scaled down
+            // (still a descent direction inside the subspace) and the model decrease with it.
+            let longest = (0..l)
+                .map(|i| self.step[i * D..(i + 1) * D].iter().map(|s| s * s).sum::<f64>())
+                .fold(0.0, f64::max)
+                .sqrt();
+            if longest > max_step {
+                let t = max_step / longest;
+                self.step.iter_mut().for_each(|s| *s *= t);
+                let curvature = -slope - lambda * step_sq; // s^T H s of the unscaled step
+                predicted = -(t * slope + 0.5 * t * t * curvature);
+            }
             for i in 0..n {
                 self.x_trial[i] = x[i] + self.step[i];
             }

@@ -53,6 +53,13 @@ pub struct ReducerOptions {
     pub newton_iterations: usize,
     /// Newton stops when the largest projected-gradient entry is below this.
     pub newton_gradient_tolerance: f64,
+    /// [`Solver::TrustRegion`]: the farthest one point may move in one iteration, in the
+    /// input's whitened coordinates (longer steps are scaled down); `f64::INFINITY` for no
+    /// limit. Far from a minimum the Newton model is poor where the Hessian is indefinite, and
+    /// long steps there were often rejected or threw points into another region; the limit
+    /// of 0.3 (default) made reductions ~15 % faster on the benchmark inputs at no loss in
+    /// distance (`docs/benchmarks.md`).
+    pub max_step: f64,
     /// Coarse-to-fine: when the input has more than `2 * coarse_factor * L` components, the
     /// solver first runs against the input compressed to `coarse_factor * L` weighted clusters
     /// and then polishes against the full input. `0` disables the coarse phase.
@@ -85,6 +92,7 @@ impl Default for ReducerOptions {
             },
             newton_iterations: 100,
             newton_gradient_tolerance: 1e-10,
+            max_step: 0.3,
             coarse_factor: 0,
             race_starts: Vec::new(),
             race_iterations: 0,
@@ -158,6 +166,12 @@ impl ReducerOptions {
             return bad(
                 "newton_gradient_tolerance",
                 format!("must be finite and >= 0, got {}", self.newton_gradient_tolerance),
+            );
+        }
+        if self.max_step.is_nan() || self.max_step <= 0.0 {
+            return bad(
+                "max_step",
+                format!("must be > 0 (f64::INFINITY for no limit), got {}", self.max_step),
             );
         }
         if let Solver::Hybrid { lbfgs_iterations, rounds } = self.solver
@@ -372,6 +386,7 @@ impl<const D: usize> Reducer<D> {
                     self.options.newton_iterations,
                     self.options.newton_gradient_tolerance,
                     self.options.lbfgs.relative_tolerance,
+                    self.options.max_step,
                 );
                 stats.add(r.value, r.iterations, r.evaluations);
                 stats.converged = r.converged;

@@ -375,6 +375,7 @@ fn error_variants() {
         },
         ReducerOptions { solver: Solver::Newton, newton_iterations: 0, ..Default::default() },
         ReducerOptions { newton_gradient_tolerance: f64::INFINITY, ..Default::default() },
+        ReducerOptions { max_step: 0.0, ..Default::default() },
         ReducerOptions { solver: Solver::Hybrid { lbfgs_iterations: 0, rounds: 3 }, ..Default::default() },
     ];
     let names = [
@@ -384,6 +385,7 @@ fn error_variants() {
         "lbfgs.max_iterations",
         "newton_iterations",
         "newton_gradient_tolerance",
+        "max_step",
         "solver",
     ];
     for (options, expected) in bad.into_iter().zip(names) {
