@@ -54,11 +54,12 @@ pub struct ReducerOptions {
     /// Newton stops when the largest projected-gradient entry is below this.
     pub newton_gradient_tolerance: f64,
     /// [`Solver::TrustRegion`]: the farthest one point may move in one iteration, in the
-    /// input's whitened coordinates (longer steps are scaled down); `f64::INFINITY` for no
-    /// limit. Far from a minimum the Newton model is poor where the Hessian is indefinite, and
-    /// long steps there were often rejected or threw points into another region; the limit
-    /// of 0.3 (default) made reductions ~15 % faster on the benchmark inputs at no loss in
-    /// distance (`docs/benchmarks.md`).
+    /// input's whitened coordinates (longer steps are scaled down); `f64::INFINITY` (default)
+    /// for no limit. Far from a minimum the Newton model is poor where the Hessian is
+    /// indefinite, and long steps there are often rejected; `0.3` took 10 % fewer evaluations
+    /// on the held-out benchmark inputs at the same distance overall and made the controller's
+    /// decisions ~15 % faster, but changes which local minima are found, and with them the
+    /// closed-loop results (`docs/benchmarks.md` has the figures and why it is not the default).
     pub max_step: f64,
     /// Coarse-to-fine: when the input has more than `2 * coarse_factor * L` components, the
     /// solver first runs against the input compressed to `coarse_factor * L` weighted clusters
@@ -92,7 +93,7 @@ impl Default for ReducerOptions {
             },
             newton_iterations: 100,
             newton_gradient_tolerance: 1e-10,
-            max_step: 0.3,
+            max_step: f64::INFINITY,
             coarse_factor: 0,
             race_starts: Vec::new(),
             race_iterations: 0,
@@ -104,11 +105,12 @@ impl ReducerOptions {
     /// The default solver with a race of three starts: strided, then weighted k-means++ seeds
     /// (seed 1) with three Lloyd steps, then the same seeds without Lloyd steps; the lowest of
     /// the three converged distances wins. About three times the cost of the default single
-    /// start for a lower distance: on the 120 benchmark cases of `docs/benchmarks.md` (six
-    /// sizes, 20 input sets of four kinds) its distance was no larger than that of KIT's
-    /// library on 119, the single start's on 99 (the problem has many local minima and which
-    /// one a start reaches depends on the solver's path). For offline use or where the
-    /// distance matters more than time; the controller uses the default.
+    /// start for a lower distance: on 96 held-out benchmark cases of `docs/benchmarks.md` (six
+    /// sizes, 16 input sets of four kinds, not used to choose the starts) its distance was no
+    /// larger than that of KIT's library on 90 (worst 9 % above), the single start's on 66
+    /// (worst 24 % above, both on two-mode inputs): the problem has many local minima and which
+    /// one a start reaches depends on the solver's path. For offline use or where the distance matters more than time; the
+    /// controller uses the default.
     ///
     /// ```
     /// use dm_reduce::{Reduce, Reducer, ReducerOptions, synthetic::posterior_like};

@@ -151,6 +151,36 @@ fn every_input_kind_converges_and_thorough_is_no_worse() {
     assert!(by_kind("no such kind", 10, 1).is_none());
 }
 
+/// `max_step` bounds how far a point moves per trust-region iteration: after `k` iterations no
+/// point is farther than `k * max_step` (whitened) from where it started.
+#[test]
+fn max_step_bounds_every_move() {
+    let input = posterior_like(125, 3);
+    let l = 20;
+    let free = Reducer::<3>::default().reduce(&input, l).unwrap();
+    let options = ReducerOptions { max_step: 0.05, ..Default::default() };
+    let r = Reducer::<3>::new(options).unwrap().reduce(&input, l).unwrap();
+    assert!(r.report.converged);
+    let start = strided_start(&input, l);
+    assert!(r.report.distance < white_distance(&start, &input));
+    let w = Whitening::of(&input);
+    let moved = r
+        .mixture
+        .points()
+        .iter()
+        .zip(start.points())
+        .map(|(a, b)| (w.to_white(a) - w.to_white(b)).norm())
+        .fold(0.0, f64::max);
+    // (+ 1e-2: coinciding start points are separated by up to 1e-3 per coordinate first.)
+    assert!(
+        moved <= r.report.iterations as f64 * 0.05 + 1e-2,
+        "{moved} in {} iterations",
+        r.report.iterations
+    );
+    assert!(moved > 0.05, "the points did travel, {moved}");
+    assert!(r.report.iterations > free.report.iterations);
+}
+
 /// Covariance: the distance does not constrain it; in whitened coordinates the reduced set's
 /// covariance stays within 0.25 (spectral norm) of the identity at these sizes, which is the
 /// tolerance we document.
