@@ -79,16 +79,14 @@ fn inits(c: &mut Criterion) {
     g.finish();
 }
 
-/// The full three-start race (`race_starts`), against the single default start.
+/// The three-start race of `ReducerOptions::thorough()`, against the single default start.
 fn race(c: &mut Criterion) {
     let mut g = c.benchmark_group("race");
-    let starts = vec![Init::KMeansPlusPlus { seed: 1, lloyd_iterations: 3 }, Init::StandardNormal];
     for (m, l) in [(500usize, 25usize), (125, 20), (40, 8)] {
         let dm = input(m);
-        let mut reducer =
-            Reducer::<3>::new(ReducerOptions { race_starts: starts.clone(), ..Default::default() }).unwrap();
+        let mut reducer = Reducer::<3>::new(ReducerOptions::thorough()).unwrap();
         reducer.reduce(&dm, l).unwrap();
-        g.bench_function(BenchmarkId::new("three_starts", format!("{m}->{l}")), |b| {
+        g.bench_function(BenchmarkId::new("thorough", format!("{m}->{l}")), |b| {
             b.iter(|| reducer.reduce(black_box(&dm), l).unwrap())
         });
     }
