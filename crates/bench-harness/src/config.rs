@@ -14,6 +14,9 @@
 //! [controllers.dm]
 //! horizon = 4
 //! components = 20
+//! [controllers.reducer]    # the Dirac-mixture reducer of pds and dm (dm-reduce)
+//! thorough = false         # true: ReducerOptions::thorough() (three-start race, ~3x the time)
+//! max_step = 0.3           # trust-region step limit per point (whitened units); absent: none
 //! ```
 //!
 //! The section belongs to the harness, not to the scenario format of `robot-walker`: the harness
@@ -99,8 +102,32 @@ pub struct DmConfig {
     pub components: usize,
 }
 
+/// Settings of the Dirac-mixture reducer used by the pds and dm predictions (`dm-reduce`);
+/// the defaults are `dm_reduce::ReducerOptions::default()`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ReducerConfig {
+    /// Use `ReducerOptions::thorough()` (a race of three starts) instead of the single start.
+    pub thorough: bool,
+    /// `ReducerOptions::max_step`: the farthest one point may move per trust-region iteration,
+    /// in whitened coordinates; `None`: no limit (the default).
+    pub max_step: Option<f64>,
+}
+
+impl ReducerConfig {
+    /// The reducer options these settings describe.
+    pub fn options(&self) -> dm_reduce::ReducerOptions {
+        let mut options =
+            if self.thorough { dm_reduce::ReducerOptions::thorough() } else { Default::default() };
+        if let Some(step) = self.max_step {
+            options.max_step = step;
+        }
+        options
+    }
+}
+
 /// Settings of all controllers, with the paper's values as defaults.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ControllersConfig {
     /// L_w, the size of the process-noise Dirac mixture in the pds/dm predictions.
@@ -113,6 +140,8 @@ pub struct ControllersConfig {
     pub ekf: EkfConfig,
     /// Constant-DM NMPC.
     pub dm: DmConfig,
+    /// The reducer of the pds and dm predictions.
+    pub reducer: ReducerConfig,
 }
 
 /// Default L_w when neither the file nor the command line sets it.
@@ -126,6 +155,7 @@ impl Default for ControllersConfig {
             det: DetConfig { horizon: 8 },
             ekf: EkfConfig { horizon: 4, mc_samples: 100 },
             dm: DmConfig { horizon: 4, components: 20 },
+            reducer: ReducerConfig::default(),
         }
     }
 }
@@ -165,6 +195,11 @@ impl ControllersConfig {
         if self.dm.components == 0 {
             return bad("dm.components", "must be at least 1");
         }
+        if let Some(step) = self.reducer.max_step
+            && (step.is_nan() || step <= 0.0)
+        {
+            return bad("reducer.max_step", &format!("must be > 0, got {step}"));
+        }
         Ok(())
     }
 
@@ -180,6 +215,22 @@ impl ControllersConfig {
 
     /// The settings that affect `method`, as JSON (what its fingerprint covers).
     pub fn method_json(&self, method: Method, particles: usize) -> serde_json::Value {
+        let mut json = self.method_json_without_reducer(method, particles);
+        // The reducer settings count for the mixture methods only, and only when not the
+        // defaults, so that fingerprints of runs made before the setting existed still match.
+        if matches!(method, Method::Pds | Method::Dm)
+            && self.reducer != ReducerConfig::default()
+            && let Some(map) = json.as_object_mut()
+        {
+            map.insert(
+                "reducer".into(),
+                serde_json::json!({ "thorough": self.reducer.thorough, "max_step": self.reducer.max_step }),
+            );
+        }
+        json
+    }
+
+    fn method_json_without_reducer(&self, method: Method, particles: usize) -> serde_json::Value {
         match method {
             Method::Pds => serde_json::json!({
                 "schedule": self.pds.schedule, "noise_components": self.noise_components, "particles": particles
@@ -313,6 +364,35 @@ mod tests {
         let mut c = ControllersConfig::default();
         c.dm.components = 0;
         assert!(c.validate(p).unwrap_err().to_string().contains("dm.components"));
+        for bad in [0.0, -1.0, f64::NAN] {
+            let mut c = ControllersConfig::default();
+            c.reducer.max_step = Some(bad);
+            assert!(c.validate(p).unwrap_err().to_string().contains("reducer.max_step"));
+        }
+    }
+
+    #[test]
+    fn reducer_settings_parse_and_count_in_mixture_fingerprints_only() {
+        #[derive(Deserialize)]
+        struct W {
+            controllers: ControllersConfig,
+        }
+        let w: W = toml::from_str("[controllers.reducer]\nthorough = true\nmax_step = 0.25\n").unwrap();
+        let c = w.controllers;
+        c.validate(Path::new("s.toml")).unwrap();
+        let o = c.reducer.options();
+        assert_eq!(o.race_starts, dm_reduce::ReducerOptions::thorough().race_starts);
+        assert!((o.max_step - 0.25).abs() < 1e-15);
+        assert_eq!(ControllersConfig::default().reducer.options(), dm_reduce::ReducerOptions::default());
+        let d = ControllersConfig::default();
+        for m in Method::ALL {
+            let changed = c.method_json(m, 500) != d.method_json(m, 500);
+            assert_eq!(changed, matches!(m, Method::Pds | Method::Dm), "{m:?}");
+            // The default settings leave the fingerprint as it was before the setting existed.
+            assert_eq!(d.method_json(m, 500), d.method_json_without_reducer(m, 500));
+        }
+        let bad: std::result::Result<W, _> = toml::from_str("[controllers.reducer]\nstarts = 3\n");
+        assert!(bad.is_err());
     }
 
     #[test]

@@ -156,7 +156,7 @@ impl Controller {
             Ok(Controller::Mixture {
                 propagator: Box::new(DiracMixturePropagator::new(
                     model.clone(),
-                    Reducer::default(),
+                    Reducer::new(c.reducer.options())?,
                     schedule,
                     c.noise_components,
                 )?),
