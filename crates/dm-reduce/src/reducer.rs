@@ -58,7 +58,7 @@ pub struct ReducerOptions {
     /// for no limit. Far from a minimum the Newton model is poor where the Hessian is
     /// indefinite, and long steps there are often rejected; `0.3` took 10 % fewer evaluations
     /// on the held-out benchmark inputs at the same distance overall and made the controller's
-    /// decisions ~15 % faster, but changes which local minima are found, and with them the
+    /// decisions ~12 % faster, but changes which local minima are found, and with them the
     /// closed-loop results (`docs/benchmarks.md` has the figures and why it is not the default).
     pub max_step: f64,
     /// Coarse-to-fine: when the input has more than `2 * coarse_factor * L` components, the
@@ -109,8 +109,9 @@ impl ReducerOptions {
     /// sizes, 16 input sets of four kinds, not used to choose the starts) its distance was no
     /// larger than that of KIT's library on 90 (worst 9 % above), the single start's on 66
     /// (worst 24 % above, both on two-mode inputs): the problem has many local minima and which
-    /// one a start reaches depends on the solver's path. For offline use or where the distance matters more than time; the
-    /// controller uses the default.
+    /// one a start reaches depends on the solver's path. For offline use or where the distance
+    /// matters more than time; the controller uses the default (in its closed loop the race
+    /// tripled decision times without a measurable gain, see `docs/benchmarks.md`).
     ///
     /// ```
     /// use dm_reduce::{Reduce, Reducer, ReducerOptions, synthetic::posterior_like};
