@@ -65,6 +65,33 @@ impl Newton {
         self.n
     }
 
+    /// Cholesky factor of `hess + shift I` into `factor`; `false` if not positive definite.
+    fn factor_shifted(&mut self, shift: f64) -> bool {
+        let n = self.n;
+        self.factor.copy_from_slice(&self.hess);
+        for i in 0..n {
+            self.factor[i * n + i] += shift;
+        }
+        let a = MatMut::from_column_major_slice_mut(&mut self.factor, n, n);
+        let stack = MemStack::new(&mut self.stack);
+        llt::factor::cholesky_in_place(a, Default::default(), Par::Seq, stack, Default::default()).is_ok()
+    }
+
+    /// The step `s = -(factored matrix)^-1 g`, projected onto the fixed-mean subspace, into
+    /// `step`; returns the slope `g^T s`.
+    fn solve_step<const D: usize>(&mut self) -> f64 {
+        let n = self.n;
+        for (s, g) in self.step.iter_mut().zip(&self.grad) {
+            *s = -g;
+        }
+        let lfac = MatRef::from_column_major_slice(&self.factor, n, n);
+        let rhs = MatMut::from_column_major_slice_mut(&mut self.step, n, 1);
+        let stack = MemStack::new(&mut self.stack);
+        llt::solve::solve_in_place_with_conj(lfac, Conj::No, rhs, Par::Seq, stack);
+        project::<D>(&mut self.step);
+        self.step.iter().zip(&self.grad).map(|(s, g)| s * g).sum()
+    }
+
     /// Minimises from `x` (feasible) in place; stops when the largest projected-gradient entry is
     /// below `gradient_tolerance`, when a step decreases the value by less than
     /// `relative_tolerance` relative (near a point where a reduced and an input component
@@ -110,15 +137,7 @@ impl Newton {
             let mut mu = 0.0;
             let mut factored = false;
             for _ in 0..shift_attempts.max(1) {
-                self.factor.copy_from_slice(&self.hess);
-                for i in 0..n {
-                    self.factor[i * n + i] += mu;
-                }
-                let a = MatMut::from_column_major_slice_mut(&mut self.factor, n, n);
-                let stack = MemStack::new(&mut self.stack);
-                if llt::factor::cholesky_in_place(a, Default::default(), Par::Seq, stack, Default::default())
-                    .is_ok()
-                {
+                if self.factor_shifted(mu) {
                     factored = true;
                     break;
                 }
@@ -127,17 +146,7 @@ impl Newton {
             if !factored {
                 break false;
             }
-            for (s, g) in self.step.iter_mut().zip(&self.grad) {
-                *s = -g;
-            }
-            {
-                let lfac = MatRef::from_column_major_slice(&self.factor, n, n);
-                let rhs = MatMut::from_column_major_slice_mut(&mut self.step, n, 1);
-                let stack = MemStack::new(&mut self.stack);
-                llt::solve::solve_in_place_with_conj(lfac, Conj::No, rhs, Par::Seq, stack);
-            }
-            project::<D>(&mut self.step);
-            let slope: f64 = self.step.iter().zip(&self.grad).map(|(s, g)| s * g).sum();
+            let slope = self.solve_step::<D>();
             if slope.is_nan() || slope >= 0.0 {
                 break true; // no descent direction left at this precision
             }
@@ -230,15 +239,7 @@ impl Newton {
             // Factorise with the current lambda, raising it until the matrix is positive definite.
             let mut factored = false;
             for _ in 0..TR_MAX_FACTOR_ATTEMPTS {
-                self.factor.copy_from_slice(&self.hess);
-                for i in 0..n {
-                    self.factor[i * n + i] += lambda;
-                }
-                let a = MatMut::from_column_major_slice_mut(&mut self.factor, n, n);
-                let stack = MemStack::new(&mut self.stack);
-                if llt::factor::cholesky_in_place(a, Default::default(), Par::Seq, stack, Default::default())
-                    .is_ok()
-                {
+                if self.factor_shifted(lambda) {
                     factored = true;
                     break;
                 }
@@ -247,17 +248,7 @@ impl Newton {
             if !factored {
                 break false;
             }
-            for (s, g) in self.step.iter_mut().zip(&self.grad) {
-                *s = -g;
-            }
-            {
-                let lfac = MatRef::from_column_major_slice(&self.factor, n, n);
-                let rhs = MatMut::from_column_major_slice_mut(&mut self.step, n, 1);
-                let stack = MemStack::new(&mut self.stack);
-                llt::solve::solve_in_place_with_conj(lfac, Conj::No, rhs, Par::Seq, stack);
-            }
-            project::<D>(&mut self.step);
-            let slope: f64 = self.step.iter().zip(&self.grad).map(|(s, g)| s * g).sum();
+            let slope = self.solve_step::<D>();
             if slope.is_nan() || slope >= 0.0 {
                 break true; // no descent direction left at this precision
             }
