@@ -85,7 +85,7 @@ fn compare(scenario: &Path, out: &Path, extra: &[&str]) -> i32 {
 fn sorted_records(dir: &Path) -> Vec<RunRecord> {
     let mut r: Vec<RunRecord> =
         load_runs(&dir.join("runs.jsonl")).unwrap().records.iter().map(RunRecord::without_timings).collect();
-    r.sort_by(|a, b| (&a.method, a.run).cmp(&(&b.method, b.run)));
+    r.sort_by_key(|a| (a.method, a.run));
     r
 }
 
@@ -111,7 +111,7 @@ fn short_compare_produces_all_outputs_and_the_table_parses() {
         assert!(p.exists() && std::fs::metadata(&p).unwrap().len() > 0, "{f} missing or empty");
     }
     let table = Table::read_json(&out.join("table.json")).unwrap();
-    let methods: Vec<&str> = table.rows.iter().map(|r| r.method.as_str()).collect();
+    let methods: Vec<&str> = table.rows.iter().map(|r| r.method.name()).collect();
     assert_eq!(methods, ["pds", "det", "ekf", "dm"]);
     for row in &table.rows {
         assert_eq!(row.runs, 2);

@@ -13,10 +13,10 @@ fn decisions(c: &mut Criterion) {
     let scenario = ScenarioFile::load(&file).unwrap();
     let setup = RunSetup {
         scenario: &scenario.scenario,
-        controllers: &scenario.controllers,
+        controllers: scenario.controllers(),
         particles: scenario.scenario.particles(),
         seed: 1,
-        collision: bench_harness::sim::CollisionCheck::Segment,
+        collision: bench_harness::sim::TruthCollision::Segment,
     };
     let mut group = c.benchmark_group("decision_at_start");
     for method in Method::ALL {
@@ -32,7 +32,7 @@ fn decisions(c: &mut Criterion) {
     let mut group = c.benchmark_group("pf_to_dm_at_start");
     for count in [25, 20] {
         group.bench_function(format!("500_to_{count}"), |b| {
-            b.iter(|| dm_reduce::Reduce::reduce(&mut reducer, &posterior, count).unwrap().mixture.len())
+            b.iter(|| dm_reduce::Reduce::reduce(&mut reducer, posterior, count).unwrap().mixture.len())
         });
     }
     group.finish();

@@ -6,10 +6,8 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::compare::{
-    CompareOptions, Overrides, Shard, load_dir, run_compare, run_merge, run_report, write_plots,
-};
-use crate::config::{Method, ScenarioFile};
+use crate::compare::{CompareOptions, Shard, load_dir, run_compare, run_merge, run_report, write_plots};
+use crate::config::{Method, MethodSettings, ScenarioFile};
 use crate::dmtools::{KindArg, MixtureJson, distance_json, sample_json};
 use crate::error::{HarnessError, Result};
 use crate::progress::ProgressMode;
@@ -80,7 +78,7 @@ pub struct CompareArgs {
     /// Monte-Carlo runs per method.
     #[arg(long, default_value_t = 100)]
     pub runs: u64,
-    /// Methods, comma-separated, in table order.
+    /// Methods, comma-separated, in table order: pds, det, ekf, dm.
     #[arg(long, value_delimiter = ',', default_value = "pds,det,ekf,dm")]
     pub methods: Vec<Method>,
     /// Base seed; every run's truth and planner streams derive from it.
@@ -133,8 +131,51 @@ pub struct CompareArgs {
     pub dm_components: Option<usize>,
     /// Collision rule of the truth: `segment` (a step's motion meets an obstacle; default) or
     /// `pose` (the reached pose is inside one, the rule of the paper's g; a diagnostic).
-    #[arg(long, value_enum, default_value_t = crate::sim::CollisionCheck::Segment)]
-    pub collision: crate::sim::CollisionCheck,
+    #[arg(long, value_enum, default_value_t = crate::sim::TruthCollision::Segment)]
+    pub collision: crate::sim::TruthCollision,
+}
+
+impl CompareArgs {
+    /// Whether any flag sets a controller setting.
+    fn sets_controllers(&self) -> bool {
+        self.noise_components.is_some()
+            || self.pds_schedule.is_some()
+            || self.det_horizon.is_some()
+            || self.ekf_horizon.is_some()
+            || self.ekf_mc_samples.is_some()
+            || self.dm_horizon.is_some()
+            || self.dm_components.is_some()
+    }
+
+    /// The flags' controller settings written over `settings` (the scenario file's).
+    ///
+    /// # Errors
+    /// [`HarnessError::Usage`] for a schedule that is not a valid component schedule.
+    pub fn apply_to(&self, settings: &mut MethodSettings) -> Result<()> {
+        if let Some(v) = self.noise_components {
+            settings.noise_components = v;
+        }
+        if let Some(list) = &self.pds_schedule {
+            settings.pds.schedule = nmpc_tree::ComponentSchedule::new(list.0.clone())
+                .map_err(|e| HarnessError::Usage { flag: "--pds-schedule", reason: e.to_string() })?;
+        }
+        if let Some(v) = self.det_horizon {
+            settings.det.horizon = v;
+        }
+        if let Some(v) = self.ekf_horizon {
+            settings.ekf.horizon = v;
+        }
+        if let Some(v) = self.ekf_mc_samples {
+            settings.ekf.mc_samples = v;
+        }
+        if let Some(v) = self.dm_horizon {
+            settings.dm.horizon = v;
+        }
+        if let Some(v) = self.dm_components {
+            settings.dm.components = v;
+        }
+        Ok(())
+    }
 }
 
 /// Arguments of `merge`.
@@ -266,27 +307,26 @@ fn emit(out: Option<&Path>, text: &str) -> Result<()> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Compare(a) => {
+            let settings = if a.sets_controllers() {
+                let mut settings = ScenarioFile::load(&a.scenario)?.controllers().clone();
+                a.apply_to(&mut settings)?;
+                Some(settings)
+            } else {
+                None
+            };
             let opts = CompareOptions {
-                scenario: a.scenario,
+                scenario: a.scenario.clone(),
                 runs: a.runs,
-                methods: a.methods,
+                methods: a.methods.clone(),
                 seed: a.seed,
                 threads: a.threads,
                 shard: a.shard,
-                out: a.out,
+                out: a.out.clone(),
                 resume: a.resume,
                 plots: !a.no_plots,
                 progress: if a.quiet { ProgressMode::Quiet } else { ProgressMode::Auto },
-                overrides: Overrides {
-                    particles: a.particles,
-                    noise_components: a.noise_components,
-                    pds_schedule: a.pds_schedule.map(|l| l.0),
-                    det_horizon: a.det_horizon,
-                    ekf_horizon: a.ekf_horizon,
-                    ekf_mc_samples: a.ekf_mc_samples,
-                    dm_horizon: a.dm_horizon,
-                    dm_components: a.dm_components,
-                },
+                settings,
+                particles: a.particles,
                 collision: a.collision,
             };
             let outcome = run_compare(&opts)?;
@@ -298,9 +338,9 @@ pub fn run(cli: Cli) -> Result<()> {
                 outcome.meta.threads,
                 opts.out.display()
             );
-            if let Some(to) = a.report {
+            if let Some(to) = &a.report {
                 let figures = to.parent().unwrap_or(Path::new("")).join("figures");
-                run_report(&opts.out, &to, &figures)?;
+                run_report(&opts.out, to, &figures)?;
                 eprintln!("results page written to {}", to.display());
             }
             Ok(())

@@ -9,13 +9,13 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ControllersConfig, Method, ScenarioFile};
+use crate::config::{Method, MethodSettings, ScenarioFile, method_json, validate_settings};
 use crate::error::{HarnessError, Result};
 use crate::plot::{MapView, MethodRuns, draw_map};
 use crate::progress::{Progress, ProgressMode};
 use crate::records::{RunLog, RunRecord, index_records, load_runs};
 use crate::seeds::fnv1a64;
-use crate::sim::{CollisionCheck, RunSetup, simulate};
+use crate::sim::{RunSetup, TruthCollision, simulate};
 use crate::table::{Table, summarise};
 
 /// File names inside an output directory.
@@ -71,53 +71,6 @@ impl std::fmt::Display for Shard {
     }
 }
 
-/// Command-line overrides of the controller settings (applied over the scenario file's).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Overrides {
-    /// Particle count.
-    pub particles: Option<usize>,
-    /// L_w.
-    pub noise_components: Option<usize>,
-    /// PDS schedule (its length is the horizon).
-    pub pds_schedule: Option<Vec<usize>>,
-    /// Deterministic NMPC horizon.
-    pub det_horizon: Option<usize>,
-    /// EKF-NMPC horizon.
-    pub ekf_horizon: Option<usize>,
-    /// EKF-NMPC Monte-Carlo samples.
-    pub ekf_mc_samples: Option<usize>,
-    /// Constant-DM horizon.
-    pub dm_horizon: Option<usize>,
-    /// Constant-DM component count.
-    pub dm_components: Option<usize>,
-}
-
-impl Overrides {
-    fn apply(&self, c: &mut ControllersConfig) {
-        if let Some(v) = self.noise_components {
-            c.noise_components = v;
-        }
-        if let Some(v) = &self.pds_schedule {
-            c.pds.schedule.clone_from(v);
-        }
-        if let Some(v) = self.det_horizon {
-            c.det.horizon = v;
-        }
-        if let Some(v) = self.ekf_horizon {
-            c.ekf.horizon = v;
-        }
-        if let Some(v) = self.ekf_mc_samples {
-            c.ekf.mc_samples = v;
-        }
-        if let Some(v) = self.dm_horizon {
-            c.dm.horizon = v;
-        }
-        if let Some(v) = self.dm_components {
-            c.dm.components = v;
-        }
-    }
-}
-
 /// Everything `compare` takes.
 #[derive(Debug, Clone)]
 pub struct CompareOptions {
@@ -141,10 +94,13 @@ pub struct CompareOptions {
     pub plots: bool,
     /// Progress display.
     pub progress: ProgressMode,
-    /// Controller overrides.
-    pub overrides: Overrides,
+    /// Controller settings; `None`: the scenario file's (its `[controllers]` table, the
+    /// paper's values where absent).
+    pub settings: Option<MethodSettings>,
+    /// Particle-filter size; `None`: the scenario file's.
+    pub particles: Option<usize>,
     /// Collision rule of the truth simulation.
-    pub collision: CollisionCheck,
+    pub collision: TruthCollision,
 }
 
 impl CompareOptions {
@@ -161,8 +117,9 @@ impl CompareOptions {
             resume: false,
             plots: true,
             progress: ProgressMode::Auto,
-            overrides: Overrides::default(),
-            collision: CollisionCheck::Segment,
+            settings: None,
+            particles: None,
+            collision: TruthCollision::Segment,
         }
     }
 }
@@ -189,9 +146,9 @@ pub struct RunMeta {
     /// Particle count.
     pub particles: usize,
     /// Controller settings used.
-    pub controllers: ControllersConfig,
+    pub controllers: MethodSettings,
     /// Fingerprint per method.
-    pub configs: BTreeMap<String, String>,
+    pub configs: BTreeMap<Method, String>,
     /// Worker threads used by the last invocation.
     pub threads: usize,
     /// Wall-clock seconds of the last invocation.
@@ -200,7 +157,7 @@ pub struct RunMeta {
     pub runs_simulated: usize,
     /// Collision rule of the truth simulation.
     #[serde(default)]
-    pub collision: CollisionCheck,
+    pub collision: TruthCollision,
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
@@ -237,23 +194,23 @@ pub fn map_view(scenario: &robot_walker::Scenario) -> MapView {
 
 fn fingerprints(
     file: &ScenarioFile,
-    controllers: &ControllersConfig,
+    controllers: &MethodSettings,
     particles: usize,
     seed: u64,
-    collision: CollisionCheck,
-) -> BTreeMap<String, String> {
+    collision: TruthCollision,
+) -> BTreeMap<Method, String> {
     Method::ALL
         .iter()
         .map(|&m| {
             let mut key = serde_json::json!({
                 "scenario": file.text_hash, "seed": seed, "method": m.name(),
-                "settings": controllers.method_json(m, particles),
+                "settings": method_json(controllers, m, particles),
             });
             // The default rule is left out of the key, so fingerprints of earlier outputs stay valid.
-            if collision != CollisionCheck::Segment {
+            if collision != TruthCollision::Segment {
                 key["collision"] = serde_json::json!(collision);
             }
-            (m.name().to_string(), format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
+            (m, format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
         })
         .collect()
 }
@@ -286,10 +243,14 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         }
     }
     let file = ScenarioFile::load(&opts.scenario)?;
-    let mut controllers = file.controllers.clone();
-    opts.overrides.apply(&mut controllers);
-    controllers.validate(Path::new("command line"))?;
-    let particles = opts.overrides.particles.unwrap_or_else(|| file.scenario.particles());
+    let controllers = match &opts.settings {
+        Some(settings) => {
+            validate_settings(settings, Path::new("command line"))?;
+            settings.clone()
+        }
+        None => file.controllers().clone(),
+    };
+    let particles = opts.particles.unwrap_or_else(|| file.scenario.particles());
     if particles == 0 {
         return Err(HarnessError::Usage { flag: "--particles", reason: "must be at least 1".into() });
     }
@@ -299,9 +260,7 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
     let runs_path = opts.out.join(RUNS_FILE);
     let (log, existing) = RunLog::open(&runs_path, opts.resume)?;
     let in_scope = |r: &RunRecord| {
-        Method::from_name(&r.method).is_some_and(|m| methods.contains(&m))
-            && r.run < opts.runs
-            && opts.shard.is_none_or(|s| s.contains(r.run))
+        methods.contains(&r.method) && r.run < opts.runs && opts.shard.is_none_or(|s| s.contains(r.run))
     };
     let mut done = BTreeSet::new();
     for r in existing.iter().filter(|r| in_scope(r)) {
@@ -318,13 +277,13 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
                 ),
             ));
         }
-        done.insert((r.method.clone(), r.run));
+        done.insert((r.method, r.run));
     }
     // Run-major order, so every method progresses evenly and the ETA is representative.
     let tasks: Vec<(Method, u64)> = (0..opts.runs)
         .filter(|&r| opts.shard.is_none_or(|s| s.contains(r)))
         .flat_map(|r| methods.iter().map(move |&m| (m, r)))
-        .filter(|(m, r)| !done.contains(&(m.name().to_string(), *r)))
+        .filter(|(m, r)| !done.contains(&(*m, *r)))
         .collect();
 
     let threads = if opts.threads == 0 {
@@ -347,7 +306,7 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
     };
     let result: Result<()> = pool.install(|| {
         tasks.par_iter().try_for_each(|&(method, run)| {
-            let config = &configs[method.name()];
+            let config = configs.get(&method).map_or("", String::as_str);
             let record = simulate(&setup, method, run, config).map_err(|e| HarnessError::RunFailed {
                 method: method.name().to_string(),
                 run,
@@ -390,17 +349,13 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
     Ok(CompareOutcome { table, meta })
 }
 
-fn method_names(methods: &[Method]) -> Vec<String> {
-    methods.iter().map(|m| m.name().to_string()).collect()
-}
-
 fn write_outputs(
     dir: &Path,
     meta: &RunMeta,
     records: &[RunRecord],
     plots: Option<&robot_walker::Scenario>,
 ) -> Result<Table> {
-    let table = summarise(&meta.scenario_name, meta.seed, &method_names(&meta.methods), records);
+    let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, records);
     table.write_all(dir)?;
     if let Some(scenario) = plots {
         write_plots(dir, scenario, &meta.methods, records, 25)?;
@@ -422,18 +377,17 @@ pub fn write_plots(
     let map = map_view(scenario);
     let mut groups = Vec::new();
     for m in methods {
-        let mut all: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
+        let mut all: Vec<&RunRecord> = records.iter().filter(|r| r.method == *m).collect();
         all.sort_by_key(|r| r.run);
         let mean =
             (!all.is_empty()).then(|| all.iter().map(|r| r.distance_mm).sum::<f64>() / all.len() as f64);
         all.truncate(count);
-        groups.push(MethodRuns { method: m.name(), runs: all, mean_distance_mm: mean });
+        groups.push(MethodRuns { method: *m, runs: all, mean_distance_mm: mean });
     }
     let mut written = Vec::new();
     for g in &groups {
         let p = dir.join(format!("fig3-{}.svg", g.method));
-        let title =
-            format!("{}: {} ({} runs shown)", map.name, crate::table::method_title(g.method), g.runs.len());
+        let title = format!("{}: {} ({} runs shown)", map.name, g.method.title(), g.runs.len());
         draw_map(&p, &map, std::slice::from_ref(g), &title)?;
         written.push(p);
     }
@@ -449,7 +403,7 @@ pub fn write_plots(
 ///
 /// # Errors
 /// [`HarnessError::InvalidInput`] for mixed configurations or conflicting runs; I/O errors.
-pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Vec<(String, u64)>)> {
+pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Vec<(Method, u64)>)> {
     let Some(first_dir) = dirs.first() else {
         return Err(HarnessError::Usage { flag: "DIR", reason: "give at least one directory".into() });
     };
@@ -486,15 +440,15 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Ve
     }
     let merged: Vec<RunRecord> = index_records(records, out)?.into_values().collect();
     let methods: Vec<Method> = methods.into_iter().collect();
-    let missing: Vec<(String, u64)> = methods
+    let missing: Vec<(Method, u64)> = methods
         .iter()
-        .flat_map(|m| (0..runs).map(move |r| (m.name().to_string(), r)))
-        .filter(|(m, r)| !merged.iter().any(|x| &x.method == m && x.run == *r))
+        .flat_map(|m| (0..runs).map(move |r| (*m, r)))
+        .filter(|(m, r)| !merged.iter().any(|x| x.method == *m && x.run == *r))
         .collect();
     std::fs::create_dir_all(out).map_err(|e| HarnessError::io(out, e))?;
     let runs_path = out.join(RUNS_FILE);
     let mut sorted = merged.clone();
-    sorted.sort_by_key(|r| (Method::from_name(&r.method), r.run));
+    sorted.sort_by_key(|r| (r.method, r.run));
     let (log, _) = RunLog::open(&runs_path, false)?;
     for r in &sorted {
         log.append(r)?;
@@ -519,7 +473,7 @@ pub fn load_dir(dir: &Path) -> Result<(RunMeta, Vec<RunRecord>)> {
         .into_iter()
         .filter(|r| {
             meta.configs.get(&r.method) == Some(&r.config)
-                && Method::from_name(&r.method).is_some_and(|m| meta.methods.contains(&m))
+                && meta.methods.contains(&r.method)
                 && r.run < meta.runs
         })
         .collect::<Vec<_>>();
@@ -540,11 +494,12 @@ pub struct Check {
 
 /// The acceptance criteria of the paper reproduction, evaluated on a table.
 pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
-    let row = |m: &str| table.rows.iter().find(|r| r.method == m);
+    let row = |m: Method| table.rows.iter().find(|r| r.method == m);
     let mut checks = Vec::new();
-    let (pds, det, ekf, dm) = (row("pds"), row("det"), row("ekf"), row("dm"));
-    let largest =
-        pds.map(|p| table.rows.iter().all(|r| r.method == "pds" || r.mean_distance_mm < p.mean_distance_mm));
+    let (pds, det, ekf, dm) = (row(Method::Pds), row(Method::Det), row(Method::Ekf), row(Method::Dm));
+    let largest = pds.map(|p| {
+        table.rows.iter().all(|r| r.method == Method::Pds || r.mean_distance_mm < p.mean_distance_mm)
+    });
     checks.push(Check {
         criterion: "PDS has the largest mean distance of the methods".into(),
         measured: table
@@ -565,7 +520,7 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
         measured: det.map_or("-".into(), |p| format!("{} of {}", p.collisions, p.runs)),
         pass: det.map(|p| p.collisions >= 30),
     });
-    for (name, r) in [("ekf", ekf), ("dm", dm)] {
+    for (name, r) in [(Method::Ekf, ekf), (Method::Dm, dm)] {
         checks.push(Check {
             criterion: format!("{name} covers less distance than PDS"),
             measured: match (r, pds) {
@@ -608,7 +563,7 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
 /// I/O errors; errors of [`load_dir`].
 pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
     let (meta, records) = load_dir(dir)?;
-    let table = summarise(&meta.scenario_name, meta.seed, &method_names(&meta.methods), &records);
+    let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, &records);
     let checks = acceptance(&table, &meta);
     std::fs::create_dir_all(figures).map_err(|e| HarnessError::io(figures, e))?;
     if let Some(parent) = to.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -638,7 +593,7 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         meta.scenario_path,
         meta.runs,
         meta.seed,
-        if meta.collision == CollisionCheck::Pose { " --collision pose" } else { "" },
+        if meta.collision == TruthCollision::Pose { " --collision pose" } else { "" },
         dir.display(),
         dir.display()
     );
@@ -647,8 +602,8 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         s,
         "- Methods: pds schedule {:?} (H = {}), det H = {}, ekf H = {} with {} Monte-Carlo samples, dm H = {} with {} \
          Diracs; noise DM L_w = {}; particle filter {} particles (SIR).",
-        c.pds.schedule,
-        c.pds.schedule.len(),
+        c.pds.schedule.counts(),
+        c.pds.schedule.counts().len(),
         c.det.horizon,
         c.ekf.horizon,
         c.ekf.mc_samples,
@@ -661,12 +616,12 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         s,
         "- Truth collision rule: `{}` ({}).",
         match meta.collision {
-            CollisionCheck::Segment => "segment",
-            CollisionCheck::Pose => "pose",
+            TruthCollision::Segment => "segment",
+            TruthCollision::Pose => "pose",
         },
         match meta.collision {
-            CollisionCheck::Segment => "a run ends when the motion segment of a step meets an obstacle",
-            CollisionCheck::Pose => {
+            TruthCollision::Segment => "a run ends when the motion segment of a step meets an obstacle",
+            TruthCollision::Pose => {
                 "diagnostic: a run ends when a pose reached lies inside an obstacle, the rule of the paper's value \
                  function that the planners optimise; segments crossing a corner between two free poses do not count"
             }
@@ -697,7 +652,7 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
          | collisions by obstacle |\n|---|---:|---:|---:|---:|---|"
     );
     for m in &meta.methods {
-        let rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
+        let rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == *m).collect();
         let count = |s: crate::records::StopReason| rs.iter().filter(|r| r.stop == s).count();
         let mut by_obstacle: BTreeMap<usize, usize> = BTreeMap::new();
         for r in &rs {

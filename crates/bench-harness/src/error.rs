@@ -31,6 +31,10 @@ pub enum HarnessError {
         #[source]
         source: std::io::Error,
     },
+    /// A scenario file cannot be read (exit code 4) or is invalid (exit code 3); the message is
+    /// robot-walker's, naming the file once, the field and the position.
+    #[error(transparent)]
+    Scenario(robot_walker::Error),
     /// A Dirac-mixture operation rejected its input (exit code 3).
     #[error("Dirac mixture: {0}")]
     Mixture(#[from] dirac_mixture::Error),
@@ -65,7 +69,8 @@ impl HarnessError {
     pub fn exit_code(&self) -> i32 {
         match self {
             HarnessError::Usage { .. } => 2,
-            HarnessError::InvalidInput { .. } | HarnessError::Mixture(_) => 3,
+            HarnessError::Scenario(robot_walker::Error::Io { .. }) => 4,
+            HarnessError::InvalidInput { .. } | HarnessError::Mixture(_) | HarnessError::Scenario(_) => 3,
             HarnessError::Io { .. } | HarnessError::Plot { .. } => 4,
             HarnessError::RunFailed { .. } => 5,
         }

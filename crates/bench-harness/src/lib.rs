@@ -27,7 +27,7 @@
 //! };
 //! let outcome = run_compare(&opts)?;
 //! let row = &outcome.table.rows[0];
-//! assert_eq!((row.method.as_str(), row.runs), ("det", 1));
+//! assert_eq!((row.method, row.runs), (Method::Det, 1));
 //! assert!(out.join("runs.jsonl").exists() && out.join("table.json").exists());
 //! # Ok::<(), bench_harness::HarnessError>(())
 //! ```
@@ -79,11 +79,11 @@ pub fn scenario_summary(file: &config::ScenarioFile) -> String {
     );
     let p = s.value_params();
     let _ = writeln!(out, "  budget {} , max steps {}, particles {}", p.budget, p.max_steps, s.particles());
-    let c = &file.controllers;
+    let c = file.controllers();
     let _ = writeln!(
         out,
         "  controllers: pds {:?}, det H={}, ekf H={} ({} MC), dm H={} L={}, L_w={}",
-        c.pds.schedule,
+        c.pds.schedule.counts(),
         c.det.horizon,
         c.ekf.horizon,
         c.ekf.mc_samples,

@@ -8,9 +8,9 @@ use std::path::Path;
 
 use plotters::prelude::*;
 
+use crate::config::Method;
 use crate::error::{HarnessError, Result};
 use crate::records::RunRecord;
-use crate::table::method_title;
 
 /// The map as the plots need it (millimetres).
 #[derive(Debug, Clone, PartialEq, Default)]
@@ -28,21 +28,20 @@ pub struct MapView {
 }
 
 /// Colour of a method's trajectories.
-pub fn method_colour(method: &str) -> RGBColor {
+pub fn method_colour(method: Method) -> RGBColor {
     match method {
-        "pds" => RGBColor(0, 140, 60),
-        "det" => RGBColor(200, 40, 40),
-        "ekf" => RGBColor(200, 120, 0),
-        "dm" => RGBColor(110, 50, 180),
-        _ => RGBColor(60, 60, 60),
+        Method::Pds => RGBColor(0, 140, 60),
+        Method::Det => RGBColor(200, 40, 40),
+        Method::Ekf => RGBColor(200, 120, 0),
+        Method::Dm => RGBColor(110, 50, 180),
     }
 }
 
 /// Trajectories of one method to draw.
 #[derive(Debug, Clone)]
 pub struct MethodRuns<'a> {
-    /// Method name.
-    pub method: &'a str,
+    /// The method.
+    pub method: Method,
     /// The runs (already limited to the ones to draw).
     pub runs: Vec<&'a RunRecord>,
     /// Mean distance covered over *all* runs of the method (for the caption), mm.
@@ -194,12 +193,10 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
         root.draw(&PathElement::new(vec![(20, y - 3), (44, y - 3)], colour.stroke_width(3)))
             .map_err(|e| plot_err(out, e))?;
         let caption = match m.mean_distance_mm {
-            Some(d) => format!(
-                "{}: {} runs shown, mean distance covered {d:.0} mm",
-                method_title(m.method),
-                m.runs.len()
-            ),
-            None => format!("{}: {} runs shown", method_title(m.method), m.runs.len()),
+            Some(d) => {
+                format!("{}: {} runs shown, mean distance covered {d:.0} mm", m.method.title(), m.runs.len())
+            }
+            None => format!("{}: {} runs shown", m.method.title(), m.runs.len()),
         };
         root.draw(&Text::new(caption, (52, y - 11), font(14.0))).map_err(|e| plot_err(out, e))?;
     }

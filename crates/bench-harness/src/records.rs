@@ -13,6 +13,7 @@ use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::Method;
 use crate::error::{HarnessError, Result};
 
 /// Why a run ended.
@@ -31,8 +32,8 @@ pub enum StopReason {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunRecord {
-    /// Method name (`pds`, `det`, `ekf`, `dm`).
-    pub method: String,
+    /// The method (`pds`, `det`, `ekf`, `dm` in the file).
+    pub method: Method,
     /// Run index within the method, `0..runs`.
     pub run: u64,
     /// Base seed of the comparison.
@@ -211,10 +212,10 @@ impl RunLog {
 pub fn index_records(
     records: impl IntoIterator<Item = RunRecord>,
     origin: &Path,
-) -> Result<BTreeMap<(String, u64), RunRecord>> {
-    let mut map: BTreeMap<(String, u64), RunRecord> = BTreeMap::new();
+) -> Result<BTreeMap<(Method, u64), RunRecord>> {
+    let mut map: BTreeMap<(Method, u64), RunRecord> = BTreeMap::new();
     for r in records {
-        let key = (r.method.clone(), r.run);
+        let key = (r.method, r.run);
         if let Some(old) = map.get(&key) {
             if old.without_timings() != r.without_timings() {
                 return Err(HarnessError::input(
@@ -240,7 +241,7 @@ mod tests {
 
     pub(crate) fn sample(method: &str, run: u64) -> RunRecord {
         RunRecord {
-            method: method.into(),
+            method: method.parse().unwrap(),
             run,
             seed: 1,
             truth_seed: 2,

@@ -17,6 +17,8 @@
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
+use crate::config::Method;
+
 /// The SplitMix64 finaliser: a bijective 64-bit mixer (Steele, Lea, Flood 2014).
 #[inline]
 pub fn splitmix64(mut z: u64) -> u64 {
@@ -53,16 +55,17 @@ impl RunSeeds {
     ///
     /// ```
     /// use bench_harness::seeds::RunSeeds;
-    /// let a = RunSeeds::derive(1, "pds", 0);
-    /// assert_eq!(a, RunSeeds::derive(1, "pds", 0));
-    /// assert_eq!(a.truth, RunSeeds::derive(1, "det", 0).truth); // common random numbers
-    /// assert_ne!(a.planner, RunSeeds::derive(1, "det", 0).planner);
-    /// assert_ne!(a.truth, RunSeeds::derive(1, "pds", 1).truth);
+    /// use bench_harness::config::Method;
+    /// let a = RunSeeds::derive(1, Method::Pds, 0);
+    /// assert_eq!(a, RunSeeds::derive(1, Method::Pds, 0));
+    /// assert_eq!(a.truth, RunSeeds::derive(1, Method::Det, 0).truth); // common random numbers
+    /// assert_ne!(a.planner, RunSeeds::derive(1, Method::Det, 0).planner);
+    /// assert_ne!(a.truth, RunSeeds::derive(1, Method::Pds, 1).truth);
     /// ```
-    pub fn derive(seed: u64, method: &str, run: u64) -> Self {
+    pub fn derive(seed: u64, method: Method, run: u64) -> Self {
         let run_key = splitmix64(splitmix64(seed) ^ splitmix64(run.wrapping_add(0x5EED)));
         let truth = splitmix64(run_key ^ TRUTH_DOMAIN);
-        let planner = splitmix64(splitmix64(run_key ^ PLANNER_DOMAIN) ^ fnv1a64(method.as_bytes()));
+        let planner = splitmix64(splitmix64(run_key ^ PLANNER_DOMAIN) ^ fnv1a64(method.name().as_bytes()));
         RunSeeds { truth, planner }
     }
 
@@ -84,7 +87,7 @@ mod tests {
 
     #[test]
     fn streams_are_distinct_and_reproducible() {
-        let s = RunSeeds::derive(42, "pds", 7);
+        let s = RunSeeds::derive(42, Method::Pds, 7);
         assert_ne!(s.truth, s.planner);
         let mut a = s.truth_rng();
         let mut b = s.truth_rng();
@@ -97,14 +100,14 @@ mod tests {
     fn no_collisions_over_a_grid() {
         let mut seen = std::collections::HashSet::new();
         for seed in 0..4 {
-            for m in ["pds", "det", "ekf", "dm"] {
+            for m in Method::ALL {
                 for run in 0..200 {
                     let s = RunSeeds::derive(seed, m, run);
                     assert!(seen.insert(s.planner), "planner seed repeated");
                 }
             }
             for run in 0..200 {
-                assert!(seen.insert(RunSeeds::derive(seed, "pds", run).truth), "truth seed repeated");
+                assert!(seen.insert(RunSeeds::derive(seed, Method::Pds, run).truth), "truth seed repeated");
             }
         }
     }

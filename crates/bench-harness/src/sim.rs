@@ -1,46 +1,41 @@
-//! One closed-loop Monte-Carlo run (DESIGN.md, "data flow of one closed-loop step").
+//! One closed-loop Monte-Carlo run: the truth simulation around an `nmpc_tree::Controller`
+//! (the project's docs/architecture.md, "one closed-loop step").
 //!
 //! ```text
-//! truth x_k --(sensor + v_k, truth RNG)--> z_k --> estimator.update (PF or EKF)
-//! belief --> controller representation --> tree search --> u*_k           [timed: decision]
+//! truth x_k --(sensor + v_k, truth RNG)--> z_k --> controller.observe (PF or EKF update)
+//! controller.decide_with(value anchored at the estimate's progress) --> u*_k   [timed: decision]
 //! x_{k+1} = a(x_k, u*_k, w_k) (truth RNG); stop on a collision of the motion segment;
 //! accumulate the true stage value g(x_{k+1}); stop when the sum reaches the budget or at
-//! max_steps; estimator.predict(u*_k)
+//! max_steps; controller.apply(u*_k) (estimator prediction)
 //! ```
-//! The planner side (filter resampling and prediction noise, Monte-Carlo samples) draws only
-//! from the planner stream, and the planner's path tracker follows the *estimate*, never the
-//! truth.
+//! The controller owns the planner stream (filter resampling and prediction noise, Monte-Carlo
+//! samples), seeded per run from (seed, method, run); this module keeps only the truth stream,
+//! and the planner's path tracker follows the *estimate*, never the truth.
 
 use std::time::Instant;
 
-use dm_reduce::Reducer;
-use estimators::nalgebra::DVector;
-use estimators::{
-    Estimator, ExtendedKalmanFilter, GaussianSampler, MeasurementModel, ParticleFilter,
-    ParticleFilterOptions, TransitionModel,
-};
-use nmpc_tree::{
-    ComponentSchedule, DiracMixturePropagator, Gaussian, GaussianBelief, GaussianPropagator, MixtureBelief,
-    PointPropagator, Propagator, SearchOptions, TreeSearch,
-};
-use rand::Rng;
+use estimators::{Estimator, ExtendedKalmanFilter, GaussianSampler, ParticleFilter, ParticleFilterOptions};
+use estimators::{MeasurementModel, TransitionModel};
+use nmpc_tree::{Controller, MethodSettings};
 use rand_distr::{Distribution, StandardNormal};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use robot_walker::Scenario;
 use robot_walker::geometry::Point;
-use robot_walker::model::{WalkerInput, WalkerTransition};
+use robot_walker::model::{RangeSensor, WalkerTransition};
 use robot_walker::path::PathTracker;
-use robot_walker::value::{PathSearch, State};
+use robot_walker::value::{PathSearch, State, WalkerValue};
 
-use crate::config::{ControllersConfig, Method};
+use crate::config::Method;
 use crate::records::{RunRecord, StopReason};
 use crate::seeds::RunSeeds;
 
-/// How the truth simulation decides that the robot collided.
+/// How the truth simulation decides that the robot collided (the planners' own rule is the
+/// scenario's `value.collision_check`, robot-walker's `CollisionCheck`).
 #[derive(
     Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum,
 )]
 #[serde(rename_all = "snake_case")]
-pub enum CollisionCheck {
+pub enum TruthCollision {
     /// The motion segment of a step meets an obstacle (no tunnelling, no corner cutting): the
     /// issue's definition and the default.
     #[default]
@@ -57,167 +52,83 @@ pub struct RunSetup<'a> {
     /// The validated scenario.
     pub scenario: &'a Scenario,
     /// Controller settings.
-    pub controllers: &'a ControllersConfig,
+    pub controllers: &'a MethodSettings,
     /// Particle count of the particle filter.
     pub particles: usize,
     /// Base seed.
     pub seed: u64,
     /// Collision rule of the truth simulation.
-    pub collision: CollisionCheck,
+    pub collision: TruthCollision,
 }
 
 /// What can go wrong inside a run (converted into [`crate::HarnessError::RunFailed`]).
 #[derive(Debug, thiserror::Error)]
 pub enum RunError {
-    /// The estimator failed.
-    #[error("estimator: {0}")]
+    /// The truth simulation's noise description is invalid.
+    #[error("truth simulation: {0}")]
     Estimator(#[from] estimators::Error),
-    /// The tree search or a propagator failed.
+    /// The controller (estimator, planner or search) failed.
     #[error("controller: {0}")]
     Controller(#[from] nmpc_tree::Error),
-    /// A reduction failed.
-    #[error("reduction: {0}")]
-    Reduce(#[from] dm_reduce::Error),
-    /// A Dirac-mixture operation failed.
-    #[error("mixture: {0}")]
-    Mixture(#[from] dirac_mixture::Error),
-    /// The method cannot run with the crates of this build.
-    #[error("{0}")]
-    Unsupported(String),
 }
 
-/// The state estimator of a run.
-enum Belief {
-    Particles(ParticleFilter<3>),
-    Gaussian(ExtendedKalmanFilter<3>),
+/// The robot's closed-loop controller with estimator `E`.
+pub type WalkerController<'a, E> = Controller<WalkerTransition, RangeSensor, WalkerValue<'a>, E, 3, 3>;
+
+/// The controller of `method` over `setup`'s scenario, with the planner stream `rng` and the
+/// estimator `make` draws from it (the initial particles of a particle filter).
+fn controller<'a, E, F>(
+    setup: &RunSetup<'a>,
+    method: Method,
+    rng: Xoshiro256PlusPlus,
+    make: F,
+) -> Result<WalkerController<'a, E>, RunError>
+where
+    E: Estimator<3>,
+    F: FnOnce(&mut Xoshiro256PlusPlus) -> estimators::Result<E> + 'static,
+{
+    let scenario = setup.scenario;
+    Ok(Controller::builder(
+        scenario.transition().clone(),
+        scenario.sensor().clone(),
+        scenario.value_function(),
+    )
+    .inputs(scenario.inputs().to_vec())
+    .planner(setup.controllers.planner(method)?)
+    .rng(rng)
+    .estimator_with(make)
+    .build()?)
 }
 
-impl Belief {
-    fn mean(&self) -> State {
-        match self {
-            Belief::Particles(pf) => pf.mean(),
-            Belief::Gaussian(ekf) => ekf.mean(),
-        }
-    }
-
-    fn update<R: Rng + ?Sized>(
-        &mut self,
-        scenario: &Scenario,
-        z: &DVector<f64>,
-        rng: &mut R,
-    ) -> Result<(), RunError> {
-        match self {
-            Belief::Particles(pf) => {
-                pf.update(scenario.sensor(), z, rng)?;
-            }
-            Belief::Gaussian(ekf) => {
-                Estimator::update(ekf, scenario.sensor(), z, rng)?;
-            }
-        }
-        Ok(())
-    }
-
-    fn predict<R: Rng + ?Sized>(
-        &mut self,
-        model: &WalkerTransition,
-        u: &WalkerInput,
-        rng: &mut R,
-    ) -> Result<(), RunError> {
-        match self {
-            Belief::Particles(pf) => pf.predict(model, u, rng)?,
-            Belief::Gaussian(ekf) => ekf.predict(model, u)?,
-        }
-        Ok(())
+/// The particle filter every method but `ekf` estimates with: `particles` particles drawn from
+/// the scenario's initial Gaussian.
+fn particle_filter(
+    scenario: &Scenario,
+    particles: usize,
+) -> impl FnOnce(&mut Xoshiro256PlusPlus) -> estimators::Result<ParticleFilter<3>> + 'static {
+    let (mean, covariance) = (scenario.initial_mean(), scenario.initial_covariance());
+    move |rng| {
+        ParticleFilter::from_gaussian(mean, covariance, particles, ParticleFilterOptions::default(), rng)
     }
 }
 
-/// A method's controller: its propagator and its tree search (buffers reused across steps).
-enum Controller {
-    /// det: the PF mean pushed through the model with the noise at its mean.
-    Point { propagator: PointPropagator<WalkerTransition, 3, 3>, search: TreeSearch<State> },
-    /// pds and dm: the PF posterior reduced to a Dirac mixture, propagated along a schedule.
-    Mixture {
-        propagator: Box<DiracMixturePropagator<WalkerTransition, Reducer<3>, 3, 3>>,
-        search: TreeSearch<MixtureBelief<3>>,
-    },
-    /// ekf: the EKF's Gaussian, linearised prediction, Monte-Carlo expected values.
-    Gaussian {
-        propagator: Box<GaussianPropagator<WalkerTransition, 3, 3>>,
-        search: TreeSearch<GaussianBelief<3>>,
-    },
+/// The EKF of `ekf`, at the scenario's initial Gaussian.
+fn kalman_filter(
+    scenario: &Scenario,
+) -> impl FnOnce(&mut Xoshiro256PlusPlus) -> estimators::Result<ExtendedKalmanFilter<3>> + 'static {
+    let (mean, covariance) = (scenario.initial_mean(), scenario.initial_covariance());
+    move |_| ExtendedKalmanFilter::new(mean, covariance)
 }
 
-impl Controller {
-    fn new(method: Method, setup: &RunSetup<'_>) -> Result<Controller, RunError> {
-        let c = setup.controllers;
-        let model = setup.scenario.transition().clone();
-        let mixture = |schedule: ComponentSchedule| -> Result<Controller, RunError> {
-            let horizon = schedule.counts().len();
-            Ok(Controller::Mixture {
-                propagator: Box::new(DiracMixturePropagator::new(
-                    model.clone(),
-                    Reducer::new(c.reducer.options())?,
-                    schedule,
-                    c.noise_components,
-                )?),
-                search: TreeSearch::new(SearchOptions::new(horizon))?,
-            })
-        };
-        match method {
-            Method::Det => Ok(Controller::Point {
-                propagator: PointPropagator::new(model),
-                search: TreeSearch::new(SearchOptions::new(c.det.horizon))?,
-            }),
-            Method::Pds => mixture(ComponentSchedule::new(c.pds.schedule.clone())?),
-            Method::Dm => mixture(ComponentSchedule::constant(c.dm.components, c.dm.horizon)?),
-            Method::Ekf => Ok(Controller::Gaussian {
-                propagator: Box::new(GaussianPropagator::new(model, c.ekf.mc_samples, 0)?),
-                search: TreeSearch::new(SearchOptions::new(c.ekf.horizon))?,
-            }),
-        }
-    }
-
-    fn horizon(&self) -> usize {
-        match self {
-            Controller::Point { search, .. } => search.options().horizon,
-            Controller::Mixture { search, .. } => search.options().horizon,
-            Controller::Gaussian { search, .. } => search.options().horizon,
-        }
-    }
-
-    /// Index of the input to apply, planning from `belief` with the value function's path
-    /// search anchored at the estimate's progress `progress`. `planner_seed` seeds this
-    /// decision's Monte-Carlo samples (ekf).
-    fn decide(
-        &mut self,
-        scenario: &Scenario,
-        belief: &Belief,
-        progress: f64,
-        planner_seed: u64,
-    ) -> Result<usize, RunError> {
-        let step = scenario.inputs().iter().map(|u| u.step.abs()).fold(0.0, f64::max);
-        let window = PathSearch::Window {
-            from: progress - PathTracker::DEFAULT_WINDOW,
-            to: progress + PathTracker::DEFAULT_WINDOW + step * self.horizon() as f64,
-        };
-        let value = scenario.value_function().with_search(window);
-        let inputs = scenario.inputs();
-        let plan = match (self, belief) {
-            (Controller::Point { propagator, search }, b) => {
-                search.plan(propagator, &value, inputs, &b.mean())?
-            }
-            (Controller::Mixture { propagator, search }, Belief::Particles(pf)) => {
-                search.plan(propagator.as_mut(), &value, inputs, &pf.belief())?
-            }
-            (Controller::Gaussian { propagator, search }, Belief::Gaussian(ekf)) => {
-                propagator.reseed(planner_seed);
-                let prior = Gaussian::new(ekf.mean(), ekf.covariance())?;
-                search.plan(propagator.as_mut(), &value, inputs, &prior)?
-            }
-            _ => return Err(RunError::Unsupported("controller and estimator do not match".into())),
-        };
-        Ok(plan.first_input())
-    }
+/// The planner's value function for one decision: the scenario's, with the path search
+/// anchored at the estimate's progress `progress` (a window that covers the horizon).
+fn value_at<'a>(scenario: &'a Scenario, progress: f64, horizon: usize) -> WalkerValue<'a> {
+    let step = scenario.inputs().iter().map(|u| u.step.abs()).fold(0.0, f64::max);
+    let window = PathSearch::Window {
+        from: progress - PathTracker::DEFAULT_WINDOW,
+        to: progress + PathTracker::DEFAULT_WINDOW + step * horizon as f64,
+    };
+    scenario.value_function().with_search(window)
 }
 
 /// CPU-time clock of the calling thread (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, ns
@@ -225,29 +136,6 @@ impl Controller {
 /// only at scheduler ticks (4 ms here), which made short decisions read as 0 ms.
 fn thread_cpu_clock() -> Option<cpu_time::ThreadTime> {
     cpu_time::ThreadTime::try_now().ok()
-}
-
-/// The estimator's initial belief: the scenario's initial Gaussian, as an EKF for `ekf` and
-/// as `particles` particles drawn from the planner stream otherwise.
-fn initial_belief<R: rand::Rng + ?Sized>(
-    scenario: &Scenario,
-    method: Method,
-    particles: usize,
-    rng: &mut R,
-) -> Result<Belief, RunError> {
-    Ok(match method {
-        Method::Ekf => Belief::Gaussian(ExtendedKalmanFilter::new(
-            scenario.initial_mean(),
-            scenario.initial_covariance(),
-        )?),
-        _ => Belief::Particles(ParticleFilter::from_gaussian(
-            scenario.initial_mean(),
-            scenario.initial_covariance(),
-            particles,
-            ParticleFilterOptions::default(),
-            rng,
-        )?),
-    })
 }
 
 fn pose(x: &State) -> [f64; 3] {
@@ -260,24 +148,57 @@ fn pose(x: &State) -> [f64; 3] {
 /// [`RunError`] if the estimator, the reducer or the search fails.
 pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) -> Result<RunRecord, RunError> {
     let scenario = setup.scenario;
-    let seeds = RunSeeds::derive(setup.seed, method.name(), run);
-    let mut truth_rng = seeds.truth_rng();
-    let mut planner_rng = seeds.planner_rng();
+    let seeds = RunSeeds::derive(setup.seed, method, run);
+    let truth = Truth::new(scenario, seeds.truth_rng())?;
+    match method {
+        Method::Ekf => {
+            let c = controller(setup, method, seeds.planner_rng(), kalman_filter(scenario))?;
+            closed_loop(setup, method, run, config, seeds, truth, c)
+        }
+        Method::Pds | Method::Det | Method::Dm => {
+            let c =
+                controller(setup, method, seeds.planner_rng(), particle_filter(scenario, setup.particles))?;
+            closed_loop(setup, method, run, config, seeds, truth, c)
+        }
+    }
+}
+
+/// The truth side of a run: its own random stream, the true pose and the process noise.
+struct Truth {
+    rng: Xoshiro256PlusPlus,
+    process_noise: GaussianSampler<3>,
+    x: State,
+}
+
+impl Truth {
+    /// The initial pose is drawn from the initial belief (the filters start from that belief,
+    /// so it is the correct prior of the truth).
+    fn new(scenario: &Scenario, mut rng: Xoshiro256PlusPlus) -> Result<Self, RunError> {
+        let initial = GaussianSampler::new(scenario.initial_mean(), scenario.initial_covariance())?;
+        let process_noise = GaussianSampler::process_noise(scenario.transition())?;
+        let x = initial.sample(&mut rng);
+        Ok(Truth { rng, process_noise, x })
+    }
+}
+
+fn closed_loop<'a, E: Estimator<3>>(
+    setup: &RunSetup<'a>,
+    method: Method,
+    run: u64,
+    config: &str,
+    seeds: RunSeeds,
+    mut truth_side: Truth,
+    mut controller: WalkerController<'a, E>,
+) -> Result<RunRecord, RunError> {
+    let scenario = setup.scenario;
     let params = *scenario.value_params();
     let transition = scenario.transition();
     let sensor = scenario.sensor();
     let path = scenario.path();
     let world = scenario.world();
     let measurement_std = sensor.noise_std();
-
-    // Truth: the initial pose is drawn from the initial belief (the filters start from that
-    // belief, so it is the correct prior of the truth).
-    let initial = GaussianSampler::new(scenario.initial_mean(), scenario.initial_covariance())?;
-    let process_noise = GaussianSampler::process_noise(transition)?;
-    let mut x: State = initial.sample(&mut truth_rng);
-
-    let mut belief = initial_belief(scenario, method, setup.particles, &mut planner_rng)?;
-    let mut controller = Controller::new(method, setup)?;
+    let truth_rng = &mut truth_side.rng;
+    let mut x = truth_side.x;
 
     let mut truth_tracker = scenario.path_tracker();
     let start_progress = truth_tracker.update(path, Point::new(x[0], x[1])).progress;
@@ -298,29 +219,29 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
         // Measurement of the true pose (truth stream: one normal per landmark, every step).
         let mut z = sensor.measure(&x);
         for zi in z.iter_mut() {
-            let v: f64 = StandardNormal.sample(&mut truth_rng);
+            let v: f64 = StandardNormal.sample(truth_rng);
             *zi += measurement_std * v;
         }
-        belief.update(scenario, &z, &mut planner_rng)?;
-        let est = belief.mean();
+        controller.observe(&z)?;
+        let est = controller.estimator().mean();
         estimate.push(pose(&est));
         let progress = planner_tracker.update(path, Point::new(est[0], est[1])).progress;
 
         let cpu0 = thread_cpu_clock();
         let t0 = Instant::now();
-        let u_index = controller.decide(scenario, &belief, progress, planner_rng.next_u64())?;
+        let value = value_at(scenario, progress, controller.horizon());
+        let u = controller.decide_with(&value)?.input;
         decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         if let Some(elapsed) = cpu0.and_then(|c| c.try_elapsed().ok()) {
             decision_cpu_ms.push(elapsed.as_secs_f64() * 1e3);
         }
-        let u = scenario.inputs()[u_index];
 
         // True motion (truth stream: one process-noise draw every step).
-        let w = process_noise.sample(&mut truth_rng);
+        let w = truth_side.process_noise.sample(truth_rng);
         let next = transition.transition(&x, &u, &w);
         let hit = match setup.collision {
-            CollisionCheck::Segment => scenario.motion_hit(&x, &next),
-            CollisionCheck::Pose => world
+            TruthCollision::Segment => scenario.motion_hit(&x, &next),
+            TruthCollision::Pose => world
                 .obstacle_at(Point::new(next[0], next[1]))
                 .map(|obstacle| robot_walker::geometry::SegmentHit { obstacle, fraction: 1.0 }),
         };
@@ -344,11 +265,11 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
             stop = StopReason::Budget;
             break;
         }
-        belief.predict(transition, &u, &mut planner_rng)?;
+        controller.apply(&u)?;
     }
 
     Ok(RunRecord {
-        method: method.name().to_string(),
+        method,
         run,
         seed: setup.seed,
         truth_seed: seeds.truth,
@@ -373,22 +294,17 @@ pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) ->
     })
 }
 
-impl Controller {
-    fn reset(&mut self) {
-        match self {
-            Controller::Point { search, .. } => search.reset(),
-            Controller::Mixture { search, .. } => search.reset(),
-            Controller::Gaussian { search, .. } => search.reset(),
-        }
-    }
+/// A method's controller with either estimator.
+enum AnyController<'a> {
+    Particles(WalkerController<'a, ParticleFilter<3>>),
+    Gaussian(WalkerController<'a, ExtendedKalmanFilter<3>>),
 }
 
 /// One method's controller with its estimator at the scenario start, after the first
 /// measurement (noise-free, at the start pose): what the decision benchmark times.
 pub struct StartDecision<'a> {
     scenario: &'a Scenario,
-    controller: Controller,
-    belief: Belief,
+    controller: AnyController<'a>,
     progress: f64,
 }
 
@@ -400,32 +316,51 @@ impl<'a> StartDecision<'a> {
     /// As [`simulate`].
     pub fn new(setup: &RunSetup<'a>, method: Method) -> Result<Self, RunError> {
         let scenario = setup.scenario;
-        let seeds = RunSeeds::derive(setup.seed, method.name(), 0);
-        let mut rng = seeds.planner_rng();
-        let mut belief = initial_belief(scenario, method, setup.particles, &mut rng)?;
-        let start = scenario.start();
-        belief.update(scenario, &scenario.sensor().measure(&start), &mut rng)?;
-        let est = belief.mean();
+        let rng = RunSeeds::derive(setup.seed, method, 0).planner_rng();
+        let z = scenario.sensor().measure(&scenario.start());
+        let (controller, est) = match method {
+            Method::Ekf => {
+                let mut c = controller(setup, method, rng, kalman_filter(scenario))?;
+                c.observe(&z)?;
+                let est = c.estimator().mean();
+                (AnyController::Gaussian(c), est)
+            }
+            Method::Pds | Method::Det | Method::Dm => {
+                let mut c = controller(setup, method, rng, particle_filter(scenario, setup.particles))?;
+                c.observe(&z)?;
+                let est = c.estimator().mean();
+                (AnyController::Particles(c), est)
+            }
+        };
         let progress = scenario.path_tracker().update(scenario.path(), Point::new(est[0], est[1])).progress;
-        Ok(StartDecision { scenario, controller: Controller::new(method, setup)?, belief, progress })
+        Ok(StartDecision { scenario, controller, progress })
     }
 
     /// The particle-filter posterior (None for the EKF method), e.g. to time the PF -> DM
     /// reduction on its own.
-    pub fn particles(&self) -> Option<estimators::DiracMixture<3>> {
-        match &self.belief {
-            Belief::Particles(pf) => Some(pf.belief()),
-            Belief::Gaussian(_) => None,
+    pub fn particles(&self) -> Option<&estimators::DiracMixture<3>> {
+        match &self.controller {
+            AnyController::Particles(c) => Some(c.estimator().mixture()),
+            AnyController::Gaussian(_) => None,
         }
     }
 
-    /// One decision from scratch (the search's warm start is cleared first): conversion of the
-    /// belief to the controller's representation plus the tree search. Returns the input index.
+    /// One decision from scratch (the planner stream restarted from seed 7 and the warm start
+    /// cleared first): conversion of the belief to the controller's representation plus the
+    /// tree search. Returns the input index.
     ///
     /// # Errors
     /// As [`simulate`].
     pub fn decide(&mut self) -> Result<usize, RunError> {
-        self.controller.reset();
-        self.controller.decide(self.scenario, &self.belief, self.progress, 7)
+        Ok(match &mut self.controller {
+            AnyController::Particles(c) => {
+                c.reseed(7);
+                c.decide_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
+            }
+            AnyController::Gaussian(c) => {
+                c.reseed(7);
+                c.decide_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
+            }
+        })
     }
 }

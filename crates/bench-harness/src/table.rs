@@ -5,6 +5,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::Method;
 use crate::error::{HarnessError, Result};
 use crate::records::RunRecord;
 
@@ -19,34 +20,22 @@ pub struct PaperRow {
     pub relative_time: f64,
 }
 
-/// The paper's Table I (100 Monte-Carlo runs per method), keyed by our method names.
-pub fn paper_row(method: &str) -> Option<PaperRow> {
+/// The paper's Table I (100 Monte-Carlo runs per method).
+pub fn paper_row(method: Method) -> PaperRow {
     let (distance_mm, collisions, relative_time) = match method {
-        "pds" => (1345.0, 0, 1.00),
-        "det" => (753.0, 85, 0.48),
-        "ekf" => (1163.0, 9, 1.20),
-        "dm" => (1169.0, 10, 0.93),
-        _ => return None,
+        Method::Pds => (1345.0, 0, 1.00),
+        Method::Det => (753.0, 85, 0.48),
+        Method::Ekf => (1163.0, 9, 1.20),
+        Method::Dm => (1169.0, 10, 0.93),
     };
-    Some(PaperRow { distance_mm, collisions, relative_time })
-}
-
-/// Long name of a method as in the paper.
-pub fn method_title(method: &str) -> &str {
-    match method {
-        "pds" => "PDS-SNMPC (prop.)",
-        "det" => "det. NMPC",
-        "ekf" => "EKF based NMPC",
-        "dm" => "DM based NMPC",
-        other => other,
-    }
+    PaperRow { distance_mm, collisions, relative_time }
 }
 
 /// One row of the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MethodSummary {
-    /// Method name.
-    pub method: String,
+    /// The method.
+    pub method: Method,
     /// Number of runs summarised.
     pub runs: usize,
     /// Mean distance covered, mm.
@@ -98,11 +87,11 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 
 /// Summarises `records` (any order) per method, rows in `methods` order. Sums run in run-index
 /// order, so the table is the same whatever order the runs finished or were merged in.
-pub fn summarise(scenario: &str, seed: u64, methods: &[String], records: &[RunRecord]) -> Table {
+pub fn summarise(scenario: &str, seed: u64, methods: &[Method], records: &[RunRecord]) -> Table {
     let mut rows: Vec<MethodSummary> = methods
         .iter()
         .map(|m| {
-            let mut rs: Vec<&RunRecord> = records.iter().filter(|r| &r.method == m).collect();
+            let mut rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == *m).collect();
             rs.sort_by_key(|r| r.run);
             let n = rs.len();
             let nf = n as f64;
@@ -120,7 +109,7 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[String], records: &[RunRe
             let mut cpu: Vec<f64> = rs.iter().flat_map(|r| r.decision_cpu_ms.iter().copied()).collect();
             cpu.sort_by(f64::total_cmp);
             MethodSummary {
-                method: m.clone(),
+                method: *m,
                 runs: n,
                 mean_distance_mm,
                 std_distance_mm,
@@ -132,11 +121,11 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[String], records: &[RunRe
                 p95_decision_ms: percentile(&times, 0.95),
                 median_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.5)),
                 relative_time: None,
-                paper: paper_row(m),
+                paper: Some(paper_row(*m)),
             }
         })
         .collect();
-    let pds_time = rows.iter().find(|r| r.method == "pds").map(|r| r.mean_decision_ms);
+    let pds_time = rows.iter().find(|r| r.method == Method::Pds).map(|r| r.mean_decision_ms);
     if let Some(t) = pds_time {
         for r in &mut rows {
             r.relative_time = Some(r.mean_decision_ms / t);
@@ -163,7 +152,7 @@ impl Table {
             let _ = writeln!(
                 s,
                 "| {} | {} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} |",
-                method_title(&r.method),
+                r.method.title(),
                 r.runs,
                 r.mean_distance_mm,
                 r.std_distance_mm,
@@ -261,7 +250,7 @@ mod tests {
 
     fn rec(method: &str, run: u64, d: f64, collided: bool, t: &[f64]) -> RunRecord {
         RunRecord {
-            method: method.into(),
+            method: method.parse().unwrap(),
             run,
             seed: 0,
             truth_seed: 0,
@@ -290,7 +279,7 @@ mod tests {
             rec("pds", 1, 1200.0, false, &[6.0]),
             rec("det", 0, 100.0, false, &[1.0, 2.0]),
         ];
-        let t = summarise("s", 5, &["pds".into(), "det".into()], &records);
+        let t = summarise("s", 5, &[Method::Pds, Method::Det], &records);
         let p = &t.rows[0];
         assert_eq!(p.runs, 2);
         assert!((p.mean_distance_mm - 1100.0).abs() < 1e-12);
@@ -306,13 +295,13 @@ mod tests {
         // Order of records does not matter.
         let mut rev = records.clone();
         rev.reverse();
-        assert_eq!(summarise("s", 5, &["pds".into(), "det".into()], &rev), t);
+        assert_eq!(summarise("s", 5, &[Method::Pds, Method::Det], &rev), t);
     }
 
     #[test]
     fn renderings_have_one_line_per_method() {
         let records = vec![rec("pds", 0, 1.0, false, &[1.0]), rec("ekf", 0, 2.0, true, &[2.0])];
-        let t = summarise("s", 0, &["pds".into(), "ekf".into()], &records);
+        let t = summarise("s", 0, &[Method::Pds, Method::Ekf], &records);
         assert_eq!(t.to_csv().lines().count(), 3);
         assert!(t.to_markdown().contains("| EKF based NMPC | 1 | 2 |"));
         let back: Table = serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();

@@ -12,6 +12,8 @@
 
 /// Stopping and memory settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct LbfgsOptions {
     /// Number of correction pairs kept.
     pub memory: usize,

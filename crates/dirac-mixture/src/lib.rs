@@ -30,12 +30,14 @@ mod error;
 pub mod gaussian;
 pub mod lbfgs;
 mod mixture;
+mod other;
 pub mod quadrature;
 pub mod special;
 mod whitening;
 
 pub use error::{Error, Result};
 pub use mixture::DiracMixture;
+pub use other::OtherError;
 pub use whitening::{REL_EIGEN_FLOOR, Whitening};
 
 /// A column vector of `D` coordinates.

@@ -255,6 +255,14 @@ impl<const D: usize> DiracMixture<D> {
         debug_assert!((weights.iter().sum::<f64>() - 1.0).abs() < 1e-9);
         Self { points, weights }
     }
+
+    /// Mutable access to the positions and weights for crates of this workspace that keep a
+    /// mixture up to date in place (the particle filter); the caller restores the invariants
+    /// before the mixture is read again. Not part of the supported API.
+    #[doc(hidden)]
+    pub fn parts_mut_unchecked(&mut self) -> (&mut Vec<Vector<D>>, &mut Vec<f64>) {
+        (&mut self.points, &mut self.weights)
+    }
 }
 
 pub(crate) fn check_points<const D: usize>(points: &[Vector<D>]) -> Result<()> {

@@ -7,6 +7,8 @@ use rand_xoshiro::Xoshiro256PlusPlus;
 
 /// How the initial reduced set is chosen (in the input's whitened coordinates).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Init {
     /// Every `(M/L)`-th input component (indices `floor(i M / L)`), ignoring weights. Cheap;
     /// what KIT's library does by default.

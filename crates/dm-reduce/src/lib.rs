@@ -60,12 +60,14 @@ mod init;
 mod newton;
 pub mod objective;
 mod reducer;
+mod settings;
 pub mod synthetic;
 
 pub use dirac_mixture::DiracMixture;
 pub use error::{Error, Result};
 pub use init::Init;
 pub use reducer::{Reducer, ReducerOptions, Solver};
+pub use settings::ReducerSettings;
 
 /// A Dirac-mixture reducer.
 ///

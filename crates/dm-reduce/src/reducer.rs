@@ -15,6 +15,8 @@ const HYBRID_SHIFT_ATTEMPTS: usize = 3;
 
 /// Which optimiser runs from the initial set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Solver {
     /// L-BFGS on the projected gradient ([`dirac_mixture::lbfgs`]).
     Lbfgs,
@@ -40,6 +42,8 @@ pub enum Solver {
 /// Settings of a [`Reducer`]. Build with struct-update syntax from [`Default`] and pass to
 /// [`Reducer::new`], which validates them.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct ReducerOptions {
     /// Initialisation strategy for [`Reduce::reduce`] (ignored by [`Reduce::reduce_from`]).
     pub init: Init,

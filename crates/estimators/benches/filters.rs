@@ -128,7 +128,7 @@ fn particle_filter(c: &mut Criterion) {
             let z = sensor.measure(&pf.mean());
             let no_resampling =
                 ParticleFilterOptions { policy: estimators::ResamplePolicy::Never, ..options };
-            let mut weighted = ParticleFilter::new(pf.belief(), no_resampling).unwrap();
+            let mut weighted = ParticleFilter::new(pf.mixture().clone(), no_resampling).unwrap();
             group.bench_function("reweight_500_particles_4_ranges", |b| {
                 b.iter(|| black_box(weighted.update(&sensor, &z, &mut rng).unwrap()))
             });

@@ -45,6 +45,22 @@ pub enum Error {
         /// Why it is invalid.
         reason: String,
     },
+    /// An error of user code plugged in here (a model or estimator of the user's own); build
+    /// it with [`Error::other`].
+    #[error(transparent)]
+    Other(dirac_mixture::OtherError),
+}
+
+impl Error {
+    /// Wraps an error of user code (or a message).
+    ///
+    /// ```
+    /// let e = estimators::Error::other("IMU timed out");
+    /// assert_eq!(e.to_string(), "IMU timed out");
+    /// ```
+    pub fn other(error: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+        Error::Other(dirac_mixture::OtherError::new(error))
+    }
 }
 
 /// Result alias of this crate.

@@ -4,10 +4,61 @@ use dirac_mixture::nalgebra::DVector;
 use dirac_mixture::{Matrix, Vector};
 use rand::Rng;
 
+use dirac_mixture::DiracMixture;
+
 use crate::Result;
 use crate::ekf::{EkfUpdateReport, ExtendedKalmanFilter};
 use crate::model::{MeasurementModel, TransitionModel};
 use crate::particle_filter::{ParticleFilter, UpdateReport};
+
+/// An estimator's current belief, borrowed: what a planner converts into its own prior
+/// representation at each decision (see `nmpc_tree::Controller`), without copying a particle
+/// set it does not need.
+///
+/// ```
+/// use estimators::{BeliefRef, DiracMixture, Estimator, ExtendedKalmanFilter, ParticleFilter, Matrix, Vector};
+/// let prior = DiracMixture::uniform(vec![Vector::<1>::new(0.0), Vector::<1>::new(2.0)])?;
+/// let pf = ParticleFilter::new(prior, Default::default())?;
+/// match pf.belief() {
+///     BeliefRef::Particles(mixture) => assert_eq!(mixture.len(), 2), // borrowed, not copied
+///     BeliefRef::Gaussian { .. } => unreachable!(),
+/// }
+/// let ekf = ExtendedKalmanFilter::new(Vector::<1>::new(1.0), Matrix::<1>::new(0.5))?;
+/// assert_eq!(ekf.belief().mean()[0], 1.0);
+/// assert_eq!(pf.belief().covariance()[(0, 0)], 1.0);
+/// # Ok::<(), estimators::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum BeliefRef<'a, const N: usize> {
+    /// A weighted particle set (the particle filter's posterior).
+    Particles(&'a DiracMixture<N>),
+    /// A Gaussian `N(mean, covariance)` (the EKF's estimate; also the default for estimators
+    /// that only report two moments).
+    Gaussian {
+        /// Mean.
+        mean: Vector<N>,
+        /// Covariance.
+        covariance: Matrix<N>,
+    },
+}
+
+impl<const N: usize> BeliefRef<'_, N> {
+    /// The belief's mean.
+    pub fn mean(&self) -> Vector<N> {
+        match self {
+            BeliefRef::Particles(mixture) => mixture.mean(),
+            BeliefRef::Gaussian { mean, .. } => *mean,
+        }
+    }
+
+    /// The belief's covariance.
+    pub fn covariance(&self) -> Matrix<N> {
+        match self {
+            BeliefRef::Particles(mixture) => mixture.covariance(),
+            BeliefRef::Gaussian { covariance, .. } => *covariance,
+        }
+    }
+}
 
 /// A recursive Bayesian estimator of an `N`-dimensional state: predict with an input, update
 /// with a measurement, read the belief's first two moments.
@@ -79,6 +130,13 @@ pub trait Estimator<const N: usize> {
 
     /// Covariance of the current belief.
     fn covariance(&self) -> Matrix<N>;
+
+    /// The current belief, borrowed (the particle filter's particles, not a copy). Default:
+    /// the Gaussian with this estimator's [`mean`](Self::mean) and
+    /// [`covariance`](Self::covariance).
+    fn belief(&self) -> BeliefRef<'_, N> {
+        BeliefRef::Gaussian { mean: self.mean(), covariance: self.covariance() }
+    }
 }
 
 impl<const N: usize> Estimator<N> for ParticleFilter<N> {
@@ -106,6 +164,10 @@ impl<const N: usize> Estimator<N> for ParticleFilter<N> {
 
     fn covariance(&self) -> Matrix<N> {
         ParticleFilter::covariance(self)
+    }
+
+    fn belief(&self) -> BeliefRef<'_, N> {
+        BeliefRef::Particles(self.mixture())
     }
 }
 

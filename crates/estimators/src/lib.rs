@@ -67,10 +67,17 @@
 //! assert!(pf_report.resampled && !pf_report.collapsed);
 //! assert!(ekf_report.normalized_innovation_squared.is_finite());
 //! assert!((pf.mean() - ekf.mean()).fixed_rows::<2>(0).norm() < 0.05);
-//! let belief = pf.belief(); // a DiracMixture<3> with 500 components
+//! let belief = pf.mixture(); // the posterior as a DiracMixture<3>, borrowed
 //! assert_eq!(belief.len(), 500);
 //! # Ok::<(), estimators::Error>(())
 //! ```
+//!
+//! # Dependencies a user needs
+//! The random-number types this API asks for are re-exported, so a user never has to guess
+//! versions: [`rand`] (the `Rng` trait, `SeedableRng`), [`rand_distr`] (`Distribution`,
+//! `StandardNormal`) and [`Xoshiro256PlusPlus`], the generator the workspace seeds its streams
+//! with. [`MeasurementNoiseSampler`] draws measurement noise of run-time dimension for a
+//! simulation.
 //!
 //! # Reproducibility
 //! Nothing in this crate owns a random number generator: every randomised operation takes
@@ -89,8 +96,11 @@ mod resampling;
 pub use dirac_mixture::{DiracMixture, Matrix, Vector, nalgebra};
 pub use ekf::{EkfUpdateReport, ExtendedKalmanFilter};
 pub use error::{Error, Result};
-pub use estimator::Estimator;
+pub use estimator::{BeliefRef, Estimator};
 pub use model::{AdditiveNoise, DeterministicTransition, MeasurementModel, TransitionModel};
-pub use noise::{GaussianSampler, LikelihoodWorkspace, MeasurementNoise};
+pub use noise::{GaussianSampler, LikelihoodWorkspace, MeasurementNoise, MeasurementNoiseSampler};
 pub use particle_filter::{ParticleFilter, ParticleFilterOptions, ResamplePolicy, UpdateReport};
+pub use rand;
+pub use rand_distr;
+pub use rand_xoshiro::Xoshiro256PlusPlus;
 pub use resampling::Resampling;

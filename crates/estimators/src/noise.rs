@@ -84,6 +84,114 @@ impl MeasurementNoise {
     }
 }
 
+/// A sampler for Gaussian measurement noise `v ~ N(0, R)` of run-time dimension: what a
+/// simulation adds to `h(x)` to make a measurement (built once, then one draw per call).
+///
+/// Diagonal noise draws `std_i * n_i` per component; full noise `L n` with `R = L L'`
+/// (Cholesky). One standard normal is drawn per component, in component order.
+///
+/// ```
+/// use estimators::{MeasurementNoise, MeasurementNoiseSampler, nalgebra::DVector};
+/// use estimators::rand::SeedableRng;
+/// use estimators::Xoshiro256PlusPlus;
+///
+/// let noise = MeasurementNoise::Diagonal(DVector::from_vec(vec![0.1, 2.0]));
+/// let sampler = MeasurementNoiseSampler::new(&noise)?;
+/// let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
+/// let n = 20_000;
+/// let mut second_moment = DVector::zeros(2);
+/// for _ in 0..n {
+///     let v = sampler.sample(&mut rng);
+///     second_moment += v.component_mul(&v) / n as f64;
+/// }
+/// assert!((second_moment[0] / 0.01 - 1.0).abs() < 0.05 && (second_moment[1] / 4.0 - 1.0).abs() < 0.05);
+///
+/// // Or add the noise to a noise-free measurement in place.
+/// let mut z = DVector::from_vec(vec![1.0, 5.0]);
+/// sampler.add_to(&mut z, &mut rng)?;
+/// assert!(sampler.add_to(&mut DVector::zeros(3), &mut rng).is_err()); // wrong dimension
+/// # Ok::<(), estimators::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct MeasurementNoiseSampler {
+    factor: NoiseFactor,
+}
+
+#[derive(Debug, Clone, PartialEq)]
+enum NoiseFactor {
+    Std(DVector<f64>),
+    Lower(DMatrix<f64>),
+}
+
+impl MeasurementNoiseSampler {
+    /// A sampler for `noise`.
+    ///
+    /// # Errors
+    /// The errors of [`MeasurementNoise::validate`].
+    pub fn new(noise: &MeasurementNoise) -> Result<Self> {
+        noise.validate()?;
+        let factor = match noise {
+            MeasurementNoise::Diagonal(std) => NoiseFactor::Std(std.clone()),
+            MeasurementNoise::Full(cov) => {
+                let symmetric = (cov + cov.transpose()) * 0.5;
+                let chol = symmetric.cholesky().ok_or_else(|| Error::InvalidCovariance {
+                    which: "measurement noise",
+                    reason: "not positive definite".into(),
+                })?;
+                NoiseFactor::Lower(chol.unpack())
+            }
+        };
+        Ok(Self { factor })
+    }
+
+    /// Number of measurement components.
+    pub fn dim(&self) -> usize {
+        match &self.factor {
+            NoiseFactor::Std(std) => std.len(),
+            NoiseFactor::Lower(l) => l.nrows(),
+        }
+    }
+
+    /// One draw of the noise vector.
+    pub fn sample<R: Rng + ?Sized>(&self, rng: &mut R) -> DVector<f64> {
+        let mut v = DVector::zeros(self.dim());
+        self.add_unchecked(&mut v, rng);
+        v
+    }
+
+    /// Adds one draw of the noise to `z` in place.
+    ///
+    /// # Errors
+    /// [`Error::DimensionMismatch`] if `z` has the wrong number of components (nothing is
+    /// drawn then).
+    pub fn add_to<R: Rng + ?Sized>(&self, z: &mut DVector<f64>, rng: &mut R) -> Result<()> {
+        if z.len() != self.dim() {
+            return Err(Error::DimensionMismatch {
+                what: "measurement",
+                expected: self.dim(),
+                found: z.len(),
+            });
+        }
+        self.add_unchecked(z, rng);
+        Ok(())
+    }
+
+    fn add_unchecked<R: Rng + ?Sized>(&self, z: &mut DVector<f64>, rng: &mut R) {
+        match &self.factor {
+            NoiseFactor::Std(std) => {
+                for (zi, s) in z.iter_mut().zip(std.iter()) {
+                    let n: f64 = StandardNormal.sample(rng);
+                    *zi += s * n;
+                }
+            }
+            NoiseFactor::Lower(l) => {
+                let n = DVector::<f64>::from_fn(l.nrows(), |_, _| StandardNormal.sample(rng));
+                *z += l * n;
+            }
+        }
+    }
+}
+
 /// Checks a column-major `dim x dim` covariance: finite, symmetric, and positive definite
 /// (`require_definite`) or positive semi-definite.
 pub(crate) fn validate_covariance(
@@ -500,5 +608,34 @@ mod tests {
             let exact = (x - landmark) / (x - landmark).norm();
             proptest::prop_assert!((jac[(0, 0)] - exact[0]).abs() < 1e-7 && (jac[(0, 1)] - exact[1]).abs() < 1e-7);
         }
+    }
+
+    #[test]
+    fn measurement_noise_sampler_matches_the_covariance() {
+        let cov = DMatrix::from_row_slice(3, 3, &[4.0, 1.2, 0.0, 1.2, 1.0, -0.3, 0.0, -0.3, 0.25]);
+        let sampler = MeasurementNoiseSampler::new(&MeasurementNoise::Full(cov.clone())).unwrap();
+        let mut rng = Xoshiro256PlusPlus::seed_from_u64(11);
+        let n = 40_000;
+        let mut second = DMatrix::<f64>::zeros(3, 3);
+        let mut mean = DVector::<f64>::zeros(3);
+        for _ in 0..n {
+            let v = sampler.sample(&mut rng);
+            mean += &v / n as f64;
+            second += &v * v.transpose() / n as f64;
+        }
+        // Standard error of a second moment entry ~ sqrt(2/n) * scale: 5 sigma bounds.
+        for i in 0..3 {
+            assert!(mean[i].abs() < 5.0 * (cov[(i, i)] / n as f64).sqrt(), "mean {i}: {}", mean[i]);
+            for j in 0..3 {
+                let tol = 5.0 * (2.0 * cov[(i, i)] * cov[(j, j)] / n as f64).sqrt();
+                assert!((second[(i, j)] - cov[(i, j)]).abs() < tol, "({i},{j}): {}", second[(i, j)]);
+            }
+        }
+        let bad = MeasurementNoise::Full(DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]));
+        assert!(matches!(MeasurementNoiseSampler::new(&bad), Err(Error::InvalidCovariance { .. })));
+        assert!(
+            MeasurementNoiseSampler::new(&MeasurementNoise::Diagonal(DVector::from_element(2, -1.0)))
+                .is_err()
+        );
     }
 }

@@ -115,17 +115,17 @@ pub struct UpdateReport {
 /// assert!(report.resampled && !report.collapsed);
 /// // Posterior of a N(1, 1.01) prior and a measurement 1.2 with variance 0.01: mean ~ 1.198.
 /// assert!((pf.mean()[0] - 1.198).abs() < 0.02);
-/// let belief = pf.belief();
+/// let belief = pf.mixture();
 /// assert_eq!(belief.len(), 2000);
 /// # Ok::<(), estimators::Error>(())
 /// ```
 #[derive(Debug, Clone)]
 pub struct ParticleFilter<const N: usize> {
-    particles: Vec<Vector<N>>,
+    /// The particles and their normalised weights `exp(log_weights)` (kept in sync, equal to
+    /// round-off), held as the mixture the planner borrows ([`mixture`](Self::mixture)).
+    mixture: DiracMixture<N>,
     /// Normalised: `logsumexp(log_weights) == 0`.
     log_weights: Vec<f64>,
-    /// `exp(log_weights)`, kept in sync (equal to round-off).
-    weights: Vec<f64>,
     options: ParticleFilterOptions,
     scratch_particles: Vec<Vector<N>>,
     scratch_log_weights: Vec<f64>,
@@ -159,13 +159,11 @@ impl<const N: usize> ParticleFilter<N> {
     /// ```
     pub fn new(prior: DiracMixture<N>, options: ParticleFilterOptions) -> Result<Self> {
         options.validate()?;
-        let (particles, weights) = prior.into_parts();
-        let log_weights = weights.iter().map(|w| w.ln()).collect();
-        let n = particles.len();
+        let log_weights = prior.weights().iter().map(|w| w.ln()).collect();
+        let n = prior.len();
         Ok(Self {
-            particles,
+            mixture: prior,
             log_weights,
-            weights,
             options,
             scratch_particles: Vec::with_capacity(n),
             scratch_log_weights: Vec::with_capacity(n),
@@ -217,7 +215,7 @@ impl<const N: usize> ParticleFilter<N> {
     {
         let sampler = GaussianSampler::process_noise(model)?;
         self.scratch_particles.clear();
-        for x in &self.particles {
+        for x in self.mixture.points() {
             let w = sampler.sample(rng);
             let next = model.transition(x, input, &w);
             if next.iter().any(|v| !v.is_finite()) {
@@ -225,7 +223,7 @@ impl<const N: usize> ParticleFilter<N> {
             }
             self.scratch_particles.push(next);
         }
-        std::mem::swap(&mut self.particles, &mut self.scratch_particles);
+        std::mem::swap(self.mixture.parts_mut_unchecked().0, &mut self.scratch_particles);
         Ok(())
     }
 
@@ -248,7 +246,7 @@ impl<const N: usize> ParticleFilter<N> {
         self.scratch_log_weights.clear();
         let mut invalid_likelihoods = 0;
         let mut max = f64::NEG_INFINITY;
-        for (x, lw) in self.particles.iter().zip(&self.log_weights) {
+        for (x, lw) in self.mixture.points().iter().zip(&self.log_weights) {
             let mut ll = model.log_likelihood_with(x, z, &mut workspace);
             if ll.is_nan() || ll == f64::INFINITY {
                 invalid_likelihoods += 1;
@@ -265,14 +263,15 @@ impl<const N: usize> ParticleFilter<N> {
         } else {
             // log-sum-exp: the largest term is exp(0) = 1, so the sum neither under- nor
             // overflows. The shifted exponentials are kept, so each particle costs one exp.
+            let weights = self.mixture.parts_mut_unchecked().1;
             let mut sum = 0.0;
-            for (w, posterior) in self.weights.iter_mut().zip(&self.scratch_log_weights) {
+            for (w, posterior) in weights.iter_mut().zip(&self.scratch_log_weights) {
                 *w = (posterior - max).exp();
                 sum += *w;
             }
             let log_sum = sum.ln();
             for ((w, lw), posterior) in
-                self.weights.iter_mut().zip(&mut self.log_weights).zip(&self.scratch_log_weights)
+                weights.iter_mut().zip(&mut self.log_weights).zip(&self.scratch_log_weights)
             {
                 *w /= sum;
                 *lw = posterior - max - log_sum;
@@ -283,7 +282,7 @@ impl<const N: usize> ParticleFilter<N> {
         let ess = self.ess();
         let resampled = match self.options.policy {
             ResamplePolicy::EveryStep => true,
-            ResamplePolicy::EssBelow(fraction) => ess < fraction * self.particles.len() as f64,
+            ResamplePolicy::EssBelow(fraction) => ess < fraction * self.mixture.len() as f64,
             ResamplePolicy::Never => false,
         };
         if resampled {
@@ -295,20 +294,21 @@ impl<const N: usize> ParticleFilter<N> {
     /// Resamples with the configured scheme: particles are replaced by their drawn ancestors
     /// and all weights become `1/N`.
     pub fn resample<R: Rng + ?Sized>(&mut self, rng: &mut R) {
-        let total: f64 = self.weights.iter().sum();
+        let total: f64 = self.mixture.weights().iter().sum();
         self.options.resampling.indices_unchecked(
-            &self.weights,
+            self.mixture.weights(),
             total,
             &mut self.cumulative,
             rng,
             &mut self.indices,
         );
+        let (particles, weights) = self.mixture.parts_mut_unchecked();
         self.scratch_particles.clear();
-        self.scratch_particles.extend(self.indices.iter().map(|&i| self.particles[i]));
-        std::mem::swap(&mut self.particles, &mut self.scratch_particles);
-        let n = self.particles.len() as f64;
+        self.scratch_particles.extend(self.indices.iter().map(|&i| particles[i]));
+        std::mem::swap(particles, &mut self.scratch_particles);
+        let n = particles.len() as f64;
         self.log_weights.iter_mut().for_each(|l| *l = -n.ln());
-        self.weights.iter_mut().for_each(|w| *w = 1.0 / n);
+        weights.iter_mut().for_each(|w| *w = 1.0 / n);
     }
 
     /// Effective sample size `1 / sum_i w_i^2`: `N` for uniform weights, 1 for a single
@@ -322,40 +322,51 @@ impl<const N: usize> ParticleFilter<N> {
     /// # Ok::<(), estimators::Error>(())
     /// ```
     pub fn ess(&self) -> f64 {
-        1.0 / self.weights.iter().map(|w| w * w).sum::<f64>()
+        1.0 / self.mixture.weights().iter().map(|w| w * w).sum::<f64>()
     }
 
-    /// The belief as a weighted Dirac mixture (a copy of the particles and weights).
-    pub fn belief(&self) -> DiracMixture<N> {
-        // Invariants hold by construction: particles are finite (checked in `predict`) and
-        // the weights are normalised exponentials of normalised log-weights.
-        DiracMixture::from_parts_unchecked(self.particles.clone(), self.weights.clone())
-    }
-
-    /// The belief as a weighted Dirac mixture, without copying.
+    /// The belief as a weighted Dirac mixture, borrowed (no copy): what a planner reads
+    /// each decision. Its invariants hold by construction: particles are finite (checked in
+    /// [`predict`](Self::predict)) and the weights are normalised exponentials of normalised
+    /// log-weights.
     ///
     /// ```
     /// use estimators::{DiracMixture, ParticleFilter, Vector};
     /// let prior = DiracMixture::uniform(vec![Vector::<1>::new(0.0), Vector::<1>::new(2.0)])?;
-    /// let belief = ParticleFilter::new(prior.clone(), Default::default())?.into_belief();
+    /// let pf = ParticleFilter::new(prior.clone(), Default::default())?;
+    /// assert_eq!(pf.mixture(), &prior);
+    /// # Ok::<(), estimators::Error>(())
+    /// ```
+    pub fn mixture(&self) -> &DiracMixture<N> {
+        &self.mixture
+    }
+
+    /// The belief as a weighted Dirac mixture, consuming the filter (no copy).
+    ///
+    /// ```
+    /// use estimators::{DiracMixture, ParticleFilter, Vector};
+    /// let prior = DiracMixture::uniform(vec![Vector::<1>::new(0.0), Vector::<1>::new(2.0)])?;
+    /// let belief = ParticleFilter::new(prior.clone(), Default::default())?.into_mixture();
     /// assert_eq!(belief, prior);
     /// # Ok::<(), estimators::Error>(())
     /// ```
-    pub fn into_belief(self) -> DiracMixture<N> {
-        DiracMixture::from_parts_unchecked(self.particles, self.weights)
+    pub fn into_mixture(self) -> DiracMixture<N> {
+        self.mixture
     }
 
     /// Weighted (arithmetic) mean of the particles. Components that are angles wrapped to a
     /// fixed interval need a circular mean instead when the cloud straddles the wrap.
     pub fn mean(&self) -> Vector<N> {
-        self.particles.iter().zip(&self.weights).fold(Vector::<N>::zeros(), |acc, (x, w)| acc + x * *w)
+        let (particles, weights) = (self.mixture.points(), self.mixture.weights());
+        particles.iter().zip(weights).fold(Vector::<N>::zeros(), |acc, (x, w)| acc + x * *w)
     }
 
     /// Weighted covariance `sum_i w_i (x_i - mean)(x_i - mean)'` (no small-sample correction,
     /// like [`DiracMixture::covariance`]).
     pub fn covariance(&self) -> Matrix<N> {
         let mean = self.mean();
-        self.particles.iter().zip(&self.weights).fold(Matrix::<N>::zeros(), |acc, (x, w)| {
+        let (particles, weights) = (self.mixture.points(), self.mixture.weights());
+        particles.iter().zip(weights).fold(Matrix::<N>::zeros(), |acc, (x, w)| {
             let d = x - mean;
             acc + d * d.transpose() * *w
         })
@@ -363,12 +374,12 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// The particles.
     pub fn particles(&self) -> &[Vector<N>] {
-        &self.particles
+        self.mixture.points()
     }
 
     /// The normalised weights.
     pub fn weights(&self) -> &[f64] {
-        &self.weights
+        self.mixture.weights()
     }
 
     /// The normalised log-weights (`-inf` for particles of weight zero).
@@ -378,7 +389,7 @@ impl<const N: usize> ParticleFilter<N> {
 
     /// Number of particles.
     pub fn particle_count(&self) -> usize {
-        self.particles.len()
+        self.mixture.len()
     }
 
     /// The filter's options.

@@ -136,7 +136,7 @@ fn weights_reset_to_uniform_after_resampling() {
     // Resampled particles are copies of the originals.
     let originals = [0.0, 1.0, 2.0];
     assert!(pf.particles().iter().all(|p| originals.contains(&p[0])));
-    let belief = pf.belief();
+    let belief = pf.mixture();
     assert!(belief.is_uniform());
     assert_eq!(belief.points(), pf.particles());
 }
@@ -149,11 +149,11 @@ fn ess_policy_resamples_only_below_threshold() {
     // A weak measurement barely changes the weights: ESS stays high, no resampling.
     let weak = pf.update(&FirstCoordinate { std: 10.0 }, &DVector::from_element(1, 0.0), &mut rng).unwrap();
     assert!(weak.ess > 200.0 && !weak.resampled);
-    assert!(!pf.belief().is_uniform());
+    assert!(!pf.mixture().is_uniform());
     // A sharp measurement drops the ESS below 200: resample.
     let sharp = pf.update(&FirstCoordinate { std: 0.05 }, &DVector::from_element(1, 0.3), &mut rng).unwrap();
     assert!(sharp.ess < 200.0 && sharp.resampled);
-    assert!(pf.belief().is_uniform());
+    assert!(pf.mixture().is_uniform());
 }
 
 #[test]
@@ -176,7 +176,7 @@ fn total_collapse_keeps_prior_weights_and_reports_it() {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
     let report = pf.update(&Impossible { nan: false }, &DVector::from_element(1, 0.0), &mut rng).unwrap();
     assert!(report.collapsed && report.resampled);
-    assert!(pf.belief().is_uniform());
+    assert!(pf.mixture().is_uniform());
 }
 
 /// Particles whose likelihood is NaN get weight zero; the others are normalised among

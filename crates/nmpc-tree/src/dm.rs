@@ -27,8 +27,24 @@ pub const DEFAULT_NOISE_COMPONENTS: usize = 5;
 /// # Ok::<(), nmpc_tree::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "Vec<usize>", into = "Vec<usize>"))]
 pub struct ComponentSchedule {
     counts: Vec<usize>,
+}
+
+impl TryFrom<Vec<usize>> for ComponentSchedule {
+    type Error = Error;
+
+    fn try_from(counts: Vec<usize>) -> Result<Self> {
+        Self::new(counts)
+    }
+}
+
+impl From<ComponentSchedule> for Vec<usize> {
+    fn from(schedule: ComponentSchedule) -> Vec<usize> {
+        schedule.counts
+    }
 }
 
 impl ComponentSchedule {
@@ -165,7 +181,10 @@ enum Reduced {
 
 impl<const N: usize> MixtureBelief<N> {
     fn new(evaluated: DiracMixture<N>) -> Self {
-        Self { reduced: evaluated.clone(), evaluated, state: Reduced::Pending }
+        // `reduced` is written before it is first read (state `Ready`), so a one-point
+        // placeholder saves a copy of a large prior (the particle set at the root).
+        let placeholder = DiracMixture::from_parts_unchecked(vec![evaluated.points()[0]], vec![1.0]);
+        Self { reduced: placeholder, evaluated, state: Reduced::Pending }
     }
 
     /// The mixture expected values are taken over: the prior at depth 0, the unreduced

@@ -56,6 +56,34 @@ pub enum Error {
     /// An error from the Dirac-mixture layer.
     #[error(transparent)]
     DiracMixture(#[from] dirac_mixture::Error),
+    /// An error from the estimator (the particle filter, the EKF, or the user's own) of a
+    /// [`Controller`](crate::Controller).
+    #[error(transparent)]
+    Estimator(#[from] estimators::Error),
+    /// A [`ControllerBuilder`](crate::ControllerBuilder) was built without a required part.
+    #[error("the controller needs {what}: call ControllerBuilder::{call}")]
+    Missing {
+        /// What is missing.
+        what: &'static str,
+        /// The builder method that provides it.
+        call: &'static str,
+    },
+    /// An error of user code plugged in here (a [`Propagator`](crate::Propagator) or value
+    /// function of the user's own); build it with [`Error::other`].
+    #[error(transparent)]
+    Other(dirac_mixture::OtherError),
+}
+
+impl Error {
+    /// Wraps an error of user code (or a message).
+    ///
+    /// ```
+    /// let e = nmpc_tree::Error::other("map server unreachable");
+    /// assert_eq!(e.to_string(), "map server unreachable");
+    /// ```
+    pub fn other(error: impl Into<Box<dyn std::error::Error + Send + Sync + 'static>>) -> Self {
+        Error::Other(dirac_mixture::OtherError::new(error))
+    }
 }
 
 /// Result alias of this crate.

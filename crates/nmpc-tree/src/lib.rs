@@ -74,6 +74,7 @@
 //! equals the sequential one.
 #![deny(missing_docs)]
 
+pub mod controller;
 mod dm;
 mod error;
 mod factor;
@@ -83,10 +84,16 @@ mod propagator;
 mod search;
 mod value;
 
+pub use controller::{
+    Controller, ControllerBuilder, Decision, DetSettings, DmSettings, EkfSettings, FromBelief, Method,
+    MethodSettings, NoCustom, NoEstimator, PdsSettings, Planner,
+};
 pub use dirac_mixture::DiracMixture;
 pub use dirac_mixture::{Matrix, Vector};
 pub use dm::{ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator, MixtureBelief};
 pub use error::{Error, Result};
+/// The random-number crates the API names (`Rng`, `SeedableRng`, `Distribution`).
+pub use estimators::{Xoshiro256PlusPlus, rand, rand_distr};
 pub use gaussian::{Gaussian, GaussianBelief, GaussianPropagator};
 pub use point::PointPropagator;
 pub use propagator::{Propagator, StepReport};
@@ -95,3 +102,21 @@ pub use search::{
     brute_force_observed,
 };
 pub use value::ValueFunction;
+/// The crates this API is built on, re-exported so a user needs no guessed versions.
+pub use {dirac_mixture, dm_reduce, estimators};
+
+/// Everything a user needs to put a [`Controller`] on their own system, in one import:
+/// `use nmpc_tree::prelude::*;`.
+pub mod prelude {
+    pub use crate::{
+        ComponentSchedule, Controller, Decision, DiracMixture, Matrix, Method, MethodSettings, Planner,
+        SearchOptions, TreeSearch, ValueFunction, Vector,
+    };
+    pub use dm_reduce::{Reducer, ReducerOptions};
+    pub use estimators::rand::{Rng, SeedableRng};
+    pub use estimators::{
+        AdditiveNoise, BeliefRef, DeterministicTransition, Estimator, ExtendedKalmanFilter, MeasurementModel,
+        MeasurementNoise, MeasurementNoiseSampler, ParticleFilter, ParticleFilterOptions, TransitionModel,
+        Xoshiro256PlusPlus,
+    };
+}

@@ -6,6 +6,8 @@ use crate::{Error, Propagator, Result, ValueFunction};
 
 /// Options of a [`TreeSearch`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct SearchOptions {
     /// Prediction horizon `H` (number of inputs in a plan), at least 1.
     pub horizon: usize,
@@ -13,6 +15,7 @@ pub struct SearchOptions {
     /// as the incumbent. The returned plan is the same as without it; whether it saves time
     /// depends on the problem (the rollout costs `H` propagations and their expansions, see
     /// `docs/nmpc-tree.md`).
+    #[cfg_attr(feature = "serde", serde(default))]
     pub warm_start: bool,
 }
 

@@ -99,6 +99,12 @@ pub enum Problem {
         /// The offending value.
         value: usize,
     },
+    /// A controller setting is outside its valid range.
+    #[error("{reason}")]
+    Setting {
+        /// What is wrong and what is expected.
+        reason: String,
+    },
     /// A value-function parameter has a sign that breaks the bound used by branch and bound.
     #[error("must be {expected}, got {value}")]
     WrongSign {

@@ -46,13 +46,30 @@
 //! budget = -4.0
 //! max_steps = 40
 //! collision_check = "motion"         # or "pose": the paper's g (see value::CollisionCheck)
+//!
+//! [controllers]                      # optional: nmpc_tree::MethodSettings, the paper's values
+//! noise_components = 5               # L_w of the pds/dm predictions
+//! [controllers.pds]
+//! schedule = [25, 20, 14, 8, 1, 1, 1]
+//! [controllers.det]
+//! horizon = 8
+//! [controllers.ekf]
+//! horizon = 4
+//! mc_samples = 100
+//! [controllers.dm]
+//! horizon = 4
+//! components = 20
+//! [controllers.reducer]              # dm_reduce::ReducerSettings
+//! thorough = false
+//! # max_step = 0.3
 //! ```
 
 use crate::error::{Error, GeometryError, Problem, Result};
 use crate::geometry::{Point, Polygon, SegmentHit, World};
 use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
 use crate::path::{PathTracker, ReferencePath};
-use crate::value::{CollisionCheck, State, ValueParams, WalkerValue};
+use crate::value::{State, ValueParams, WalkerValue};
+use nmpc_tree::MethodSettings;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -137,53 +154,6 @@ pub struct InputConfig {
     pub turn_deg: f64,
 }
 
-/// Value-function parameters as written in the file.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct ValueConfig {
-    /// C_m.
-    #[serde(default = "default_motion_cost")]
-    pub motion_cost: f64,
-    /// Coefficient of the distance cost.
-    #[serde(default = "default_distance_cost")]
-    pub distance_cost: f64,
-    /// Distance (mm) at which the distance cost equals `distance_cost`.
-    #[serde(default = "default_distance_scale")]
-    pub distance_scale_mm: f64,
-    /// Coefficient of the heading cost.
-    #[serde(default = "default_heading_cost")]
-    pub heading_cost: f64,
-    /// Value inside an obstacle.
-    #[serde(default = "default_collision_value")]
-    pub collision_value: f64,
-    /// Cumulative value at which a run stops.
-    #[serde(default = "default_budget")]
-    pub budget: f64,
-    /// Maximum number of steps of a run.
-    #[serde(default = "default_max_steps")]
-    pub max_steps: usize,
-    /// Which collisions the planner's value function sees: "motion" (default) or "pose" (the
-    /// paper's g).
-    #[serde(default)]
-    pub collision_check: CollisionCheck,
-}
-
-impl Default for ValueConfig {
-    fn default() -> Self {
-        let p = ValueParams::default();
-        Self {
-            motion_cost: p.motion_cost,
-            distance_cost: p.distance_cost,
-            distance_scale_mm: p.distance_scale,
-            heading_cost: p.heading_cost,
-            collision_value: p.collision_value,
-            budget: p.budget,
-            max_steps: p.max_steps,
-            collision_check: p.collision_check,
-        }
-    }
-}
-
 fn default_position_std() -> [f64; 2] {
     [3.5, 3.5]
 }
@@ -195,27 +165,6 @@ fn default_measurement_std() -> f64 {
 }
 fn default_particles() -> usize {
     500
-}
-fn default_motion_cost() -> f64 {
-    ValueParams::default().motion_cost
-}
-fn default_distance_cost() -> f64 {
-    ValueParams::default().distance_cost
-}
-fn default_distance_scale() -> f64 {
-    ValueParams::default().distance_scale
-}
-fn default_heading_cost() -> f64 {
-    ValueParams::default().heading_cost
-}
-fn default_collision_value() -> f64 {
-    ValueParams::default().collision_value
-}
-fn default_budget() -> f64 {
-    ValueParams::default().budget
-}
-fn default_max_steps() -> usize {
-    ValueParams::default().max_steps
 }
 
 /// The paper's input set: 60 mm straight, 60 mm with +25 deg, 60 mm with -25 deg.
@@ -255,7 +204,11 @@ pub struct ScenarioConfig {
     pub inputs: Option<Vec<InputConfig>>,
     /// Value-function parameters.
     #[serde(default)]
-    pub value: ValueConfig,
+    pub value: ValueParams,
+    /// Settings of the four paper controllers (`[controllers]`, every key optional; the
+    /// defaults are the paper's): read straight into `nmpc_tree::MethodSettings`.
+    #[serde(default)]
+    pub controllers: MethodSettings,
     /// Where the configuration came from (for error messages).
     #[serde(skip)]
     pub source: PathBuf,
@@ -400,17 +353,7 @@ impl ScenarioConfig {
             }
         };
 
-        let v = &self.value;
-        let value = ValueParams {
-            motion_cost: v.motion_cost,
-            distance_cost: v.distance_cost,
-            distance_scale: v.distance_scale_mm,
-            heading_cost: v.heading_cost,
-            collision_value: v.collision_value,
-            budget: v.budget,
-            max_steps: v.max_steps,
-            collision_check: v.collision_check,
-        };
+        let value = self.value;
         value.check().map_err(|(field, problem)| invalid(format!("value.{field}"), problem))?;
 
         let process_noise_std = process_std(&self.noise);
@@ -418,6 +361,12 @@ impl ScenarioConfig {
             .map_err(|_| invalid("noise".into(), Problem::NonPositiveStd { value: f64::NAN }))?;
         let sensor = RangeSensor::new(landmarks.clone(), self.noise.measurement_std_mm)
             .map_err(|_| invalid("noise.measurement_std_mm".into(), Problem::NoLandmarks))?;
+        self.controllers.validate().map_err(|e| match e {
+            nmpc_tree::Error::InvalidParameter { name, reason } => {
+                invalid(format!("controllers.{name}"), Problem::Setting { reason })
+            }
+            other => invalid("controllers".into(), Problem::Setting { reason: other.to_string() }),
+        })?;
 
         Ok(Scenario {
             name: self.name.clone(),
@@ -435,6 +384,7 @@ impl ScenarioConfig {
             value,
             transition,
             sensor,
+            controllers: self.controllers.clone(),
         })
     }
 }
@@ -548,6 +498,7 @@ pub struct Scenario {
     value: ValueParams,
     transition: WalkerTransition,
     sensor: RangeSensor,
+    controllers: MethodSettings,
 }
 
 impl Scenario {
@@ -659,6 +610,10 @@ impl Scenario {
     /// Value-function parameters and stopping rule.
     pub fn value_params(&self) -> &ValueParams {
         &self.value
+    }
+    /// The settings of the four paper controllers (`[controllers]`; the paper's where absent).
+    pub fn controllers(&self) -> &MethodSettings {
+        &self.controllers
     }
     /// The motion model (1) with this scenario's process noise.
     pub fn transition(&self) -> &WalkerTransition {

@@ -34,14 +34,17 @@ pub enum CollisionCheck {
 }
 
 /// Parameters of the value function and of a run's stopping rule (defaults: the paper's, plus
-/// the motion collision check, see [`CollisionCheck`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// the motion collision check, see [`CollisionCheck`]). A scenario file's `[value]` table reads
+/// straight into it (every key optional; `distance_scale` is written `distance_scale_mm`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ValueParams {
     /// C_m, the fixed motion cost of a step (-0.1).
     pub motion_cost: f64,
     /// Coefficient of the distance cost (-0.1): C_d = distance_cost * dist / distance_scale.
     pub distance_cost: f64,
     /// Distance at which the distance cost equals `distance_cost` (200 mm).
+    #[serde(rename = "distance_scale_mm")]
     pub distance_scale: f64,
     /// Coefficient of the heading cost (-0.1): C_alpha = heading_cost * alpha^2 / pi.
     pub heading_cost: f64,

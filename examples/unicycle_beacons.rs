@@ -1,0 +1,305 @@
+//! A second system for the controller, to show the crates are not tied to the walking robot:
+//! a planar unicycle driving a loop around a circular lane, localised by bearing-only
+//! measurements to three beacons, avoiding discs placed on and beside the lane. PDS-SNMPC and
+//! deterministic NMPC (both on a particle filter) are compared over seeded closed-loop runs.
+//!
+//! ```text
+//! cargo run --release --example unicycle_beacons            # 20 runs per planner
+//! cargo run --release --example unicycle_beacons -- 50      # 50 runs per planner
+//! ```
+//!
+//! Angles: the heading is kept **unwrapped** in the state (it grows past +180 deg as the robot
+//! drives the loop counter-clockwise; the model just adds the turn, so particle clouds never
+//! split across a wrap and their mean is meaningful). Everything that compares two angles wraps
+//! the difference to (-pi, pi]: the bearing measurement `h(x) = wrap(atan2(b - p) - heading)`,
+//! its residual `z - h(x)` in the filter ([`MeasurementModel::residual_into`]), and the heading
+//! error against the lane's tangent in the value function.
+
+use std::f64::consts::PI;
+use std::time::Duration;
+
+use pds_nmpc::estimators::nalgebra::DVector;
+use pds_nmpc::nmpc_tree::prelude::*;
+use pds_nmpc::nmpc_tree::{Error, Xoshiro256PlusPlus, rand_distr::Distribution};
+
+/// Wraps an angle to (-pi, pi].
+pub fn wrap(a: f64) -> f64 {
+    let w = a.rem_euclid(2.0 * PI);
+    if w > PI { w - 2.0 * PI } else { w }
+}
+
+/// Step length (m) and turn (rad) of one input.
+pub type Input = [f64; 2];
+
+/// x' = x + v cos(h + t), y' = y + v sin(h + t), h' = h + t (heading unwrapped).
+#[derive(Debug, Clone, Copy)]
+pub struct Unicycle;
+
+impl DeterministicTransition<3> for Unicycle {
+    type Input = Input;
+    fn apply(&self, x: &Vector<3>, u: &Input) -> Vector<3> {
+        let h = x[2] + u[1];
+        Vector::<3>::new(x[0] + u[0] * h.cos(), x[1] + u[0] * h.sin(), h)
+    }
+}
+
+/// Bearings (relative to the heading) to fixed beacons, wrapped to (-pi, pi].
+#[derive(Debug, Clone)]
+pub struct Bearings {
+    /// Beacon positions (m).
+    pub beacons: Vec<[f64; 2]>,
+    /// Standard deviation of a bearing (rad).
+    pub std: f64,
+}
+
+impl MeasurementModel<3> for Bearings {
+    fn measurement_dim(&self) -> usize {
+        self.beacons.len()
+    }
+    fn measure_into(&self, x: &Vector<3>, out: &mut DVector<f64>) {
+        for (o, b) in out.iter_mut().zip(&self.beacons) {
+            *o = wrap((b[1] - x[1]).atan2(b[0] - x[0]) - x[2]);
+        }
+    }
+    fn noise(&self) -> MeasurementNoise {
+        MeasurementNoise::Diagonal(DVector::from_element(self.beacons.len(), self.std))
+    }
+    fn residual_into(&self, z: &DVector<f64>, predicted: &DVector<f64>, out: &mut DVector<f64>) {
+        for ((o, zi), pi) in out.iter_mut().zip(z.iter()).zip(predicted.iter()) {
+            *o = wrap(zi - pi);
+        }
+    }
+}
+
+/// The world: a circular lane of radius `lane_radius` around the origin, driven
+/// counter-clockwise, and disc obstacles.
+#[derive(Debug, Clone)]
+pub struct World {
+    /// Lane radius (m).
+    pub lane_radius: f64,
+    /// Obstacles: centre (m) and radius (m), the robot's own size included.
+    pub discs: Vec<([f64; 2], f64)>,
+}
+
+impl World {
+    /// The obstacle containing `(x, y)`, if any.
+    pub fn inside(&self, x: f64, y: f64) -> bool {
+        self.discs.iter().any(|(c, r)| (x - c[0]).hypot(y - c[1]) < *r)
+    }
+
+    /// Whether the segment from `a` to `b` meets an obstacle.
+    pub fn segment_hits(&self, a: &Vector<3>, b: &Vector<3>) -> bool {
+        self.discs.iter().any(|(c, r)| {
+            let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
+            let len2 = dx * dx + dy * dy;
+            let t = if len2 > 0.0 {
+                (((c[0] - a[0]) * dx + (c[1] - a[1]) * dy) / len2).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            (a[0] + t * dx - c[0]).hypot(a[1] + t * dy - c[1]) < *r
+        })
+    }
+}
+
+/// Lane following: -0.1 per step, minus distance and heading error to the lane; -4 inside an
+/// obstacle (state-only, so the bound is the motion cost).
+#[derive(Debug, Clone)]
+pub struct LaneValue {
+    /// The world.
+    pub world: World,
+}
+
+impl LaneValue {
+    /// The value of a pose.
+    pub fn pose_value(&self, x: &Vector<3>) -> f64 {
+        if self.world.inside(x[0], x[1]) {
+            return -4.0;
+        }
+        let r = x[0].hypot(x[1]);
+        let tangent = x[1].atan2(x[0]) + PI / 2.0; // counter-clockwise direction of the lane
+        let heading_error = wrap(x[2] - tangent);
+        -0.1 - 0.1 * (r - self.world.lane_radius).abs() / 0.2 - 0.1 * heading_error * heading_error / PI
+    }
+}
+
+impl ValueFunction<3> for LaneValue {
+    type Input = Input;
+    fn stage_value(&self, _: usize, x: &Vector<3>, _: &Input) -> f64 {
+        self.pose_value(x)
+    }
+    fn stage_upper_bound(&self, _: usize) -> f64 {
+        -0.1
+    }
+    fn terminal_value(&self, x: &Vector<3>) -> f64 {
+        self.pose_value(x)
+    }
+    fn terminal_upper_bound(&self) -> f64 {
+        -0.1
+    }
+    fn stage_value_is_state_only(&self) -> bool {
+        true
+    }
+}
+
+/// The experiment's settings.
+#[derive(Debug, Clone)]
+pub struct Setup {
+    /// Runs per planner.
+    pub runs: u64,
+    /// Steps per run.
+    pub steps: usize,
+    /// Base seed.
+    pub seed: u64,
+    /// Particle-filter size.
+    pub particles: usize,
+}
+
+impl Default for Setup {
+    fn default() -> Self {
+        Setup { runs: 20, steps: 56, seed: 1, particles: 300 }
+    }
+}
+
+/// One planner's results over all runs.
+#[derive(Debug, Clone)]
+pub struct Summary {
+    /// Planner name.
+    pub name: &'static str,
+    /// Runs that ended in a collision.
+    pub collisions: usize,
+    /// Mean cumulative true value per run (a collision adds -4 and ends the run).
+    pub mean_value: f64,
+    /// Mean progress along the lane per run (m of arc, counter-clockwise).
+    pub mean_progress: f64,
+    /// Median decision time.
+    pub median_decision: Duration,
+    /// Largest heading reached by the truth over all runs (deg, unwrapped): > 180 means the loop
+    /// crossed the +-180 deg wrap.
+    pub max_heading_deg: f64,
+}
+
+/// The map: lane radius 2 m; one disc on the lane at the top of the loop (where the heading
+/// passes 180 deg), a second beside the lane just after it, a third on the lane on the far side.
+pub fn world() -> World {
+    World { lane_radius: 2.0, discs: vec![([0.0, 2.0], 0.35), ([-1.15, 2.05], 0.3), ([-2.0, -0.2], 0.35)] }
+}
+
+type Planners = [(&'static str, Planner<pds_nmpc::nmpc_tree::NoCustom<Input>>); 2];
+
+fn planners() -> Result<Planners, Error> {
+    let schedule = ComponentSchedule::new(vec![15, 10, 6, 1, 1, 1])?;
+    Ok([("PDS-SNMPC", Planner::pds_with(schedule)), ("deterministic", Planner::deterministic(6))])
+}
+
+/// Runs the comparison and returns one summary per planner (PDS first).
+///
+/// # Errors
+/// Any controller error.
+pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
+    let q = Matrix::<3>::from_diagonal(&Vector::<3>::new(
+        0.03f64.powi(2),
+        0.03f64.powi(2),
+        2f64.to_radians().powi(2),
+    ));
+    let model = AdditiveNoise::new(Unicycle, q)?;
+    let sensor = Bearings { beacons: vec![[3.0, 3.0], [-3.0, 1.0], [0.5, -3.0]], std: 2f64.to_radians() };
+    let value = LaneValue { world: world() };
+    let inputs: Vec<Input> = [-0.5, -0.25, 0.0, 0.25, 0.5].iter().map(|&t| [0.25, t]).collect();
+    let start = Vector::<3>::new(2.0, 0.0, PI / 2.0);
+    let p0 = Matrix::<3>::from_diagonal(&Vector::<3>::new(
+        0.02f64.powi(2),
+        0.02f64.powi(2),
+        2f64.to_radians().powi(2),
+    ));
+    let truth_noise = pds_nmpc::estimators::GaussianSampler::new(Vector::<3>::zeros(), q)?;
+    let measurement_noise = MeasurementNoiseSampler::new(&sensor.noise())?;
+
+    let mut summaries = Vec::new();
+    for (p, (name, planner)) in planners()?.into_iter().enumerate() {
+        let (mut collisions, mut total_value, mut times, mut max_heading) =
+            (0, 0.0, Vec::new(), f64::NEG_INFINITY);
+        let mut total_progress = 0.0;
+        for run in 0..setup.runs {
+            // Separate streams: the truth's is the same for both planners (common random
+            // numbers), the planner's is the controller's own.
+            let mut truth_rng = Xoshiro256PlusPlus::seed_from_u64(setup.seed.wrapping_mul(1_000_003) + run);
+            let particles = setup.particles;
+            let mut controller = Controller::builder(model.clone(), sensor.clone(), value.clone())
+                .inputs(inputs.clone())
+                .planner(planner.clone())
+                .estimator_with(move |rng| {
+                    ParticleFilter::from_gaussian(start, p0, particles, Default::default(), rng)
+                })
+                .seed(setup.seed ^ (run << 8) ^ p as u64)
+                .build()?;
+            let mut x = start
+                + pds_nmpc::estimators::GaussianSampler::new(Vector::<3>::zeros(), p0)?
+                    .sample(&mut truth_rng);
+            let mut angle = x[1].atan2(x[0]);
+            for _ in 0..setup.steps {
+                let mut z = sensor.measure(&x);
+                measurement_noise.add_to(&mut z, &mut truth_rng)?;
+                let decision = controller.step(&z)?;
+                times.push(decision.elapsed);
+                let next = model.transition(&x, &decision.input, &truth_noise.sample(&mut truth_rng));
+                if value.world.segment_hits(&x, &next) {
+                    collisions += 1;
+                    total_value -= 4.0;
+                    break;
+                }
+                let next_angle = next[1].atan2(next[0]);
+                total_progress += wrap(next_angle - angle) * value.world.lane_radius;
+                angle = next_angle;
+                x = next;
+                max_heading = max_heading.max(x[2].to_degrees());
+                total_value += value.pose_value(&x);
+            }
+        }
+        times.sort();
+        summaries.push(Summary {
+            name,
+            collisions,
+            mean_value: total_value / setup.runs as f64,
+            mean_progress: total_progress / setup.runs as f64,
+            median_decision: times.get(times.len() / 2).copied().unwrap_or_default(),
+            max_heading_deg: max_heading,
+        });
+    }
+    Ok(summaries)
+}
+
+/// The summaries as a Markdown table.
+pub fn table(setup: &Setup, summaries: &[Summary]) -> String {
+    let mut s = format!(
+        "unicycle_beacons: {} runs x {} steps per planner, seed {}, {} particles\n\n\
+         | planner | collisions | mean progress [m] | mean value | median decision [ms] | max heading [deg] |\n\
+         |---|---:|---:|---:|---:|---:|\n",
+        setup.runs, setup.steps, setup.seed, setup.particles
+    );
+    for r in summaries {
+        s += &format!(
+            "| {} | {} of {} | {:.2} | {:.2} | {:.2} | {:.0} |\n",
+            r.name,
+            r.collisions,
+            setup.runs,
+            r.mean_progress,
+            r.mean_value,
+            r.median_decision.as_secs_f64() * 1e3,
+            r.max_heading_deg
+        );
+    }
+    s
+}
+
+#[allow(dead_code)] // the integration test includes this file for `compare` only
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let runs = match std::env::args().nth(1) {
+        Some(a) => a.parse().map_err(|_| format!("'{a}' is not a number of runs"))?,
+        None => Setup::default().runs,
+    };
+    let setup = Setup { runs, ..Setup::default() };
+    let summaries = compare(&setup)?;
+    print!("{}", table(&setup, &summaries));
+    Ok(())
+}
