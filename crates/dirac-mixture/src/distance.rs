@@ -7,7 +7,8 @@
 //! `D = pi^(N/2) [ sum_xx w_i w_j I(T_ij) - 2 sum_xy w_i v_j I(T_ij) + sum_yy v_i v_j I(T_ij) ]`
 //!
 //! with `T` the squared distance of a pair and `I(T) = int_0^B b exp(-T / (4 b^2)) db`
-//! (see `docs/math.md`). [`Form`] selects how `I` is evaluated.
+//! (closed forms at [`Form`]; the derivations are in the project's docs/math.md in the
+//! repository). [`Form`] selects how `I` is evaluated.
 
 use crate::special::{EULER_GAMMA, expint_e1};
 use crate::{DiracMixture, Error, Result, Vector};

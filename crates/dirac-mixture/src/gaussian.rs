@@ -36,7 +36,8 @@ use crate::{DiracMixture, Error, Matrix, Result, Vector};
 pub const SET_B_MAX: f64 = 100.0;
 
 /// Deterministic starts per set (the problem is non-convex; three Halton offsets were enough to
-/// beat KIT's sets at every size we compared, see `docs/benchmarks.md`).
+/// match or beat KIT's sets at every size we compared: D = 3 with L = 5, 10, 20, 25 and D = 2
+/// with L = 12, each measured with our exact distance at `b_max = 100`).
 const STARTS: usize = 3;
 
 /// Which standard-normal set to use.

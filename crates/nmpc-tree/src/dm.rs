@@ -9,8 +9,10 @@ use estimators::TransitionModel;
 use crate::factor::covariance_factor;
 use crate::{Error, Propagator, Result, StepReport};
 
-/// Number of noise Diracs `L_w` used when none is given (chosen by the study in
-/// `docs/nmpc-tree.md`).
+/// Number of noise Diracs `L_w` used when none is given. In a study of plan regret on a
+/// walker-like problem (the project's docs/nmpc-tree.md in the repository), `L_w = 1` was
+/// clearly worse, sets larger than 4 did not lower the regret further while the decision time
+/// grew linearly with `L_w`, and 5 had the lowest mean regret of those from 4 up.
 pub const DEFAULT_NOISE_COMPONENTS: usize = 5;
 
 /// How many Dirac components the belief has at each prediction depth.

@@ -11,8 +11,8 @@ pub struct SearchOptions {
     pub horizon: usize,
     /// Start each search with the previous plan shifted by one step (its last input repeated)
     /// as the incumbent. The returned plan is the same as without it; whether it saves time
-    /// depends on the problem (the rollout costs `H` propagations and their expansions, see
-    /// `docs/nmpc-tree.md`).
+    /// depends on the problem (the rollout costs `H` propagations and their reductions, which
+    /// the search does not reuse; on the project's walker-like bench it did not pay).
     pub warm_start: bool,
 }
 

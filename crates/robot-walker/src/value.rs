@@ -11,7 +11,9 @@
 //! run when a true *motion segment* touches an obstacle (no tunnelling, no corner cutting), so by
 //! default the planner's stage value g_i(x_i, u_i) also returns the collision value when the
 //! noise-free motion from `x_i` under `u_i` crosses an obstacle ([`CollisionCheck::Motion`]).
-//! With [`CollisionCheck::Pose`] it is exactly the paper's g. See `docs/results.md` for why.
+//! With [`CollisionCheck::Pose`] it is exactly the paper's g, whose planner cannot see a step
+//! that crosses a wall or cuts a corner between two collision-free poses (the project's
+//! docs/results.md in the repository counts such collisions per controller).
 
 use crate::error::Problem;
 use crate::geometry::{Point, World};
