@@ -13,10 +13,21 @@
 //! # Quick start
 //! ```
 //! use estimators::{MeasurementModel, TransitionModel};
-//! use robot_walker::{Scenario, value::State};
+//! use robot_walker::Scenario;
 //!
-//! let file = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper-fig2.toml");
-//! let scenario = Scenario::from_file(file)?;
+//! // A scenario file's text (the format is in [`scenario`]; `Scenario::from_file` reads a file).
+//! let text = r#"
+//! name = "quick start"
+//! landmarks_mm = [[0.0, 500.0], [1500.0, -500.0]]
+//! [start]
+//! position_mm = [0.0, 0.0]
+//! heading_deg = 0.0
+//! [path]
+//! points_mm = [[0.0, 0.0], [3000.0, 0.0]]
+//! [[obstacles]]
+//! vertices_mm = [[500.0, 100.0], [600.0, 100.0], [600.0, 200.0], [500.0, 200.0]]
+//! "#;
+//! let scenario = Scenario::from_toml_str(text, "quick-start.toml")?;
 //!
 //! // One noise-free step straight ahead from the start, and what the sensor would see there.
 //! let x0 = scenario.start();

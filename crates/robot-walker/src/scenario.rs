@@ -558,11 +558,15 @@ impl Scenario {
     /// [`ScenarioConfig::validate`].
     ///
     /// ```
-    /// let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper-fig2.toml");
-    /// let scenario = robot_walker::Scenario::from_file(path)?;
+    /// let path = std::env::temp_dir().join(format!("robot-walker-doctest-{}.toml", std::process::id()));
+    /// let text = "name = \"x\"\nlandmarks_mm = [[0.0, 500.0]]\n[start]\nposition_mm = [0.0, 0.0]\n\
+    ///             heading_deg = 0.0\n[path]\npoints_mm = [[0.0, 0.0], [3000.0, 0.0]]\n";
+    /// std::fs::write(&path, text)?;
+    /// let scenario = robot_walker::Scenario::from_file(&path)?;
     /// assert_eq!(scenario.inputs().len(), 3);
     /// assert!(scenario.path().length() >= 2500.0);
-    /// # Ok::<(), robot_walker::Error>(())
+    /// # std::fs::remove_file(&path)?;
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn from_file(file: impl AsRef<Path>) -> Result<Self> {
         let file = file.as_ref();
