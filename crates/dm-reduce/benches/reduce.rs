@@ -7,15 +7,18 @@ use criterion::{BenchmarkId, Criterion, criterion_group, criterion_main};
 use dirac_mixture::distance::{Form, distance_with_gradient_cached, self_term};
 use dirac_mixture::{DiracMixture, Vector};
 use dm_reduce::objective::Objective;
-use dm_reduce::synthetic::posterior_like;
 use dm_reduce::{Init, Reduce, Reducer, ReducerOptions, Solver};
 use std::hint::black_box;
+
+#[path = "../tests/support/synthetic.rs"]
+mod synthetic;
+use synthetic::posterior_like;
 
 /// The controller's sizes (input M -> reduced L), 3-D.
 const SIZES: [(usize, usize); 6] = [(500, 25), (250, 20), (125, 20), (100, 14), (70, 8), (40, 8)];
 
 fn input(m: usize) -> DiracMixture<3> {
-    // Same inputs as the KIT comparison (examples/compare_kit.rs).
+    // Same inputs as the KIT comparison (`pds-lab`'s `compare_kit`).
     posterior_like(m, 1000 + m as u64)
 }
 

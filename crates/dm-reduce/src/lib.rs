@@ -6,10 +6,22 @@
 //!
 //! # Quick start
 //! ```
-//! use dm_reduce::{Reduce, Reducer, synthetic::posterior_like};
+//! use dirac_mixture::Vector;
+//! use dm_reduce::{DiracMixture, Reduce, Reducer};
 //!
-//! let particles = posterior_like(500, 1); // a weighted 3-D particle set (mm, mm, rad)
-//! let mut reducer = Reducer::default();   // keep it: its workspace is reused
+//! // A weighted 3-D particle set (mm, mm, rad), curved in position, as a particle filter leaves
+//! // it (here from a low-discrepancy sequence and a range likelihood).
+//! let points: Vec<Vector<3>> = (1..=500)
+//!     .map(|i| {
+//!         let i = i as f64;
+//!         let (a, b, c) = ((0.8192 * i).fract() - 0.5, (0.6710 * i).fract() - 0.5, (0.5497 * i).fract() - 0.5);
+//!         Vector::<3>::new(400.0 + 40.0 * a, 150.0 + 20.0 * b + 40.0 * a * a, 0.3 + 0.07 * c + 0.005 * b)
+//!     })
+//!     .collect();
+//! let weights = points.iter().map(|p| (-0.5 * ((p[0] - 410.0) / 15.0).powi(2)).exp() + 1e-3).collect();
+//! let particles = DiracMixture::new(points, weights)?;
+//!
+//! let mut reducer = Reducer::default(); // keep it: its workspace is reused
 //! let reduced = reducer.reduce(&particles, 25)?;
 //! assert_eq!(reduced.mixture.len(), 25);
 //! assert!((reduced.mixture.mean() - particles.mean()).norm() < 1e-9);
@@ -34,8 +46,10 @@
 //!   instruction set with run-time dispatch.
 //! - The default solver ([`Solver::TrustRegion`]) is Newton's method with the exact Hessian on
 //!   the fixed-mean subspace (dense Cholesky by `faer`) inside a Levenberg-Marquardt trust
-//!   region, evaluating value, gradient and Hessian in one fused pass over the pairs; see
-//!   `docs/benchmarks.md` for why this won over L-BFGS and the L-BFGS/Newton hybrid.
+//!   region, evaluating value, gradient and Hessian in one fused pass over the pairs. It beat
+//!   L-BFGS and the L-BFGS/Newton hybrid on time at about the same distance (500 -> 25 in
+//!   3.1 ms against 4.7-9.2 ms, 20-45 iterations; the figures are in the project's
+//!   docs/benchmarks.md in the repository).
 //! - Bit-identical input components (copies left by resampling) are merged into one target
 //!   point with the summed weight before optimising (the same objective, fewer pairs).
 //! - The problem is non-convex with many local minima a fraction of a percent apart;
@@ -60,7 +74,9 @@ mod init;
 mod newton;
 pub mod objective;
 mod reducer;
-pub mod synthetic;
+#[cfg(test)]
+#[path = "../tests/support/synthetic.rs"]
+mod synthetic;
 
 pub use dirac_mixture::DiracMixture;
 pub use error::{Error, Result};

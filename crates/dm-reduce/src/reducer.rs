@@ -59,7 +59,8 @@ pub struct ReducerOptions {
     /// indefinite, and long steps there are often rejected; `0.3` took 10 % fewer evaluations
     /// on the held-out benchmark inputs at the same distance overall and made the controller's
     /// decisions ~12 % faster, but changes which local minima are found, and with them the
-    /// closed-loop results (`docs/benchmarks.md` has the figures and why it is not the default).
+    /// closed-loop results (one PDS collision more on the paper scenario's reference seed), so
+    /// it is not the default (figures in the project's docs/benchmarks.md in the repository).
     pub max_step: f64,
     /// Coarse-to-fine: when the input has more than `2 * coarse_factor * L` components, the
     /// solver first runs against the input compressed to `coarse_factor * L` weighted clusters
@@ -69,7 +70,7 @@ pub struct ReducerOptions {
     /// start is optimised to convergence by the configured solver, and the result with the
     /// lowest final distance wins (the earliest start on ties). The problem has many local
     /// minima a fraction of a percent to a few percent apart, and no single start finds the
-    /// lowest one on every input (`docs/benchmarks.md` has the figures); the cost is one full
+    /// lowest one on every input (see [`ReducerOptions::thorough`]); the cost is one full
     /// optimisation per start. A start whose initialisation fails is skipped. Empty: a single
     /// start (fastest). Ignored by [`Reduce::reduce_from`] (a warm start is already in a good
     /// basin).
@@ -105,17 +106,26 @@ impl ReducerOptions {
     /// The default solver with a race of three starts: strided, then weighted k-means++ seeds
     /// (seed 1) with three Lloyd steps, then the same seeds without Lloyd steps; the lowest of
     /// the three converged distances wins. About three times the cost of the default single
-    /// start for a lower distance: on 96 held-out benchmark cases of `docs/benchmarks.md` (six
+    /// start for a lower distance: on 96 held-out benchmark cases of the project (six
     /// sizes, 16 input sets of four kinds, not used to choose the starts) its distance was no
     /// larger than that of KIT's library on 90 (worst 9 % above), the single start's on 66
     /// (worst 24 % above, both on two-mode inputs): the problem has many local minima and which
     /// one a start reaches depends on the solver's path. For offline use or where the distance
     /// matters more than time; the controller uses the default (in its closed loop the race
-    /// tripled decision times without a measurable gain, see `docs/benchmarks.md`).
+    /// tripled decision times without a measurable gain; the project's docs/benchmarks.md in the
+    /// repository has the figures).
     ///
     /// ```
-    /// use dm_reduce::{Reduce, Reducer, ReducerOptions, synthetic::posterior_like};
-    /// let input = posterior_like(100, 7);
+    /// use dirac_mixture::Vector;
+    /// use dm_reduce::{DiracMixture, Reduce, Reducer, ReducerOptions};
+    /// // Two clusters of unequal mass, 100 points in 3-D.
+    /// let points = (1..=100)
+    ///     .map(|i| {
+    ///         let (a, b, c) = ((0.8192 * i as f64).fract(), (0.6710 * i as f64).fract(), (0.5497 * i as f64).fract());
+    ///         Vector::<3>::new(a + if i % 3 == 0 { 4.0 } else { 0.0 }, b, c)
+    ///     })
+    ///     .collect();
+    /// let input = DiracMixture::uniform(points)?;
     /// let single = Reducer::<3>::default().reduce(&input, 14)?;
     /// let thorough = Reducer::<3>::new(ReducerOptions::thorough())?.reduce(&input, 14)?;
     /// assert!(thorough.report.distance <= single.report.distance);

@@ -4,9 +4,12 @@
 use dirac_mixture::distance::{Form, distance};
 use dirac_mixture::lbfgs::LbfgsOptions;
 use dirac_mixture::{DiracMixture, Matrix, Vector, Whitening};
-use dm_reduce::synthetic::{by_kind, posterior_like, random_mixture};
 use dm_reduce::{Error, Init, Reduce, Reducer, ReducerOptions, Solver};
 use proptest::prelude::*;
+
+#[path = "support/synthetic.rs"]
+mod synthetic;
+use synthetic::{by_kind, posterior_like, random_mixture};
 
 /// Distance of `reduced` to `input`, measured in the input's whitened coordinates (what the
 /// reducer minimises).

@@ -1,4 +1,5 @@
-//! A small built-in walker-like problem shared by the bench and the L_w study: the paper's
+//! A small built-in walker-like problem shared by the bench and the L_w study (the binaries
+//! `noise_components_study` and `reduction_profile` of `crates/pds-lab` include this file): the paper's
 //! motion model (1) in millimetres, its noise and input set, and a paper-style value on a
 //! straight reference path with two disc obstacles (one beside the path forming a narrow
 //! passage, one on it).

@@ -1,15 +1,16 @@
 //! The Rust half of the side-by-side comparison with KIT's C++ library
-//! (`benches/compare_kit.py` drives it; see `docs/benchmarks.md`).
+//! (`crates/pds-lab/compare_kit.py` drives it; see `docs/benchmarks.md`).
 //!
 //! `compare_kit write DIR [SEED [KIND]]` writes the benchmark inputs (the controller's sizes, 3-D) as JSON:
 //! the input mixture in its own whitened coordinates (the problem both libraries solve).
 //! `compare_kit evaluate DIR [SEED [KIND]]` times our reducer on the same inputs and measures both our result
 //! and KIT's (read from `DIR/kit_M_L.txt`, one point per line, whitened coordinates) with our
-//! distance, printing one JSON object per size. KIND is a [`dm_reduce::synthetic::by_kind`] name
+//! distance, printing one JSON object per size. KIND is a [`pds_lab::synthetic::by_kind`] name
 //! (default `posterior`); the input of size `M` is drawn with seed `SEED + M`.
 use dirac_mixture::distance::{Form, distance};
 use dirac_mixture::{DiracMixture, Vector};
-use dm_reduce::{Reduce, Reducer, synthetic::by_kind};
+use dm_reduce::{Reduce, Reducer};
+use pds_lab::{cpu_ns, synthetic::by_kind};
 use std::fmt::Write as _;
 use std::time::Instant;
 
@@ -18,14 +19,6 @@ const SIZES: [(usize, usize); 6] = [(500, 25), (250, 20), (125, 20), (100, 14), 
 
 fn input(kind: &str, m: usize, seed: u64) -> Result<DiracMixture<3>, String> {
     by_kind(kind, m, seed + m as u64).ok_or_else(|| format!("unknown input kind {kind:?}"))
-}
-
-/// CPU time of this thread in ns (robust against the shared machine's time slicing).
-fn cpu_ns() -> u64 {
-    std::fs::read_to_string("/proc/self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
-        .unwrap_or(0)
 }
 
 fn json_points(points: &[Vector<3>]) -> String {

@@ -1,25 +1,19 @@
 //! Dev tool: per solver/start configuration and input set, our distance and CPU time relative to
-//! KIT's (results and times saved by `benches/compare_kit.py` under
+//! KIT's (results and times saved by `crates/pds-lab/compare_kit.py` under
 //! `target-dm-reduce/compare_kit/`), and how many (input set, size) cases meet the targets
 //! (D_ours/D_KIT <= 1; >= 500x on 500->25 and 250->20, >= 100x on the smaller sizes, CPU time).
 //!
-//! `cargo run --release -p dm-reduce --example starts -- [CONFIG,CONFIG,...] SET...`
+//! `cargo run --release -p pds-lab --bin starts -- [CONFIG,CONFIG,...] SET...`
 //! where a SET is `SEED` (posterior-like inputs, directory `seed<SEED>`) or `KIND:SEED`
 //! (directory `<KIND>-seed<SEED>`, KIND a `synthetic::by_kind` name), and the optional first
 //! argument lists configurations by name (see `configs` below; default: `default`).
 //! `-q` as the first argument prints only the summary.
 use dirac_mixture::distance::{Form, distance};
 use dirac_mixture::{DiracMixture, Vector};
-use dm_reduce::{Init, Reduce, Reducer, ReducerOptions, Solver, synthetic::by_kind};
+use dm_reduce::{Init, Reduce, Reducer, ReducerOptions, Solver};
+use pds_lab::{cpu_ns, synthetic::by_kind};
 
 const SIZES: [(usize, usize); 6] = [(500, 25), (250, 20), (125, 20), (100, 14), (70, 8), (40, 8)];
-
-fn cpu_ns() -> u64 {
-    std::fs::read_to_string("/proc/self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
-        .unwrap_or(0)
-}
 
 /// KIT's CPU seconds for size (m, l) from kit_times.json (a flat list of objects).
 fn kit_cpu(json: &str, m: usize, l: usize) -> Option<f64> {

@@ -8,10 +8,10 @@
 //! for that start minus the configuration's. Also reported: agreement of the first input with
 //! the `L_w = 15` plan and the median decision time.
 //!
-//! Run: `cargo run --release -p nmpc-tree --example noise_components_study`
+//! Run: `cargo run --release -p pds-lab --bin noise_components_study`
 #![allow(missing_docs, clippy::unwrap_used, clippy::expect_used)]
 
-#[path = "../benches/support/toy.rs"]
+#[path = "../../../nmpc-tree/benches/support/toy.rs"]
 mod toy;
 
 use std::time::Instant;

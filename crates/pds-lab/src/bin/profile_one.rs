@@ -1,6 +1,7 @@
 //! Dev tool: repeat one reduction for profiling (`perf record`).
-//! `cargo run --release -p dm-reduce --example profile_one -- 500 25 200`
-use dm_reduce::{Reduce, Reducer, synthetic::posterior_like};
+//! `cargo run --release -p pds-lab --bin profile_one -- 500 25 200`
+use dm_reduce::{Reduce, Reducer};
+use pds_lab::synthetic::posterior_like;
 
 fn main() -> Result<(), dm_reduce::Error> {
     let args: Vec<usize> = std::env::args().skip(1).filter_map(|a| a.parse().ok()).collect();

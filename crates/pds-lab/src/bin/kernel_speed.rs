@@ -1,16 +1,10 @@
 //! Dev tool: cost of one objective+gradient evaluation, ours vs dirac-mixture's generic one.
-//! `cargo run --release -p dm-reduce --example kernel_speed`
+//! `cargo run --release -p pds-lab --bin kernel_speed`
 use dirac_mixture::distance::{Form, distance_with_gradient_cached, self_term};
 use dirac_mixture::{DiracMixture, Vector};
-use dm_reduce::{objective::Objective, synthetic::posterior_like};
+use dm_reduce::objective::Objective;
+use pds_lab::{cpu_ns, synthetic::posterior_like};
 use std::time::Instant;
-
-fn cpu_ns() -> u64 {
-    std::fs::read_to_string("/proc/self/schedstat")
-        .ok()
-        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
-        .unwrap_or(0)
-}
 
 fn main() -> Result<(), dirac_mixture::Error> {
     for (m, l) in [(500usize, 25usize), (250, 20), (125, 20), (40, 8)] {

@@ -1,9 +1,14 @@
-//! Reproducible synthetic inputs for tests, benchmarks and the comparison with KIT's library.
+//! Reproducible synthetic inputs for dm-reduce's tests and benchmarks and for the research tools
+//! of the workspace's unpublished `pds-lab` crate (the comparison with KIT's library).
+//!
+//! Not part of dm-reduce's API: the tests (`#[path]`), the benches (`#[path]`), the crate's unit
+//! tests (`#[cfg(test)]` in `src/lib.rs`) and `pds-lab` include this one file.
 //!
 //! [`posterior_like`] imitates what the controller reduces: a weighted particle set of the
 //! walking robot's state `(x mm, y mm, heading rad)` — curved (banana-shaped) in position,
 //! correlated with the heading, coordinates in very different units, weights from a range
 //! likelihood, a few duplicates as left by resampling.
+#![allow(dead_code)] // every includer uses a different subset
 
 use dirac_mixture::{DiracMixture, Vector};
 use rand::{Rng, SeedableRng};
@@ -21,12 +26,6 @@ fn normal(rng: &mut Xoshiro256PlusPlus) -> f64 {
 }
 
 /// A weighted, non-Gaussian 3-D particle set of `m` components (`m >= 1`) from `seed`.
-///
-/// ```
-/// let dm = dm_reduce::synthetic::posterior_like(500, 7);
-/// assert_eq!(dm.len(), 500);
-/// assert!(!dm.is_uniform());
-/// ```
 pub fn posterior_like(m: usize, seed: u64) -> DiracMixture<3> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let m = m.max(1);
@@ -56,12 +55,6 @@ pub fn posterior_like(m: usize, seed: u64) -> DiracMixture<3> {
 
 /// A correlated Gaussian particle set of `m` equally weighted components in (mm, mm, rad)
 /// (`m >= 1`), as a Kalman-like belief gives.
-///
-/// ```
-/// let dm = dm_reduce::synthetic::gaussian_like(100, 3);
-/// assert_eq!(dm.len(), 100);
-/// assert!(dm.is_uniform());
-/// ```
 pub fn gaussian_like(m: usize, seed: u64) -> DiracMixture<3> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let points = (0..m.max(1))
@@ -75,11 +68,6 @@ pub fn gaussian_like(m: usize, seed: u64) -> DiracMixture<3> {
 
 /// A two-mode weighted particle set (an ambiguous range measurement: the robot is on one of two
 /// corridors) of `m` components (`m >= 1`) in (mm, mm, rad), modes of unequal mass.
-///
-/// ```
-/// let dm = dm_reduce::synthetic::bimodal(70, 3);
-/// assert_eq!(dm.len(), 70);
-/// ```
 pub fn bimodal(m: usize, seed: u64) -> DiracMixture<3> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut points = Vec::with_capacity(m.max(1));
@@ -98,11 +86,6 @@ pub fn bimodal(m: usize, seed: u64) -> DiracMixture<3> {
 /// each moved by one step of a unicycle-like walker under 5 deterministic noise samples (turn and
 /// stride), so `m` components (rounded down to a multiple of 5, at least 5) in (mm, mm, rad)
 /// that come in clusters of 5.
-///
-/// ```
-/// let dm = dm_reduce::synthetic::tree_node_like(125, 3);
-/// assert_eq!(dm.len(), 125);
-/// ```
 pub fn tree_node_like(m: usize, seed: u64) -> DiracMixture<3> {
     // A 5-point standard-normal-like set in (turn, stride) (symmetric, unit covariance).
     const NOISE: [(f64, f64); 5] = [(0.0, 0.0), (1.58, 0.0), (-1.58, 0.0), (0.0, 1.58), (0.0, -1.58)];
@@ -138,11 +121,6 @@ pub fn by_kind(kind: &str, m: usize, seed: u64) -> Option<DiracMixture<3>> {
 
 /// A random mixture of `m` components in `D` dimensions with coordinate scales spanning several
 /// orders of magnitude and random positive weights (for property tests).
-///
-/// ```
-/// let dm = dm_reduce::synthetic::random_mixture::<2>(40, 1);
-/// assert_eq!(dm.len(), 40);
-/// ```
 pub fn random_mixture<const D: usize>(m: usize, seed: u64) -> DiracMixture<D> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let scales: Vec<f64> = (0..D).map(|k| 10f64.powi(k as i32 * 2 - 1)).collect();
@@ -155,4 +133,24 @@ pub fn random_mixture<const D: usize>(m: usize, seed: u64) -> DiracMixture<D> {
 
 fn unreachable_mixture<const D: usize>() -> DiracMixture<D> {
     DiracMixture::from_parts_unchecked(vec![Vector::<D>::zeros()], vec![1.0])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn sizes_and_weights_are_as_documented() {
+        let dm = posterior_like(500, 7);
+        assert_eq!(dm.len(), 500);
+        assert!(!dm.is_uniform());
+        let dm = gaussian_like(100, 3);
+        assert_eq!(dm.len(), 100);
+        assert!(dm.is_uniform());
+        assert_eq!(bimodal(70, 3).len(), 70);
+        assert_eq!(tree_node_like(125, 3).len(), 125);
+        assert_eq!(random_mixture::<2>(40, 1).len(), 40);
+        assert!(by_kind("tree", 40, 1).is_some_and(|dm| dm.len() == 40));
+        assert!(by_kind("banana", 40, 1).is_none());
+    }
 }

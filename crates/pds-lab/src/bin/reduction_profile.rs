@@ -1,9 +1,9 @@
 //! Reducer calls and their time per (input size, target size) for PDS-SNMPC decisions (H = 7,
 //! L_w = 5) from the 24 starts of the L_w study, with the workspace reducer.
 //!
-//! Run: `cargo run --release -p nmpc-tree --example reduction_profile`
+//! Run: `cargo run --release -p pds-lab --bin reduction_profile`
 #![allow(missing_docs, clippy::unwrap_used)]
-#[path = "../benches/support/toy.rs"]
+#[path = "../../../nmpc-tree/benches/support/toy.rs"]
 mod toy;
 use dm_reduce::{Reduce, Reducer, Reduction};
 use nmpc_tree::{ComponentSchedule, DiracMixture, DiracMixturePropagator, SearchOptions, TreeSearch};

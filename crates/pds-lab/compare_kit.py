@@ -3,13 +3,13 @@
 
 Dev tool, not part of `cargo test`. Run from the workspace root:
 
-    python3 crates/dm-reduce/benches/compare_kit.py [--reps N] [--seed S] [--kind K] [--dir DIR] [--reuse-kit]
+    python3 crates/pds-lab/compare_kit.py [--reps N] [--seed S] [--kind K] [--dir DIR] [--reuse-kit]
 
-1. `cargo run --release --example compare_kit -- write DIR` writes the inputs (the controller's
+1. `cargo run --release -p pds-lab --bin compare_kit -- write DIR` writes the inputs (the controller's
    sizes, 3-D, each in its own whitened coordinates: the problem both libraries solve).
 2. KIT's `DiracToDiracApproximation.approximate_double` reduces each input (its default options
    and its own default initialisation); its result is written to DIR/kit_M_L.txt.
-3. `cargo run --release --example compare_kit -- evaluate DIR` times our reducer on the same
+3. `cargo run --release -p pds-lab --bin compare_kit -- evaluate DIR` times our reducer on the same
    inputs (median of many runs, including whitening and mapping back) and measures both results
    with our distance (Form::MeanMatched in the whitened coordinates).
    `--reuse-kit` skips step 2 and reuses KIT's results and times saved by an earlier run in DIR
@@ -20,13 +20,13 @@ import argparse, json, os, subprocess, sys, time
 import numpy as np
 from deterministic_gaussian_sampling import DiracToDiracApproximation
 
-ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", "..", ".."))
+ROOT = os.path.abspath(os.path.join(os.path.dirname(__file__), "..", ".."))
 
 
-def cargo_example(*args):
+def cargo_bin(*args):
     env = dict(os.environ)
     env.setdefault("CARGO_TARGET_DIR", os.path.join(ROOT, "target-dm-reduce"))
-    cmd = ["cargo", "run", "--quiet", "--release", "-p", "dm-reduce", "--example", "compare_kit", "--", *args]
+    cmd = ["cargo", "run", "--quiet", "--release", "-p", "pds-lab", "--bin", "compare_kit", "--", *args]
     return subprocess.run(cmd, cwd=ROOT, env=env, check=True, capture_output=True, text=True).stdout
 
 
@@ -45,7 +45,7 @@ def main():
         saved = json.load(open(os.path.join(a.dir, "kit_times.json")))
         report(a, {(r["m"], r["l"]): (r["wall"], r["cpu"], r["it"]) for r in saved})
         return
-    cargo_example("write", a.dir, str(a.seed), a.kind)
+    cargo_bin("write", a.dir, str(a.seed), a.kind)
     kit = DiracToDiracApproximation()
     kit_times = {}
     sizes = []
@@ -76,7 +76,7 @@ def main():
 
 
 def report(a, kit_times):
-    rows = [json.loads(line) for line in cargo_example("evaluate", a.dir, str(a.seed), a.kind).splitlines() if line.strip()]
+    rows = [json.loads(line) for line in cargo_bin("evaluate", a.dir, str(a.seed), a.kind).splitlines() if line.strip()]
     print(f"{'size':>9} | {'KIT wall':>10} {'KIT cpu':>10} {'it':>5} | {'ours wall':>10} {'ours cpu':>10} {'it':>4} |"
           f" {'wall x':>7} {'cpu x':>7} | {'D_KIT':>11} {'D_ours':>11} {'ratio':>10}")
     for r in rows:

@@ -1,0 +1,28 @@
+//! Research and profiling tools of the pds-nmpc workspace. Not published, and no library crate
+//! depends on it: what the shipped crates' docs cite as measured comes from these binaries
+//! (`src/bin/`), run from the workspace root with `cargo run --release -p pds-lab --bin NAME`.
+//!
+//! - `compare_kit` (driven by `crates/pds-lab/compare_kit.py`): dm-reduce side by side with
+//!   KIT's C++ library on the controller's reduction sizes.
+//! - `starts`: solver/start configurations of dm-reduce against KIT's saved results.
+//! - `kernel_speed`: cost of one objective evaluation (value + gradient, Hessian, fused) of
+//!   dm-reduce against dirac-mixture's generic distance.
+//! - `profile_one`: one reduction repeated, for `perf record`.
+//! - `noise_components_study`: the study behind nmpc-tree's `DEFAULT_NOISE_COMPONENTS`.
+//! - `reduction_profile`: reducer calls and time per size in PDS-SNMPC decisions.
+//!
+//! The commands and the figures they gave are in the project's `docs/benchmarks.md` and
+//! `docs/nmpc-tree.md`.
+#![deny(missing_docs)]
+
+#[path = "../../dm-reduce/tests/support/synthetic.rs"]
+pub mod synthetic;
+
+/// CPU time of this thread in ns (the scheduler's run time from `/proc/self/schedstat`, robust
+/// against the shared machine's time slicing); `0` where that file does not exist.
+pub fn cpu_ns() -> u64 {
+    std::fs::read_to_string("/proc/self/schedstat")
+        .ok()
+        .and_then(|s| s.split_whitespace().next().and_then(|v| v.parse().ok()))
+        .unwrap_or(0)
+}
