@@ -11,8 +11,8 @@ use crate::{Error, Propagator, Result, StepReport};
 
 /// Number of noise Diracs `L_w` used when none is given. In a study of plan regret on a
 /// walker-like problem (the project's docs/nmpc-tree.md in the repository), `L_w = 1` was
-/// clearly worse, sets larger than 4 did not lower the regret further while the decision time
-/// grew linearly with `L_w`, and 5 had the lowest mean regret of those from 4 up.
+/// clearly worse, from `L_w = 4` on the regret no longer improved systematically while the
+/// decision time grew about linearly with `L_w`, and 5 had the lowest mean regret.
 pub const DEFAULT_NOISE_COMPONENTS: usize = 5;
 
 /// How many Dirac components the belief has at each prediction depth.
