@@ -15,7 +15,7 @@
 //! use estimators::{MeasurementModel, TransitionModel};
 //! use robot_walker::Scenario;
 //!
-//! // A scenario file's text (the format is in [`scenario`]; `Scenario::from_file` reads a file).
+//! // A scenario file's text (format: module `robot_walker::scenario`; `Scenario::from_file` reads a file).
 //! let text = r#"
 //! name = "quick start"
 //! landmarks_mm = [[0.0, 500.0], [1500.0, -500.0]]
