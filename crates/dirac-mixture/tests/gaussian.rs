@@ -106,8 +106,8 @@ fn symmetric_sets_are_point_symmetric() {
 
 /// Distances measured with KIT's C++ library (deterministic-gaussian-sampling 0.0.3,
 /// `approximate_snd_double`, evaluated with our exact distance at b_max = 100; see
-/// `benches/kit_gaussian_sets.py`): (D, L, distance-optimal, after KIT-style covariance
-/// correction).
+/// `crates/pds-lab/kit_gaussian_sets.py` in the repository): (D, L, distance-optimal, after
+/// KIT-style covariance correction).
 const KIT: [(usize, usize, f64, f64); 5] = [
     (3, 25, 1.835e-2, 2.153e-2),
     (3, 20, 2.634e-2, 3.092e-2),

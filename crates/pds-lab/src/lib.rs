@@ -4,6 +4,8 @@
 //!
 //! - `compare_kit` (driven by `crates/pds-lab/compare_kit.py`): dm-reduce side by side with
 //!   KIT's C++ library on the controller's reduction sizes.
+//! - `gaussian_sets` (driven by `crates/pds-lab/kit_gaussian_sets.py`): dirac-mixture's
+//!   standard-normal sets against KIT's, all measured with our exact distance.
 //! - `starts`: solver/start configurations of dm-reduce against KIT's saved results.
 //! - `kernel_speed`: cost of one objective evaluation (value + gradient, Hessian, fused) of
 //!   dm-reduce against dirac-mixture's generic distance.

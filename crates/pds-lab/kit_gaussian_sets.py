@@ -2,11 +2,11 @@
 """Side-by-side of standard-normal Dirac sets: KIT's C++ library vs ours.
 
 Writes KIT's sets (distance-optimal, and after KIT-style covariance correction with the Cholesky
-factor of the set's covariance) to a text file that the Rust example `gaussian_sets` reads, then
-runs it: the example evaluates every set with OUR exact distance (b_max = 100) and prints both.
+factor of the set's covariance) to a text file that the Rust tool `gaussian_sets` (pds-lab) reads,
+then runs it: the tool evaluates every set with OUR exact distance (b_max = 100) and prints both.
 
     pip install deterministic-gaussian-sampling
-    python3 crates/dirac-mixture/benches/kit_gaussian_sets.py
+    python3 crates/pds-lab/kit_gaussian_sets.py
 """
 import pathlib, subprocess, sys, time
 import numpy as np
@@ -32,4 +32,4 @@ for dim, count in SIZES:
         lines.append(f"{kind} {dim} {count} {dt:.6f} {kit_d:.6e}")
         lines += [" ".join(f"{v:.17g}" for v in p) for p in pts]
 out.write_text("\n".join(lines) + "\n")
-subprocess.run(["cargo", "run", "--release", "-q", "-p", "dirac-mixture", "--example", "gaussian_sets", "--", str(out)], check=True)
+subprocess.run(["cargo", "run", "--release", "-q", "-p", "pds-lab", "--bin", "gaussian_sets", "--", str(out)], check=True)

@@ -1,6 +1,6 @@
 //! Prints our standard-normal sets' distances (and first-computation times), and evaluates sets
-//! from another library given in a text file (see `benches/kit_gaussian_sets.py`) with the same
-//! exact distance. Usage: `cargo run --release -p dirac-mixture --example gaussian_sets [FILE]`.
+//! from another library given in a text file (see `crates/pds-lab/kit_gaussian_sets.py`) with the
+//! same exact distance. Usage: `cargo run --release -p pds-lab --bin gaussian_sets [FILE]`.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic, missing_docs)]
 
 use dirac_mixture::gaussian::{SampleKind, SetOptions, distance_to_standard_normal, standard_normal_set};
@@ -17,7 +17,7 @@ fn dist_dyn(dim: usize, pts: &[f64]) -> f64 {
         2 => go::<2>(pts),
         3 => go::<3>(pts),
         4 => go::<4>(pts),
-        _ => panic!("dimension {dim} not supported by this example"),
+        _ => panic!("dimension {dim} not supported by this tool"),
     }
 }
 
