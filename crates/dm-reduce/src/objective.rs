@@ -11,7 +11,7 @@
 //! crate implements generically) with a kernel specialised for the hot loop of a reduction:
 //! the target is stored in lane-blocked structure-of-arrays form, padded with zero-weight
 //! points, so the `L x M` cross term runs as straight-line code over blocks of [`LANES`] pairs
-//! that the compiler vectorises; the logarithm is the branch-free [`ln_positive`]; the
+//! that the compiler vectorises; the logarithm is branch-free (the private `ln_positive`); the
 //! target's self term (`O(M^2)`) is computed once per target and cached; the reduced set's
 //! equal weights are folded into constants.
 //!

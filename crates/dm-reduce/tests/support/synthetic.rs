@@ -137,20 +137,20 @@ fn unreachable_mixture<const D: usize>() -> DiracMixture<D> {
 
 #[cfg(test)]
 mod tests {
-    use super::*;
-
+    // Paths instead of a glob import: a harness-less bench compiles this module without its
+    // `#[test]` functions, and an unused import would fail its lint run.
     #[test]
     fn sizes_and_weights_are_as_documented() {
-        let dm = posterior_like(500, 7);
+        let dm = super::posterior_like(500, 7);
         assert_eq!(dm.len(), 500);
         assert!(!dm.is_uniform());
-        let dm = gaussian_like(100, 3);
+        let dm = super::gaussian_like(100, 3);
         assert_eq!(dm.len(), 100);
         assert!(dm.is_uniform());
-        assert_eq!(bimodal(70, 3).len(), 70);
-        assert_eq!(tree_node_like(125, 3).len(), 125);
-        assert_eq!(random_mixture::<2>(40, 1).len(), 40);
-        assert!(by_kind("tree", 40, 1).is_some_and(|dm| dm.len() == 40));
-        assert!(by_kind("banana", 40, 1).is_none());
+        assert_eq!(super::bimodal(70, 3).len(), 70);
+        assert_eq!(super::tree_node_like(125, 3).len(), 125);
+        assert_eq!(super::random_mixture::<2>(40, 1).len(), 40);
+        assert!(super::by_kind("tree", 40, 1).is_some_and(|dm| dm.len() == 40));
+        assert!(super::by_kind("banana", 40, 1).is_none());
     }
 }
