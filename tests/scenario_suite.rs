@@ -260,7 +260,8 @@ fn noise_free_reach(s: &Scenario, beam: usize) -> f64 {
 fn a_noise_free_walk_gets_far_without_touching_an_obstacle() {
     for s in load_all() {
         let reach = noise_free_reach(&s, 200);
-        assert!(reach >= 1500.0, "{}: a noise-free walk reaches only {reach:.0} mm of the path", s.name());
+        // (All maps: 2270..2540 mm; more than 40 x 60 mm where cutting a bend skips path.)
+        assert!(reach >= 2000.0, "{}: a noise-free walk reaches only {reach:.0} mm of the path", s.name());
     }
 }
 
@@ -269,11 +270,11 @@ fn a_noise_free_walk_gets_far_without_touching_an_obstacle() {
 #[test]
 fn the_suite_matches_its_documented_geometry() {
     let expected: [(&str, usize, f64); 5] = [
-        ("open-curve", 8, 51.0),
-        ("cluttered-field", 85, 24.0),
-        ("slalom-gates", 12, 45.0),
-        ("long-corridor", 2, 45.0),
-        ("switchback", 4, 70.0),
+        ("open-curve", 4, 12.0),
+        ("cluttered-field", 87, 10.0),
+        ("slalom-gates", 12, 23.0),
+        ("long-corridor", 2, 20.0),
+        ("switchback", 4, 29.1),
     ];
     for (name, obstacles, clearance) in expected {
         let s = suite_map(name);

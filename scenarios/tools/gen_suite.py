@@ -123,32 +123,43 @@ def crb_axes(p, landmarks):
 # ----------------------------------------------------------------------------- the maps
 
 
-def open_curve(A=250.0, lam=1200.0, inner=60.0, outer=90.0):
-    path = [(x, A * math.sin(2 * math.pi * x / lam)) for x in [40.0 * k for k in range(0, 61)]]
+def open_curve(A=250.0, lam=900.0, inner=12.0, outer=None):
+    # Two full periods, sampled every 30 mm in x.
+    n = int(round(2 * lam / 30.0))
+    path = [(x, A * math.sin(2 * math.pi * x / lam)) for x in [2 * lam * k / n for k in range(n + 1)]]
     heading = math.degrees(math.atan(A * 2 * math.pi / lam))
+    slope = heading
+    radius = lam**2 / (4 * math.pi**2 * A)
     obstacles = []
-    # One post inside each bend (where a lagging or corner-cutting walk goes), 60 mm off the
-    # crest, and one outside each bend 90 mm off (where an overshooting walk goes).
+    # One 80 mm post inside each bend (where a corner-cutting walk goes) and one outside it
+    # (where an overshooting walk goes), each slid along the crest's normal until its clearance
+    # to the path is exactly `inner` / `outer` mm.
     for k, x in enumerate([lam / 4 + lam / 2 * i for i in range(4)]):
         side = 1.0 if k % 2 == 0 else -1.0
-        crest = (x, side * A)
-        inner_c = (x, side * (A - inner - 40.0))
-        outer_c = (x, side * (A + outer + 40.0))
-        obstacles.append((f"post inside bend {k + 1}", rect(inner_c[0] - 40, inner_c[1] - 40, inner_c[0] + 40, inner_c[1] + 40)))
-        obstacles.append((f"post outside bend {k + 1}", rect(outer_c[0] - 40, outer_c[1] - 40, outer_c[0] + 40, outer_c[1] + 40)))
-        del crest
+        for label, clearance, sign in (("inside", inner, -1.0), ("outside", outer, 1.0)):
+            if clearance is None:
+                continue
+            lo, hi = 0.0, 400.0  # offset of the post's near face from the crest
+            for _ in range(60):
+                mid = (lo + hi) / 2
+                cy = side * (A + sign * (mid + 40.0))
+                c = poly_path_clearance(rect(x - 40, cy - 40, x + 40, cy + 40), path)
+                lo, hi = (mid, hi) if c < clearance else (lo, mid)
+            cy = side * (A + sign * (hi + 40.0))
+            obstacles.append((f"post {label} bend {k + 1}", rect(x - 40, cy - 40, x + 40, cy + 40)))
     landmarks = [(-300.0, 600.0), (-300.0, -600.0), (600.0, 700.0), (600.0, -700.0), (1200.0, -800.0),
                  (1800.0, 700.0), (1800.0, -700.0), (2700.0, 600.0), (2700.0, -600.0), (1200.0, 800.0)]
     return dict(
         name="open-curve",
-        description="Open ground, a sine path of two periods (amplitude 250 mm, bend radius 146 mm) with one post inside and one outside each bend; 3.3 m path.",
+        description=f"Open ground, a sine path of two periods (amplitude {A:.0f} mm, wavelength {lam:.0f} mm, crest radius {radius:.0f} mm, tighter than the robot can turn) with a post {inner:.0f} mm inside each bend; {path_length(path) / 1000:.1f} m path.",
         header=[
-            "Open ground with a curved path: a sine of two periods (amplitude 250 mm, wavelength",
-            "1200 mm), whose bends (radius 146 mm at the crests) are only just wider than the input",
-            "set's tightest circle (139 mm at 25 deg per 60 mm step). Stresses path following with",
-            "the coarse input set and look-ahead to the next bend: a controller that turns late",
-            "overshoots the crest, one that cuts it lags behind. Eight 80 mm posts, one inside",
-            "(60 mm off the crest) and one outside (90 mm off) each bend, punish either.",
+            f"Open ground with a curved path: a sine of two periods (amplitude {A:.0f} mm, wavelength",
+            f"{lam:.0f} mm). Its crests have radius {radius:.0f} mm and the heading swings by {2 * slope:.0f} deg across",
+            "each, but the input set's tightest circle has radius 139 mm (25 deg per 60 mm step):",
+            "no controller can stay on the path through a bend, each must leave it, inside (cutting",
+            f"the bend) or outside (overshooting). An 80 mm post {inner:.0f} mm inside each crest makes the",
+            "cut risky and leaves the outside open: apart from these four posts the ground is open.",
+            "Stresses path following at the limit of the turning rate, and the choice of side.",
         ],
         start=((0.0, 0.0), heading),
         path=path,
@@ -157,7 +168,7 @@ def open_curve(A=250.0, lam=1200.0, inner=60.0, outer=90.0):
     )
 
 
-def cluttered_field(seed=12, min_clear=24.0):
+def cluttered_field(seed=12, min_clear=10.0):
     rng = random.Random(seed)
     path = [(0.0, 0.0), (800.0, 0.0), (1600.0, 120.0), (2900.0, 120.0)]
     obstacles = []
@@ -212,7 +223,7 @@ def cluttered_field(seed=12, min_clear=24.0):
     )
 
 
-def slalom_gates(gap=90.0, depth=70.0, offset=120.0):
+def slalom_gates(gap=46.0, depth=70.0, offset=120.0):
     xs = [400.0 + 420.0 * i for i in range(6)]
     obstacles = []
     path = [(0.0, 0.0)]
@@ -222,18 +233,20 @@ def slalom_gates(gap=90.0, depth=70.0, offset=120.0):
         obstacles.append((f"gate {i + 1} lower wall", rect(x - depth / 2, yc - gap / 2 - 450, x + depth / 2, yc - gap / 2)))
         path.append((x - depth / 2 - 40.0, yc))
         path.append((x + depth / 2 + 40.0, yc))
+    diagonal = math.degrees(math.atan2(2 * offset, 420.0 - depth - 80.0))
     landmarks = [(-300.0, 700.0), (-300.0, -700.0), (610.0, 800.0), (610.0, -800.0), (1450.0, 850.0),
                  (1450.0, -850.0), (2290.0, 800.0), (2290.0, -800.0), (3000.0, 600.0), (3000.0, -600.0)]
     return dict(
         name="slalom-gates",
-        description="Six gates (90 mm gap, 70 mm deep) alternately 120 mm left and right of the centre line, 420 mm apart; the path weaves through their centres; 3.5 m path.",
+        description=f"Six gates ({gap:.0f} mm gap, {depth:.0f} mm deep) alternately {offset:.0f} mm left and right of the centre line, 420 mm apart; the path weaves through their centres; {path_length(path) / 1000:.1f} m path.",
         header=[
-            "A slalom of offset gates: six gates 420 mm apart, each a 90 mm gap (45 mm clearance",
-            "either side of its centre) between two 70 mm deep walls 450 mm long, the gate centres",
-            "alternately at y = +120 and -120 mm. The path runs straight through each gate and",
-            "diagonally (about 37 deg) between them. Stresses repeated lateral manoeuvres that must",
-            "be set up a few steps ahead (a 240 mm shift takes about 5 steps of the input set),",
-            "each ending in a tight gap: a collision chance at every gate instead of once.",
+            f"A slalom of offset gates: six gates 420 mm apart, each a {gap:.0f} mm gap ({gap / 2:.0f} mm clearance",
+            f"either side of its centre) between two {depth:.0f} mm deep walls 450 mm long, the gate centres",
+            f"alternately at y = +{offset:.0f} and -{offset:.0f} mm. The path runs straight through each gate (and",
+            f"40 mm either side of it) and diagonally ({diagonal:.0f} deg) between gates. Stresses repeated",
+            f"lateral manoeuvres that must be set up a few steps ahead (a {2 * offset:.0f} mm shift takes about",
+            "6 steps of the input set), each ending in a tight gap: a collision chance at every gate,",
+            "and at every gate the temptation to turn away instead.",
         ],
         start=((0.0, 0.0), 0.0),
         path=path,
@@ -242,8 +255,8 @@ def slalom_gates(gap=90.0, depth=70.0, offset=120.0):
     )
 
 
-def long_corridor(half=45.0):
-    x0, x1 = 150.0, 2900.0
+def long_corridor(half=20.0, entry=-150.0):
+    x0, x1 = entry, 2900.0
     obstacles = [
         ("north wall", rect(x0, half, x1, half + 100.0)),
         ("south wall", rect(x0, -half - 100.0, x1, -half)),
@@ -253,14 +266,14 @@ def long_corridor(half=45.0):
                  (1400.0, -600.0), (2100.0, 500.0), (2100.0, -500.0), (2900.0, 600.0), (2900.0, -600.0)]
     return dict(
         name="long-corridor",
-        description=f"A straight corridor {2 * half:.0f} mm wide and {x1 - x0:.0f} mm long (walls 100 mm thick) entered after 150 mm; 3.0 m path along its centre line.",
+        description=f"A straight corridor {2 * half:.0f} mm wide and {x1 - x0:.0f} mm long (walls 100 mm thick), the robot starting inside it; 3.0 m path along its centre line.",
         header=[
             f"A long corridor: {2 * half:.0f} mm wide ({half:.0f} mm clearance each side of the centre line),",
-            f"{(x1 - x0) / 1000:.2f} m long, entered 150 mm after the start, so a good run spends its",
-            "whole budget (about 38 steps) inside it. No single hazard: a small collision probability",
-            "at every step, summed over the run, and no way to buy clearance by a detour. Stresses",
-            "sustained lateral control under noise with the coarse input set (the smallest lateral",
-            "correction, +25 then -25 deg, shifts the robot 25 mm), not manoeuvring.",
+            f"{(x1 - x0) / 1000:.2f} m long, the robot starting inside it, so a good run spends its whole",
+            "budget (about 38 steps) between the walls. No single hazard and no detour: a small",
+            "collision probability at every step, summed over the run. Stresses sustained lateral",
+            "control under noise with the coarse input set (the smallest lateral correction, +25",
+            "then -25 deg, shifts the robot 25 mm), not manoeuvring.",
         ],
         start=((0.0, 0.0), 0.0),
         path=path,
@@ -269,7 +282,8 @@ def long_corridor(half=45.0):
     )
 
 
-def switchback(r=170.0):
+def switchback(r=100.0, div_clear=35.0, end_clear=30.0, outer_clear=35.0, lane=80.0):
+    """Legs at y = 0 and y = 2r; the turn is a half circle of radius r centred on (xt, r)."""
     xt = 1100.0
     yc = r
     path = [(0.0, 0.0), (xt, 0.0)]
@@ -279,25 +293,30 @@ def switchback(r=170.0):
         path.append((xt + r * math.cos(a), yc + r * math.sin(a)))
     path.append((xt, 2 * r))
     path.append((-100.0, 2 * r))
+    # The divider's end face is end_clear inside the arc: at x = xt + (r - end_clear) if that is
+    # east of xt (it pokes into the turn), else it stops short of it.
+    xe = xt + math.sqrt(max(0.0, (r - end_clear) ** 2 - (r - div_clear) ** 2))
+    x_out = xt + r + outer_clear
     obstacles = [
-        ("divider between the legs", rect(-250.0, 100.0, 1000.0, 2 * r - 100.0)),
-        ("outer wall beyond the turn", rect(xt + r + 90.0, -200.0, xt + r + 190.0, 2 * r + 200.0)),
-        ("south wall", rect(-250.0, -200.0, xt + r + 90.0, -110.0)),
-        ("north wall", rect(-250.0, 2 * r + 110.0, xt + r + 90.0, 2 * r + 200.0)),
+        ("divider between the legs", rect(-250.0, div_clear, xe, 2 * r - div_clear)),
+        ("outer wall beyond the turn", rect(x_out, -lane - 100.0, x_out + 100.0, 2 * r + lane + 100.0)),
+        ("south wall", rect(-250.0, -lane - 100.0, x_out, -lane)),
+        ("north wall", rect(-250.0, 2 * r + lane, x_out, 2 * r + lane + 100.0)),
     ]
-    landmarks = [(-200.0, -500.0), (-200.0, 850.0), (500.0, -550.0), (-450.0, 170.0), (500.0, 900.0),
-                 (1100.0, -500.0), (1100.0, 850.0), (1700.0, -300.0), (1700.0, 650.0), (1800.0, 170.0)]
+    landmarks = [(-200.0, -500.0), (-200.0, 2 * r + 500.0), (500.0, -550.0), (-450.0, r), (500.0, 2 * r + 550.0),
+                 (1100.0, -500.0), (1100.0, 2 * r + 500.0), (1700.0, -300.0), (1700.0, 2 * r + 300.0), (1800.0, r)]
     return dict(
         name="switchback",
-        description="A hairpin: 1.1 m east, a 180 deg turn of radius 170 mm, 1.2 m back west 340 mm north of the way out, a divider between the legs and walls around; 2.8 m path.",
+        description=f"A hairpin: 1.1 m east, a 180 deg turn of radius {r:.0f} mm, back west {2 * r:.0f} mm north of the way out, a divider between the legs and walls around; {path_length(path) / 1000:.1f} m path.",
         header=[
-            "A path that turns back on itself: 1.1 m east, a half circle of radius 170 mm (the input",
-            "set's tightest circle is 139 mm), then west 340 mm north of the outbound leg, inside a",
-            "hairpin of walls: a 140 mm divider between the legs ending 100 mm before the turn (70 mm",
-            "from the path's arc), an outer wall 90 mm beyond the turn's apex, and walls 110 mm",
-            "outside both legs. Stresses committing to a maximal turn early (a late turn runs into",
-            "the outer wall, a cut one into the divider's end), the heading term through 180 deg, and",
-            "progress measurement on a path whose two legs lie close together.",
+            f"A path that turns back on itself: 1.1 m east, a half circle of radius {r:.0f} mm, then west",
+            f"{2 * r:.0f} mm north of the outbound leg, inside a hairpin of walls. The input set's tightest",
+            "circle has radius 139 mm, so the turn cannot be walked on the path: a controller must",
+            "swing out before it (into a lane of limited width) or cut it, with a divider between",
+            f"the legs ({div_clear:.0f} mm from each, its end {end_clear:.0f} mm inside the arc), an outer wall",
+            f"{outer_clear:.0f} mm beyond the apex and walls {lane:.0f} mm outside both legs. Stresses",
+            "planning a manoeuvre several steps ahead, the heading term through 180 deg, and progress",
+            "measurement on a path whose two legs lie close together.",
         ],
         start=((0.0, 0.0), 0.0),
         path=path,
