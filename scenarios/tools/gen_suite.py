@@ -255,7 +255,7 @@ def slalom_gates(gap=46.0, depth=70.0, offset=120.0):
     )
 
 
-def long_corridor(half=20.0, entry=-150.0):
+def long_corridor(half=22.0, entry=-150.0):
     x0, x1 = entry, 2900.0
     obstacles = [
         ("north wall", rect(x0, half, x1, half + 100.0)),
