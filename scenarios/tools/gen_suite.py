@@ -17,7 +17,6 @@ import math
 import random
 import sys
 
-STEP = 60.0  # mm, the paper's step
 MEAS_STD = 5.0  # mm, the paper's range noise
 
 
@@ -195,8 +194,8 @@ def cluttered_field(seed=12, min_clear=10.0):
             if rng.random() < 0.12:
                 continue  # a few holes so the field is not a lattice
             obstacles.append((None, poly))
-    # Drop posts that overlap another (kept simple: the file format wants separate simple
-    # polygons; overlapping ones would still be valid, but the count would mislead).
+    # Drop posts that overlap an earlier one or come within 10 mm of it: such a pair is one
+    # bigger obstacle (a gap no robot passes), and the post count would mislead.
     kept = []
     for name, poly in obstacles:
         if all(poly_path_clearance(poly, other + [other[0]]) > 10.0 for _, other in kept):
