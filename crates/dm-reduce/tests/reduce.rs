@@ -60,9 +60,21 @@ fn check_reduction<const D: usize>(m: usize, l: usize, seed: u64) {
     let d = white_distance(&r.mixture, &input);
     assert!((d - r.report.distance).abs() <= 1e-9 * d.abs().max(1e-6), "report {} vs {d}", r.report.distance);
     let d_start = white_distance(&strided_start(&input, l), &input);
-    let d_random = white_distance(&random_subset(&input, l, seed), &input);
     assert!(d <= d_start, "{d} above the initial guess {d_start}");
-    assert!(d <= d_random, "{d} above a random subset {d_random}");
+    // A local optimiser need not beat every other start (the objective has many local minima:
+    // m = 20, L = 2, seed 547 in 2-D lands 0.5 % above a random subset), but started from a
+    // random subset it must improve on that subset.
+    let random = random_subset(&input, l, seed);
+    let d_random = white_distance(&random, &input);
+    let from_random = reducer.reduce_from(&input, &random).unwrap();
+    let d_from_random = white_distance(&from_random.mixture, &input);
+    assert!(mean_error(&from_random.mixture, &input) < 1e-12);
+    assert!(d_from_random <= d_random, "{d_from_random} above its random start {d_random}");
+}
+
+#[test]
+fn a_local_minimum_above_a_random_subset_is_still_below_its_start() {
+    check_reduction::<2>(20, 2, 547);
 }
 
 proptest! {
