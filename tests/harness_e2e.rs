@@ -525,3 +525,91 @@ fn dm_tools_round_trip_through_files() {
     let d = bench_harness::dmtools::distance_json(&r, &m, None).unwrap();
     assert!(d.distance > 0.0 && d.form == "mean_matched");
 }
+
+#[test]
+fn a_suite_of_maps_gets_one_output_directory_each_and_one_report_page() {
+    let dir = temp_dir("suite");
+    let maps = dir.join("maps");
+    std::fs::create_dir_all(&maps).unwrap();
+    std::fs::write(maps.join("first.toml"), SCENARIO.replace("e2e-small", "first")).unwrap();
+    std::fs::write(
+        maps.join("second.toml"),
+        SCENARIO.replace("e2e-small", "second").replace("250.0, 20.0", "250.0, 30.0"),
+    )
+    .unwrap();
+    std::fs::write(maps.join("notes.txt"), "not a scenario").unwrap();
+    let out = dir.join("out");
+    let page = dir.join("page.md");
+    let code = compare(
+        &maps,
+        &out,
+        &["--runs", "2", "--methods", "pds,det", "--no-plots", "--report", page.to_str().unwrap()],
+    );
+    assert_eq!(code, 0);
+    for map in ["first", "second"] {
+        let table = Table::read_json(&out.join(map).join("table.json")).unwrap();
+        assert_eq!(table.scenario, map);
+        assert_eq!(table.rows.len(), 2);
+        for row in &table.rows {
+            assert_eq!(
+                row.decisions,
+                sorted_records(&out.join(map))
+                    .iter()
+                    .filter(|r| r.method == row.method)
+                    .map(|r| r.steps)
+                    .sum::<usize>()
+            );
+            assert!(row.median_expansions.is_some_and(|e| e >= 1.0));
+            assert_eq!(row.incomplete_decisions, 0, "the exact search is never cut short");
+        }
+    }
+    let text = std::fs::read_to_string(&page).unwrap();
+    for needle in ["## Map `first`", "## Map `second`", "### Decision times", "CPU p95", "| `second` |"] {
+        assert!(text.contains(needle), "{needle} missing from the page:\n{text}");
+    }
+    // An empty directory is a usage error.
+    let empty = dir.join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    assert_eq!(compare(&empty, &dir.join("out2"), &["--runs", "1"]), 2);
+}
+
+#[test]
+fn an_expansion_budget_cuts_decisions_short_and_counts_in_the_fingerprint() {
+    let dir = temp_dir("budget");
+    let scenario = scenario_file(&dir);
+    let (exact, budget) = (dir.join("exact"), dir.join("budget"));
+    assert_eq!(compare(&scenario, &exact, &["--runs", "2", "--methods", "pds", "--no-plots"]), 0);
+    assert_eq!(
+        compare(
+            &scenario,
+            &budget,
+            &["--runs", "2", "--methods", "pds", "--no-plots", "--max-expansions", "1"]
+        ),
+        0
+    );
+    let (e, b) = (
+        Table::read_json(&exact.join("table.json")).unwrap(),
+        Table::read_json(&budget.join("table.json")).unwrap(),
+    );
+    assert_eq!(e.rows[0].incomplete_decisions, 0);
+    assert!(b.rows[0].incomplete_decisions > 0, "a budget of one expansion cut nothing short");
+    assert!(b.rows[0].median_expansions <= e.rows[0].median_expansions);
+    let (me, mb) = (
+        bench_harness::compare::read_meta(&exact).unwrap(),
+        bench_harness::compare::read_meta(&budget).unwrap(),
+    );
+    assert_ne!(me.configs, mb.configs);
+    assert_eq!(mb.max_expansions, Some(1));
+    // The same budget again: the same runs (the expansion budget is deterministic).
+    let again = dir.join("again");
+    assert_eq!(
+        compare(
+            &scenario,
+            &again,
+            &["--runs", "2", "--methods", "pds", "--no-plots", "--max-expansions", "1"]
+        ),
+        0
+    );
+    assert_eq!(sorted_records(&again), sorted_records(&budget));
+    assert_eq!(compare(&scenario, &dir.join("bad"), &["--runs", "1", "--deadline-ms", "0"]), 2);
+}

@@ -17,6 +17,8 @@ fn decisions(c: &mut Criterion) {
         particles: scenario.scenario.particles(),
         seed: 1,
         collision: bench_harness::sim::TruthCollision::Segment,
+        max_expansions: None,
+        deadline: None,
     };
     let mut group = c.benchmark_group("decision_at_start");
     for method in Method::ALL {

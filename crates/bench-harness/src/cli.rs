@@ -29,7 +29,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run the Monte-Carlo comparison: Table I (table.md/csv/json), runs.jsonl, meta.json, Fig. 3 SVGs.
-    Compare(CompareArgs),
+    Compare(Box<CompareArgs>),
     /// Combine the output directories of shards into one (runs.jsonl, table, plots).
     Merge(MergeArgs),
     /// Draw Fig. 3-style trajectories (SVG) from an output directory.
@@ -72,9 +72,11 @@ fn parse_floats(s: &str) -> std::result::Result<FloatList, String> {
 /// Arguments of `compare`.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// Scenario file (TOML; may carry a [controllers] section).
+    /// Scenario file (TOML; may carry a [controllers] section). Repeat it, or give a
+    /// directory (its *.toml files), to compare on several maps: each map's outputs then go to
+    /// OUT/<file stem>/ and `--report` writes one page over all of them.
     #[arg(long, default_value = "scenarios/paper-fig2.toml")]
-    pub scenario: PathBuf,
+    pub scenario: Vec<PathBuf>,
     /// Monte-Carlo runs per method.
     #[arg(long, default_value_t = 100)]
     pub runs: u64,
@@ -133,6 +135,14 @@ pub struct CompareArgs {
     /// `pose` (the reached pose is inside one, the rule of the paper's g; a diagnostic).
     #[arg(long, value_enum, default_value_t = crate::sim::TruthCollision::Segment)]
     pub collision: crate::sim::TruthCollision,
+    /// Anytime budget: each decision's tree search stops branching after this many node
+    /// expansions and applies the best plan found (deterministic; default: the exact search).
+    #[arg(long, value_name = "N")]
+    pub max_expansions: Option<u64>,
+    /// Anytime budget in real time: each decision's search stops branching after this many
+    /// milliseconds (results then depend on the machine).
+    #[arg(long, value_name = "MS")]
+    pub deadline_ms: Option<f64>,
 }
 
 impl CompareArgs {
@@ -300,6 +310,77 @@ fn emit(out: Option<&Path>, text: &str) -> Result<()> {
     }
 }
 
+/// The scenario files of `--scenario`: files as given, directories expanded to their `*.toml`
+/// files (by name).
+fn scenario_files(given: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for p in given {
+        if p.is_dir() {
+            let entries = std::fs::read_dir(p).map_err(|e| HarnessError::io(p, e))?;
+            let mut found: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.is_file() && f.extension().is_some_and(|x| x == "toml"))
+                .collect();
+            if found.is_empty() {
+                return Err(HarnessError::Usage {
+                    flag: "--scenario",
+                    reason: format!("directory {} holds no *.toml scenario files", p.display()),
+                });
+            }
+            found.sort();
+            files.extend(found);
+        } else {
+            files.push(p.clone());
+        }
+    }
+    Ok(files)
+}
+
+fn file_stem(path: &Path) -> Result<String> {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).ok_or_else(|| HarnessError::Usage {
+        flag: "--scenario",
+        reason: format!("{} has no file name", path.display()),
+    })
+}
+
+/// `compare` on one scenario file into `out`.
+fn compare_one(a: &CompareArgs, scenario: &Path, out: &Path) -> Result<()> {
+    let settings = if a.sets_controllers() {
+        let mut settings = ScenarioFile::load(scenario)?.controllers().clone();
+        a.apply_to(&mut settings)?;
+        Some(settings)
+    } else {
+        None
+    };
+    let opts = CompareOptions {
+        scenario: scenario.to_path_buf(),
+        runs: a.runs,
+        methods: a.methods.clone(),
+        seed: a.seed,
+        threads: a.threads,
+        shard: a.shard,
+        out: out.to_path_buf(),
+        resume: a.resume,
+        plots: !a.no_plots,
+        progress: if a.quiet { ProgressMode::Quiet } else { ProgressMode::Auto },
+        settings,
+        particles: a.particles,
+        max_expansions: a.max_expansions,
+        deadline_ms: a.deadline_ms,
+        collision: a.collision,
+    };
+    let outcome = run_compare(&opts)?;
+    emit(None, &outcome.table.to_markdown())?;
+    eprintln!(
+        "{} runs simulated in {:.1} s on {} threads; outputs in {}",
+        outcome.meta.runs_simulated,
+        outcome.meta.wall_seconds,
+        outcome.meta.threads,
+        opts.out.display()
+    );
+    Ok(())
+}
+
 /// Runs a parsed command line.
 ///
 /// # Errors
@@ -307,40 +388,26 @@ fn emit(out: Option<&Path>, text: &str) -> Result<()> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Compare(a) => {
-            let settings = if a.sets_controllers() {
-                let mut settings = ScenarioFile::load(&a.scenario)?.controllers().clone();
-                a.apply_to(&mut settings)?;
-                Some(settings)
-            } else {
-                None
-            };
-            let opts = CompareOptions {
-                scenario: a.scenario.clone(),
-                runs: a.runs,
-                methods: a.methods.clone(),
-                seed: a.seed,
-                threads: a.threads,
-                shard: a.shard,
-                out: a.out.clone(),
-                resume: a.resume,
-                plots: !a.no_plots,
-                progress: if a.quiet { ProgressMode::Quiet } else { ProgressMode::Auto },
-                settings,
-                particles: a.particles,
-                collision: a.collision,
-            };
-            let outcome = run_compare(&opts)?;
-            emit(None, &outcome.table.to_markdown())?;
-            eprintln!(
-                "{} runs simulated in {:.1} s on {} threads; outputs in {}",
-                outcome.meta.runs_simulated,
-                outcome.meta.wall_seconds,
-                outcome.meta.threads,
-                opts.out.display()
-            );
+            let scenarios = scenario_files(&a.scenario)?;
+            let suite = scenarios.len() > 1;
+            let mut outs = Vec::new();
+            for scenario in &scenarios {
+                let out = if suite { a.out.join(file_stem(scenario)?) } else { a.out.clone() };
+                if outs.contains(&out) {
+                    return Err(HarnessError::Usage {
+                        flag: "--scenario",
+                        reason: format!(
+                            "two scenario files would write to {}; give files with distinct names",
+                            out.display()
+                        ),
+                    });
+                }
+                compare_one(&a, scenario, &out)?;
+                outs.push(out);
+            }
             if let Some(to) = &a.report {
                 let figures = to.parent().unwrap_or(Path::new("")).join("figures");
-                run_report(&opts.out, to, &figures)?;
+                run_report(&a.out, to, &figures)?;
                 eprintln!("results page written to {}", to.display());
             }
             Ok(())

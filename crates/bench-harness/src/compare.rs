@@ -99,6 +99,10 @@ pub struct CompareOptions {
     pub settings: Option<MethodSettings>,
     /// Particle-filter size; `None`: the scenario file's.
     pub particles: Option<usize>,
+    /// Anytime budget of every decision in node expansions; `None`: the exact search.
+    pub max_expansions: Option<u64>,
+    /// Anytime budget of every decision in wall-clock milliseconds; `None`: none.
+    pub deadline_ms: Option<f64>,
     /// Collision rule of the truth simulation.
     pub collision: TruthCollision,
 }
@@ -119,6 +123,8 @@ impl CompareOptions {
             progress: ProgressMode::Auto,
             settings: None,
             particles: None,
+            max_expansions: None,
+            deadline_ms: None,
             collision: TruthCollision::Segment,
         }
     }
@@ -158,6 +164,12 @@ pub struct RunMeta {
     /// Collision rule of the truth simulation.
     #[serde(default)]
     pub collision: TruthCollision,
+    /// Anytime budget of every decision in node expansions (`None`: the exact search).
+    #[serde(default)]
+    pub max_expansions: Option<u64>,
+    /// Anytime budget of every decision in ms (`None`: none).
+    #[serde(default)]
+    pub deadline_ms: Option<f64>,
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
@@ -198,6 +210,7 @@ fn fingerprints(
     particles: usize,
     seed: u64,
     collision: TruthCollision,
+    budget: (Option<u64>, Option<f64>),
 ) -> BTreeMap<Method, String> {
     Method::ALL
         .iter()
@@ -209,6 +222,13 @@ fn fingerprints(
             // The default rule is left out of the key, so fingerprints of earlier outputs stay valid.
             if collision != TruthCollision::Segment {
                 key["collision"] = serde_json::json!(collision);
+            }
+            // Likewise the anytime budgets, only when set.
+            if let Some(n) = budget.0 {
+                key["max_expansions"] = serde_json::json!(n);
+            }
+            if let Some(ms) = budget.1 {
+                key["deadline_ms"] = serde_json::json!(ms);
             }
             (m, format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
         })
@@ -254,7 +274,16 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
     if particles == 0 {
         return Err(HarnessError::Usage { flag: "--particles", reason: "must be at least 1".into() });
     }
-    let configs = fingerprints(&file, &controllers, particles, opts.seed, opts.collision);
+    if let Some(ms) = opts.deadline_ms
+        && !(ms.is_finite() && ms > 0.0 && ms < 1e9)
+    {
+        return Err(HarnessError::Usage {
+            flag: "--deadline-ms",
+            reason: format!("{ms} is not a duration in ms (> 0)"),
+        });
+    }
+    let budget = (opts.max_expansions, opts.deadline_ms);
+    let configs = fingerprints(&file, &controllers, particles, opts.seed, opts.collision, budget);
 
     std::fs::create_dir_all(&opts.out).map_err(|e| HarnessError::io(&opts.out, e))?;
     let runs_path = opts.out.join(RUNS_FILE);
@@ -303,6 +332,8 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         particles,
         seed: opts.seed,
         collision: opts.collision,
+        max_expansions: opts.max_expansions,
+        deadline: opts.deadline_ms.map(|ms| std::time::Duration::from_secs_f64(ms / 1e3)),
     };
     let result: Result<()> = pool.install(|| {
         tasks.par_iter().try_for_each(|&(method, run)| {
@@ -337,6 +368,8 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         wall_seconds: started.elapsed().as_secs_f64(),
         runs_simulated: tasks.len(),
         collision: opts.collision,
+        max_expansions: opts.max_expansions,
+        deadline_ms: opts.deadline_ms,
     };
     write_json(&opts.out.join(META_FILE), &meta)?;
     let records: Vec<RunRecord> = load_runs(&runs_path)?
@@ -562,6 +595,12 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
 /// # Errors
 /// I/O errors; errors of [`load_dir`].
 pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
+    if !dir.join(META_FILE).exists() {
+        let maps = suite_dirs(dir)?;
+        if !maps.is_empty() {
+            return run_suite_report(dir, &maps, to, figures);
+        }
+    }
     let (meta, records) = load_dir(dir)?;
     let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, &records);
     let checks = acceptance(&table, &meta);
@@ -633,6 +672,7 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         meta.threads, meta.wall_seconds, meta.runs_simulated
     );
     let _ = writeln!(s, "## Table I\n\n{}", table.to_markdown());
+    let _ = writeln!(s, "## Decision times\n\n{}", table.decision_times_markdown());
     let _ = writeln!(s, "## Acceptance criteria\n\n| criterion | measured | met |\n|---|---|---|");
     for ch in &checks {
         let met = match ch.pass {
@@ -698,6 +738,114 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
     }
     std::fs::write(to, s).map_err(|e| HarnessError::io(to, e))?;
     Ok(checks)
+}
+
+/// The output directories of a suite comparison: the subdirectories of `dir` holding a
+/// `meta.json`, by name (`paper-fig2` first).
+///
+/// # Errors
+/// [`HarnessError::Io`] if `dir` cannot be listed.
+pub fn suite_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| HarnessError::io(dir, e))?;
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir() && p.join(META_FILE).exists())
+        .collect();
+    dirs.sort_by_key(|p| {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        (name != "paper-fig2", name)
+    });
+    Ok(dirs)
+}
+
+/// `report` over a suite: one page with a Table I and the decision-time distribution per map
+/// (the paper's acceptance criteria only for `paper-fig2`, the map they were written for).
+fn run_suite_report(dir: &Path, maps: &[PathBuf], to: &Path, figures: &Path) -> Result<Vec<Check>> {
+    std::fs::create_dir_all(figures).map_err(|e| HarnessError::io(figures, e))?;
+    if let Some(parent) = to.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| HarnessError::io(parent, e))?;
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "# Results: Table I on every map of the suite\n");
+    let _ = writeln!(
+        s,
+        "*Generated by `pds-bench report` from the map directories of `{}` — do not edit by hand; re-run the \
+         command below.*\n",
+        dir.display()
+    );
+    let mut all_checks = Vec::new();
+    let mut summary = String::from(
+        "| map | PDS distance [mm] | PDS collisions | det | EKF | DM | PDS CPU median / p95 [ms] | DM CPU median / p95 [ms] |\n\
+         |---|---:|---:|---|---|---|---:|---:|\n",
+    );
+    let mut sections = String::new();
+    for map_dir in maps {
+        let (meta, records) = load_dir(map_dir)?;
+        let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, &records);
+        let row = |m: Method| table.rows.iter().find(|r| r.method == m);
+        let brief = |m: Method| {
+            row(m).map_or("-".to_string(), |r| format!("{:.0} mm / {}", r.mean_distance_mm, r.collisions))
+        };
+        let cpu = |m: Method| {
+            row(m)
+                .and_then(|r| r.median_decision_cpu_ms.zip(r.p95_decision_cpu_ms))
+                .map_or("-".to_string(), |(a, b)| format!("{a:.2} / {b:.2}"))
+        };
+        let _ = writeln!(
+            summary,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            meta.scenario_name,
+            row(Method::Pds).map_or("-".to_string(), |r| format!("{:.0}", r.mean_distance_mm)),
+            row(Method::Pds).map_or("-".to_string(), |r| r.collisions.to_string()),
+            brief(Method::Det),
+            brief(Method::Ekf),
+            brief(Method::Dm),
+            cpu(Method::Pds),
+            cpu(Method::Dm),
+        );
+        let _ = writeln!(sections, "## Map `{}`\n", meta.scenario_name);
+        let _ = writeln!(
+            sections,
+            "- Command: `pds-bench compare --scenario {} --runs {} --seed {}{}{}` ({} worker threads, {:.1} s wall clock for {} runs).\n",
+            meta.scenario_path,
+            meta.runs,
+            meta.seed,
+            meta.max_expansions.map_or(String::new(), |n| format!(" --max-expansions {n}")),
+            meta.deadline_ms.map_or(String::new(), |ms| format!(" --deadline-ms {ms}")),
+            meta.threads,
+            meta.wall_seconds,
+            meta.runs_simulated
+        );
+        let _ = writeln!(sections, "### Table I\n\n{}", table.to_markdown());
+        let _ = writeln!(sections, "### Decision times\n\n{}", table.decision_times_markdown());
+        if meta.scenario_name == "paper-fig2" {
+            let checks = acceptance(&table, &meta);
+            let _ = writeln!(
+                sections,
+                "### Acceptance criteria (paper-fig2)\n\n| criterion | measured | met |\n|---|---|---|"
+            );
+            for ch in &checks {
+                let met = match ch.pass {
+                    Some(true) => "yes",
+                    Some(false) => "**no**",
+                    None => "n/a",
+                };
+                let _ = writeln!(sections, "| {} | {} | {} |", ch.criterion, ch.measured, met);
+            }
+            let _ = writeln!(sections);
+            all_checks.extend(checks);
+        }
+        let src = map_dir.join("fig3-all.svg");
+        if src.exists() {
+            let dst = figures.join(format!("{}-fig3-all.svg", meta.scenario_name));
+            std::fs::copy(&src, &dst).map_err(|e| HarnessError::io(&dst, e))?;
+            let _ = writeln!(sections, "![{}]({})\n", meta.scenario_name, relative_link(to, &dst));
+        }
+    }
+    let _ = writeln!(s, "## Summary (mean distance / collisions per method)\n\n{summary}");
+    s.push_str(&sections);
+    std::fs::write(to, s).map_err(|e| HarnessError::io(to, e))?;
+    Ok(all_checks)
 }
 
 /// A link from the Markdown file `from` to `target`, relative when both share a directory

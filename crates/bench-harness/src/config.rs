@@ -210,7 +210,12 @@ mod tests {
         }
         let all = All {
             reducer: dm_reduce::ReducerOptions::thorough(),
-            search: nmpc_tree::SearchOptions { horizon: 5, warm_start: true },
+            search: nmpc_tree::SearchOptions {
+                warm_start: true,
+                max_expansions: Some(120),
+                deadline: Some(std::time::Duration::from_millis(250)),
+                ..nmpc_tree::SearchOptions::new(5)
+            },
             settings: MethodSettings::default(),
             value: robot_walker::value::ValueParams::default(),
             methods: Method::ALL.to_vec(),

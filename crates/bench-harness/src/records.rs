@@ -71,6 +71,13 @@ pub struct RunRecord {
     /// empty where the platform has none). Unlike `decision_ms` it does not grow
     /// when other processes compete for the cores.
     pub decision_cpu_ms: Vec<f64>,
+    /// Nodes the tree search expanded at each decision (its cost, independent of the machine);
+    /// absent in records written before it existed.
+    #[serde(default)]
+    pub decision_expansions: Vec<u64>,
+    /// Decisions an anytime budget cut short (`--max-expansions`, `--deadline-ms`).
+    #[serde(default)]
+    pub incomplete_decisions: usize,
     /// True poses `[x mm, y mm, phi rad]`, from the start to the end of the run (`steps + 1`).
     pub truth: Vec<[f64; 3]>,
     /// Estimated poses (the estimator's mean) at each decision (`steps` entries).
@@ -257,6 +264,8 @@ mod tests {
             cumulative_value: -4.0,
             decision_ms: vec![1.5, 2.5],
             decision_cpu_ms: vec![1.0, 2.0],
+            decision_expansions: vec![10, 12],
+            incomplete_decisions: 0,
             truth: vec![[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [120.0, 1.0, 0.1]],
             estimate: vec![[0.0, 0.0, 0.0], [59.0, 0.5, 0.01]],
         }

@@ -59,6 +59,10 @@ pub struct RunSetup<'a> {
     pub seed: u64,
     /// Collision rule of the truth simulation.
     pub collision: TruthCollision,
+    /// Anytime budget of every decision: node expansions (`None`: the exact search).
+    pub max_expansions: Option<u64>,
+    /// Anytime budget of every decision in real time (`None`: none).
+    pub deadline: Option<std::time::Duration>,
 }
 
 /// What can go wrong inside a run (converted into [`crate::HarnessError::RunFailed`]).
@@ -96,6 +100,8 @@ where
     .inputs(scenario.inputs().to_vec())
     .planner(setup.controllers.planner(method)?)
     .rng(rng)
+    .max_expansions(setup.max_expansions)
+    .deadline(setup.deadline)
     .estimator_with(make)
     .build()?)
 }
@@ -212,6 +218,8 @@ fn closed_loop<'a, E: Estimator<3>>(
     let mut collision_obstacle = None;
     let mut collision_motion_end = None;
     let mut decision_cpu_ms = Vec::new();
+    let mut decision_expansions = Vec::new();
+    let mut incomplete_decisions = 0;
     let mut stop = StopReason::MaxSteps;
     let budget_reached = |v: f64| v <= params.budget + 1e-9 * params.budget.abs().max(1.0);
 
@@ -230,11 +238,14 @@ fn closed_loop<'a, E: Estimator<3>>(
         let cpu0 = thread_cpu_clock();
         let t0 = Instant::now();
         let value = value_at(scenario, progress, controller.horizon());
-        let u = controller.decide_with(&value)?.input;
+        let decision = controller.decide_with(&value)?;
+        let u = decision.input;
         decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
         if let Some(elapsed) = cpu0.and_then(|c| c.try_elapsed().ok()) {
             decision_cpu_ms.push(elapsed.as_secs_f64() * 1e3);
         }
+        decision_expansions.push(decision.stats.nodes_expanded);
+        incomplete_decisions += usize::from(!decision.complete);
 
         // True motion (truth stream: one process-noise draw every step).
         let w = truth_side.process_noise.sample(truth_rng);
@@ -289,6 +300,8 @@ fn closed_loop<'a, E: Estimator<3>>(
             Vec::new()
         },
         decision_ms,
+        decision_expansions,
+        incomplete_decisions,
         truth,
         estimate,
     })

@@ -56,6 +56,24 @@ pub struct MethodSummary {
     pub p95_decision_ms: f64,
     /// Median CPU time of the deciding thread per decision, ms (`None` if not recorded).
     pub median_decision_cpu_ms: Option<f64>,
+    /// Largest decision time, ms.
+    #[serde(default)]
+    pub max_decision_ms: f64,
+    /// 95th percentile of the CPU time per decision, ms (`None` if not recorded).
+    #[serde(default)]
+    pub p95_decision_cpu_ms: Option<f64>,
+    /// Largest CPU time of a decision, ms (`None` if not recorded).
+    #[serde(default)]
+    pub max_decision_cpu_ms: Option<f64>,
+    /// Median number of nodes expanded per decision (`None` for records without it).
+    #[serde(default)]
+    pub median_expansions: Option<f64>,
+    /// Decisions cut short by an anytime budget, of all decisions.
+    #[serde(default)]
+    pub incomplete_decisions: usize,
+    /// All decisions.
+    #[serde(default)]
+    pub decisions: usize,
     /// `mean_decision_ms / mean_decision_ms(pds)`; `None` when PDS is not in the table.
     pub relative_time: Option<f64>,
     /// The paper's figures for this method, if it is one of the paper's four.
@@ -108,6 +126,9 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[Method], records: &[RunRe
             times.sort_by(f64::total_cmp);
             let mut cpu: Vec<f64> = rs.iter().flat_map(|r| r.decision_cpu_ms.iter().copied()).collect();
             cpu.sort_by(f64::total_cmp);
+            let mut expansions: Vec<f64> =
+                rs.iter().flat_map(|r| r.decision_expansions.iter().map(|&e| e as f64)).collect();
+            expansions.sort_by(f64::total_cmp);
             MethodSummary {
                 method: *m,
                 runs: n,
@@ -120,6 +141,12 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[Method], records: &[RunRe
                 median_decision_ms: percentile(&times, 0.5),
                 p95_decision_ms: percentile(&times, 0.95),
                 median_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.5)),
+                max_decision_ms: times.last().copied().unwrap_or(f64::NAN),
+                p95_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.95)),
+                max_decision_cpu_ms: cpu.last().copied(),
+                median_expansions: (!expansions.is_empty()).then(|| percentile(&expansions, 0.5)),
+                incomplete_decisions: rs.iter().map(|r| r.incomplete_decisions).sum(),
+                decisions: rs.iter().map(|r| r.steps).sum(),
                 relative_time: None,
                 paper: Some(paper_row(*m)),
             }
@@ -164,6 +191,36 @@ impl Table {
                 opt(r.paper.map(|p| p.distance_mm), 0),
                 r.paper.map_or_else(|| "-".to_string(), |p| p.collisions.to_string()),
                 opt(r.paper.map(|p| p.relative_time), 2),
+            );
+        }
+        s
+    }
+
+    /// The distribution of decision times per method (CPU of the deciding thread and wall
+    /// clock: median, 95th percentile, maximum), the search's cost in node expansions and the
+    /// decisions an anytime budget cut short, as a Markdown table.
+    pub fn decision_times_markdown(&self) -> String {
+        let mut s = String::from(
+            "| Method | decisions | CPU median [ms] | CPU p95 [ms] | CPU max [ms] | wall median [ms] | wall p95 [ms] \
+             | wall max [ms] | p95 / median (CPU) | median expansions | cut short by budget |\n\
+             |---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        );
+        for r in &self.rows {
+            let ratio = r.p95_decision_cpu_ms.zip(r.median_decision_cpu_ms).map(|(p, m)| p / m);
+            let _ = writeln!(
+                s,
+                "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} |",
+                r.method.title(),
+                r.decisions,
+                opt(r.median_decision_cpu_ms, 2),
+                opt(r.p95_decision_cpu_ms, 2),
+                opt(r.max_decision_cpu_ms, 2),
+                r.median_decision_ms,
+                r.p95_decision_ms,
+                r.max_decision_ms,
+                opt(ratio, 2),
+                opt(r.median_expansions, 0),
+                r.incomplete_decisions,
             );
         }
         s
@@ -220,6 +277,9 @@ impl Table {
             r.median_decision_ms = 0.0;
             r.p95_decision_ms = 0.0;
             r.median_decision_cpu_ms = None;
+            r.max_decision_ms = 0.0;
+            r.p95_decision_cpu_ms = None;
+            r.max_decision_cpu_ms = None;
             r.relative_time = None;
         }
         t
@@ -266,6 +326,8 @@ mod tests {
             cumulative_value: -4.0,
             decision_ms: t.to_vec(),
             decision_cpu_ms: vec![],
+            decision_expansions: vec![],
+            incomplete_decisions: 0,
             truth: vec![],
             estimate: vec![],
         }

@@ -17,7 +17,7 @@ use nmpc_tree::{
 fn decisions(c: &mut Criterion) {
     let value = toy::PathValue::default();
     let inputs = toy::inputs();
-    let cold = |horizon| SearchOptions { horizon, warm_start: false };
+    let cold = |horizon| SearchOptions { warm_start: false, ..SearchOptions::new(horizon) };
 
     let pds_prior = toy::start_belief(25);
     let mut pds = DiracMixturePropagator::new(
@@ -70,7 +70,7 @@ fn decisions(c: &mut Criterion) {
     group.bench_function("pds_h7", |b| {
         b.iter(|| search.plan(&mut pds, &value, &inputs, black_box(&pds_prior)).unwrap())
     });
-    let mut search = TreeSearch::new(SearchOptions { horizon: 7, warm_start: true }).unwrap();
+    let mut search = TreeSearch::new(SearchOptions { warm_start: true, ..SearchOptions::new(7) }).unwrap();
     search.plan(&mut pds, &value, &inputs, &pds_prior).unwrap();
     group.bench_function("pds_h7_warm_start", |b| {
         b.iter(|| search.plan(&mut pds, &value, &inputs, black_box(&pds_prior)).unwrap())

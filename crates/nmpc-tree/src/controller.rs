@@ -577,6 +577,9 @@ pub struct Decision<I> {
     pub value: f64,
     /// Work the search did.
     pub stats: SearchStats,
+    /// Whether the search ran to the end (the plan is the exact optimum), or an anytime
+    /// budget stopped it ([`ControllerBuilder::max_expansions`], [`ControllerBuilder::deadline`]).
+    pub complete: bool,
     /// Wall-clock time of the decision (prior conversion and search).
     pub elapsed: Duration,
 }
@@ -610,9 +613,9 @@ where
     M: TransitionModel<N, W> + Clone,
     C: Propagator<N, Input = M::Input>,
 {
-    fn new(planner: Planner<C>, model: &M, warm_start: bool) -> Result<Self> {
+    fn new(planner: Planner<C>, model: &M, search: SearchOptions) -> Result<Self> {
         let horizon = planner.horizon();
-        let options = SearchOptions { horizon, warm_start };
+        let options = SearchOptions { horizon, ..search };
         let mixture = |schedule: ComponentSchedule, noise_components: usize, reducer: ReducerOptions| {
             Ok(Engine::Mixture {
                 propagator: Box::new(DiracMixturePropagator::new(
@@ -830,7 +833,7 @@ where
     planner: Option<Planner<C>>,
     estimator: Option<EstimatorSource<E>>,
     rng: Xoshiro256PlusPlus,
-    warm_start: bool,
+    search: SearchOptions,
 }
 
 impl<M, S, V, const N: usize, const W: usize> Controller<M, S, V, NoEstimator, N, W>
@@ -854,7 +857,7 @@ where
             planner: None,
             estimator: None,
             rng: Xoshiro256PlusPlus::seed_from_u64(0),
-            warm_start: false,
+            search: SearchOptions::new(1),
         }
     }
 }
@@ -879,7 +882,7 @@ where
             planner: Some(planner),
             estimator: self.estimator,
             rng: self.rng,
-            warm_start: self.warm_start,
+            search: self.search,
         }
     }
 
@@ -906,7 +909,7 @@ where
             planner: self.planner,
             estimator: Some(source),
             rng: self.rng,
-            warm_start: self.warm_start,
+            search: self.search,
         }
     }
 
@@ -925,7 +928,22 @@ where
     /// Starts every search from the previous plan shifted by one step
     /// ([`SearchOptions::warm_start`]; the plans are the same).
     pub fn warm_start(mut self, on: bool) -> Self {
-        self.warm_start = on;
+        self.search.warm_start = on;
+        self
+    }
+
+    /// An anytime budget per decision, deterministic: at most about `expansions` node
+    /// expansions ([`SearchOptions::max_expansions`]); the decision reports whether the search
+    /// completed. `None`: the exact search.
+    pub fn max_expansions(mut self, expansions: Option<u64>) -> Self {
+        self.search.max_expansions = expansions;
+        self
+    }
+
+    /// An anytime budget per decision in real time ([`SearchOptions::deadline`]). `None`: no
+    /// deadline.
+    pub fn deadline(mut self, deadline: Option<Duration>) -> Self {
+        self.search.deadline = deadline;
         self
     }
 }
@@ -952,7 +970,7 @@ where
             return Err(Error::EmptyInputSet);
         }
         let planner = self.planner.ok_or(Error::Missing { what: "a planner", call: "planner" })?;
-        let engine = Engine::new(planner, &self.model, self.warm_start)?;
+        let engine = Engine::new(planner, &self.model, self.search)?;
         let estimator =
             match self.estimator.ok_or(Error::Missing { what: "an estimator", call: "estimator" })? {
                 EstimatorSource::Ready(e) => e,
@@ -1031,6 +1049,7 @@ where
             plan: plan.inputs,
             value: plan.value,
             stats: plan.stats,
+            complete: plan.complete,
             elapsed: started.elapsed(),
         })
     }

@@ -1,6 +1,7 @@
 //! Depth-first branch and bound over input sequences, and the brute-force reference search.
 
 use std::cmp::Ordering;
+use std::time::{Duration, Instant};
 
 use crate::{Error, Propagator, Result, ValueFunction};
 
@@ -17,12 +18,46 @@ pub struct SearchOptions {
     /// the search does not reuse; on the project's walker-like bench it did not pay).
     #[cfg_attr(feature = "serde", serde(default))]
     pub warm_start: bool,
+    /// Anytime budget, deterministic: stop branching once this many nodes have been expanded
+    /// ([`SearchStats::nodes_expanded`]) and return the best sequence found so far
+    /// ([`Plan::complete`] is then `false`). The search always completes its first descent
+    /// (the greedy sequence along the best look-ahead, or the warm start), so a plan exists
+    /// whatever the budget. Same problem, same budget: the same plan. `None`: no limit.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub max_expansions: Option<u64>,
+    /// Anytime budget in real time: stop branching once this much wall-clock time has passed
+    /// since the search began (as [`max_expansions`](Self::max_expansions); the plan then
+    /// depends on the machine's speed). `None`: no deadline.
+    #[cfg_attr(feature = "serde", serde(default, with = "duration_ms"))]
+    pub deadline: Option<Duration>,
 }
 
 impl SearchOptions {
-    /// Options for horizon `horizon`, warm start off.
+    /// Options for horizon `horizon`, warm start off, no budget (the exact search).
     pub fn new(horizon: usize) -> Self {
-        Self { horizon, warm_start: false }
+        Self { horizon, warm_start: false, max_expansions: None, deadline: None }
+    }
+}
+
+/// `Option<Duration>` as milliseconds (a float) in configuration files.
+#[cfg(feature = "serde")]
+mod duration_ms {
+    use std::time::Duration;
+
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(d: &Option<Duration>, s: S) -> Result<S::Ok, S::Error> {
+        d.map(|d| d.as_secs_f64() * 1e3).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Duration>, D::Error> {
+        match Option::<f64>::deserialize(d)? {
+            None => Ok(None),
+            Some(ms) if (0.0..1e12).contains(&ms) => Ok(Some(Duration::from_secs_f64(ms / 1e3))),
+            Some(ms) => Err(serde::de::Error::custom(format!(
+                "deadline {ms} ms is not a duration (a finite number of milliseconds >= 0)"
+            ))),
+        }
     }
 }
 
@@ -64,6 +99,10 @@ pub struct Plan {
     pub value: f64,
     /// Work done.
     pub stats: SearchStats,
+    /// Whether the search ran to the end, so the plan is the exact optimum; `false` when an
+    /// anytime budget ([`SearchOptions::max_expansions`], [`SearchOptions::deadline`]) stopped
+    /// it and the plan is the best sequence found by then.
+    pub complete: bool,
 }
 
 impl Plan {
@@ -271,6 +310,38 @@ struct Context<'a, const N: usize, P: Propagator<N>, V, O> {
     best_value: f64,
     best_inputs: Vec<usize>,
     prefix: Vec<usize>,
+    budget: Budget,
+}
+
+/// When a search stops branching.
+#[derive(Debug, Clone, Copy, Default)]
+struct Budget {
+    max_expansions: Option<u64>,
+    deadline: Option<Instant>,
+    /// Set once the budget ran out: the search no longer branches.
+    exhausted: bool,
+}
+
+impl Budget {
+    fn new(options: &SearchOptions, started: Instant) -> Self {
+        Budget {
+            max_expansions: options.max_expansions,
+            deadline: options.deadline.and_then(|d| started.checked_add(d)),
+            exhausted: false,
+        }
+    }
+
+    /// Whether the search may expand one more node after `expanded` expansions (once refused,
+    /// always refused).
+    fn allows(&mut self, expanded: u64) -> bool {
+        if !self.exhausted
+            && (self.max_expansions.is_some_and(|m| expanded >= m)
+                || self.deadline.is_some_and(|d| Instant::now() >= d))
+        {
+            self.exhausted = true;
+        }
+        !self.exhausted
+    }
 }
 
 impl<const N: usize, P, V, O> Context<'_, N, P, V, O>
@@ -399,6 +470,10 @@ where
             self.consider(through + level.look_ahead[u]);
             Ok(())
         } else if self.try_prune(through + level.look_ahead[u] + self.bounds.rest[depth + 2]) {
+            Ok(())
+        } else if !self.best_inputs.is_empty() && !self.budget.allows(self.stats.nodes_expanded) {
+            // Out of budget: no more expansions once a complete sequence is known (the first
+            // descent always reaches a leaf); children already evaluated are still offered.
             Ok(())
         } else {
             match self.propagator.prepare_expansion(depth + 1, &mut level.children[u]) {
@@ -639,6 +714,7 @@ impl<B: Clone> TreeSearch<B> {
         V: ValueFunction<N, Input = P::Input>,
         O: SearchObserver,
     {
+        let started = Instant::now();
         let horizon = self.options.horizon;
         let (mut root, mut report) = propagator.root(prior, horizon)?;
         report.reductions += propagator.prepare_expansion(0, &mut root)?.reductions;
@@ -656,6 +732,7 @@ impl<B: Clone> TreeSearch<B> {
             best_value: f64::NEG_INFINITY,
             best_inputs: Vec::new(),
             prefix: Vec::with_capacity(horizon),
+            budget: Budget::new(&self.options, started),
         };
         if let Some(sequence) = warm {
             let scratch = self.scratch.get_or_insert_with(|| [root.clone(), root.clone()]);
@@ -673,7 +750,12 @@ impl<B: Clone> TreeSearch<B> {
     where
         P: Propagator<N, Belief = B>,
     {
-        let plan = Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats };
+        let plan = Plan {
+            inputs: cx.best_inputs,
+            value: cx.best_value,
+            stats: cx.stats,
+            complete: !cx.budget.exhausted,
+        };
         self.previous = Some(plan.inputs.clone());
         plan
     }
@@ -763,9 +845,10 @@ where
         best_value: f64::NEG_INFINITY,
         best_inputs: Vec::new(),
         prefix: Vec::with_capacity(horizon),
+        budget: Budget::default(),
     };
     enumerate(&mut cx, 0, &root, 0.0)?;
-    Ok(Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats })
+    Ok(Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats, complete: true })
 }
 
 /// Visits every sequence in lexicographic order (so a strict improvement rule keeps the
@@ -840,7 +923,7 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
     /// let mut propagator = PointPropagator::new(AdditiveNoise::new(Integrator, Matrix::<1>::identity())?);
     /// let x0 = Vector::<1>::new(0.0);
     /// let inputs = [-1.0, 0.0, 1.0];
-    /// let options = SearchOptions { horizon: 5, warm_start: false };
+    /// let options = SearchOptions::new(5);
     /// let sequential = TreeSearch::new(options)?.plan(&mut propagator, &Target, &inputs, &x0)?;
     /// let parallel = TreeSearch::new(options)?.plan_parallel(&mut propagator, &Target, &inputs, &x0)?;
     /// assert_eq!((sequential.inputs, sequential.value), (parallel.inputs, parallel.value));
@@ -882,7 +965,16 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
         let incumbent_value = cx.best_value;
         let incumbent_inputs = cx.best_inputs.clone();
         let root_edges = &self.root_edges;
-        let results: Vec<Result<(f64, Vec<usize>, SearchStats)>> = self
+        // The expansion budget left after the root is shared equally by the subtrees (so the
+        // plan is still reproducible); the deadline is common.
+        let share = cx
+            .budget
+            .max_expansions
+            .map(|m| m.saturating_sub(cx.stats.nodes_expanded) / order.len().max(1) as u64);
+        let subtree_budget = Budget { max_expansions: share, ..cx.budget };
+        // Per subtree: its best value and sequence, its statistics, whether its budget ran out.
+        type Subtree = (f64, Vec<usize>, SearchStats, bool);
+        let results: Vec<Result<Subtree>> = self
             .subtree_levels
             .par_iter_mut()
             .zip(propagators.par_iter_mut())
@@ -900,18 +992,20 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
                     best_value: incumbent_value,
                     best_inputs: incumbent_inputs.clone(),
                     prefix: Vec::with_capacity(horizon),
+                    budget: subtree_budget,
                 };
                 // Each subtree owns a copy of the root level, so its root child can be prepared
                 // for expansion in place.
                 let mut own = root_level.clone();
                 sub.descend_child(&mut own, levels, 0, root_edges, 0.0, u)?;
-                Ok((sub.best_value, sub.best_inputs, sub.stats))
+                Ok((sub.best_value, sub.best_inputs, sub.stats, sub.budget.exhausted))
             })
             .collect();
         for result in results {
-            let (v, sequence, stats) = result?;
+            let (v, sequence, stats, exhausted) = result?;
             cx.stats.add(&stats);
             cx.offer(v, sequence);
+            cx.budget.exhausted |= exhausted;
         }
         Ok(self.finish(cx))
     }

@@ -26,7 +26,8 @@ where
     V: ValueFunction<N, Input = P::Input>,
 {
     let mut bb_record = Recorder::default();
-    let mut search = TreeSearch::new(SearchOptions { horizon, warm_start: false }).unwrap();
+    let mut search =
+        TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(horizon) }).unwrap();
     let plan = search.plan_observed(propagator, value, inputs, prior, &mut bb_record).unwrap();
     let mut bf_record = Recorder::default();
     let reference = brute_force_observed(propagator, value, inputs, prior, horizon, &mut bf_record).unwrap();
@@ -165,16 +166,16 @@ fn same_problem_gives_the_same_plan_with_fresh_reused_and_warm_started_workspace
         )
         .unwrap()
     };
-    let mut cold = TreeSearch::new(SearchOptions { horizon: 6, warm_start: false }).unwrap();
+    let mut cold = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(6) }).unwrap();
     let first = cold.plan(&mut make(), &v, &u, &prior).unwrap();
     let again = cold.plan(&mut make(), &v, &u, &prior).unwrap();
     assert_eq!(first, again);
     let mut reused_propagator = make();
-    let a = TreeSearch::new(SearchOptions { horizon: 6, warm_start: false })
+    let a = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(6) })
         .unwrap()
         .plan(&mut reused_propagator, &v, &u, &prior)
         .unwrap();
-    let b = TreeSearch::new(SearchOptions { horizon: 6, warm_start: false })
+    let b = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(6) })
         .unwrap()
         .plan(&mut reused_propagator, &v, &u, &prior)
         .unwrap();
@@ -182,7 +183,7 @@ fn same_problem_gives_the_same_plan_with_fresh_reused_and_warm_started_workspace
     assert_eq!(a, first);
     // Warm start: the second call starts from the first plan shifted; same answer here since
     // the problem did not change, and the shifted plan is offered first.
-    let mut warm = TreeSearch::new(SearchOptions { horizon: 6, warm_start: true }).unwrap();
+    let mut warm = TreeSearch::new(SearchOptions { warm_start: true, ..SearchOptions::new(6) }).unwrap();
     let w1 = warm.plan(&mut make(), &v, &u, &prior).unwrap();
     assert_eq!(w1.inputs, first.inputs);
     let shifted = warm.shifted_previous_plan().unwrap();
@@ -199,7 +200,7 @@ fn warm_start_on_a_moved_problem_still_matches_brute_force() {
     let v = toy_value([1.0, -0.1], 0.35, 0.01);
     let u = inputs(3, 0.4, 0.35);
     let mut p = PointPropagator::new(model([0.0, 0.0, 0.0]));
-    let mut search = TreeSearch::new(SearchOptions { horizon: 5, warm_start: true }).unwrap();
+    let mut search = TreeSearch::new(SearchOptions { warm_start: true, ..SearchOptions::new(5) }).unwrap();
     let mut x = Vector::<3>::zeros();
     for _ in 0..4 {
         let plan = search.plan(&mut p, &v, &u, &x).unwrap();
@@ -218,7 +219,7 @@ fn gaussian_results_depend_on_the_seed_only() {
     let u = inputs(3, 0.4, 0.35);
     let prior = Gaussian::new(Vector::<3>::new(0.0, 0.0, 0.0), Matrix::<3>::identity() * 0.02).unwrap();
     let mut p = GaussianPropagator::new(model([0.05, 0.05, 0.03]), 100, 11).unwrap();
-    let mut search = TreeSearch::new(SearchOptions { horizon: 4, warm_start: false }).unwrap();
+    let mut search = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(4) }).unwrap();
     let a = search.plan(&mut p, &v, &u, &prior).unwrap();
     p.reseed(12);
     let b = search.plan(&mut p, &v, &u, &prior).unwrap();
@@ -342,7 +343,7 @@ fn parallel_search_equals_sequential_for_each_propagator() {
     let v = toy_value([1.0, 0.15], 0.35, 0.01);
     let u = inputs(3, 0.4, 0.35);
     for warm_start in [false, true] {
-        let options = SearchOptions { horizon: 6, warm_start };
+        let options = SearchOptions { warm_start, ..SearchOptions::new(6) };
         let prior = prior_mixture([0.0, 0.0, 0.0], 0.15, 30);
         let mut dm = DiracMixturePropagator::new(
             model([0.04, 0.04, 0.02]),
@@ -411,4 +412,77 @@ fn state_only_values_give_the_same_plan_as_per_input_evaluation() {
     let (a, _) = check_against_brute_force(&mut p, &state_only, &u, &prior, 5);
     let (b, _) = check_against_brute_force(&mut p, &per_input, &u, &prior, 5);
     assert_eq!((a.inputs, a.value.to_bits()), (b.inputs, b.value.to_bits()));
+}
+
+/// Plans of the Dirac-mixture toy problem with an expansion budget.
+fn budgeted(max_expansions: Option<u64>, deadline: Option<std::time::Duration>) -> Plan {
+    let schedule = ComponentSchedule::new(vec![6, 4, 2, 1, 1]).unwrap();
+    let mut p =
+        DiracMixturePropagator::new(model([0.05, 0.05, 0.03]), SortingReducer::default(), schedule, 3)
+            .unwrap();
+    let v = toy_value([1.0, 0.1], 0.4, 0.01);
+    let options = SearchOptions { max_expansions, deadline, ..SearchOptions::new(5) };
+    TreeSearch::new(options)
+        .unwrap()
+        .plan(&mut p, &v, &inputs(3, 0.4, 0.35), &prior_mixture([0.0, 0.0, 0.0], 0.2, 9))
+        .unwrap()
+}
+
+#[test]
+fn an_expansion_budget_is_anytime_reproducible_and_monotone() {
+    let exact = budgeted(None, None);
+    assert!(exact.complete);
+    let full = exact.stats.nodes_expanded;
+    assert!(full > 10, "the toy problem is too easy to test budgets ({full} expansions)");
+    // A budget at least the exact search's cost changes nothing.
+    let ample = budgeted(Some(full), None);
+    assert!(ample.complete && ample.inputs == exact.inputs && ample.value.to_bits() == exact.value.to_bits());
+    let mut previous = f64::NEG_INFINITY;
+    for budget in [0, 1, 2, full / 8, full / 4, full / 2, full - 1] {
+        let plan = budgeted(Some(budget), None);
+        assert_eq!(plan.inputs.len(), 5, "a complete sequence whatever the budget");
+        assert!(!plan.complete, "budget {budget} of {full} reported complete");
+        // The first descent always finishes; beyond it the budget holds.
+        assert!(plan.stats.nodes_expanded <= budget.max(5) + 1, "budget {budget}: {:?}", plan.stats);
+        assert!(plan.value <= exact.value, "budget {budget} beat the optimum");
+        // The traversal is the same up to the cut, so more budget never finds less.
+        assert!(plan.value >= previous, "budget {budget}: {} < {previous}", plan.value);
+        previous = plan.value;
+        // Reproducible.
+        let again = budgeted(Some(budget), None);
+        assert_eq!((again.inputs, again.value.to_bits()), (plan.inputs, plan.value.to_bits()));
+    }
+}
+
+#[test]
+fn a_deadline_that_has_passed_returns_the_first_descent() {
+    let plan = budgeted(None, Some(std::time::Duration::ZERO));
+    let first_descent = budgeted(Some(0), None);
+    assert!(!plan.complete);
+    assert_eq!((plan.inputs, plan.value.to_bits()), (first_descent.inputs, first_descent.value.to_bits()));
+    let generous = budgeted(None, Some(std::time::Duration::from_secs(3600)));
+    assert!(generous.complete);
+}
+
+#[cfg(feature = "parallel")]
+#[test]
+fn a_parallel_search_with_a_budget_is_reproducible() {
+    let schedule = ComponentSchedule::new(vec![6, 4, 2, 1, 1]).unwrap();
+    let mut p =
+        DiracMixturePropagator::new(model([0.05, 0.05, 0.03]), SortingReducer::default(), schedule, 3)
+            .unwrap();
+    let v = toy_value([1.0, 0.1], 0.4, 0.01);
+    let (u, prior) = (inputs(3, 0.4, 0.35), prior_mixture([0.0, 0.0, 0.0], 0.2, 9));
+    let exact = budgeted(None, None);
+    let options =
+        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded / 4), ..SearchOptions::new(5) };
+    let a = TreeSearch::new(options).unwrap().plan_parallel(&mut p, &v, &u, &prior).unwrap();
+    let b = TreeSearch::new(options).unwrap().plan_parallel(&mut p.clone(), &v, &u, &prior).unwrap();
+    assert_eq!(a, b);
+    assert!(!a.complete && a.value <= exact.value && a.inputs.len() == 5);
+    let ample =
+        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded * 10), ..SearchOptions::new(5) };
+    let c = TreeSearch::new(ample).unwrap().plan_parallel(&mut p, &v, &u, &prior).unwrap();
+    assert!(c.complete);
+    assert_eq!((c.inputs, c.value.to_bits()), (exact.inputs, exact.value.to_bits()));
 }

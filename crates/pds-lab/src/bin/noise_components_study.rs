@@ -87,7 +87,8 @@ fn main() {
             lw,
         )
         .unwrap();
-        let mut search = TreeSearch::new(SearchOptions { horizon: H, warm_start: false }).unwrap();
+        let mut search =
+            TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(H) }).unwrap();
         let mut values = Vec::new();
         let mut firsts = Vec::new();
         let mut times = Vec::new();

@@ -43,7 +43,7 @@ fn main() {
         let y = -60.0 + 120.0 * (((k / 4) % 3) as f64 / 2.0);
         let heading = if k / 12 == 0 { -0.2 } else { 0.2 };
         let prior = toy::belief([x, y, heading], [10.0, 10.0, 2f64.to_radians()], 25);
-        let plan = TreeSearch::new(SearchOptions { horizon: 7, warm_start: false })
+        let plan = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(7) })
             .unwrap()
             .plan(&mut p, &value, &inputs, &prior)
             .unwrap();
