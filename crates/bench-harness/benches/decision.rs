@@ -27,6 +27,16 @@ fn decisions(c: &mut Criterion) {
     }
     group.finish();
 
+    // The same decisions with the root subtrees on 2 threads (single-decision latency).
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let mut group = c.benchmark_group("decision_at_start_2_threads");
+    for method in [Method::Pds, Method::Dm, Method::Ekf] {
+        let mut d = StartDecision::new(&setup, method).unwrap();
+        assert_eq!(d.decide().unwrap(), pool.install(|| d.decide_parallel()).unwrap());
+        group.bench_function(method.name(), |b| b.iter(|| pool.install(|| d.decide_parallel().unwrap())));
+    }
+    group.finish();
+
     // The PF -> DM conversion alone (the root reduction of pds: 500 -> 25; of dm: 500 -> 20).
     let d = StartDecision::new(&setup, Method::Pds).unwrap();
     let posterior = d.particles().unwrap();

@@ -358,6 +358,24 @@ impl<'a> StartDecision<'a> {
         }
     }
 
+    /// [`decide`](Self::decide) with the root's subtrees searched in parallel on the current
+    /// rayon pool (the same decision).
+    ///
+    /// # Errors
+    /// As [`simulate`].
+    pub fn decide_parallel(&mut self) -> Result<usize, RunError> {
+        Ok(match &mut self.controller {
+            AnyController::Particles(c) => {
+                c.reseed(7);
+                c.decide_parallel_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
+            }
+            AnyController::Gaussian(c) => {
+                c.reseed(7);
+                c.decide_parallel_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
+            }
+        })
+    }
+
     /// One decision from scratch (the planner stream restarted from seed 7 and the warm start
     /// cleared first): conversion of the belief to the controller's representation plus the
     /// tree search. Returns the input index.

@@ -250,6 +250,15 @@ pub struct Reducer<const D: usize> {
     newton: Vec<Newton>,
 }
 
+/// A clone is a reducer with the same options and a fresh workspace: the workspace carries no
+/// state from one reduction to the next, so both give the same results (the parallel tree
+/// search clones its propagator, reducer included, per subtree).
+impl<const D: usize> Clone for Reducer<D> {
+    fn clone(&self) -> Self {
+        Self::with_valid_options(self.options.clone())
+    }
+}
+
 impl<const D: usize> Default for Reducer<D> {
     fn default() -> Self {
         Self::with_valid_options(ReducerOptions::default())

@@ -584,6 +584,37 @@ pub struct Decision<I> {
     pub elapsed: Duration,
 }
 
+/// The body of [`Engine::plan`] and [`Engine::plan_parallel`]: the prior conversion of each
+/// planner, then `$search.$method(..)`.
+macro_rules! engine_plan {
+    ($engine:expr, $value:expr, $inputs:expr, $belief:expr, $seed:expr, $method:ident) => {{
+        let (value, inputs, belief, seed) = ($value, $inputs, $belief, $seed);
+        match $engine {
+            Engine::Mixture { propagator, search } => match belief {
+                BeliefRef::Particles(particles) => {
+                    search.$method(propagator.as_mut(), value, inputs, particles)
+                }
+                BeliefRef::Gaussian { mean, covariance } => {
+                    let count = propagator.schedule().counts().first().copied().unwrap_or(1);
+                    let prior = dirac_mixture::gaussian::sample(&mean, &covariance, count)?;
+                    search.$method(propagator.as_mut(), value, inputs, &prior)
+                }
+            },
+            Engine::Gaussian { propagator, search } => {
+                propagator.reseed(seed);
+                let prior = Gaussian::new(belief.mean(), belief.covariance())?;
+                search.$method(propagator.as_mut(), value, inputs, &prior)
+            }
+            Engine::Point { propagator, search } => search.$method(propagator, value, inputs, &belief.mean()),
+            Engine::Custom { propagator, search } => {
+                propagator.reseed(seed);
+                let prior = <C::Prior as FromBelief<N>>::from_belief(belief)?;
+                search.$method(propagator.as_mut(), value, inputs, &*prior)
+            }
+        }
+    }};
+}
+
 /// The built propagator and its search, one variant per kind of planner.
 enum Engine<M, C, const N: usize, const W: usize>
 where
@@ -688,27 +719,31 @@ where
         V: ValueFunction<N, Input = M::Input>,
         C::Prior: FromBelief<N>,
     {
-        match self {
-            Engine::Mixture { propagator, search } => match belief {
-                BeliefRef::Particles(particles) => search.plan(propagator.as_mut(), value, inputs, particles),
-                BeliefRef::Gaussian { mean, covariance } => {
-                    let count = propagator.schedule().counts().first().copied().unwrap_or(1);
-                    let prior = dirac_mixture::gaussian::sample(&mean, &covariance, count)?;
-                    search.plan(propagator.as_mut(), value, inputs, &prior)
-                }
-            },
-            Engine::Gaussian { propagator, search } => {
-                propagator.reseed(seed);
-                let prior = Gaussian::new(belief.mean(), belief.covariance())?;
-                search.plan(propagator.as_mut(), value, inputs, &prior)
-            }
-            Engine::Point { propagator, search } => search.plan(propagator, value, inputs, &belief.mean()),
-            Engine::Custom { propagator, search } => {
-                propagator.reseed(seed);
-                let prior = <C::Prior as FromBelief<N>>::from_belief(belief)?;
-                search.plan(propagator.as_mut(), value, inputs, &*prior)
-            }
-        }
+        engine_plan!(self, value, inputs, belief, seed, plan)
+    }
+}
+
+#[cfg(feature = "parallel")]
+impl<M, C, const N: usize, const W: usize> Engine<M, C, N, W>
+where
+    M: TransitionModel<N, W> + Clone + Send,
+    M::Input: Sync,
+    C: Propagator<N, Input = M::Input> + Clone + Send,
+    C::Belief: Send + Sync,
+{
+    /// [`plan`](Self::plan) with the root subtrees searched in parallel (the same plan).
+    fn plan_parallel<V>(
+        &mut self,
+        value: &V,
+        inputs: &[M::Input],
+        belief: BeliefRef<'_, N>,
+        seed: u64,
+    ) -> Result<crate::Plan>
+    where
+        V: ValueFunction<N, Input = M::Input> + Sync,
+        C::Prior: FromBelief<N>,
+    {
+        engine_plan!(self, value, inputs, belief, seed, plan_parallel)
     }
 }
 
@@ -1077,6 +1112,43 @@ where
         let decision = self.decide()?;
         self.apply(&decision.input)?;
         Ok(decision)
+    }
+}
+
+#[cfg(feature = "parallel")]
+impl<M, S, V, E, C, const N: usize, const W: usize> Controller<M, S, V, E, N, W, C>
+where
+    M: TransitionModel<N, W> + Clone + Send,
+    M::Input: Clone + Sync,
+    S: MeasurementModel<N>,
+    V: ValueFunction<N, Input = M::Input> + Sync,
+    E: Estimator<N>,
+    C: Propagator<N, Input = M::Input> + Clone + Send,
+    C::Belief: Send + Sync,
+    C::Prior: FromBelief<N>,
+{
+    /// [`decide`](Self::decide) with the root's subtrees searched in parallel (rayon, feature
+    /// `parallel`): the same decision (plan and value bit for bit; the statistics differ), in
+    /// less wall-clock time where the subtrees are large.
+    ///
+    /// # Errors
+    /// As [`decide`](Self::decide).
+    pub fn decide_parallel(&mut self) -> Result<Decision<M::Input>> {
+        let started = Instant::now();
+        let seed = self.rng.next_u64();
+        let plan = self.engine.plan_parallel(&self.value, &self.inputs, self.estimator.belief(), seed)?;
+        self.decision(plan, started)
+    }
+
+    /// [`decide_with`](Self::decide_with), in parallel as [`decide_parallel`](Self::decide_parallel).
+    ///
+    /// # Errors
+    /// As [`decide`](Self::decide).
+    pub fn decide_parallel_with(&mut self, value: &V) -> Result<Decision<M::Input>> {
+        let started = Instant::now();
+        let seed = self.rng.next_u64();
+        let plan = self.engine.plan_parallel(value, &self.inputs, self.estimator.belief(), seed)?;
+        self.decision(plan, started)
     }
 }
 

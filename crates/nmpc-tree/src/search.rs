@@ -18,11 +18,14 @@ pub struct SearchOptions {
     /// the search does not reuse; on the project's walker-like bench it did not pay).
     #[cfg_attr(feature = "serde", serde(default))]
     pub warm_start: bool,
-    /// Anytime budget, deterministic: stop branching once this many nodes have been expanded
-    /// ([`SearchStats::nodes_expanded`]) and return the best sequence found so far
-    /// ([`Plan::complete`] is then `false`). The search always completes its first descent
-    /// (the greedy sequence along the best look-ahead, or the warm start), so a plan exists
-    /// whatever the budget. Same problem, same budget: the same plan. `None`: no limit.
+    /// Anytime budget, deterministic: expand about this many nodes
+    /// ([`SearchStats::nodes_expanded`]) and return the best sequence found
+    /// ([`Plan::complete`] is then `false`). The budget is shared out over the root's children
+    /// (each an equal part of what is left), and every root child's first descent (the greedy
+    /// continuation along the look-ahead order) is completed whatever the budget, so every
+    /// first input is compared and a plan always exists; the minimum cost is about
+    /// `|U| (H - 1) + 1` expansions, and `|U|` times the exact search's cost is always enough
+    /// for the exact plan. Same problem, same budget: the same plan. `None`: no limit.
     #[cfg_attr(feature = "serde", serde(default))]
     pub max_expansions: Option<u64>,
     /// Anytime budget in real time: stop branching once this much wall-clock time has passed
@@ -313,34 +316,56 @@ struct Context<'a, const N: usize, P: Propagator<N>, V, O> {
     budget: Budget,
 }
 
-/// When a search stops branching.
+/// When a search stops branching: the budget is shared out over the root's children in
+/// search order (each gets an equal part of what is left, so what one subtree does not use goes
+/// to the next), and every root child's first descent is completed, so every first input is
+/// compared on at least its greedy continuation.
 #[derive(Debug, Clone, Copy, Default)]
 struct Budget {
     max_expansions: Option<u64>,
     deadline: Option<Instant>,
-    /// Set once the budget ran out: the search no longer branches.
+    /// Limits of the current root subtree.
+    share: (Option<u64>, Option<Instant>),
+    /// Whether the current root subtree has reached a leaf (its first descent is done).
+    leaf_in_subtree: bool,
+    /// Set once an expansion was refused: the plan is not the exact optimum.
     exhausted: bool,
 }
 
 impl Budget {
     fn new(options: &SearchOptions, started: Instant) -> Self {
-        Budget {
-            max_expansions: options.max_expansions,
-            deadline: options.deadline.and_then(|d| started.checked_add(d)),
-            exhausted: false,
-        }
+        let deadline = options.deadline.and_then(|d| started.checked_add(d));
+        Budget { max_expansions: options.max_expansions, deadline, ..Budget::default() }
     }
 
-    /// Whether the search may expand one more node after `expanded` expansions (once refused,
-    /// always refused).
+    /// The budget of a subtree searched on its own (the parallel search) whose first descent
+    /// is not done yet.
+    #[cfg(feature = "parallel")]
+    fn subtree(max_expansions: Option<u64>, deadline: Option<Instant>) -> Self {
+        Budget { max_expansions, deadline, share: (max_expansions, deadline), ..Budget::default() }
+    }
+
+    /// The search enters one of the `remaining` root children still to be searched, after
+    /// `expanded` expansions.
+    fn enter_root_child(&mut self, expanded: u64, remaining: usize) {
+        let k = remaining.max(1) as u64;
+        self.leaf_in_subtree = false;
+        self.share.0 = self.max_expansions.map(|m| expanded + m.saturating_sub(expanded) / k);
+        self.share.1 = self.deadline.map(|d| {
+            let now = Instant::now();
+            if d > now { now + (d - now) / k as u32 } else { d }
+        });
+    }
+
+    /// Whether the search may expand one more node after `expanded` expansions.
     fn allows(&mut self, expanded: u64) -> bool {
-        if !self.exhausted
-            && (self.max_expansions.is_some_and(|m| expanded >= m)
-                || self.deadline.is_some_and(|d| Instant::now() >= d))
-        {
-            self.exhausted = true;
+        if !self.leaf_in_subtree {
+            return true;
         }
-        !self.exhausted
+        let over =
+            self.share.0.is_some_and(|m| expanded >= m) || self.share.1.is_some_and(|d| Instant::now() >= d);
+        self.exhausted |= over;
+        !over
     }
 }
 
@@ -353,6 +378,7 @@ where
     /// Offers the complete sequence in `self.prefix` with value `value` as the incumbent.
     fn consider(&mut self, value: f64) {
         self.stats.leaves_evaluated += 1;
+        self.budget.leaf_in_subtree = true;
         self.observer.on_leaf(&self.prefix, value);
         let better = match value.total_cmp(&self.best_value) {
             Ordering::Greater => true,
@@ -444,7 +470,11 @@ where
         edges: &[f64],
         acc: f64,
     ) -> Result<()> {
-        for i in 0..level.order.len() {
+        let count = level.order.len();
+        for i in 0..count {
+            if depth == 0 {
+                self.budget.enter_root_child(self.stats.nodes_expanded, count - i);
+            }
             let u = level.order[i];
             self.descend_child(level, deeper, depth, edges, acc, u)?;
         }
@@ -471,9 +501,9 @@ where
             Ok(())
         } else if self.try_prune(through + level.look_ahead[u] + self.bounds.rest[depth + 2]) {
             Ok(())
-        } else if !self.best_inputs.is_empty() && !self.budget.allows(self.stats.nodes_expanded) {
-            // Out of budget: no more expansions once a complete sequence is known (the first
-            // descent always reaches a leaf); children already evaluated are still offered.
+        } else if !self.budget.allows(self.stats.nodes_expanded) {
+            // Out of this root subtree's budget (its first descent is done): no more expansions
+            // here; children already evaluated are still offered as leaves.
             Ok(())
         } else {
             match self.propagator.prepare_expansion(depth + 1, &mut level.children[u]) {
@@ -971,7 +1001,7 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
             .budget
             .max_expansions
             .map(|m| m.saturating_sub(cx.stats.nodes_expanded) / order.len().max(1) as u64);
-        let subtree_budget = Budget { max_expansions: share, ..cx.budget };
+        let subtree_budget = Budget::subtree(share, cx.budget.deadline);
         // Per subtree: its best value and sequence, its statistics, whether its budget ran out.
         type Subtree = (f64, Vec<usize>, SearchStats, bool);
         let results: Vec<Result<Subtree>> = self

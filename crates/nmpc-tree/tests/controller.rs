@@ -357,3 +357,29 @@ fn builder_errors_name_what_is_missing_or_wrong() {
     let err = c.observe(&DVector::from_element(3, 1.0)).unwrap_err();
     assert!(matches!(err, Error::Estimator(estimators::Error::DimensionMismatch { .. })), "{err}");
 }
+
+#[cfg(feature = "parallel")]
+#[test]
+fn parallel_decisions_equal_sequential_ones() {
+    let planners = [
+        Planner::pds_with(ComponentSchedule::new(vec![10, 6, 1, 1]).unwrap()),
+        Planner::ekf(3, 20),
+        Planner::deterministic(5),
+    ];
+    for planner in planners {
+        let mut seq = pf_controller(planner.clone(), 21);
+        let mut par = pf_controller(planner, 21);
+        let (model, _, _) = toy();
+        let mut truth = x0().0;
+        for _ in 0..4 {
+            let z = Ranges.measure(&truth);
+            seq.observe(&z).unwrap();
+            par.observe(&z).unwrap();
+            let (a, b) = (seq.decide().unwrap(), par.decide_parallel().unwrap());
+            assert_eq!((a.index, &a.plan, a.value.to_bits()), (b.index, &b.plan, b.value.to_bits()));
+            seq.apply(&a.input).unwrap();
+            par.apply(&b.input).unwrap();
+            truth = model.transition(&truth, &a.input, &Vector::<3>::zeros());
+        }
+    }
+}

@@ -414,44 +414,51 @@ fn state_only_values_give_the_same_plan_as_per_input_evaluation() {
     assert_eq!((a.inputs, a.value.to_bits()), (b.inputs, b.value.to_bits()));
 }
 
-/// Plans of the Dirac-mixture toy problem with an expansion budget.
+type BudgetProblem =
+    (DiracMixturePropagator<common::Model, SortingReducer, 3, 3>, ToyValue, Vec<[f64; 2]>, DiracMixture<3>);
+
+/// The Dirac-mixture toy problem of the budget tests: H = 6, four inputs.
+fn budget_problem() -> BudgetProblem {
+    let schedule = ComponentSchedule::new(vec![6, 4, 2, 1, 1, 1]).unwrap();
+    let p = DiracMixturePropagator::new(model([0.05, 0.05, 0.03]), SortingReducer::default(), schedule, 3)
+        .unwrap();
+    (p, toy_value([1.0, 0.1], 0.4, 0.01), inputs(4, 0.4, 0.35), prior_mixture([0.0, 0.0, 0.0], 0.2, 9))
+}
+
+/// Plans of the budget toy problem with an expansion budget or a deadline.
 fn budgeted(max_expansions: Option<u64>, deadline: Option<std::time::Duration>) -> Plan {
-    let schedule = ComponentSchedule::new(vec![6, 4, 2, 1, 1]).unwrap();
-    let mut p =
-        DiracMixturePropagator::new(model([0.05, 0.05, 0.03]), SortingReducer::default(), schedule, 3)
-            .unwrap();
-    let v = toy_value([1.0, 0.1], 0.4, 0.01);
-    let options = SearchOptions { max_expansions, deadline, ..SearchOptions::new(5) };
-    TreeSearch::new(options)
-        .unwrap()
-        .plan(&mut p, &v, &inputs(3, 0.4, 0.35), &prior_mixture([0.0, 0.0, 0.0], 0.2, 9))
-        .unwrap()
+    let (mut p, v, u, prior) = budget_problem();
+    let options = SearchOptions { max_expansions, deadline, ..SearchOptions::new(6) };
+    TreeSearch::new(options).unwrap().plan(&mut p, &v, &u, &prior).unwrap()
 }
 
 #[test]
-fn an_expansion_budget_is_anytime_reproducible_and_monotone() {
+fn an_expansion_budget_is_anytime_and_reproducible() {
     let exact = budgeted(None, None);
     assert!(exact.complete);
     let full = exact.stats.nodes_expanded;
-    assert!(full > 10, "the toy problem is too easy to test budgets ({full} expansions)");
-    // A budget at least the exact search's cost changes nothing.
-    let ample = budgeted(Some(full), None);
+    assert!(full > 20, "the toy problem is too easy to test budgets ({full} expansions)");
+    // The budget is shared equally over the 4 root children, so 4x the exact cost leaves every
+    // subtree at least what the exact search spends there: nothing changes.
+    let ample = budgeted(Some(4 * full), None);
     assert!(ample.complete && ample.inputs == exact.inputs && ample.value.to_bits() == exact.value.to_bits());
-    let mut previous = f64::NEG_INFINITY;
+    // Every root child's first descent is done: |U| (H - 1) + 1 expansions at most for that.
+    let mandatory = 4 * 5 + 1;
     for budget in [0, 1, 2, full / 8, full / 4, full / 2, full - 1] {
         let plan = budgeted(Some(budget), None);
-        assert_eq!(plan.inputs.len(), 5, "a complete sequence whatever the budget");
-        assert!(!plan.complete, "budget {budget} of {full} reported complete");
-        // The first descent always finishes; beyond it the budget holds.
-        assert!(plan.stats.nodes_expanded <= budget.max(5) + 1, "budget {budget}: {:?}", plan.stats);
+        assert_eq!(plan.inputs.len(), 6, "a complete sequence whatever the budget");
+        assert!(plan.stats.nodes_expanded <= budget.max(mandatory) + 4, "budget {budget}: {:?}", plan.stats);
         assert!(plan.value <= exact.value, "budget {budget} beat the optimum");
-        // The traversal is the same up to the cut, so more budget never finds less.
-        assert!(plan.value >= previous, "budget {budget}: {} < {previous}", plan.value);
-        previous = plan.value;
+        if budget < mandatory {
+            assert!(!plan.complete, "budget {budget} of {full} reported complete");
+        }
         // Reproducible.
         let again = budgeted(Some(budget), None);
         assert_eq!((again.inputs, again.value.to_bits()), (plan.inputs, plan.value.to_bits()));
     }
+    // The smallest budget still compares every first input on its greedy continuation.
+    let tiny = budgeted(Some(0), None);
+    assert!(tiny.stats.leaves_evaluated >= 4, "{:?}", tiny.stats);
 }
 
 #[test]
@@ -467,21 +474,16 @@ fn a_deadline_that_has_passed_returns_the_first_descent() {
 #[cfg(feature = "parallel")]
 #[test]
 fn a_parallel_search_with_a_budget_is_reproducible() {
-    let schedule = ComponentSchedule::new(vec![6, 4, 2, 1, 1]).unwrap();
-    let mut p =
-        DiracMixturePropagator::new(model([0.05, 0.05, 0.03]), SortingReducer::default(), schedule, 3)
-            .unwrap();
-    let v = toy_value([1.0, 0.1], 0.4, 0.01);
-    let (u, prior) = (inputs(3, 0.4, 0.35), prior_mixture([0.0, 0.0, 0.0], 0.2, 9));
+    let (mut p, v, u, prior) = budget_problem();
     let exact = budgeted(None, None);
     let options =
-        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded / 4), ..SearchOptions::new(5) };
+        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded / 4), ..SearchOptions::new(6) };
     let a = TreeSearch::new(options).unwrap().plan_parallel(&mut p, &v, &u, &prior).unwrap();
     let b = TreeSearch::new(options).unwrap().plan_parallel(&mut p.clone(), &v, &u, &prior).unwrap();
     assert_eq!(a, b);
-    assert!(!a.complete && a.value <= exact.value && a.inputs.len() == 5);
+    assert!(a.value <= exact.value && a.inputs.len() == 6);
     let ample =
-        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded * 10), ..SearchOptions::new(5) };
+        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded * 10), ..SearchOptions::new(6) };
     let c = TreeSearch::new(ample).unwrap().plan_parallel(&mut p, &v, &u, &prior).unwrap();
     assert!(c.complete);
     assert_eq!((c.inputs, c.value.to_bits()), (exact.inputs, exact.value.to_bits()));
