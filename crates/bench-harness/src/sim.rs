@@ -358,24 +358,6 @@ impl<'a> StartDecision<'a> {
         }
     }
 
-    /// [`decide`](Self::decide) with the root's subtrees searched in parallel on the current
-    /// rayon pool (the same decision).
-    ///
-    /// # Errors
-    /// As [`simulate`].
-    pub fn decide_parallel(&mut self) -> Result<usize, RunError> {
-        Ok(match &mut self.controller {
-            AnyController::Particles(c) => {
-                c.reseed(7);
-                c.decide_parallel_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
-            }
-            AnyController::Gaussian(c) => {
-                c.reseed(7);
-                c.decide_parallel_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
-            }
-        })
-    }
-
     /// One decision from scratch (the planner stream restarted from seed 7 and the warm start
     /// cleared first): conversion of the belief to the controller's representation plus the
     /// tree search. Returns the input index.
@@ -383,15 +365,33 @@ impl<'a> StartDecision<'a> {
     /// # Errors
     /// As [`simulate`].
     pub fn decide(&mut self) -> Result<usize, RunError> {
-        Ok(match &mut self.controller {
-            AnyController::Particles(c) => {
-                c.reseed(7);
-                c.decide_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
-            }
-            AnyController::Gaussian(c) => {
-                c.reseed(7);
-                c.decide_with(&value_at(self.scenario, self.progress, c.horizon()))?.index
-            }
-        })
+        self.decide_on(false)
+    }
+
+    /// [`decide`](Self::decide) with the root's subtrees searched in parallel on the current
+    /// rayon pool (the same decision).
+    ///
+    /// # Errors
+    /// As [`simulate`].
+    pub fn decide_parallel(&mut self) -> Result<usize, RunError> {
+        self.decide_on(true)
+    }
+
+    fn decide_on(&mut self, parallel: bool) -> Result<usize, RunError> {
+        fn one<'a, E: Estimator<3>>(
+            c: &mut WalkerController<'a, E>,
+            scenario: &'a Scenario,
+            progress: f64,
+            parallel: bool,
+        ) -> Result<usize, RunError> {
+            c.reseed(7);
+            let value = value_at(scenario, progress, c.horizon());
+            let decision = if parallel { c.decide_parallel_with(&value)? } else { c.decide_with(&value)? };
+            Ok(decision.index)
+        }
+        match &mut self.controller {
+            AnyController::Particles(c) => one(c, self.scenario, self.progress, parallel),
+            AnyController::Gaussian(c) => one(c, self.scenario, self.progress, parallel),
+        }
     }
 }
