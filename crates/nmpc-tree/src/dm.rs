@@ -365,4 +365,10 @@ where
     ) -> f64 {
         belief.evaluated.expectation(f)
     }
+
+    fn deterministic_point(&self, depth: usize, belief: &MixtureBelief<N>) -> Option<Vector<N>> {
+        // From a depth whose schedule entry is 1 on, the prediction uses the noise mean only.
+        let propagated = belief.propagated()?;
+        (propagated.len() == 1 && self.schedule.is_deterministic_at(depth)).then(|| propagated.points()[0])
+    }
 }

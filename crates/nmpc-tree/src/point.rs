@@ -76,4 +76,8 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, _depth: usize, belief: &Vector<N>, mut f: F) -> f64 {
         f(belief)
     }
+
+    fn deterministic_point(&self, _depth: usize, belief: &Vector<N>) -> Option<Vector<N>> {
+        Some(*belief)
+    }
 }

@@ -76,6 +76,16 @@ pub trait Propagator<const N: usize> {
     /// The expected value `E{f(x)}` of `f` under `belief` (a node at depth `depth`).
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, depth: usize, belief: &Self::Belief, f: F) -> f64;
 
+    /// The node's belief as a single state from which every later prediction is deterministic
+    /// (the model with its noise at the mean), if it is one, once the node has been prepared for
+    /// expansion: lets the search use
+    /// [`ValueFunction::point_value_to_go_bound`](crate::ValueFunction::point_value_to_go_bound).
+    /// Default: `None`.
+    fn deterministic_point(&self, depth: usize, belief: &Self::Belief) -> Option<Vector<N>> {
+        let _ = (depth, belief);
+        None
+    }
+
     /// Reseeds the propagator's planner random stream (called once per decision by controllers
     /// that need reproducible Monte-Carlo evaluation). Default: nothing to seed.
     fn reseed(&mut self, seed: u64) {

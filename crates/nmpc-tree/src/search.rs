@@ -314,6 +314,8 @@ struct Context<'a, const N: usize, P: Propagator<N>, V, O> {
     best_inputs: Vec<usize>,
     prefix: Vec<usize>,
     budget: Budget,
+    /// State-dependent bounds of the nodes on the current path (total bound, depth).
+    point_bounds: Vec<(f64, usize)>,
 }
 
 /// When a search stops branching: the budget is shared out over the root's children in
@@ -403,6 +405,17 @@ where
             self.best_value = value;
             self.best_inputs = sequence;
         }
+    }
+
+    /// Checks a leaf's value against the state-dependent bounds of its ancestors (the
+    /// run-time check of [`ValueFunction::point_value_to_go_bound`]'s admissibility).
+    fn check_point_bounds(&self, value: f64) -> Result<()> {
+        for &(bound, at) in &self.point_bounds {
+            if value > bound + 1e-8 * (1.0 + self.bounds.scale + bound.abs()) {
+                return Err(Error::UpperBoundViolated { step: at, value, bound });
+            }
+        }
+        Ok(())
     }
 
     /// Prunes (and records) the subtree at `self.prefix` if `bound` cannot beat the incumbent.
@@ -497,8 +510,9 @@ where
         let through = acc + edges[u];
         self.prefix.push(u);
         let result = if depth + 1 == self.horizon {
-            self.consider(through + level.look_ahead[u]);
-            Ok(())
+            let value = through + level.look_ahead[u];
+            self.consider(value);
+            self.check_point_bounds(value)
         } else if self.try_prune(through + level.look_ahead[u] + self.bounds.rest[depth + 2]) {
             Ok(())
         } else if !self.budget.allows(self.stats.nodes_expanded) {
@@ -509,8 +523,32 @@ where
             match self.propagator.prepare_expansion(depth + 1, &mut level.children[u]) {
                 Ok(report) => {
                     self.stats.reductions += report.reductions;
-                    let child_edges = &level.child_edges[u * count..(u + 1) * count];
-                    self.expand(deeper, depth + 1, &level.children[u], child_edges, through)
+                    let child = &level.children[u];
+                    let point = self.propagator.deterministic_point(depth + 1, child);
+                    let to_go =
+                        point.and_then(|x| self.value.point_value_to_go_bound(depth + 1, self.horizon, &x));
+                    match to_go {
+                        Some(v) if !v.is_finite() => {
+                            Err(Error::NonFiniteValue { what: "value-to-go bound", step: depth + 1 })
+                        }
+                        Some(v) if v < self.bounds.rest[depth + 2] => {
+                            // A state-dependent bound tighter than the per-stage ones.
+                            let bound = through + level.look_ahead[u] + v;
+                            if self.try_prune(bound) {
+                                Ok(())
+                            } else {
+                                self.point_bounds.push((bound, depth + 1));
+                                let child_edges = &level.child_edges[u * count..(u + 1) * count];
+                                let r = self.expand(deeper, depth + 1, child, child_edges, through);
+                                self.point_bounds.pop();
+                                r
+                            }
+                        }
+                        _ => {
+                            let child_edges = &level.child_edges[u * count..(u + 1) * count];
+                            self.expand(deeper, depth + 1, child, child_edges, through)
+                        }
+                    }
                 }
                 Err(e) => Err(e),
             }
@@ -763,6 +801,7 @@ impl<B: Clone> TreeSearch<B> {
             best_inputs: Vec::new(),
             prefix: Vec::with_capacity(horizon),
             budget: Budget::new(&self.options, started),
+            point_bounds: Vec::new(),
         };
         if let Some(sequence) = warm {
             let scratch = self.scratch.get_or_insert_with(|| [root.clone(), root.clone()]);
@@ -876,6 +915,7 @@ where
         best_inputs: Vec::new(),
         prefix: Vec::with_capacity(horizon),
         budget: Budget::default(),
+        point_bounds: Vec::new(),
     };
     enumerate(&mut cx, 0, &root, 0.0)?;
     Ok(Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats, complete: true })
@@ -1023,6 +1063,7 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
                     best_inputs: incumbent_inputs.clone(),
                     prefix: Vec::with_capacity(horizon),
                     budget: subtree_budget,
+                    point_bounds: Vec::new(),
                 };
                 // Each subtree owns a copy of the root level, so its root child can be prepared
                 // for expansion in place.

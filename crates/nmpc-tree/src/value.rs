@@ -91,4 +91,20 @@ pub trait ValueFunction<const N: usize> {
     fn stage_value_is_state_only(&self) -> bool {
         false
     }
+
+    /// A state-dependent bound: an upper bound on the value still to come below a node whose
+    /// belief is the single state `x` at depth `depth`, from which every later prediction is
+    /// deterministic (see [`Propagator::deterministic_point`](crate::Propagator::deterministic_point)),
+    /// i.e. on `sum_{i=depth+1}^{horizon-1} stage_value(i, x_i, u_i) + terminal_value(x_horizon)`
+    /// over every input sequence, `x_{depth+j}` being reached from `x` in `j` deterministic
+    /// steps. It is used instead of the per-stage bounds where it is smaller. `None` (default):
+    /// no such bound.
+    ///
+    /// It must be admissible; the search checks every leaf below a node so bounded against
+    /// the bound and reports [`Error::UpperBoundViolated`](crate::Error::UpperBoundViolated)
+    /// otherwise.
+    fn point_value_to_go_bound(&self, depth: usize, horizon: usize, x: &Vector<N>) -> Option<f64> {
+        let _ = (depth, horizon, x);
+        None
+    }
 }

@@ -488,3 +488,111 @@ fn a_parallel_search_with_a_budget_is_reproducible() {
     assert!(c.complete);
     assert_eq!((c.inputs, c.value.to_bits()), (exact.inputs, exact.value.to_bits()));
 }
+
+/// The toy value with a state-dependent bound for deterministic points: from `x`, the position
+/// moves at most `reach` and the heading at most `max_turn` per step, so in `j` steps `|y|` and
+/// `|heading|` shrink by at most `j reach` and `j max_turn`.
+struct Reaching {
+    inner: ToyValue,
+    reach: f64,
+    max_turn: f64,
+    /// Makes the bound too small by this much (to see the run-time check catch it).
+    cheat: f64,
+}
+
+impl ValueFunction<3> for Reaching {
+    type Input = [f64; 2];
+    fn stage_value(&self, step: usize, x: &Vector<3>, u: &[f64; 2]) -> f64 {
+        self.inner.stage_value(step, x, u)
+    }
+    fn stage_upper_bound(&self, step: usize) -> f64 {
+        self.inner.stage_upper_bound(step)
+    }
+    fn terminal_value(&self, x: &Vector<3>) -> f64 {
+        self.inner.terminal_value(x)
+    }
+    fn terminal_upper_bound(&self) -> f64 {
+        self.inner.terminal_upper_bound()
+    }
+    fn point_value_to_go_bound(&self, depth: usize, horizon: usize, x: &Vector<3>) -> Option<f64> {
+        let bound: f64 = (1..=horizon - depth)
+            .map(|j| {
+                let y = (x[1].abs() - j as f64 * self.reach).max(0.0);
+                let h = (x[2].abs() - j as f64 * self.max_turn).max(0.0);
+                (-0.1 - 0.05 * y - 0.1 * h * h / std::f64::consts::PI).max(-4.0)
+            })
+            .sum();
+        Some(bound - self.cheat)
+    }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+    /// The state-dependent bound keeps branch and bound exact (point propagator: every node is a
+    /// deterministic point) and never prunes less.
+    #[test]
+    fn point_bounds_keep_branch_and_bound_exact(
+        x0 in (-0.5..0.5f64, -0.8..0.8f64, -0.9..0.9f64),
+        obstacle in (0.5..3.0f64, -1.0..1.0f64),
+        radius in 0.1..0.8f64,
+        n_inputs in 2usize..=4,
+        horizon in 2usize..=6,
+    ) {
+        let mut p = PointPropagator::new(model([0.05, 0.05, 0.02]));
+        let u = inputs(n_inputs, 0.4, 0.35);
+        let value = Reaching { inner: toy_value([obstacle.0, obstacle.1], radius, 0.0), reach: 0.4, max_turn: 0.7, cheat: 0.0 };
+        let x = Vector::<3>::new(x0.0, x0.1, x0.2);
+        let (plan, _) = check_against_brute_force(&mut p, &value, &u, &x, horizon);
+        let plain = TreeSearch::new(SearchOptions::new(horizon)).unwrap().plan(&mut p, &value.inner, &u, &x).unwrap();
+        prop_assert!(plan.stats.nodes_expanded <= plain.stats.nodes_expanded);
+    }
+
+    /// The same with Dirac mixtures whose schedule ends in a deterministic tail.
+    #[test]
+    fn point_bounds_keep_the_mixture_search_exact(
+        x0 in (-0.3..0.3f64, -0.5..0.5f64),
+        obstacle in (0.5..2.0f64, -0.7..0.7f64),
+        radius in 0.1..0.6f64,
+        schedule in prop::sample::select(vec![vec![6, 1, 1, 1], vec![5, 3, 1, 1, 1], vec![4, 1, 1, 1, 1]]),
+    ) {
+        let horizon = schedule.len();
+        let schedule = ComponentSchedule::new(schedule).unwrap();
+        let mut p = DiracMixturePropagator::new(model([0.05, 0.05, 0.03]), SortingReducer::default(), schedule, 3).unwrap();
+        let value = Reaching { inner: toy_value([obstacle.0, obstacle.1], radius, 0.0), reach: 0.4, max_turn: 0.7, cheat: 0.0 };
+        let prior = prior_mixture([x0.0, x0.1, 0.0], 0.2, 9);
+        check_against_brute_force(&mut p, &value, &inputs(3, 0.4, 0.35), &prior, horizon);
+    }
+}
+
+#[test]
+fn a_point_bound_that_is_too_small_is_reported() {
+    let mut p = PointPropagator::new(model([0.0; 3]));
+    let value = Reaching { inner: toy_value([5.0, 3.0], 0.1, 0.0), reach: 0.4, max_turn: 0.7, cheat: 0.5 };
+    let err = TreeSearch::new(SearchOptions::new(4)).unwrap().plan(
+        &mut p,
+        &value,
+        &inputs(3, 0.4, 0.35),
+        &Vector::<3>::zeros(),
+    );
+    assert!(matches!(err, Err(Error::UpperBoundViolated { .. })), "{err:?}");
+}
+
+#[test]
+fn a_point_bound_prunes_where_the_per_stage_bounds_cannot() {
+    // Far off the line y = 0 and turned away: the per-stage bound -0.1 is loose, the
+    // state-dependent one is not.
+    let mut p = PointPropagator::new(model([0.0; 3]));
+    let value = Reaching { inner: toy_value([9.0, 9.0], 0.1, 0.0), reach: 0.4, max_turn: 0.7, cheat: 0.0 };
+    let u = inputs(3, 0.4, 0.35);
+    let x = Vector::<3>::new(0.0, 2.0, 0.8);
+    let (bounded, reference) = check_against_brute_force(&mut p, &value, &u, &x, 6);
+    let plain = TreeSearch::new(SearchOptions::new(6)).unwrap().plan(&mut p, &value.inner, &u, &x).unwrap();
+    assert_eq!(bounded.inputs, reference.inputs);
+    assert!(
+        bounded.stats.nodes_expanded < plain.stats.nodes_expanded,
+        "{:?} vs {:?}",
+        bounded.stats,
+        plain.stats
+    );
+}

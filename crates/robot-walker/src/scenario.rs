@@ -630,7 +630,9 @@ impl Scenario {
     /// The paper's value function over this scenario's world and path (global path search;
     /// anchor it with [`WalkerValue::with_search`] in closed loop).
     pub fn value_function(&self) -> WalkerValue<'_> {
-        WalkerValue::new(&self.world, &self.path, self.value)
+        // A deterministic step moves the position by exactly the input's step length.
+        let reach = self.inputs.iter().map(|u| u.step.abs()).fold(0.0, f64::max);
+        WalkerValue::new(&self.world, &self.path, self.value).with_reach(reach)
     }
     /// The stage value g of a true state (global path search).
     pub fn stage_value(&self, state: &State) -> f64 {

@@ -191,6 +191,9 @@ pub struct WalkerValue<'a> {
     path: &'a ReferencePath,
     params: ValueParams,
     search: PathSearch,
+    /// The farthest a deterministic step moves the position (mm), for the state-dependent
+    /// bound; `None`: no such bound.
+    reach: Option<f64>,
 }
 
 impl<'a> WalkerValue<'a> {
@@ -206,7 +209,33 @@ impl<'a> WalkerValue<'a> {
     /// # Ok::<(), robot_walker::GeometryError>(())
     /// ```
     pub fn new(world: &'a World, path: &'a ReferencePath, params: ValueParams) -> Self {
-        Self { world, path, params, search: PathSearch::Global }
+        Self { world, path, params, search: PathSearch::Global, reach: None }
+    }
+
+    /// The same value function with a state-dependent bound for branch and bound
+    /// ([`nmpc_tree::ValueFunction::point_value_to_go_bound`]): a deterministic step moves the
+    /// position by at most `step_mm` (the largest step of the input set), so after `j` steps
+    /// the distance to the path (1-Lipschitz, also within a search window) has shrunk by at
+    /// most `j step_mm`, and every later g is at most
+    /// `max(collision_value, C_m + distance_cost * max(0, d - j step_mm) / distance_scale)`
+    /// (the heading term is <= 0 and left out). A non-finite or negative `step_mm` turns the
+    /// bound off.
+    ///
+    /// ```
+    /// use nmpc_tree::ValueFunction;
+    /// use robot_walker::{geometry::{Point, World}, path::ReferencePath, value::{State, ValueParams, WalkerValue}};
+    /// let world = World::new(vec![])?;
+    /// let path = ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(1000.0, 0.0)])?;
+    /// let g = WalkerValue::new(&world, &path, ValueParams::default()).with_reach(60.0);
+    /// // 400 mm off the path, 2 steps to go: at best 280 and 220 mm off after them.
+    /// let bound = g.point_value_to_go_bound(5, 7, &State::new(500.0, 400.0, 0.0)).ok_or("no bound")?;
+    /// assert!((bound - (-0.1 - 0.1 * 340.0 / 200.0 - 0.1 - 0.1 * 280.0 / 200.0)).abs() < 1e-12);
+    /// assert!(WalkerValue::new(&world, &path, ValueParams::default()).point_value_to_go_bound(5, 7, &State::zeros()).is_none());
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn with_reach(mut self, step_mm: f64) -> Self {
+        self.reach = (step_mm.is_finite() && step_mm >= 0.0).then_some(step_mm);
+        self
     }
 
     /// The same value function with another path search.
@@ -314,5 +343,22 @@ impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
 
     fn terminal_upper_bound(&self) -> f64 {
         self.params.stage_upper_bound()
+    }
+
+    fn point_value_to_go_bound(&self, depth: usize, horizon: usize, x: &State) -> Option<f64> {
+        let reach = self.reach?;
+        if !x.iter().all(|c| c.is_finite()) {
+            return None;
+        }
+        let d = self.project(Point::new(x.x, x.y)).distance;
+        let p = &self.params;
+        Some(
+            (1..=horizon.saturating_sub(depth))
+                .map(|j| {
+                    let closest = (d - j as f64 * reach).max(0.0);
+                    (p.motion_cost + p.distance_cost * closest / p.distance_scale).max(p.collision_value)
+                })
+                .sum(),
+        )
     }
 }
