@@ -1,0 +1,164 @@
+"""pds_nmpc: deterministic Dirac mixtures from numpy, and the PDS-SNMPC comparison.
+
+The Rust core of the pds-nmpc workspace (crates ``dirac-mixture``, ``dm-reduce`` and
+``bench-harness``) as numpy functions:
+
+- :func:`sample_gaussian`, :func:`standard_normal_set`: deterministic (LCD) samples of Gaussians;
+- :func:`reduce`: mean-preserving Dirac-mixture reduction (modified Cramér-von Mises distance);
+- :func:`distance`: the modified Cramér-von Mises distance between two Dirac mixtures;
+- :func:`compare`: the paper's Table I closed-loop comparison on a scenario file.
+
+Arrays are float64 of shape ``(count, dim)`` with ``dim`` in 1..=6, in any memory layout;
+lists are converted with ``numpy.asarray``. The GIL is released while Rust computes. Results are
+bit for bit those of the ``pds-bench dm`` command-line tools on the same inputs. Bad input raises
+``ValueError`` / ``TypeError`` carrying the Rust library's message. See ``docs/python.md``.
+
+>>> import numpy as np, pds_nmpc
+>>> x = np.random.default_rng(1).normal(size=(250, 3))
+>>> pds_nmpc.reduce(x, 20).shape
+(20, 3)
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from pathlib import Path
+from typing import Any, Dict, Iterable, List, Optional, Union
+
+from ._native import (
+    DEFAULT_SCENARIO_TOML,
+    MAX_DIM,
+    __version__,
+    _compare,
+    distance,
+    reduce,
+    sample_gaussian,
+    standard_normal_set,
+)
+
+__all__ = [
+    "DEFAULT_SCENARIO_TOML",
+    "MAX_DIM",
+    "__version__",
+    "compare",
+    "distance",
+    "reduce",
+    "sample_gaussian",
+    "standard_normal_set",
+]
+
+METHODS = ("pds", "det", "ekf", "dm")
+
+
+def _read_outputs(out: Path) -> Dict[str, Any]:
+    table = json.loads((out / "table.json").read_text())
+    meta = json.loads((out / "meta.json").read_text())
+    configs = meta.get("configs", {})
+    methods = set(meta.get("methods", []))
+    runs: List[Dict[str, Any]] = []
+    with open(out / "runs.jsonl") as f:
+        for line in f:
+            if not line.strip():
+                continue
+            r = json.loads(line)
+            # The records the table summarises (as bench-harness selects them): this
+            # configuration's methods and run indices only (a resumed directory may hold others).
+            if r.get("method") in methods and r.get("run", 0) < meta["runs"] and r.get("config") == configs.get(r.get("method")):
+                runs.append(r)
+    order = {m: i for i, m in enumerate(meta.get("methods", []))}
+    runs.sort(key=lambda r: (order.get(r["method"], len(order)), r["run"]))
+    return {
+        "scenario": table["scenario"],
+        "seed": table["seed"],
+        "rows": table["rows"],
+        "runs": runs,
+        "meta": meta,
+    }
+
+
+def compare(
+    scenario: Union[str, os.PathLike, None] = None,
+    runs: int = 100,
+    methods: Union[str, Iterable[str]] = METHODS,
+    seed: int = 1,
+    threads: int = 0,
+    out: Union[str, os.PathLike, None] = None,
+    *,
+    plots: bool = False,
+    resume: bool = False,
+    progress: bool = False,
+) -> Dict[str, Any]:
+    """Runs the paper's Table I comparison: closed-loop Monte-Carlo runs of the controllers.
+
+    The same computation as ``pds-bench compare`` (``bench_harness::compare::run_compare``):
+    ``runs`` runs per method on the scenario file, each run seeded from ``(seed, method, run)``
+    so the records do not depend on ``threads``. The GIL is released while it runs (Ctrl-C is
+    seen only when it returns).
+
+    Parameters
+    ----------
+    scenario : path, optional
+        Scenario TOML file; ``None``: the default map ``scenarios/paper-fig2.toml`` (compiled
+        into the package and written into ``out`` as ``paper-fig2.toml``).
+    runs : int
+        Runs per method.
+    methods : str or iterable of str
+        Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order.
+    seed : int
+        Base seed.
+    threads : int
+        Worker threads; 0: all cores.
+    out : path, optional
+        Output directory (``table.json/md/csv``, ``runs.jsonl``, ``meta.json``, SVGs with
+        ``plots``); ``None``: a temporary directory, removed before returning.
+    plots : bool
+        Also draw the Fig. 3 SVGs into ``out``.
+    resume : bool
+        Keep and skip the runs already in ``out/runs.jsonl`` (same scenario, seed and settings).
+    progress : bool
+        Print progress lines on standard error.
+
+    Returns
+    -------
+    dict
+        ``rows``: the rows of ``table.json`` (one dict per method: ``method``, ``runs``,
+        ``mean_distance_mm``, ``collisions``, ``median_decision_ms``, ``relative_time``, ...);
+        ``runs``: the per-run records of ``runs.jsonl`` (dicts); ``scenario``, ``seed``;
+        ``meta``: ``meta.json``; ``out``: the output directory (``None`` for a temporary one).
+
+    Raises
+    ------
+    ValueError
+        Unknown method, ``runs == 0``, an invalid scenario file (with the file's line and
+        field), I/O errors.
+
+    Examples
+    --------
+    >>> import pds_nmpc
+    >>> result = pds_nmpc.compare(runs=1, methods=["det"])
+    >>> [(row["method"], row["runs"]) for row in result["rows"]]
+    [('det', 1)]
+    >>> len(result["runs"])
+    1
+    """
+    if isinstance(methods, str):
+        methods = [methods]
+    methods = list(methods)
+    if not all(isinstance(m, str) for m in methods):
+        raise TypeError("methods must be strings such as 'pds', 'det', 'ekf', 'dm'")
+    scenario_arg = None if scenario is None else os.fspath(scenario)
+
+    def run(directory: Path) -> Dict[str, Any]:
+        _compare(scenario_arg, runs, methods, seed, threads, str(directory), plots, resume, progress)
+        return _read_outputs(directory)
+
+    if out is None:
+        with tempfile.TemporaryDirectory(prefix="pds_nmpc_compare_") as tmp:
+            result = run(Path(tmp))
+        result["out"] = None
+        return result
+    result = run(Path(out))
+    result["out"] = str(out)
+    return result

@@ -1,0 +1,81 @@
+//! The one place that uses `bench-harness`'s comparison: a thin layer over
+//! `bench_harness::compare::run_compare`, so an API change there is adapted here only.
+//! The Python wrapper (`pds_nmpc.compare`) reads the outputs (`table.json`, `runs.jsonl`,
+//! `meta.json`) that `run_compare` writes.
+
+use std::path::PathBuf;
+
+use bench_harness::compare::{CompareOptions, run_compare};
+use bench_harness::config::Method;
+use bench_harness::progress::ProgressMode;
+
+/// The default scenario (`scenarios/paper-fig2.toml`), compiled in so that an installed package
+/// needs no checkout.
+pub const PAPER_FIG2: &str = include_str!("../../../scenarios/paper-fig2.toml");
+
+/// File name the default scenario is written to inside the output directory.
+pub const PAPER_FIG2_FILE: &str = "paper-fig2.toml";
+
+/// Arguments of one comparison, as the Python function takes them.
+#[derive(Debug, Clone)]
+pub struct CompareArgs {
+    /// Scenario file; `None`: [`PAPER_FIG2`], written into `out`.
+    pub scenario: Option<PathBuf>,
+    /// Runs per method.
+    pub runs: u64,
+    /// Method names (`pds`, `det`, `ekf`, `dm`).
+    pub methods: Vec<String>,
+    /// Base seed.
+    pub seed: u64,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Output directory.
+    pub out: PathBuf,
+    /// Draw the Fig. 3 SVGs.
+    pub plots: bool,
+    /// Keep the runs already in `out/runs.jsonl`.
+    pub resume: bool,
+    /// Progress lines on standard error.
+    pub progress: bool,
+}
+
+/// Runs the comparison; returns the scenario path used.
+///
+/// # Errors
+/// An unknown method name, failure to write the default scenario, and every error of
+/// `run_compare`, as its text.
+pub fn compare(args: &CompareArgs) -> Result<PathBuf, String> {
+    let methods = args
+        .methods
+        .iter()
+        .map(|name| {
+            Method::from_name(name).ok_or_else(|| {
+                let known: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                format!("unknown method {name:?}; methods are {}", known.join(", "))
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let scenario = match &args.scenario {
+        Some(path) => path.clone(),
+        None => {
+            std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
+            let path = args.out.join(PAPER_FIG2_FILE);
+            std::fs::write(&path, PAPER_FIG2).map_err(|e| format!("{}: {e}", path.display()))?;
+            path
+        }
+    };
+    let opts = CompareOptions {
+        scenario: scenario.clone(),
+        runs: args.runs,
+        methods,
+        seed: args.seed,
+        threads: args.threads,
+        out: args.out.clone(),
+        resume: args.resume,
+        plots: args.plots,
+        progress: if args.progress { ProgressMode::Lines } else { ProgressMode::Quiet },
+        ..CompareOptions::paper_defaults()
+    };
+    run_compare(&opts).map_err(|e| e.to_string())?;
+    Ok(scenario)
+}

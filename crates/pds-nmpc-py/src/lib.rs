@@ -1,0 +1,318 @@
+//! `pds_nmpc._native`: the Python bindings of the workspace's Dirac-mixture core and of the
+//! Table I comparison (the Python package `pds_nmpc` re-exports them; see `docs/python.md`).
+//!
+//! Every function converts its arguments while holding the GIL (shapes checked, data copied
+//! into Rust buffers), then releases the GIL while Rust computes, so Python threads run in
+//! parallel. Errors are `ValueError` / `TypeError` with the Rust error's own text; a panic (a
+//! bug) is caught and raised as `RuntimeError` instead of unwinding into Python.
+
+mod convert;
+mod core;
+mod harness;
+
+use std::panic::{AssertUnwindSafe, catch_unwind};
+use std::path::PathBuf;
+
+use dirac_mixture::gaussian::SampleKind;
+use numpy::PyArray2;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+
+/// Runs `f` with the GIL released; library errors become `ValueError`, panics `RuntimeError`.
+fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) -> PyResult<T> {
+    match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
+        Ok(Ok(value)) => Ok(value),
+        Ok(Err(message)) => Err(PyValueError::new_err(message)),
+        Err(payload) => {
+            core::reset_reducers();
+            let what = payload
+                .downcast_ref::<&str>()
+                .map(|s| (*s).to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(PyRuntimeError::new_err(format!("internal error in pds_nmpc (a bug, please report it): {what}")))
+        }
+    }
+}
+
+fn sample_kind(kind: &str) -> PyResult<SampleKind> {
+    match kind {
+        "moment-matched" | "moment_matched" => Ok(SampleKind::MomentMatched),
+        "optimal" => Ok(SampleKind::Optimal),
+        other => Err(PyValueError::new_err(format!(
+            "kind must be \"moment-matched\" or \"optimal\", got {other:?}"
+        ))),
+    }
+}
+
+/// ``count`` deterministic (LCD) samples of the Gaussian ``N(mean, cov)``, equally weighted.
+///
+/// The cached standard-normal set of ``(dim, count, kind)`` (computed on first use, then
+/// reused by every call in the process) mapped through the Cholesky factor of ``cov``; the same
+/// result as ``pds-bench dm sample --mean ... --cov ...``.
+///
+/// Parameters
+/// ----------
+/// mean : array_like, shape (dim,)
+///     The mean; ``dim`` in 1..=6.
+/// cov : array_like, shape (dim, dim) or (dim,)
+///     Symmetric positive definite covariance, or ``dim`` variances (diagonal).
+/// count : int
+///     Number of Dirac components, >= 1.
+/// kind : {"moment-matched", "optimal"}
+///     ``"moment-matched"``: the sample mean and covariance equal ``mean`` and ``cov`` (needs
+///     ``count > dim`` unless ``count == 1``). ``"optimal"``: the distance-optimal set (its
+///     covariance slightly below ``cov``).
+///
+/// Returns
+/// -------
+/// numpy.ndarray, shape (count, dim)
+///
+/// Raises
+/// ------
+/// ValueError
+///     Dimension outside 1..=6, wrong shapes, NaN, a covariance that is not symmetric positive
+///     definite, ``count == 0``, too few points for ``"moment-matched"``.
+///
+/// Examples
+/// --------
+/// >>> import numpy as np, pds_nmpc
+/// >>> x = pds_nmpc.sample_gaussian([1.0, -1.0], [[4.0, 1.0], [1.0, 2.0]], 10)
+/// >>> x.shape
+/// (10, 2)
+/// >>> bool(np.allclose(x.mean(axis=0), [1.0, -1.0]))
+/// True
+/// >>> bool(np.allclose(np.cov(x.T, bias=True), [[4.0, 1.0], [1.0, 2.0]]))
+/// True
+#[pyfunction]
+#[pyo3(signature = (mean, cov, count, kind = "moment-matched"))]
+fn sample_gaussian<'py>(
+    py: Python<'py>,
+    mean: &Bound<'py, PyAny>,
+    cov: &Bound<'py, PyAny>,
+    count: &Bound<'py, PyAny>,
+    kind: &str,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let kind = sample_kind(kind)?;
+    let count = convert::count(count, "count")?;
+    let mean = convert::vector(mean, "mean")?;
+    let cov = convert::covariance(cov, mean.len())?;
+    let points = compute(py, move || core::sample_gaussian(&mean, &cov, count, kind))?;
+    convert::to_array2(py, points)
+}
+
+/// The cached ``count``-point Dirac set of the standard normal ``N(0, I_dim)``.
+///
+/// Computed on first use (milliseconds) and cached for the process; ``sample_gaussian`` maps
+/// it. Equal to ``pds-bench dm sample --dim DIM --count COUNT``.
+///
+/// Parameters
+/// ----------
+/// dim : int
+///     Dimension, 1..=6.
+/// count : int
+///     Number of points, >= 1.
+/// kind : {"moment-matched", "optimal"}
+///     As for ``sample_gaussian``.
+///
+/// Returns
+/// -------
+/// numpy.ndarray, shape (count, dim)
+///
+/// Examples
+/// --------
+/// >>> import numpy as np, pds_nmpc
+/// >>> z = pds_nmpc.standard_normal_set(3, 25)
+/// >>> z.shape
+/// (25, 3)
+/// >>> bool(np.allclose(z.mean(axis=0), 0.0) and np.allclose(z.T @ z / 25, np.eye(3)))
+/// True
+#[pyfunction]
+#[pyo3(signature = (dim, count, kind = "moment-matched"))]
+fn standard_normal_set<'py>(
+    py: Python<'py>,
+    dim: &Bound<'py, PyAny>,
+    count: &Bound<'py, PyAny>,
+    kind: &str,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let kind = sample_kind(kind)?;
+    let dim = convert::count(dim, "dim")?;
+    let count = convert::count(count, "count")?;
+    let points = compute(py, move || core::standard_normal_set(dim, count, kind))?;
+    convert::to_array2(py, points)
+}
+
+/// Reduces a Dirac mixture to ``count`` equally weighted Diracs, preserving its mean exactly.
+///
+/// Minimises the modified Cramér-von Mises distance in the input's whitened coordinates
+/// (dm-reduce's default reducer: trust-region Newton from a strided start); the same result
+/// as ``pds-bench dm reduce``. If ``count`` is at least the number of input points the input
+/// comes back unchanged (with its weights: see the report's ``"weights"``).
+///
+/// Parameters
+/// ----------
+/// points : array_like, shape (n, dim)
+///     Positions of the input mixture, ``dim`` in 1..=6; any memory layout.
+/// count : int
+///     Number of Diracs of the result, >= 1.
+/// weights : array_like, shape (n,), optional
+///     Non-negative weights (normalised); uniform when omitted.
+/// thorough : bool
+///     Race three starts and keep the best (``ReducerOptions::thorough``): about three times
+///     the time for a lower distance on hard (multi-modal) inputs.
+/// return_report : bool
+///     Also return a dict with ``distance`` (in whitened coordinates), ``iterations``,
+///     ``evaluations``, ``converged``, ``time`` (seconds spent in the Rust reducer),
+///     ``input_components``, ``count`` and ``weights``.
+///
+/// Returns
+/// -------
+/// numpy.ndarray, shape (count, dim), or (numpy.ndarray, dict) with ``return_report``
+///
+/// Raises
+/// ------
+/// ValueError
+///     Wrong shapes, dimension outside 1..=6, NaN or infinite coordinates, negative weights,
+///     ``count == 0``.
+/// TypeError
+///     Arguments of the wrong type.
+///
+/// Examples
+/// --------
+/// >>> import numpy as np, pds_nmpc
+/// >>> particles = np.random.default_rng(0).normal(size=(500, 3))
+/// >>> reduced, report = pds_nmpc.reduce(particles, 25, return_report=True)
+/// >>> reduced.shape
+/// (25, 3)
+/// >>> bool(np.allclose(reduced.mean(axis=0), particles.mean(axis=0)))
+/// True
+/// >>> report["converged"]
+/// True
+#[pyfunction]
+#[pyo3(signature = (points, count, weights = None, *, thorough = false, return_report = false))]
+fn reduce<'py>(
+    py: Python<'py>,
+    points: &Bound<'py, PyAny>,
+    count: &Bound<'py, PyAny>,
+    weights: Option<&Bound<'py, PyAny>>,
+    thorough: bool,
+    return_report: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let points = convert::points(points, "points")?;
+    let count = convert::count(count, "count")?;
+    let weights = weights.map(|w| convert::vector(w, "weights")).transpose()?;
+    let reduced = compute(py, move || core::reduce(&points, weights.as_deref(), count, thorough))?;
+    let core::Reduced { points, weights, input_components, report, seconds } = reduced;
+    let array = convert::to_array2(py, points)?;
+    if !return_report {
+        return Ok(array.into_any());
+    }
+    let dict = PyDict::new(py);
+    dict.set_item("distance", report.distance)?;
+    dict.set_item("iterations", report.iterations)?;
+    dict.set_item("evaluations", report.evaluations)?;
+    dict.set_item("converged", report.converged)?;
+    dict.set_item("time", seconds)?;
+    dict.set_item("input_components", input_components)?;
+    dict.set_item("count", weights.len())?;
+    dict.set_item("weights", convert::to_array1(py, weights))?;
+    Ok(PyTuple::new(py, [array.into_any(), dict.into_any()])?.into_any())
+}
+
+/// The modified Cramér-von Mises distance between two Dirac mixtures of equal dimension.
+///
+/// With ``b_max`` the exact distance (kernel widths up to ``b_max``); without it the
+/// ``b_max``-free form, which is a distance only for mixtures with equal means (what the
+/// reducer minimises), so unequal means without ``b_max`` raise ``ValueError``. The same
+/// number as ``pds-bench dm distance A B [--b-max B]``.
+///
+/// Parameters
+/// ----------
+/// a, b : array_like, shapes (n, dim) and (m, dim)
+///     Positions, ``dim`` in 1..=6.
+/// weights_a, weights_b : array_like, optional
+///     Weights (normalised); uniform when omitted.
+/// b_max : float, optional
+///     Upper kernel width, finite and > 0.
+///
+/// Returns
+/// -------
+/// float
+///
+/// Examples
+/// --------
+/// >>> import numpy as np, pds_nmpc
+/// >>> a = np.array([[-1.0], [1.0]])
+/// >>> pds_nmpc.distance(a, np.array([[0.0]])) > 0
+/// True
+/// >>> abs(pds_nmpc.distance(a, a, b_max=10.0)) < 1e-12
+/// True
+#[pyfunction]
+#[pyo3(signature = (a, b, weights_a = None, weights_b = None, b_max = None))]
+fn distance<'py>(
+    py: Python<'py>,
+    a: &Bound<'py, PyAny>,
+    b: &Bound<'py, PyAny>,
+    weights_a: Option<&Bound<'py, PyAny>>,
+    weights_b: Option<&Bound<'py, PyAny>>,
+    b_max: Option<f64>,
+) -> PyResult<f64> {
+    let a = convert::points(a, "a")?;
+    let b = convert::points(b, "b")?;
+    let wa = weights_a.map(|w| convert::vector(w, "weights_a")).transpose()?;
+    let wb = weights_b.map(|w| convert::vector(w, "weights_b")).transpose()?;
+    compute(py, move || {
+        core::distance(
+            core::MixtureArg { points: &a, weights: wa.as_deref() },
+            core::MixtureArg { points: &b, weights: wb.as_deref() },
+            b_max,
+        )
+    })
+}
+
+/// Runs ``bench_harness::compare::run_compare`` (GIL released) and returns the scenario path
+/// used. Called by ``pds_nmpc.compare``, which reads the outputs.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (scenario, runs, methods, seed, threads, out, plots, resume, progress))]
+fn _compare<'py>(
+    py: Python<'py>,
+    scenario: Option<PathBuf>,
+    runs: &Bound<'py, PyAny>,
+    methods: Vec<String>,
+    seed: &Bound<'py, PyAny>,
+    threads: &Bound<'py, PyAny>,
+    out: PathBuf,
+    plots: bool,
+    resume: bool,
+    progress: bool,
+) -> PyResult<String> {
+    let args = harness::CompareArgs {
+        scenario,
+        runs: convert::count(runs, "runs")? as u64,
+        methods,
+        seed: convert::count(seed, "seed")? as u64,
+        threads: convert::count(threads, "threads")?,
+        out,
+        plots,
+        resume,
+        progress,
+    };
+    let used = compute(py, move || harness::compare(&args))?;
+    Ok(used.display().to_string())
+}
+
+/// The native module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_DIM", core::MAX_DIM)?;
+    m.add("DEFAULT_SCENARIO_TOML", harness::PAPER_FIG2)?;
+    m.add_function(wrap_pyfunction!(sample_gaussian, m)?)?;
+    m.add_function(wrap_pyfunction!(standard_normal_set, m)?)?;
+    m.add_function(wrap_pyfunction!(reduce, m)?)?;
+    m.add_function(wrap_pyfunction!(distance, m)?)?;
+    m.add_function(wrap_pyfunction!(_compare, m)?)?;
+    Ok(())
+}
