@@ -97,9 +97,8 @@ pub fn count(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
         let type_name = obj.get_type().name().map_or_else(|_| "?".to_string(), |n| n.to_string());
         PyTypeError::new_err(format!("{name} must be an integer, got {type_name}"))
     })?;
-    let value: i128 = index
-        .extract()
-        .map_err(|_| PyValueError::new_err(format!("{name} = {index} is out of range")))?;
+    let value: i128 =
+        index.extract().map_err(|_| PyValueError::new_err(format!("{name} = {index} is out of range")))?;
     if value < 0 {
         return Err(PyValueError::new_err(format!("{name} must be a positive integer, got {value}")));
     }

@@ -35,11 +35,7 @@ pub struct Points {
 
 impl Points {
     fn of<const D: usize>(dm: &DiracMixture<D>) -> Points {
-        Points {
-            data: dm.points().iter().flat_map(|p| p.iter().copied()).collect(),
-            count: dm.len(),
-            dim: D,
-        }
+        Points { data: dm.points().iter().flat_map(|p| p.iter().copied()).collect(), count: dm.len(), dim: D }
     }
 
     /// The mixture these points (and `weights`, uniform when `None`) describe, as the CLI's
@@ -144,7 +140,8 @@ pub fn standard_normal_set(dim: usize, count: usize, kind: SampleKind) -> Result
     if !(1..=MAX_DIM).contains(&dim) {
         return Err(format!("dimension {dim} is not supported; supported dimensions are 1..={MAX_DIM}"));
     }
-    let set = normal_set(dim, count, SetOptions { kind, ..SetOptions::default() }).map_err(|e| e.to_string())?;
+    let set =
+        normal_set(dim, count, SetOptions { kind, ..SetOptions::default() }).map_err(|e| e.to_string())?;
     Ok(Points { data: set.coordinates().to_vec(), count: set.count(), dim })
 }
 

@@ -31,7 +31,9 @@ fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) 
                 .map(|s| (*s).to_string())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
-            Err(PyRuntimeError::new_err(format!("internal error in pds_nmpc (a bug, please report it): {what}")))
+            Err(PyRuntimeError::new_err(format!(
+                "internal error in pds_nmpc (a bug, please report it): {what}"
+            )))
         }
     }
 }

@@ -1,0 +1,95 @@
+"""A short Table I comparison from Python, against the CLI's on the same scenario and seed."""
+
+import json
+from pathlib import Path
+
+import pytest
+
+import pds_nmpc
+from conftest import ROOT
+
+METHODS = ("det", "ekf")
+RUNS = 2
+TIMING_ROW_FIELDS = {"mean_decision_ms", "median_decision_ms", "p95_decision_ms", "median_decision_cpu_ms", "relative_time"}
+TIMING_RUN_FIELDS = {"decision_ms", "decision_cpu_ms"}
+
+
+@pytest.fixture(scope="module")
+def result(tmp_path_factory):
+    out = tmp_path_factory.mktemp("compare")
+    return pds_nmpc.compare(runs=RUNS, methods=METHODS, seed=3, threads=2, out=out, plots=True)
+
+
+def test_rows_and_runs_are_the_written_table_and_records(result):
+    out = result["out"]
+    table = json.loads((Path(out) / "table.json").read_text())
+    assert result["rows"] == table["rows"]
+    assert [r["method"] for r in result["rows"]] == list(METHODS)
+    assert all(r["runs"] == RUNS for r in result["rows"])
+    records = [json.loads(line) for line in (Path(out) / "runs.jsonl").read_text().splitlines() if line.strip()]
+    key = lambda r: (r["method"], r["run"])  # noqa: E731
+    assert sorted(result["runs"], key=key) == sorted(records, key=key)
+    assert [(r["method"], r["run"]) for r in result["runs"]] == [(m, i) for m in METHODS for i in range(RUNS)]
+    for row in result["rows"]:
+        mine = [r for r in result["runs"] if r["method"] == row["method"]]
+        assert row["mean_distance_mm"] == pytest.approx(sum(r["distance_mm"] for r in mine) / RUNS, rel=1e-12)
+        assert row["collisions"] == sum(r["collided"] for r in mine)
+    assert result["meta"]["seed"] == result["seed"] == 3
+    assert (Path(out) / "fig3-all.svg").exists()
+    # The default map was written beside the outputs, as the scenario the metadata names.
+    assert (Path(out) / "paper-fig2.toml").read_text() == pds_nmpc.DEFAULT_SCENARIO_TOML
+    assert result["meta"]["scenario_path"].endswith("paper-fig2.toml")
+
+
+def test_default_scenario_is_the_repository_file():
+    path = ROOT / "scenarios" / "paper-fig2.toml"
+    if not path.exists():
+        pytest.skip("not run from a checkout")
+    assert pds_nmpc.DEFAULT_SCENARIO_TOML == path.read_text()
+
+
+def test_records_equal_the_cli_runs(result, cli, tmp_path):
+    """Same scenario text, seed, methods: the same records (apart from wall-clock times)."""
+    out = tmp_path / "cli"
+    cli.run("compare", "--scenario", ROOT / "scenarios" / "paper-fig2.toml", "--runs", RUNS, "--methods", ",".join(METHODS),
+            "--seed", 3, "--threads", 2, "--out", out, "--no-plots", "--quiet")
+    table = json.loads((out / "table.json").read_text())
+    strip = lambda d, fields: {k: v for k, v in d.items() if k not in fields}  # noqa: E731
+    assert [strip(r, TIMING_ROW_FIELDS) for r in table["rows"]] == [strip(r, TIMING_ROW_FIELDS) for r in result["rows"]]
+    records = sorted((json.loads(l) for l in (out / "runs.jsonl").read_text().splitlines() if l.strip()), key=lambda r: (r["method"], r["run"]))
+    ours = sorted(result["runs"], key=lambda r: (r["method"], r["run"]))
+    assert [strip(r, TIMING_RUN_FIELDS) for r in records] == [strip(r, TIMING_RUN_FIELDS) for r in ours]
+
+
+def test_resume_and_temporary_directory(result):
+    again = pds_nmpc.compare(runs=RUNS, methods=METHODS, seed=3, threads=1, out=result["out"], resume=True)
+    assert again["meta"]["runs_simulated"] == 0
+    assert again["runs"] == result["runs"]
+    temp = pds_nmpc.compare(runs=1, methods="det", seed=3)
+    assert temp["out"] is None and [r["method"] for r in temp["rows"]] == ["det"]
+    assert temp["runs"][0] == next(r for r in result["runs"] if r["method"] == "det" and r["run"] == 0) | {
+        k: temp["runs"][0][k] for k in TIMING_RUN_FIELDS
+    }
+
+
+@pytest.mark.parametrize(
+    "kwargs,exc,message",
+    [
+        ({"methods": ["pds", "mpc"]}, ValueError, r'unknown method "mpc"; methods are pds, det, ekf, dm'),
+        ({"runs": 0}, ValueError, r"--runs: must be at least 1"),
+        ({"methods": []}, ValueError, r"give at least one method"),
+        ({"runs": -1}, ValueError, r"runs must be a positive integer"),
+        ({"scenario": "/nonexistent/map.toml"}, ValueError, r"/nonexistent/map.toml"),
+        ({"methods": [1]}, TypeError, r"methods"),
+    ],
+)
+def test_compare_errors(kwargs, exc, message):
+    with pytest.raises(exc, match=message):
+        pds_nmpc.compare(**({"runs": 1, "methods": ["det"]} | kwargs))
+
+
+def test_invalid_scenario_file_names_the_problem(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text(pds_nmpc.DEFAULT_SCENARIO_TOML.replace("[path]", "[pathx]", 1))
+    with pytest.raises(ValueError, match=r"bad\.toml"):
+        pds_nmpc.compare(scenario=bad, runs=1, methods=["det"], out=tmp_path / "o")
