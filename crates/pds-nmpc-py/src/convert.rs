@@ -100,7 +100,7 @@ pub fn count(obj: &Bound<'_, PyAny>, name: &str) -> PyResult<usize> {
     let value: i128 =
         index.extract().map_err(|_| PyValueError::new_err(format!("{name} = {index} is out of range")))?;
     if value < 0 {
-        return Err(PyValueError::new_err(format!("{name} must be a positive integer, got {value}")));
+        return Err(PyValueError::new_err(format!("{name} must be a non-negative integer, got {value}")));
     }
     usize::try_from(value).map_err(|_| PyValueError::new_err(format!("{name} = {value} is out of range")))
 }

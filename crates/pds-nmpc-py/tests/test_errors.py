@@ -29,7 +29,7 @@ X, W = banana(50, 31)
         (lambda: pds_nmpc.reduce(X, 5, np.where(np.arange(50) == 4, np.nan, W)), ValueError, r"^weight of component 4 is NaN"),
         (lambda: pds_nmpc.reduce(X, 5, np.zeros(50)), ValueError, r"^the weights sum to 0, which cannot be normalised$"),
         (lambda: pds_nmpc.reduce(X, 0), ValueError, r"^cannot reduce to zero components$"),
-        (lambda: pds_nmpc.reduce(X, -3), ValueError, r"^count must be a positive integer, got -3$"),
+        (lambda: pds_nmpc.reduce(X, -3), ValueError, r"^count must be a non-negative integer, got -3$"),
         (lambda: pds_nmpc.reduce(X, 2**70), ValueError, r"out of range"),
         # types
         (lambda: pds_nmpc.reduce(X, 5.0), TypeError, r"^count must be an integer, got float$"),
