@@ -13,8 +13,9 @@ coordinates, the problem both libraries solve). The same numpy arrays go to
 `pds_nmpc.reduce`. Reported per size, medians: wall and thread-CPU time of each call; for ours
 also the time spent inside the Rust reducer (the report's `time`) and the call overhead
 (wall - Rust time, the conversions and the GIL hand-over); both results measured with
-`pds_nmpc.distance` (b_max-free form, whitened coordinates). With `--rust`, the Rust-only time
-of the same reductions in a Rust process (`compare_kit evaluate`, median wall) as a cross-check.
+`pds_nmpc.distance` (b_max-free form, whitened coordinates). With `--rust`, also the Rust-only
+time of the same reductions on the same arrays in a Rust process (`examples/reduce_timing.rs`,
+median wall), alternating with our Python timing for `--rounds` rounds (smallest median kept).
 
 Sampling: `GaussianToDiracApproximation.approximate_double(cov, L, N, x0)` (random normal start)
 against `pds_nmpc.sample_gaussian(mean, cov, L)`: ours cold (first call of the process: the
@@ -50,28 +51,22 @@ def timed(fn):
     return out, time.perf_counter() - t, time.thread_time() - c
 
 
-def bench_reduce(a, kit_cls):
+def load_inputs(a):
     if a.inputs is None:
         a.inputs = os.path.join(ROOT, "target-dm-reduce", "bench_vs_kit", f"seed{a.seed}")
         cargo_example("write", a.inputs, str(a.seed))
-    kit = kit_cls()
-    rows = []
+    inputs = {}
     for m, l in SIZES:
         spec = json.load(open(os.path.join(a.inputs, f"input_{m}_{l}.json")))
-        n = spec["n"]
-        y = np.ascontiguousarray(spec["points"], dtype=np.float64)
-        wy = np.ascontiguousarray(spec["weights"], dtype=np.float64)
-        # KIT (deterministic; its own start unless options.initialX is set).
-        kit_wall, kit_cpu = [], []
-        for _ in range(a.kit_reps):
-            res, w, c = timed(lambda: kit.approximate_double(y, m, l, n, np.zeros((l, n)), None, wy))
-            kit_wall.append(w)
-            kit_cpu.append(c)
-        kit_x = np.asarray(res.x, dtype=np.float64).reshape(l, n)
-        with open(os.path.join(a.inputs, f"kit_{m}_{l}.txt"), "w") as f:
-            for p in kit_x:
-                f.write(" ".join(repr(float(v)) for v in p) + "\n")
-        # Ours, same arrays.
+        inputs[(m, l)] = (spec["n"], np.ascontiguousarray(spec["points"], dtype=np.float64), np.ascontiguousarray(spec["weights"], dtype=np.float64))
+    return inputs
+
+
+def time_ours(inputs):
+    """Median wall / thread CPU / in-Rust time / overhead of pds_nmpc.reduce per size."""
+    med = statistics.median
+    out = {}
+    for (m, l), (_, y, wy) in inputs.items():
         reps = max(20, 20000 // m)
         pds_nmpc.reduce(y, l, wy)  # warm up this thread's reducer workspace
         wall, cpu, inside, overhead = [], [], [], []
@@ -81,22 +76,56 @@ def bench_reduce(a, kit_cls):
             cpu.append(c)
             inside.append(report["time"])
             overhead.append(w - report["time"])
-        d_kit = pds_nmpc.distance(kit_x, y, weights_b=wy)
-        d_ours = pds_nmpc.distance(ours, y, weights_b=wy)
-        med = statistics.median
-        rows.append({
-            "m": m, "l": l, "kit_wall_s": med(kit_wall), "kit_cpu_s": med(kit_cpu), "kit_iterations": res.result.iterations,
-            "ours_wall_s": med(wall), "ours_cpu_s": med(cpu), "ours_rust_s": med(inside), "overhead_s": med(overhead),
-            "ours_iterations": report["iterations"], "d_kit": d_kit, "d_ours": d_ours,
-            "kit_mean_error": float(np.linalg.norm(kit_x.mean(axis=0) - (wy[:, None] * y).sum(axis=0) / wy.sum())),
-        })
+        out[(m, l)] = {"ours_wall_s": med(wall), "ours_cpu_s": med(cpu), "ours_rust_s": med(inside), "overhead_s": med(overhead),
+                       "ours_iterations": report["iterations"], "ours": ours}
+    return out
+
+
+def time_rust_process(a):
+    """examples/reduce_timing.rs on the same files: Reducer::reduce alone, in a Rust process."""
+    env = dict(os.environ)
+    env.setdefault("CARGO_TARGET_DIR", os.path.join(ROOT, "target", "py"))
+    manifest = os.path.join(ROOT, "crates", "pds-nmpc-py", "Cargo.toml")
+    cmd = ["cargo", "run", "--quiet", "--release", "--manifest-path", manifest, "--example", "reduce_timing", "--", a.inputs]
+    lines = subprocess.run(cmd, cwd=ROOT, env=env, check=True, capture_output=True, text=True).stdout.splitlines()
+    return {(r["m"], r["l"]): r for r in map(json.loads, filter(str.strip, lines))}
+
+
+def bench_reduce(a, kit_cls):
+    inputs = load_inputs(a)
+    kit = kit_cls()
+    rows = []
+    for (m, l), (n, y, wy) in inputs.items():
+        # KIT (deterministic; its own start unless options.initialX is set).
+        kit_wall, kit_cpu = [], []
+        for _ in range(a.kit_reps):
+            res, w, c = timed(lambda: kit.approximate_double(y, m, l, n, np.zeros((l, n)), None, wy))
+            kit_wall.append(w)
+            kit_cpu.append(c)
+        kit_x = np.asarray(res.x, dtype=np.float64).reshape(l, n)
+        rows.append({"m": m, "l": l, "kit_wall_s": statistics.median(kit_wall), "kit_cpu_s": statistics.median(kit_cpu),
+                     "kit_iterations": res.result.iterations, "kit_x": kit_x,
+                     "kit_mean_error": float(np.linalg.norm(kit_x.mean(axis=0) - (wy[:, None] * y).sum(axis=0) / wy.sum()))})
+    # Ours, same arrays; with --rust alternating with the Rust-only process, several rounds, the
+    # least disturbed (smallest) median of each kept: the machine may be shared.
+    rounds = [time_ours(inputs)]
+    rust_rounds = []
     if a.rust:
-        for line in cargo_example("evaluate", a.inputs, str(a.seed)).splitlines():
-            if line.strip():
-                r = json.loads(line)
-                for row in rows:
-                    if (row["m"], row["l"]) == (r["m"], r["l"]):
-                        row["rust_process_wall_s"] = r["ours_wall_s"]
+        for _ in range(a.rounds - 1):
+            rust_rounds.append(time_rust_process(a))
+            rounds.append(time_ours(inputs))
+        rust_rounds.append(time_rust_process(a))
+    for row in rows:
+        key = (row["m"], row["l"])
+        best = min((r[key] for r in rounds), key=lambda r: r["ours_wall_s"])
+        row.update({k: v for k, v in best.items() if k != "ours"})
+        row["overhead_s"] = statistics.median(r[key]["overhead_s"] for r in rounds)
+        _, y, wy = inputs[key]
+        row["d_kit"] = pds_nmpc.distance(row.pop("kit_x"), y, weights_b=wy)
+        row["d_ours"] = pds_nmpc.distance(best["ours"], y, weights_b=wy)
+        if rust_rounds:
+            row["rust_process_wall_s"] = min(r[key]["rust_wall_s"] for r in rust_rounds)
+            row["rust_process_iterations"] = rust_rounds[0][key]["iterations"]
     return rows
 
 
@@ -160,7 +189,8 @@ def main():
     ap.add_argument("--kit-reps", type=int, default=3, help="KIT reductions per size (median)")
     ap.add_argument("--kit-reps-sample", type=int, default=1, help="KIT Gaussian samplings per size (seconds each)")
     ap.add_argument("--cold-reps", type=int, default=3, help="fresh interpreters per size for our first-call time")
-    ap.add_argument("--rust", action="store_true", help="also time the reductions in a Rust process (compare_kit evaluate)")
+    ap.add_argument("--rust", action="store_true", help="also time the reductions in a Rust process (examples/reduce_timing.rs)")
+    ap.add_argument("--rounds", type=int, default=3, help="with --rust: alternating rounds of ours and the Rust process")
     ap.add_argument("--no-sample", action="store_true", help="skip the sampling comparison")
     ap.add_argument("--json", default=None, help="write all figures to this file")
     a = ap.parse_args()
@@ -172,8 +202,8 @@ def main():
     print("\n## reduce (same whitened arrays; medians; x = KIT / ours)\n")
     rust = a.rust
     print("| size | KIT wall | KIT CPU | KIT it. | ours wall | ours CPU | in Rust | overhead | overhead % | our it. | wall x | CPU x | D_ours/D_KIT |"
-          + (" Rust process |" if rust else ""))
-    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|" if rust else ""))
+          + (" Rust process | ours wall / Rust process |" if rust else ""))
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|" + ("---:|---:|" if rust else ""))
     for r in rows:
         line = (f"| {r['m']} -> {r['l']} | {r['kit_wall_s']*1e3:.1f} ms | {r['kit_cpu_s']*1e3:.1f} ms | {r['kit_iterations']} |"
                 f" {r['ours_wall_s']*1e3:.3f} ms | {r['ours_cpu_s']*1e3:.3f} ms | {r['ours_rust_s']*1e3:.3f} ms |"
@@ -181,7 +211,8 @@ def main():
                 f" {r['kit_wall_s']/r['ours_wall_s']:.0f} | {r['kit_cpu_s']/max(r['ours_cpu_s'], 1e-9):.0f} |"
                 f" {r['d_ours']/r['d_kit']:.7f} |")
         if rust:
-            line += f" {r.get('rust_process_wall_s', float('nan'))*1e3:.3f} ms |"
+            assert r["rust_process_iterations"] == r["ours_iterations"], "not the same computation"
+            line += f" {r['rust_process_wall_s']*1e3:.3f} ms | {r['ours_wall_s']/r['rust_process_wall_s']:.3f} |"
         print(line)
     result = {"machine": info, "reduce": rows}
     if not a.no_sample:
