@@ -60,7 +60,19 @@ pub fn compare(args: &CompareArgs) -> Result<PathBuf, String> {
         None => {
             std::fs::create_dir_all(&args.out).map_err(|e| format!("{}: {e}", args.out.display()))?;
             let path = args.out.join(PAPER_FIG2_FILE);
-            std::fs::write(&path, PAPER_FIG2).map_err(|e| format!("{}: {e}", path.display()))?;
+            // Never overwrite a user's edited copy: only write where there is none (or the same).
+            match std::fs::read_to_string(&path) {
+                Ok(text) if text == PAPER_FIG2 => {}
+                Ok(_) => {
+                    return Err(format!(
+                        "{} exists and is not the default scenario; pass it as scenario= or use another out",
+                        path.display()
+                    ));
+                }
+                Err(_) => {
+                    std::fs::write(&path, PAPER_FIG2).map_err(|e| format!("{}: {e}", path.display()))?
+                }
+            }
             path
         }
     };

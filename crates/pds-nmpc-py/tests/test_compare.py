@@ -93,3 +93,11 @@ def test_invalid_scenario_file_names_the_problem(tmp_path):
     bad.write_text(pds_nmpc.DEFAULT_SCENARIO_TOML.replace("[path]", "[pathx]", 1))
     with pytest.raises(ValueError, match=r"bad\.toml"):
         pds_nmpc.compare(scenario=bad, runs=1, methods=["det"], out=tmp_path / "o")
+
+
+def test_an_edited_default_scenario_in_out_is_not_overwritten(tmp_path):
+    edited = pds_nmpc.DEFAULT_SCENARIO_TOML + "\n# edited\n"
+    (tmp_path / "paper-fig2.toml").write_text(edited)
+    with pytest.raises(ValueError, match=r"paper-fig2\.toml exists and is not the default scenario"):
+        pds_nmpc.compare(runs=1, methods=["det"], out=tmp_path)
+    assert (tmp_path / "paper-fig2.toml").read_text() == edited

@@ -101,7 +101,8 @@ def compare(
     ----------
     scenario : path, optional
         Scenario TOML file; ``None``: the default map ``scenarios/paper-fig2.toml`` (compiled
-        into the package and written into ``out`` as ``paper-fig2.toml``).
+        into the package and written into ``out`` as ``paper-fig2.toml``; a different file of
+        that name there raises ``ValueError`` instead of being overwritten).
     runs : int
         Runs per method.
     methods : str or iterable of str
