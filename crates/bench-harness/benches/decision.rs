@@ -13,15 +13,27 @@ fn decisions(c: &mut Criterion) {
     let scenario = ScenarioFile::load(&file).unwrap();
     let setup = RunSetup {
         scenario: &scenario.scenario,
-        controllers: &scenario.controllers,
+        controllers: scenario.controllers(),
         particles: scenario.scenario.particles(),
         seed: 1,
-        collision: bench_harness::sim::CollisionCheck::Segment,
+        collision: bench_harness::sim::TruthCollision::Segment,
+        max_expansions: None,
+        deadline: None,
     };
     let mut group = c.benchmark_group("decision_at_start");
     for method in Method::ALL {
         let mut d = StartDecision::new(&setup, method).unwrap();
         group.bench_function(method.name(), |b| b.iter(|| d.decide().unwrap()));
+    }
+    group.finish();
+
+    // The same decisions with the root subtrees on 2 threads (single-decision latency).
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+    let mut group = c.benchmark_group("decision_at_start_2_threads");
+    for method in [Method::Pds, Method::Dm, Method::Ekf] {
+        let mut d = StartDecision::new(&setup, method).unwrap();
+        assert_eq!(d.decide().unwrap(), pool.install(|| d.decide_parallel()).unwrap());
+        group.bench_function(method.name(), |b| b.iter(|| pool.install(|| d.decide_parallel().unwrap())));
     }
     group.finish();
 
@@ -32,7 +44,7 @@ fn decisions(c: &mut Criterion) {
     let mut group = c.benchmark_group("pf_to_dm_at_start");
     for count in [25, 20] {
         group.bench_function(format!("500_to_{count}"), |b| {
-            b.iter(|| dm_reduce::Reduce::reduce(&mut reducer, &posterior, count).unwrap().mixture.len())
+            b.iter(|| dm_reduce::Reduce::reduce(&mut reducer, posterior, count).unwrap().mixture.len())
         });
     }
     group.finish();

@@ -6,10 +6,8 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::compare::{
-    CompareOptions, Overrides, Shard, load_dir, run_compare, run_merge, run_report, write_plots,
-};
-use crate::config::{Method, ScenarioFile};
+use crate::compare::{CompareOptions, Shard, load_dir, run_compare, run_merge, run_report, write_plots};
+use crate::config::{Method, MethodSettings, ScenarioFile};
 use crate::dmtools::{KindArg, MixtureJson, distance_json, sample_json};
 use crate::error::{HarnessError, Result};
 use crate::progress::ProgressMode;
@@ -31,7 +29,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Run the Monte-Carlo comparison: Table I (table.md/csv/json), runs.jsonl, meta.json, Fig. 3 SVGs.
-    Compare(CompareArgs),
+    Compare(Box<CompareArgs>),
     /// Combine the output directories of shards into one (runs.jsonl, table, plots).
     Merge(MergeArgs),
     /// Draw Fig. 3-style trajectories (SVG) from an output directory.
@@ -74,13 +72,15 @@ fn parse_floats(s: &str) -> std::result::Result<FloatList, String> {
 /// Arguments of `compare`.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// Scenario file (TOML; may carry a [controllers] section).
+    /// Scenario file (TOML; may carry a [controllers] section). Repeat it, or give a
+    /// directory (its *.toml files), to compare on several maps: each map's outputs then go to
+    /// OUT/<file stem>/ and `--report` writes one page over all of them.
     #[arg(long, default_value = "scenarios/paper-fig2.toml")]
-    pub scenario: PathBuf,
+    pub scenario: Vec<PathBuf>,
     /// Monte-Carlo runs per method.
     #[arg(long, default_value_t = 100)]
     pub runs: u64,
-    /// Methods, comma-separated, in table order.
+    /// Methods, comma-separated, in table order: pds, det, ekf, dm.
     #[arg(long, value_delimiter = ',', default_value = "pds,det,ekf,dm")]
     pub methods: Vec<Method>,
     /// Base seed; every run's truth and planner streams derive from it.
@@ -133,8 +133,59 @@ pub struct CompareArgs {
     pub dm_components: Option<usize>,
     /// Collision rule of the truth: `segment` (a step's motion meets an obstacle; default) or
     /// `pose` (the reached pose is inside one, the rule of the paper's g; a diagnostic).
-    #[arg(long, value_enum, default_value_t = crate::sim::CollisionCheck::Segment)]
-    pub collision: crate::sim::CollisionCheck,
+    #[arg(long, value_enum, default_value_t = crate::sim::TruthCollision::Segment)]
+    pub collision: crate::sim::TruthCollision,
+    /// Anytime budget: each decision's tree search stops branching after this many node
+    /// expansions and applies the best plan found (deterministic; default: the exact search).
+    #[arg(long, value_name = "N")]
+    pub max_expansions: Option<u64>,
+    /// Anytime budget in real time: each decision's search stops branching after this many
+    /// milliseconds (results then depend on the machine).
+    #[arg(long, value_name = "MS")]
+    pub deadline_ms: Option<f64>,
+}
+
+impl CompareArgs {
+    /// Whether any flag sets a controller setting.
+    fn sets_controllers(&self) -> bool {
+        self.noise_components.is_some()
+            || self.pds_schedule.is_some()
+            || self.det_horizon.is_some()
+            || self.ekf_horizon.is_some()
+            || self.ekf_mc_samples.is_some()
+            || self.dm_horizon.is_some()
+            || self.dm_components.is_some()
+    }
+
+    /// The flags' controller settings written over `settings` (the scenario file's).
+    ///
+    /// # Errors
+    /// [`HarnessError::Usage`] for a schedule that is not a valid component schedule.
+    pub fn apply_to(&self, settings: &mut MethodSettings) -> Result<()> {
+        if let Some(v) = self.noise_components {
+            settings.noise_components = v;
+        }
+        if let Some(list) = &self.pds_schedule {
+            settings.pds.schedule = nmpc_tree::ComponentSchedule::new(list.0.clone())
+                .map_err(|e| HarnessError::Usage { flag: "--pds-schedule", reason: e.to_string() })?;
+        }
+        if let Some(v) = self.det_horizon {
+            settings.det.horizon = v;
+        }
+        if let Some(v) = self.ekf_horizon {
+            settings.ekf.horizon = v;
+        }
+        if let Some(v) = self.ekf_mc_samples {
+            settings.ekf.mc_samples = v;
+        }
+        if let Some(v) = self.dm_horizon {
+            settings.dm.horizon = v;
+        }
+        if let Some(v) = self.dm_components {
+            settings.dm.components = v;
+        }
+        Ok(())
+    }
 }
 
 /// Arguments of `merge`.
@@ -259,6 +310,77 @@ fn emit(out: Option<&Path>, text: &str) -> Result<()> {
     }
 }
 
+/// The scenario files of `--scenario`: files as given, directories expanded to their `*.toml`
+/// files (by name).
+fn scenario_files(given: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut files = Vec::new();
+    for p in given {
+        if p.is_dir() {
+            let entries = std::fs::read_dir(p).map_err(|e| HarnessError::io(p, e))?;
+            let mut found: Vec<PathBuf> = entries
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|f| f.is_file() && f.extension().is_some_and(|x| x == "toml"))
+                .collect();
+            if found.is_empty() {
+                return Err(HarnessError::Usage {
+                    flag: "--scenario",
+                    reason: format!("directory {} holds no *.toml scenario files", p.display()),
+                });
+            }
+            found.sort();
+            files.extend(found);
+        } else {
+            files.push(p.clone());
+        }
+    }
+    Ok(files)
+}
+
+fn file_stem(path: &Path) -> Result<String> {
+    path.file_stem().map(|s| s.to_string_lossy().into_owned()).ok_or_else(|| HarnessError::Usage {
+        flag: "--scenario",
+        reason: format!("{} has no file name", path.display()),
+    })
+}
+
+/// `compare` on one scenario file into `out`.
+fn compare_one(a: &CompareArgs, scenario: &Path, out: &Path) -> Result<()> {
+    let settings = if a.sets_controllers() {
+        let mut settings = ScenarioFile::load(scenario)?.controllers().clone();
+        a.apply_to(&mut settings)?;
+        Some(settings)
+    } else {
+        None
+    };
+    let opts = CompareOptions {
+        scenario: scenario.to_path_buf(),
+        runs: a.runs,
+        methods: a.methods.clone(),
+        seed: a.seed,
+        threads: a.threads,
+        shard: a.shard,
+        out: out.to_path_buf(),
+        resume: a.resume,
+        plots: !a.no_plots,
+        progress: if a.quiet { ProgressMode::Quiet } else { ProgressMode::Auto },
+        settings,
+        particles: a.particles,
+        max_expansions: a.max_expansions,
+        deadline_ms: a.deadline_ms,
+        collision: a.collision,
+    };
+    let outcome = run_compare(&opts)?;
+    emit(None, &outcome.table.to_markdown())?;
+    eprintln!(
+        "{} runs simulated in {:.1} s on {} threads; outputs in {}",
+        outcome.meta.runs_simulated,
+        outcome.meta.wall_seconds,
+        outcome.meta.threads,
+        opts.out.display()
+    );
+    Ok(())
+}
+
 /// Runs a parsed command line.
 ///
 /// # Errors
@@ -266,41 +388,26 @@ fn emit(out: Option<&Path>, text: &str) -> Result<()> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Compare(a) => {
-            let opts = CompareOptions {
-                scenario: a.scenario,
-                runs: a.runs,
-                methods: a.methods,
-                seed: a.seed,
-                threads: a.threads,
-                shard: a.shard,
-                out: a.out,
-                resume: a.resume,
-                plots: !a.no_plots,
-                progress: if a.quiet { ProgressMode::Quiet } else { ProgressMode::Auto },
-                overrides: Overrides {
-                    particles: a.particles,
-                    noise_components: a.noise_components,
-                    pds_schedule: a.pds_schedule.map(|l| l.0),
-                    det_horizon: a.det_horizon,
-                    ekf_horizon: a.ekf_horizon,
-                    ekf_mc_samples: a.ekf_mc_samples,
-                    dm_horizon: a.dm_horizon,
-                    dm_components: a.dm_components,
-                },
-                collision: a.collision,
-            };
-            let outcome = run_compare(&opts)?;
-            emit(None, &outcome.table.to_markdown())?;
-            eprintln!(
-                "{} runs simulated in {:.1} s on {} threads; outputs in {}",
-                outcome.meta.runs_simulated,
-                outcome.meta.wall_seconds,
-                outcome.meta.threads,
-                opts.out.display()
-            );
-            if let Some(to) = a.report {
+            let scenarios = scenario_files(&a.scenario)?;
+            let suite = scenarios.len() > 1;
+            let mut outs = Vec::new();
+            for scenario in &scenarios {
+                let out = if suite { a.out.join(file_stem(scenario)?) } else { a.out.clone() };
+                if outs.contains(&out) {
+                    return Err(HarnessError::Usage {
+                        flag: "--scenario",
+                        reason: format!(
+                            "two scenario files would write to {}; give files with distinct names",
+                            out.display()
+                        ),
+                    });
+                }
+                compare_one(&a, scenario, &out)?;
+                outs.push(out);
+            }
+            if let Some(to) = &a.report {
                 let figures = to.parent().unwrap_or(Path::new("")).join("figures");
-                run_report(&opts.out, &to, &figures)?;
+                run_report(&a.out, to, &figures)?;
                 eprintln!("results page written to {}", to.display());
             }
             Ok(())

@@ -9,13 +9,13 @@ use std::time::Instant;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::config::{ControllersConfig, Method, ScenarioFile};
+use crate::config::{Method, MethodSettings, ScenarioFile, method_json, validate_settings};
 use crate::error::{HarnessError, Result};
 use crate::plot::{MapView, MethodRuns, draw_map};
 use crate::progress::{Progress, ProgressMode};
 use crate::records::{RunLog, RunRecord, index_records, load_runs};
 use crate::seeds::fnv1a64;
-use crate::sim::{CollisionCheck, RunSetup, simulate};
+use crate::sim::{RunSetup, TruthCollision, simulate};
 use crate::table::{Table, summarise};
 
 /// File names inside an output directory.
@@ -71,53 +71,6 @@ impl std::fmt::Display for Shard {
     }
 }
 
-/// Command-line overrides of the controller settings (applied over the scenario file's).
-#[derive(Debug, Clone, Default, PartialEq, Eq)]
-pub struct Overrides {
-    /// Particle count.
-    pub particles: Option<usize>,
-    /// L_w.
-    pub noise_components: Option<usize>,
-    /// PDS schedule (its length is the horizon).
-    pub pds_schedule: Option<Vec<usize>>,
-    /// Deterministic NMPC horizon.
-    pub det_horizon: Option<usize>,
-    /// EKF-NMPC horizon.
-    pub ekf_horizon: Option<usize>,
-    /// EKF-NMPC Monte-Carlo samples.
-    pub ekf_mc_samples: Option<usize>,
-    /// Constant-DM horizon.
-    pub dm_horizon: Option<usize>,
-    /// Constant-DM component count.
-    pub dm_components: Option<usize>,
-}
-
-impl Overrides {
-    fn apply(&self, c: &mut ControllersConfig) {
-        if let Some(v) = self.noise_components {
-            c.noise_components = v;
-        }
-        if let Some(v) = &self.pds_schedule {
-            c.pds.schedule.clone_from(v);
-        }
-        if let Some(v) = self.det_horizon {
-            c.det.horizon = v;
-        }
-        if let Some(v) = self.ekf_horizon {
-            c.ekf.horizon = v;
-        }
-        if let Some(v) = self.ekf_mc_samples {
-            c.ekf.mc_samples = v;
-        }
-        if let Some(v) = self.dm_horizon {
-            c.dm.horizon = v;
-        }
-        if let Some(v) = self.dm_components {
-            c.dm.components = v;
-        }
-    }
-}
-
 /// Everything `compare` takes.
 #[derive(Debug, Clone)]
 pub struct CompareOptions {
@@ -141,10 +94,17 @@ pub struct CompareOptions {
     pub plots: bool,
     /// Progress display.
     pub progress: ProgressMode,
-    /// Controller overrides.
-    pub overrides: Overrides,
+    /// Controller settings; `None`: the scenario file's (its `[controllers]` table, the
+    /// paper's values where absent).
+    pub settings: Option<MethodSettings>,
+    /// Particle-filter size; `None`: the scenario file's.
+    pub particles: Option<usize>,
+    /// Anytime budget of every decision in node expansions; `None`: the exact search.
+    pub max_expansions: Option<u64>,
+    /// Anytime budget of every decision in wall-clock milliseconds; `None`: none.
+    pub deadline_ms: Option<f64>,
     /// Collision rule of the truth simulation.
-    pub collision: CollisionCheck,
+    pub collision: TruthCollision,
 }
 
 impl CompareOptions {
@@ -161,8 +121,11 @@ impl CompareOptions {
             resume: false,
             plots: true,
             progress: ProgressMode::Auto,
-            overrides: Overrides::default(),
-            collision: CollisionCheck::Segment,
+            settings: None,
+            particles: None,
+            max_expansions: None,
+            deadline_ms: None,
+            collision: TruthCollision::Segment,
         }
     }
 }
@@ -189,9 +152,9 @@ pub struct RunMeta {
     /// Particle count.
     pub particles: usize,
     /// Controller settings used.
-    pub controllers: ControllersConfig,
+    pub controllers: MethodSettings,
     /// Fingerprint per method.
-    pub configs: BTreeMap<String, String>,
+    pub configs: BTreeMap<Method, String>,
     /// Worker threads used by the last invocation.
     pub threads: usize,
     /// Wall-clock seconds of the last invocation.
@@ -200,7 +163,13 @@ pub struct RunMeta {
     pub runs_simulated: usize,
     /// Collision rule of the truth simulation.
     #[serde(default)]
-    pub collision: CollisionCheck,
+    pub collision: TruthCollision,
+    /// Anytime budget of every decision in node expansions (`None`: the exact search).
+    #[serde(default)]
+    pub max_expansions: Option<u64>,
+    /// Anytime budget of every decision in ms (`None`: none).
+    #[serde(default)]
+    pub deadline_ms: Option<f64>,
 }
 
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
@@ -237,23 +206,31 @@ pub fn map_view(scenario: &robot_walker::Scenario) -> MapView {
 
 fn fingerprints(
     file: &ScenarioFile,
-    controllers: &ControllersConfig,
+    controllers: &MethodSettings,
     particles: usize,
     seed: u64,
-    collision: CollisionCheck,
-) -> BTreeMap<String, String> {
+    collision: TruthCollision,
+    budget: (Option<u64>, Option<f64>),
+) -> BTreeMap<Method, String> {
     Method::ALL
         .iter()
         .map(|&m| {
             let mut key = serde_json::json!({
                 "scenario": file.text_hash, "seed": seed, "method": m.name(),
-                "settings": controllers.method_json(m, particles),
+                "settings": method_json(controllers, m, particles),
             });
             // The default rule is left out of the key, so fingerprints of earlier outputs stay valid.
-            if collision != CollisionCheck::Segment {
+            if collision != TruthCollision::Segment {
                 key["collision"] = serde_json::json!(collision);
             }
-            (m.name().to_string(), format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
+            // Likewise the anytime budgets, only when set.
+            if let Some(n) = budget.0 {
+                key["max_expansions"] = serde_json::json!(n);
+            }
+            if let Some(ms) = budget.1 {
+                key["deadline_ms"] = serde_json::json!(ms);
+            }
+            (m, format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
         })
         .collect()
 }
@@ -286,22 +263,33 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         }
     }
     let file = ScenarioFile::load(&opts.scenario)?;
-    let mut controllers = file.controllers.clone();
-    opts.overrides.apply(&mut controllers);
-    controllers.validate(Path::new("command line"))?;
-    let particles = opts.overrides.particles.unwrap_or_else(|| file.scenario.particles());
+    let controllers = match &opts.settings {
+        Some(settings) => {
+            validate_settings(settings, Path::new("command line"))?;
+            settings.clone()
+        }
+        None => file.controllers().clone(),
+    };
+    let particles = opts.particles.unwrap_or_else(|| file.scenario.particles());
     if particles == 0 {
         return Err(HarnessError::Usage { flag: "--particles", reason: "must be at least 1".into() });
     }
-    let configs = fingerprints(&file, &controllers, particles, opts.seed, opts.collision);
+    if let Some(ms) = opts.deadline_ms
+        && !(ms.is_finite() && ms > 0.0 && ms < 1e9)
+    {
+        return Err(HarnessError::Usage {
+            flag: "--deadline-ms",
+            reason: format!("{ms} is not a duration in ms (> 0)"),
+        });
+    }
+    let budget = (opts.max_expansions, opts.deadline_ms);
+    let configs = fingerprints(&file, &controllers, particles, opts.seed, opts.collision, budget);
 
     std::fs::create_dir_all(&opts.out).map_err(|e| HarnessError::io(&opts.out, e))?;
     let runs_path = opts.out.join(RUNS_FILE);
     let (log, existing) = RunLog::open(&runs_path, opts.resume)?;
     let in_scope = |r: &RunRecord| {
-        Method::from_name(&r.method).is_some_and(|m| methods.contains(&m))
-            && r.run < opts.runs
-            && opts.shard.is_none_or(|s| s.contains(r.run))
+        methods.contains(&r.method) && r.run < opts.runs && opts.shard.is_none_or(|s| s.contains(r.run))
     };
     let mut done = BTreeSet::new();
     for r in existing.iter().filter(|r| in_scope(r)) {
@@ -318,13 +306,13 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
                 ),
             ));
         }
-        done.insert((r.method.clone(), r.run));
+        done.insert((r.method, r.run));
     }
     // Run-major order, so every method progresses evenly and the ETA is representative.
     let tasks: Vec<(Method, u64)> = (0..opts.runs)
         .filter(|&r| opts.shard.is_none_or(|s| s.contains(r)))
         .flat_map(|r| methods.iter().map(move |&m| (m, r)))
-        .filter(|(m, r)| !done.contains(&(m.name().to_string(), *r)))
+        .filter(|(m, r)| !done.contains(&(*m, *r)))
         .collect();
 
     let threads = if opts.threads == 0 {
@@ -344,10 +332,12 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         particles,
         seed: opts.seed,
         collision: opts.collision,
+        max_expansions: opts.max_expansions,
+        deadline: opts.deadline_ms.map(|ms| std::time::Duration::from_secs_f64(ms / 1e3)),
     };
     let result: Result<()> = pool.install(|| {
         tasks.par_iter().try_for_each(|&(method, run)| {
-            let config = &configs[method.name()];
+            let config = configs.get(&method).map_or("", String::as_str);
             let record = simulate(&setup, method, run, config).map_err(|e| HarnessError::RunFailed {
                 method: method.name().to_string(),
                 run,
@@ -378,6 +368,8 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
         wall_seconds: started.elapsed().as_secs_f64(),
         runs_simulated: tasks.len(),
         collision: opts.collision,
+        max_expansions: opts.max_expansions,
+        deadline_ms: opts.deadline_ms,
     };
     write_json(&opts.out.join(META_FILE), &meta)?;
     let records: Vec<RunRecord> = load_runs(&runs_path)?
@@ -390,17 +382,13 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
     Ok(CompareOutcome { table, meta })
 }
 
-fn method_names(methods: &[Method]) -> Vec<String> {
-    methods.iter().map(|m| m.name().to_string()).collect()
-}
-
 fn write_outputs(
     dir: &Path,
     meta: &RunMeta,
     records: &[RunRecord],
     plots: Option<&robot_walker::Scenario>,
 ) -> Result<Table> {
-    let table = summarise(&meta.scenario_name, meta.seed, &method_names(&meta.methods), records);
+    let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, records);
     table.write_all(dir)?;
     if let Some(scenario) = plots {
         write_plots(dir, scenario, &meta.methods, records, 25)?;
@@ -422,18 +410,17 @@ pub fn write_plots(
     let map = map_view(scenario);
     let mut groups = Vec::new();
     for m in methods {
-        let mut all: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
+        let mut all: Vec<&RunRecord> = records.iter().filter(|r| r.method == *m).collect();
         all.sort_by_key(|r| r.run);
         let mean =
             (!all.is_empty()).then(|| all.iter().map(|r| r.distance_mm).sum::<f64>() / all.len() as f64);
         all.truncate(count);
-        groups.push(MethodRuns { method: m.name(), runs: all, mean_distance_mm: mean });
+        groups.push(MethodRuns { method: *m, runs: all, mean_distance_mm: mean });
     }
     let mut written = Vec::new();
     for g in &groups {
         let p = dir.join(format!("fig3-{}.svg", g.method));
-        let title =
-            format!("{}: {} ({} runs shown)", map.name, crate::table::method_title(g.method), g.runs.len());
+        let title = format!("{}: {} ({} runs shown)", map.name, g.method.title(), g.runs.len());
         draw_map(&p, &map, std::slice::from_ref(g), &title)?;
         written.push(p);
     }
@@ -449,7 +436,7 @@ pub fn write_plots(
 ///
 /// # Errors
 /// [`HarnessError::InvalidInput`] for mixed configurations or conflicting runs; I/O errors.
-pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Vec<(String, u64)>)> {
+pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Vec<(Method, u64)>)> {
     let Some(first_dir) = dirs.first() else {
         return Err(HarnessError::Usage { flag: "DIR", reason: "give at least one directory".into() });
     };
@@ -486,15 +473,15 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Ve
     }
     let merged: Vec<RunRecord> = index_records(records, out)?.into_values().collect();
     let methods: Vec<Method> = methods.into_iter().collect();
-    let missing: Vec<(String, u64)> = methods
+    let missing: Vec<(Method, u64)> = methods
         .iter()
-        .flat_map(|m| (0..runs).map(move |r| (m.name().to_string(), r)))
-        .filter(|(m, r)| !merged.iter().any(|x| &x.method == m && x.run == *r))
+        .flat_map(|m| (0..runs).map(move |r| (*m, r)))
+        .filter(|(m, r)| !merged.iter().any(|x| x.method == *m && x.run == *r))
         .collect();
     std::fs::create_dir_all(out).map_err(|e| HarnessError::io(out, e))?;
     let runs_path = out.join(RUNS_FILE);
     let mut sorted = merged.clone();
-    sorted.sort_by_key(|r| (Method::from_name(&r.method), r.run));
+    sorted.sort_by_key(|r| (r.method, r.run));
     let (log, _) = RunLog::open(&runs_path, false)?;
     for r in &sorted {
         log.append(r)?;
@@ -519,7 +506,7 @@ pub fn load_dir(dir: &Path) -> Result<(RunMeta, Vec<RunRecord>)> {
         .into_iter()
         .filter(|r| {
             meta.configs.get(&r.method) == Some(&r.config)
-                && Method::from_name(&r.method).is_some_and(|m| meta.methods.contains(&m))
+                && meta.methods.contains(&r.method)
                 && r.run < meta.runs
         })
         .collect::<Vec<_>>();
@@ -540,11 +527,12 @@ pub struct Check {
 
 /// The acceptance criteria of the paper reproduction, evaluated on a table.
 pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
-    let row = |m: &str| table.rows.iter().find(|r| r.method == m);
+    let row = |m: Method| table.rows.iter().find(|r| r.method == m);
     let mut checks = Vec::new();
-    let (pds, det, ekf, dm) = (row("pds"), row("det"), row("ekf"), row("dm"));
-    let largest =
-        pds.map(|p| table.rows.iter().all(|r| r.method == "pds" || r.mean_distance_mm < p.mean_distance_mm));
+    let (pds, det, ekf, dm) = (row(Method::Pds), row(Method::Det), row(Method::Ekf), row(Method::Dm));
+    let largest = pds.map(|p| {
+        table.rows.iter().all(|r| r.method == Method::Pds || r.mean_distance_mm < p.mean_distance_mm)
+    });
     checks.push(Check {
         criterion: "PDS has the largest mean distance of the methods".into(),
         measured: table
@@ -565,7 +553,7 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
         measured: det.map_or("-".into(), |p| format!("{} of {}", p.collisions, p.runs)),
         pass: det.map(|p| p.collisions >= 30),
     });
-    for (name, r) in [("ekf", ekf), ("dm", dm)] {
+    for (name, r) in [(Method::Ekf, ekf), (Method::Dm, dm)] {
         checks.push(Check {
             criterion: format!("{name} covers less distance than PDS"),
             measured: match (r, pds) {
@@ -607,8 +595,14 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
 /// # Errors
 /// I/O errors; errors of [`load_dir`].
 pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
+    if !dir.join(META_FILE).exists() {
+        let maps = suite_dirs(dir)?;
+        if !maps.is_empty() {
+            return run_suite_report(dir, &maps, to, figures);
+        }
+    }
     let (meta, records) = load_dir(dir)?;
-    let table = summarise(&meta.scenario_name, meta.seed, &method_names(&meta.methods), &records);
+    let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, &records);
     let checks = acceptance(&table, &meta);
     std::fs::create_dir_all(figures).map_err(|e| HarnessError::io(figures, e))?;
     if let Some(parent) = to.parent().filter(|p| !p.as_os_str().is_empty()) {
@@ -638,7 +632,7 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         meta.scenario_path,
         meta.runs,
         meta.seed,
-        if meta.collision == CollisionCheck::Pose { " --collision pose" } else { "" },
+        if meta.collision == TruthCollision::Pose { " --collision pose" } else { "" },
         dir.display(),
         dir.display()
     );
@@ -647,8 +641,8 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         s,
         "- Methods: pds schedule {:?} (H = {}), det H = {}, ekf H = {} with {} Monte-Carlo samples, dm H = {} with {} \
          Diracs; noise DM L_w = {}; particle filter {} particles (SIR).",
-        c.pds.schedule,
-        c.pds.schedule.len(),
+        c.pds.schedule.counts(),
+        c.pds.schedule.counts().len(),
         c.det.horizon,
         c.ekf.horizon,
         c.ekf.mc_samples,
@@ -661,12 +655,12 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         s,
         "- Truth collision rule: `{}` ({}).",
         match meta.collision {
-            CollisionCheck::Segment => "segment",
-            CollisionCheck::Pose => "pose",
+            TruthCollision::Segment => "segment",
+            TruthCollision::Pose => "pose",
         },
         match meta.collision {
-            CollisionCheck::Segment => "a run ends when the motion segment of a step meets an obstacle",
-            CollisionCheck::Pose => {
+            TruthCollision::Segment => "a run ends when the motion segment of a step meets an obstacle",
+            TruthCollision::Pose => {
                 "diagnostic: a run ends when a pose reached lies inside an obstacle, the rule of the paper's value \
                  function that the planners optimise; segments crossing a corner between two free poses do not count"
             }
@@ -678,6 +672,7 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
         meta.threads, meta.wall_seconds, meta.runs_simulated
     );
     let _ = writeln!(s, "## Table I\n\n{}", table.to_markdown());
+    let _ = writeln!(s, "## Decision times\n\n{}", table.decision_times_markdown());
     let _ = writeln!(s, "## Acceptance criteria\n\n| criterion | measured | met |\n|---|---|---|");
     for ch in &checks {
         let met = match ch.pass {
@@ -697,7 +692,7 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
          | collisions by obstacle |\n|---|---:|---:|---:|---:|---|"
     );
     for m in &meta.methods {
-        let rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.name()).collect();
+        let rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == *m).collect();
         let count = |s: crate::records::StopReason| rs.iter().filter(|r| r.stop == s).count();
         let mut by_obstacle: BTreeMap<usize, usize> = BTreeMap::new();
         for r in &rs {
@@ -743,6 +738,114 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
     }
     std::fs::write(to, s).map_err(|e| HarnessError::io(to, e))?;
     Ok(checks)
+}
+
+/// The output directories of a suite comparison: the subdirectories of `dir` holding a
+/// `meta.json`, by name (`paper-fig2` first).
+///
+/// # Errors
+/// [`HarnessError::Io`] if `dir` cannot be listed.
+pub fn suite_dirs(dir: &Path) -> Result<Vec<PathBuf>> {
+    let entries = std::fs::read_dir(dir).map_err(|e| HarnessError::io(dir, e))?;
+    let mut dirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_dir() && p.join(META_FILE).exists())
+        .collect();
+    dirs.sort_by_key(|p| {
+        let name = p.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+        (name != "paper-fig2", name)
+    });
+    Ok(dirs)
+}
+
+/// `report` over a suite: one page with a Table I and the decision-time distribution per map
+/// (the paper's acceptance criteria only for `paper-fig2`, the map they were written for).
+fn run_suite_report(dir: &Path, maps: &[PathBuf], to: &Path, figures: &Path) -> Result<Vec<Check>> {
+    std::fs::create_dir_all(figures).map_err(|e| HarnessError::io(figures, e))?;
+    if let Some(parent) = to.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent).map_err(|e| HarnessError::io(parent, e))?;
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "# Results: Table I on every map of the suite\n");
+    let _ = writeln!(
+        s,
+        "*Generated by `pds-bench report` from the map directories of `{}` — do not edit by hand; re-run the \
+         command below.*\n",
+        dir.display()
+    );
+    let mut all_checks = Vec::new();
+    let mut summary = String::from(
+        "| map | PDS distance [mm] | PDS collisions | det | EKF | DM | PDS CPU median / p95 [ms] | DM CPU median / p95 [ms] |\n\
+         |---|---:|---:|---|---|---|---:|---:|\n",
+    );
+    let mut sections = String::new();
+    for map_dir in maps {
+        let (meta, records) = load_dir(map_dir)?;
+        let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, &records);
+        let row = |m: Method| table.rows.iter().find(|r| r.method == m);
+        let brief = |m: Method| {
+            row(m).map_or("-".to_string(), |r| format!("{:.0} mm / {}", r.mean_distance_mm, r.collisions))
+        };
+        let cpu = |m: Method| {
+            row(m)
+                .and_then(|r| r.median_decision_cpu_ms.zip(r.p95_decision_cpu_ms))
+                .map_or("-".to_string(), |(a, b)| format!("{a:.2} / {b:.2}"))
+        };
+        let _ = writeln!(
+            summary,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} |",
+            meta.scenario_name,
+            row(Method::Pds).map_or("-".to_string(), |r| format!("{:.0}", r.mean_distance_mm)),
+            row(Method::Pds).map_or("-".to_string(), |r| r.collisions.to_string()),
+            brief(Method::Det),
+            brief(Method::Ekf),
+            brief(Method::Dm),
+            cpu(Method::Pds),
+            cpu(Method::Dm),
+        );
+        let _ = writeln!(sections, "## Map `{}`\n", meta.scenario_name);
+        let _ = writeln!(
+            sections,
+            "- Command: `pds-bench compare --scenario {} --runs {} --seed {}{}{}` ({} worker threads, {:.1} s wall clock for {} runs).\n",
+            meta.scenario_path,
+            meta.runs,
+            meta.seed,
+            meta.max_expansions.map_or(String::new(), |n| format!(" --max-expansions {n}")),
+            meta.deadline_ms.map_or(String::new(), |ms| format!(" --deadline-ms {ms}")),
+            meta.threads,
+            meta.wall_seconds,
+            meta.runs_simulated
+        );
+        let _ = writeln!(sections, "### Table I\n\n{}", table.to_markdown());
+        let _ = writeln!(sections, "### Decision times\n\n{}", table.decision_times_markdown());
+        if meta.scenario_name == "paper-fig2" {
+            let checks = acceptance(&table, &meta);
+            let _ = writeln!(
+                sections,
+                "### Acceptance criteria (paper-fig2)\n\n| criterion | measured | met |\n|---|---|---|"
+            );
+            for ch in &checks {
+                let met = match ch.pass {
+                    Some(true) => "yes",
+                    Some(false) => "**no**",
+                    None => "n/a",
+                };
+                let _ = writeln!(sections, "| {} | {} | {} |", ch.criterion, ch.measured, met);
+            }
+            let _ = writeln!(sections);
+            all_checks.extend(checks);
+        }
+        let src = map_dir.join("fig3-all.svg");
+        if src.exists() {
+            let dst = figures.join(format!("{}-fig3-all.svg", meta.scenario_name));
+            std::fs::copy(&src, &dst).map_err(|e| HarnessError::io(&dst, e))?;
+            let _ = writeln!(sections, "![{}]({})\n", meta.scenario_name, relative_link(to, &dst));
+        }
+    }
+    let _ = writeln!(s, "## Summary (mean distance / collisions per method)\n\n{summary}");
+    s.push_str(&sections);
+    std::fs::write(to, s).map_err(|e| HarnessError::io(to, e))?;
+    Ok(all_checks)
 }
 
 /// A link from the Markdown file `from` to `target`, relative when both share a directory

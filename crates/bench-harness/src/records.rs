@@ -13,6 +13,7 @@ use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
+use crate::config::Method;
 use crate::error::{HarnessError, Result};
 
 /// Why a run ended.
@@ -31,8 +32,8 @@ pub enum StopReason {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RunRecord {
-    /// Method name (`pds`, `det`, `ekf`, `dm`).
-    pub method: String,
+    /// The method (`pds`, `det`, `ekf`, `dm` in the file).
+    pub method: Method,
     /// Run index within the method, `0..runs`.
     pub run: u64,
     /// Base seed of the comparison.
@@ -70,6 +71,13 @@ pub struct RunRecord {
     /// empty where the platform has none). Unlike `decision_ms` it does not grow
     /// when other processes compete for the cores.
     pub decision_cpu_ms: Vec<f64>,
+    /// Nodes the tree search expanded at each decision (its cost, independent of the machine);
+    /// absent in records written before it existed.
+    #[serde(default)]
+    pub decision_expansions: Vec<u64>,
+    /// Decisions an anytime budget cut short (`--max-expansions`, `--deadline-ms`).
+    #[serde(default)]
+    pub incomplete_decisions: usize,
     /// True poses `[x mm, y mm, phi rad]`, from the start to the end of the run (`steps + 1`).
     pub truth: Vec<[f64; 3]>,
     /// Estimated poses (the estimator's mean) at each decision (`steps` entries).
@@ -211,10 +219,10 @@ impl RunLog {
 pub fn index_records(
     records: impl IntoIterator<Item = RunRecord>,
     origin: &Path,
-) -> Result<BTreeMap<(String, u64), RunRecord>> {
-    let mut map: BTreeMap<(String, u64), RunRecord> = BTreeMap::new();
+) -> Result<BTreeMap<(Method, u64), RunRecord>> {
+    let mut map: BTreeMap<(Method, u64), RunRecord> = BTreeMap::new();
     for r in records {
-        let key = (r.method.clone(), r.run);
+        let key = (r.method, r.run);
         if let Some(old) = map.get(&key) {
             if old.without_timings() != r.without_timings() {
                 return Err(HarnessError::input(
@@ -240,7 +248,7 @@ mod tests {
 
     pub(crate) fn sample(method: &str, run: u64) -> RunRecord {
         RunRecord {
-            method: method.into(),
+            method: method.parse().unwrap(),
             run,
             seed: 1,
             truth_seed: 2,
@@ -256,6 +264,8 @@ mod tests {
             cumulative_value: -4.0,
             decision_ms: vec![1.5, 2.5],
             decision_cpu_ms: vec![1.0, 2.0],
+            decision_expansions: vec![10, 12],
+            incomplete_decisions: 0,
             truth: vec![[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [120.0, 1.0, 0.1]],
             estimate: vec![[0.0, 0.0, 0.0], [59.0, 0.5, 0.01]],
         }

@@ -15,6 +15,8 @@ const HYBRID_SHIFT_ATTEMPTS: usize = 3;
 
 /// Which optimiser runs from the initial set.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Solver {
     /// L-BFGS on the projected gradient ([`dirac_mixture::lbfgs`]).
     Lbfgs,
@@ -40,6 +42,8 @@ pub enum Solver {
 /// Settings of a [`Reducer`]. Build with struct-update syntax from [`Default`] and pass to
 /// [`Reducer::new`], which validates them.
 #[derive(Debug, Clone, PartialEq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct ReducerOptions {
     /// Initialisation strategy for [`Reduce::reduce`] (ignored by [`Reduce::reduce_from`]).
     pub init: Init,
@@ -59,7 +63,8 @@ pub struct ReducerOptions {
     /// indefinite, and long steps there are often rejected; `0.3` took 10 % fewer evaluations
     /// on the held-out benchmark inputs at the same distance overall and made the controller's
     /// decisions ~12 % faster, but changes which local minima are found, and with them the
-    /// closed-loop results (`docs/benchmarks.md` has the figures and why it is not the default).
+    /// closed-loop results (one PDS collision more on the paper scenario's reference seed), so
+    /// it is not the default (figures in the project's docs/benchmarks.md in the repository).
     pub max_step: f64,
     /// Coarse-to-fine: when the input has more than `2 * coarse_factor * L` components, the
     /// solver first runs against the input compressed to `coarse_factor * L` weighted clusters
@@ -69,7 +74,7 @@ pub struct ReducerOptions {
     /// start is optimised to convergence by the configured solver, and the result with the
     /// lowest final distance wins (the earliest start on ties). The problem has many local
     /// minima a fraction of a percent to a few percent apart, and no single start finds the
-    /// lowest one on every input (`docs/benchmarks.md` has the figures); the cost is one full
+    /// lowest one on every input (see [`ReducerOptions::thorough`]); the cost is one full
     /// optimisation per start. A start whose initialisation fails is skipped. Empty: a single
     /// start (fastest). Ignored by [`Reduce::reduce_from`] (a warm start is already in a good
     /// basin).
@@ -105,17 +110,26 @@ impl ReducerOptions {
     /// The default solver with a race of three starts: strided, then weighted k-means++ seeds
     /// (seed 1) with three Lloyd steps, then the same seeds without Lloyd steps; the lowest of
     /// the three converged distances wins. About three times the cost of the default single
-    /// start for a lower distance: on 96 held-out benchmark cases of `docs/benchmarks.md` (six
+    /// start for a lower distance: on 96 held-out benchmark cases of the project (six
     /// sizes, 16 input sets of four kinds, not used to choose the starts) its distance was no
     /// larger than that of KIT's library on 90 (worst 9 % above), the single start's on 66
     /// (worst 24 % above, both on two-mode inputs): the problem has many local minima and which
     /// one a start reaches depends on the solver's path. For offline use or where the distance
     /// matters more than time; the controller uses the default (in its closed loop the race
-    /// tripled decision times without a measurable gain, see `docs/benchmarks.md`).
+    /// tripled decision times without a measurable gain; the project's docs/benchmarks.md in the
+    /// repository has the figures).
     ///
     /// ```
-    /// use dm_reduce::{Reduce, Reducer, ReducerOptions, synthetic::posterior_like};
-    /// let input = posterior_like(100, 7);
+    /// use dirac_mixture::Vector;
+    /// use dm_reduce::{DiracMixture, Reduce, Reducer, ReducerOptions};
+    /// // Two clusters of unequal mass, 100 points in 3-D.
+    /// let points = (1..=100)
+    ///     .map(|i| {
+    ///         let (a, b, c) = ((0.8192 * i as f64).fract(), (0.6710 * i as f64).fract(), (0.5497 * i as f64).fract());
+    ///         Vector::<3>::new(a + if i % 3 == 0 { 4.0 } else { 0.0 }, b, c)
+    ///     })
+    ///     .collect();
+    /// let input = DiracMixture::uniform(points)?;
     /// let single = Reducer::<3>::default().reduce(&input, 14)?;
     /// let thorough = Reducer::<3>::new(ReducerOptions::thorough())?.reduce(&input, 14)?;
     /// assert!(thorough.report.distance <= single.report.distance);
@@ -234,6 +248,15 @@ pub struct Reducer<const D: usize> {
     scratch: Vec<f64>,
     lbfgs: Vec<Lbfgs>,
     newton: Vec<Newton>,
+}
+
+/// A clone is a reducer with the same options and a fresh workspace: the workspace carries no
+/// state from one reduction to the next, so both give the same results (the parallel tree
+/// search clones its propagator, reducer included, per subtree).
+impl<const D: usize> Clone for Reducer<D> {
+    fn clone(&self) -> Self {
+        Self::with_valid_options(self.options.clone())
+    }
 }
 
 impl<const D: usize> Default for Reducer<D> {

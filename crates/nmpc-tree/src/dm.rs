@@ -9,8 +9,10 @@ use estimators::TransitionModel;
 use crate::factor::covariance_factor;
 use crate::{Error, Propagator, Result, StepReport};
 
-/// Number of noise Diracs `L_w` used when none is given (chosen by the study in
-/// `docs/nmpc-tree.md`).
+/// Number of noise Diracs `L_w` used when none is given. In a study of plan regret on a
+/// walker-like problem (the project's docs/nmpc-tree.md in the repository), `L_w = 1` was
+/// clearly worse, from `L_w = 4` on the regret no longer improved systematically while the
+/// decision time grew about linearly with `L_w`, and 5 had the lowest mean regret.
 pub const DEFAULT_NOISE_COMPONENTS: usize = 5;
 
 /// How many Dirac components the belief has at each prediction depth.
@@ -27,8 +29,24 @@ pub const DEFAULT_NOISE_COMPONENTS: usize = 5;
 /// # Ok::<(), nmpc_tree::Error>(())
 /// ```
 #[derive(Debug, Clone, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(try_from = "Vec<usize>", into = "Vec<usize>"))]
 pub struct ComponentSchedule {
     counts: Vec<usize>,
+}
+
+impl TryFrom<Vec<usize>> for ComponentSchedule {
+    type Error = Error;
+
+    fn try_from(counts: Vec<usize>) -> Result<Self> {
+        Self::new(counts)
+    }
+}
+
+impl From<ComponentSchedule> for Vec<usize> {
+    fn from(schedule: ComponentSchedule) -> Vec<usize> {
+        schedule.counts
+    }
 }
 
 impl ComponentSchedule {
@@ -165,7 +183,10 @@ enum Reduced {
 
 impl<const N: usize> MixtureBelief<N> {
     fn new(evaluated: DiracMixture<N>) -> Self {
-        Self { reduced: evaluated.clone(), evaluated, state: Reduced::Pending }
+        // `reduced` is written before it is first read (state `Ready`), so a one-point
+        // placeholder saves a copy of a large prior (the particle set at the root).
+        let placeholder = DiracMixture::from_parts_unchecked(vec![evaluated.points()[0]], vec![1.0]);
+        Self { reduced: placeholder, evaluated, state: Reduced::Pending }
     }
 
     /// The mixture expected values are taken over: the prior at depth 0, the unreduced

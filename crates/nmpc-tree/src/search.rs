@@ -1,25 +1,66 @@
 //! Depth-first branch and bound over input sequences, and the brute-force reference search.
 
 use std::cmp::Ordering;
+use std::time::{Duration, Instant};
 
 use crate::{Error, Propagator, Result, ValueFunction};
 
 /// Options of a [`TreeSearch`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields))]
 pub struct SearchOptions {
     /// Prediction horizon `H` (number of inputs in a plan), at least 1.
     pub horizon: usize,
     /// Start each search with the previous plan shifted by one step (its last input repeated)
     /// as the incumbent. The returned plan is the same as without it; whether it saves time
-    /// depends on the problem (the rollout costs `H` propagations and their expansions, see
-    /// `docs/nmpc-tree.md`).
+    /// depends on the problem (the rollout costs `H` propagations and their reductions, which
+    /// the search does not reuse; on the project's walker-like bench it did not pay).
+    #[cfg_attr(feature = "serde", serde(default))]
     pub warm_start: bool,
+    /// Anytime budget, deterministic: expand about this many nodes
+    /// ([`SearchStats::nodes_expanded`]) and return the best sequence found
+    /// ([`Plan::complete`] is then `false`). The budget is shared out over the root's children
+    /// (each an equal part of what is left), and every root child's first descent (the greedy
+    /// continuation along the look-ahead order) is completed whatever the budget, so every
+    /// first input is compared and a plan always exists; the minimum cost is about
+    /// `|U| (H - 1) + 1` expansions, and `|U|` times the exact search's cost is always enough
+    /// for the exact plan. Same problem, same budget: the same plan. `None`: no limit.
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub max_expansions: Option<u64>,
+    /// Anytime budget in real time: stop branching once this much wall-clock time has passed
+    /// since the search began (as [`max_expansions`](Self::max_expansions); the plan then
+    /// depends on the machine's speed). `None`: no deadline.
+    #[cfg_attr(feature = "serde", serde(default, with = "duration_ms"))]
+    pub deadline: Option<Duration>,
 }
 
 impl SearchOptions {
-    /// Options for horizon `horizon`, warm start off.
+    /// Options for horizon `horizon`, warm start off, no budget (the exact search).
     pub fn new(horizon: usize) -> Self {
-        Self { horizon, warm_start: false }
+        Self { horizon, warm_start: false, max_expansions: None, deadline: None }
+    }
+}
+
+/// `Option<Duration>` as milliseconds (a float) in configuration files.
+#[cfg(feature = "serde")]
+mod duration_ms {
+    use std::time::Duration;
+
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(d: &Option<Duration>, s: S) -> Result<S::Ok, S::Error> {
+        d.map(|d| d.as_secs_f64() * 1e3).serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<Duration>, D::Error> {
+        match Option::<f64>::deserialize(d)? {
+            None => Ok(None),
+            Some(ms) if (0.0..1e12).contains(&ms) => Ok(Some(Duration::from_secs_f64(ms / 1e3))),
+            Some(ms) => Err(serde::de::Error::custom(format!(
+                "deadline {ms} ms is not a duration (a finite number of milliseconds >= 0)"
+            ))),
+        }
     }
 }
 
@@ -61,6 +102,10 @@ pub struct Plan {
     pub value: f64,
     /// Work done.
     pub stats: SearchStats,
+    /// Whether the search ran to the end, so the plan is the exact optimum; `false` when an
+    /// anytime budget ([`SearchOptions::max_expansions`], [`SearchOptions::deadline`]) stopped
+    /// it and the plan is the best sequence found by then.
+    pub complete: bool,
 }
 
 impl Plan {
@@ -268,6 +313,60 @@ struct Context<'a, const N: usize, P: Propagator<N>, V, O> {
     best_value: f64,
     best_inputs: Vec<usize>,
     prefix: Vec<usize>,
+    budget: Budget,
+}
+
+/// When a search stops branching: the budget is shared out over the root's children in
+/// search order (each gets an equal part of what is left, so what one subtree does not use goes
+/// to the next), and every root child's first descent is completed, so every first input is
+/// compared on at least its greedy continuation.
+#[derive(Debug, Clone, Copy, Default)]
+struct Budget {
+    max_expansions: Option<u64>,
+    deadline: Option<Instant>,
+    /// Limits of the current root subtree.
+    share: (Option<u64>, Option<Instant>),
+    /// Whether the current root subtree has reached a leaf (its first descent is done).
+    leaf_in_subtree: bool,
+    /// Set once an expansion was refused: the plan is not the exact optimum.
+    exhausted: bool,
+}
+
+impl Budget {
+    fn new(options: &SearchOptions, started: Instant) -> Self {
+        let deadline = options.deadline.and_then(|d| started.checked_add(d));
+        Budget { max_expansions: options.max_expansions, deadline, ..Budget::default() }
+    }
+
+    /// The budget of a subtree searched on its own (the parallel search) whose first descent
+    /// is not done yet.
+    #[cfg(feature = "parallel")]
+    fn subtree(max_expansions: Option<u64>, deadline: Option<Instant>) -> Self {
+        Budget { max_expansions, deadline, share: (max_expansions, deadline), ..Budget::default() }
+    }
+
+    /// The search enters one of the `remaining` root children still to be searched, after
+    /// `expanded` expansions.
+    fn enter_root_child(&mut self, expanded: u64, remaining: usize) {
+        let k = remaining.max(1) as u64;
+        self.leaf_in_subtree = false;
+        self.share.0 = self.max_expansions.map(|m| expanded + m.saturating_sub(expanded) / k);
+        self.share.1 = self.deadline.map(|d| {
+            let now = Instant::now();
+            if d > now { now + (d - now) / k as u32 } else { d }
+        });
+    }
+
+    /// Whether the search may expand one more node after `expanded` expansions.
+    fn allows(&mut self, expanded: u64) -> bool {
+        if !self.leaf_in_subtree {
+            return true;
+        }
+        let over =
+            self.share.0.is_some_and(|m| expanded >= m) || self.share.1.is_some_and(|d| Instant::now() >= d);
+        self.exhausted |= over;
+        !over
+    }
 }
 
 impl<const N: usize, P, V, O> Context<'_, N, P, V, O>
@@ -279,6 +378,7 @@ where
     /// Offers the complete sequence in `self.prefix` with value `value` as the incumbent.
     fn consider(&mut self, value: f64) {
         self.stats.leaves_evaluated += 1;
+        self.budget.leaf_in_subtree = true;
         self.observer.on_leaf(&self.prefix, value);
         let better = match value.total_cmp(&self.best_value) {
             Ordering::Greater => true,
@@ -370,7 +470,11 @@ where
         edges: &[f64],
         acc: f64,
     ) -> Result<()> {
-        for i in 0..level.order.len() {
+        let count = level.order.len();
+        for i in 0..count {
+            if depth == 0 {
+                self.budget.enter_root_child(self.stats.nodes_expanded, count - i);
+            }
             let u = level.order[i];
             self.descend_child(level, deeper, depth, edges, acc, u)?;
         }
@@ -396,6 +500,10 @@ where
             self.consider(through + level.look_ahead[u]);
             Ok(())
         } else if self.try_prune(through + level.look_ahead[u] + self.bounds.rest[depth + 2]) {
+            Ok(())
+        } else if !self.budget.allows(self.stats.nodes_expanded) {
+            // Out of this root subtree's budget (its first descent is done): no more expansions
+            // here; children already evaluated are still offered as leaves.
             Ok(())
         } else {
             match self.propagator.prepare_expansion(depth + 1, &mut level.children[u]) {
@@ -636,6 +744,7 @@ impl<B: Clone> TreeSearch<B> {
         V: ValueFunction<N, Input = P::Input>,
         O: SearchObserver,
     {
+        let started = Instant::now();
         let horizon = self.options.horizon;
         let (mut root, mut report) = propagator.root(prior, horizon)?;
         report.reductions += propagator.prepare_expansion(0, &mut root)?.reductions;
@@ -653,6 +762,7 @@ impl<B: Clone> TreeSearch<B> {
             best_value: f64::NEG_INFINITY,
             best_inputs: Vec::new(),
             prefix: Vec::with_capacity(horizon),
+            budget: Budget::new(&self.options, started),
         };
         if let Some(sequence) = warm {
             let scratch = self.scratch.get_or_insert_with(|| [root.clone(), root.clone()]);
@@ -670,7 +780,12 @@ impl<B: Clone> TreeSearch<B> {
     where
         P: Propagator<N, Belief = B>,
     {
-        let plan = Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats };
+        let plan = Plan {
+            inputs: cx.best_inputs,
+            value: cx.best_value,
+            stats: cx.stats,
+            complete: !cx.budget.exhausted,
+        };
         self.previous = Some(plan.inputs.clone());
         plan
     }
@@ -760,9 +875,10 @@ where
         best_value: f64::NEG_INFINITY,
         best_inputs: Vec::new(),
         prefix: Vec::with_capacity(horizon),
+        budget: Budget::default(),
     };
     enumerate(&mut cx, 0, &root, 0.0)?;
-    Ok(Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats })
+    Ok(Plan { inputs: cx.best_inputs, value: cx.best_value, stats: cx.stats, complete: true })
 }
 
 /// Visits every sequence in lexicographic order (so a strict improvement rule keeps the
@@ -837,7 +953,7 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
     /// let mut propagator = PointPropagator::new(AdditiveNoise::new(Integrator, Matrix::<1>::identity())?);
     /// let x0 = Vector::<1>::new(0.0);
     /// let inputs = [-1.0, 0.0, 1.0];
-    /// let options = SearchOptions { horizon: 5, warm_start: false };
+    /// let options = SearchOptions::new(5);
     /// let sequential = TreeSearch::new(options)?.plan(&mut propagator, &Target, &inputs, &x0)?;
     /// let parallel = TreeSearch::new(options)?.plan_parallel(&mut propagator, &Target, &inputs, &x0)?;
     /// assert_eq!((sequential.inputs, sequential.value), (parallel.inputs, parallel.value));
@@ -879,7 +995,16 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
         let incumbent_value = cx.best_value;
         let incumbent_inputs = cx.best_inputs.clone();
         let root_edges = &self.root_edges;
-        let results: Vec<Result<(f64, Vec<usize>, SearchStats)>> = self
+        // The expansion budget left after the root is shared equally by the subtrees (so the
+        // plan is still reproducible); the deadline is common.
+        let share = cx
+            .budget
+            .max_expansions
+            .map(|m| m.saturating_sub(cx.stats.nodes_expanded) / order.len().max(1) as u64);
+        let subtree_budget = Budget::subtree(share, cx.budget.deadline);
+        // Per subtree: its best value and sequence, its statistics, whether its budget ran out.
+        type Subtree = (f64, Vec<usize>, SearchStats, bool);
+        let results: Vec<Result<Subtree>> = self
             .subtree_levels
             .par_iter_mut()
             .zip(propagators.par_iter_mut())
@@ -897,18 +1022,20 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
                     best_value: incumbent_value,
                     best_inputs: incumbent_inputs.clone(),
                     prefix: Vec::with_capacity(horizon),
+                    budget: subtree_budget,
                 };
                 // Each subtree owns a copy of the root level, so its root child can be prepared
                 // for expansion in place.
                 let mut own = root_level.clone();
                 sub.descend_child(&mut own, levels, 0, root_edges, 0.0, u)?;
-                Ok((sub.best_value, sub.best_inputs, sub.stats))
+                Ok((sub.best_value, sub.best_inputs, sub.stats, sub.budget.exhausted))
             })
             .collect();
         for result in results {
-            let (v, sequence, stats) = result?;
+            let (v, sequence, stats, exhausted) = result?;
             cx.stats.add(&stats);
             cx.offer(v, sequence);
+            cx.budget.exhausted |= exhausted;
         }
         Ok(self.finish(cx))
     }

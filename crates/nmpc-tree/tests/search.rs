@@ -26,7 +26,8 @@ where
     V: ValueFunction<N, Input = P::Input>,
 {
     let mut bb_record = Recorder::default();
-    let mut search = TreeSearch::new(SearchOptions { horizon, warm_start: false }).unwrap();
+    let mut search =
+        TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(horizon) }).unwrap();
     let plan = search.plan_observed(propagator, value, inputs, prior, &mut bb_record).unwrap();
     let mut bf_record = Recorder::default();
     let reference = brute_force_observed(propagator, value, inputs, prior, horizon, &mut bf_record).unwrap();
@@ -165,16 +166,16 @@ fn same_problem_gives_the_same_plan_with_fresh_reused_and_warm_started_workspace
         )
         .unwrap()
     };
-    let mut cold = TreeSearch::new(SearchOptions { horizon: 6, warm_start: false }).unwrap();
+    let mut cold = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(6) }).unwrap();
     let first = cold.plan(&mut make(), &v, &u, &prior).unwrap();
     let again = cold.plan(&mut make(), &v, &u, &prior).unwrap();
     assert_eq!(first, again);
     let mut reused_propagator = make();
-    let a = TreeSearch::new(SearchOptions { horizon: 6, warm_start: false })
+    let a = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(6) })
         .unwrap()
         .plan(&mut reused_propagator, &v, &u, &prior)
         .unwrap();
-    let b = TreeSearch::new(SearchOptions { horizon: 6, warm_start: false })
+    let b = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(6) })
         .unwrap()
         .plan(&mut reused_propagator, &v, &u, &prior)
         .unwrap();
@@ -182,7 +183,7 @@ fn same_problem_gives_the_same_plan_with_fresh_reused_and_warm_started_workspace
     assert_eq!(a, first);
     // Warm start: the second call starts from the first plan shifted; same answer here since
     // the problem did not change, and the shifted plan is offered first.
-    let mut warm = TreeSearch::new(SearchOptions { horizon: 6, warm_start: true }).unwrap();
+    let mut warm = TreeSearch::new(SearchOptions { warm_start: true, ..SearchOptions::new(6) }).unwrap();
     let w1 = warm.plan(&mut make(), &v, &u, &prior).unwrap();
     assert_eq!(w1.inputs, first.inputs);
     let shifted = warm.shifted_previous_plan().unwrap();
@@ -199,7 +200,7 @@ fn warm_start_on_a_moved_problem_still_matches_brute_force() {
     let v = toy_value([1.0, -0.1], 0.35, 0.01);
     let u = inputs(3, 0.4, 0.35);
     let mut p = PointPropagator::new(model([0.0, 0.0, 0.0]));
-    let mut search = TreeSearch::new(SearchOptions { horizon: 5, warm_start: true }).unwrap();
+    let mut search = TreeSearch::new(SearchOptions { warm_start: true, ..SearchOptions::new(5) }).unwrap();
     let mut x = Vector::<3>::zeros();
     for _ in 0..4 {
         let plan = search.plan(&mut p, &v, &u, &x).unwrap();
@@ -218,7 +219,7 @@ fn gaussian_results_depend_on_the_seed_only() {
     let u = inputs(3, 0.4, 0.35);
     let prior = Gaussian::new(Vector::<3>::new(0.0, 0.0, 0.0), Matrix::<3>::identity() * 0.02).unwrap();
     let mut p = GaussianPropagator::new(model([0.05, 0.05, 0.03]), 100, 11).unwrap();
-    let mut search = TreeSearch::new(SearchOptions { horizon: 4, warm_start: false }).unwrap();
+    let mut search = TreeSearch::new(SearchOptions { warm_start: false, ..SearchOptions::new(4) }).unwrap();
     let a = search.plan(&mut p, &v, &u, &prior).unwrap();
     p.reseed(12);
     let b = search.plan(&mut p, &v, &u, &prior).unwrap();
@@ -342,7 +343,7 @@ fn parallel_search_equals_sequential_for_each_propagator() {
     let v = toy_value([1.0, 0.15], 0.35, 0.01);
     let u = inputs(3, 0.4, 0.35);
     for warm_start in [false, true] {
-        let options = SearchOptions { horizon: 6, warm_start };
+        let options = SearchOptions { warm_start, ..SearchOptions::new(6) };
         let prior = prior_mixture([0.0, 0.0, 0.0], 0.15, 30);
         let mut dm = DiracMixturePropagator::new(
             model([0.04, 0.04, 0.02]),
@@ -411,4 +412,79 @@ fn state_only_values_give_the_same_plan_as_per_input_evaluation() {
     let (a, _) = check_against_brute_force(&mut p, &state_only, &u, &prior, 5);
     let (b, _) = check_against_brute_force(&mut p, &per_input, &u, &prior, 5);
     assert_eq!((a.inputs, a.value.to_bits()), (b.inputs, b.value.to_bits()));
+}
+
+type BudgetProblem =
+    (DiracMixturePropagator<common::Model, SortingReducer, 3, 3>, ToyValue, Vec<[f64; 2]>, DiracMixture<3>);
+
+/// The Dirac-mixture toy problem of the budget tests: H = 6, four inputs.
+fn budget_problem() -> BudgetProblem {
+    let schedule = ComponentSchedule::new(vec![6, 4, 2, 1, 1, 1]).unwrap();
+    let p = DiracMixturePropagator::new(model([0.05, 0.05, 0.03]), SortingReducer::default(), schedule, 3)
+        .unwrap();
+    (p, toy_value([1.0, 0.1], 0.4, 0.01), inputs(4, 0.4, 0.35), prior_mixture([0.0, 0.0, 0.0], 0.2, 9))
+}
+
+/// Plans of the budget toy problem with an expansion budget or a deadline.
+fn budgeted(max_expansions: Option<u64>, deadline: Option<std::time::Duration>) -> Plan {
+    let (mut p, v, u, prior) = budget_problem();
+    let options = SearchOptions { max_expansions, deadline, ..SearchOptions::new(6) };
+    TreeSearch::new(options).unwrap().plan(&mut p, &v, &u, &prior).unwrap()
+}
+
+#[test]
+fn an_expansion_budget_is_anytime_and_reproducible() {
+    let exact = budgeted(None, None);
+    assert!(exact.complete);
+    let full = exact.stats.nodes_expanded;
+    assert!(full > 20, "the toy problem is too easy to test budgets ({full} expansions)");
+    // The budget is shared equally over the 4 root children, so 4x the exact cost leaves every
+    // subtree at least what the exact search spends there: nothing changes.
+    let ample = budgeted(Some(4 * full), None);
+    assert!(ample.complete && ample.inputs == exact.inputs && ample.value.to_bits() == exact.value.to_bits());
+    // Every root child's first descent is done: |U| (H - 1) + 1 expansions at most for that.
+    let mandatory = 4 * 5 + 1;
+    for budget in [0, 1, 2, full / 8, full / 4, full / 2, full - 1] {
+        let plan = budgeted(Some(budget), None);
+        assert_eq!(plan.inputs.len(), 6, "a complete sequence whatever the budget");
+        assert!(plan.stats.nodes_expanded <= budget.max(mandatory) + 4, "budget {budget}: {:?}", plan.stats);
+        assert!(plan.value <= exact.value, "budget {budget} beat the optimum");
+        if budget < mandatory {
+            assert!(!plan.complete, "budget {budget} of {full} reported complete");
+        }
+        // Reproducible.
+        let again = budgeted(Some(budget), None);
+        assert_eq!((again.inputs, again.value.to_bits()), (plan.inputs, plan.value.to_bits()));
+    }
+    // The smallest budget still compares every first input on its greedy continuation.
+    let tiny = budgeted(Some(0), None);
+    assert!(tiny.stats.leaves_evaluated >= 4, "{:?}", tiny.stats);
+}
+
+#[test]
+fn a_deadline_that_has_passed_returns_the_first_descent() {
+    let plan = budgeted(None, Some(std::time::Duration::ZERO));
+    let first_descent = budgeted(Some(0), None);
+    assert!(!plan.complete);
+    assert_eq!((plan.inputs, plan.value.to_bits()), (first_descent.inputs, first_descent.value.to_bits()));
+    let generous = budgeted(None, Some(std::time::Duration::from_secs(3600)));
+    assert!(generous.complete);
+}
+
+#[cfg(feature = "parallel")]
+#[test]
+fn a_parallel_search_with_a_budget_is_reproducible() {
+    let (mut p, v, u, prior) = budget_problem();
+    let exact = budgeted(None, None);
+    let options =
+        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded / 4), ..SearchOptions::new(6) };
+    let a = TreeSearch::new(options).unwrap().plan_parallel(&mut p, &v, &u, &prior).unwrap();
+    let b = TreeSearch::new(options).unwrap().plan_parallel(&mut p.clone(), &v, &u, &prior).unwrap();
+    assert_eq!(a, b);
+    assert!(a.value <= exact.value && a.inputs.len() == 6);
+    let ample =
+        SearchOptions { max_expansions: Some(exact.stats.nodes_expanded * 10), ..SearchOptions::new(6) };
+    let c = TreeSearch::new(ample).unwrap().plan_parallel(&mut p, &v, &u, &prior).unwrap();
+    assert!(c.complete);
+    assert_eq!((c.inputs, c.value.to_bits()), (exact.inputs, exact.value.to_bits()));
 }

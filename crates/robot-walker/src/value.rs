@@ -11,7 +11,9 @@
 //! run when a true *motion segment* touches an obstacle (no tunnelling, no corner cutting), so by
 //! default the planner's stage value g_i(x_i, u_i) also returns the collision value when the
 //! noise-free motion from `x_i` under `u_i` crosses an obstacle ([`CollisionCheck::Motion`]).
-//! With [`CollisionCheck::Pose`] it is exactly the paper's g. See `docs/results.md` for why.
+//! With [`CollisionCheck::Pose`] it is exactly the paper's g, whose planner cannot see a step
+//! that crosses a wall or cuts a corner between two collision-free poses (the project's
+//! docs/results.md in the repository counts such collisions per controller).
 
 use crate::error::Problem;
 use crate::geometry::{Point, World};
@@ -34,14 +36,17 @@ pub enum CollisionCheck {
 }
 
 /// Parameters of the value function and of a run's stopping rule (defaults: the paper's, plus
-/// the motion collision check, see [`CollisionCheck`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// the motion collision check, see [`CollisionCheck`]). A scenario file's `[value]` table reads
+/// straight into it (every key optional; `distance_scale` is written `distance_scale_mm`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Deserialize, serde::Serialize)]
+#[serde(deny_unknown_fields, default)]
 pub struct ValueParams {
     /// C_m, the fixed motion cost of a step (-0.1).
     pub motion_cost: f64,
     /// Coefficient of the distance cost (-0.1): C_d = distance_cost * dist / distance_scale.
     pub distance_cost: f64,
     /// Distance at which the distance cost equals `distance_cost` (200 mm).
+    #[serde(rename = "distance_scale_mm")]
     pub distance_scale: f64,
     /// Coefficient of the heading cost (-0.1): C_alpha = heading_cost * alpha^2 / pi.
     pub heading_cost: f64,
