@@ -6,7 +6,7 @@ Dev tool (not part of the test suite). From the workspace root, with pds_nmpc in
 
     python3 crates/pds-nmpc-py/benches/bench_vs_kit.py [--seed 1000] [--kit-reps 3] [--rust] [--json FILE]
 
-Reduction: the inputs of dm-reduce's KIT comparison (`cargo run --release -p dm-reduce --example
+Reduction: the inputs of dm-reduce's KIT comparison (`cargo run --release -p pds-lab --bin
 compare_kit -- write DIR SEED`: posterior-like 3-D particle sets, each in its own whitened
 coordinates, the problem both libraries solve). The same numpy arrays go to
 `DiracToDiracApproximation.approximate_double` (its default options and start) and to
@@ -41,7 +41,7 @@ SAMPLE_SIZES = [(3, 25), (3, 20), (3, 10), (2, 12), (6, 13)]
 def cargo_example(*args):
     env = dict(os.environ)
     env.setdefault("CARGO_TARGET_DIR", os.path.join(ROOT, "target-dm-reduce"))
-    cmd = ["cargo", "run", "--quiet", "--release", "-p", "dm-reduce", "--example", "compare_kit", "--", *args]
+    cmd = ["cargo", "run", "--quiet", "--release", "-p", "pds-lab", "--bin", "compare_kit", "--", *args]
     return subprocess.run(cmd, cwd=ROOT, env=env, check=True, capture_output=True, text=True).stdout
 
 

@@ -49,7 +49,7 @@ pub fn compare(args: &CompareArgs) -> Result<PathBuf, String> {
         .methods
         .iter()
         .map(|name| {
-            Method::from_name(name).ok_or_else(|| {
+            name.parse::<Method>().map_err(|_| {
                 let known: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
                 format!("unknown method {name:?}; methods are {}", known.join(", "))
             })
