@@ -1,6 +1,7 @@
 """A short Table I comparison from Python, against the CLI's on the same scenario and seed."""
 
 import json
+import re
 from pathlib import Path
 
 import pytest
@@ -10,8 +11,8 @@ from conftest import ROOT
 
 METHODS = ("det", "ekf")
 RUNS = 2
-TIMING_ROW_FIELDS = {"mean_decision_ms", "median_decision_ms", "p95_decision_ms", "median_decision_cpu_ms", "relative_time"}
-TIMING_RUN_FIELDS = {"decision_ms", "decision_cpu_ms"}
+# Wall-clock and CPU times: the only figures that are not a function of the seed.
+TIMING = re.compile(r"(_ms$|^relative_time$)")
 
 
 @pytest.fixture(scope="module")
@@ -54,11 +55,11 @@ def test_records_equal_the_cli_runs(result, cli, tmp_path):
     cli.run("compare", "--scenario", ROOT / "scenarios" / "paper-fig2.toml", "--runs", RUNS, "--methods", ",".join(METHODS),
             "--seed", 3, "--threads", 2, "--out", out, "--no-plots", "--quiet")
     table = json.loads((out / "table.json").read_text())
-    strip = lambda d, fields: {k: v for k, v in d.items() if k not in fields}  # noqa: E731
-    assert [strip(r, TIMING_ROW_FIELDS) for r in table["rows"]] == [strip(r, TIMING_ROW_FIELDS) for r in result["rows"]]
+    strip = lambda d: {k: v for k, v in d.items() if not TIMING.search(k)}  # noqa: E731
+    assert [strip(r) for r in table["rows"]] == [strip(r) for r in result["rows"]]
     records = sorted((json.loads(l) for l in (out / "runs.jsonl").read_text().splitlines() if l.strip()), key=lambda r: (r["method"], r["run"]))
     ours = sorted(result["runs"], key=lambda r: (r["method"], r["run"]))
-    assert [strip(r, TIMING_RUN_FIELDS) for r in records] == [strip(r, TIMING_RUN_FIELDS) for r in ours]
+    assert [strip(r) for r in records] == [strip(r) for r in ours]
 
 
 def test_resume_and_temporary_directory(result):
@@ -67,9 +68,9 @@ def test_resume_and_temporary_directory(result):
     assert again["runs"] == result["runs"]
     temp = pds_nmpc.compare(runs=1, methods="det", seed=3)
     assert temp["out"] is None and [r["method"] for r in temp["rows"]] == ["det"]
-    assert temp["runs"][0] == next(r for r in result["runs"] if r["method"] == "det" and r["run"] == 0) | {
-        k: temp["runs"][0][k] for k in TIMING_RUN_FIELDS
-    }
+    same_run = next(r for r in result["runs"] if r["method"] == "det" and r["run"] == 0)
+    strip = lambda d: {k: v for k, v in d.items() if not TIMING.search(k)}  # noqa: E731
+    assert strip(temp["runs"][0]) == strip(same_run)
 
 
 @pytest.mark.parametrize(
