@@ -163,7 +163,7 @@ pub struct RunMeta {
 fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
     let text =
         serde_json::to_string_pretty(value).map_err(|e| HarnessError::io(path, std::io::Error::other(e)))?;
-    std::fs::write(path, text + "\n").map_err(|e| HarnessError::io(path, e))
+    crate::limits::write_atomic(path, (text + "\n").as_bytes())
 }
 
 /// Reads `meta.json` of an output directory.
@@ -172,8 +172,18 @@ fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
 /// [`HarnessError::Io`] if missing; [`HarnessError::InvalidInput`] if unparsable.
 pub fn read_meta(dir: &Path) -> Result<RunMeta> {
     let p = dir.join(META_FILE);
-    let text = std::fs::read_to_string(&p).map_err(|e| HarnessError::io(&p, e))?;
-    serde_json::from_str(&text).map_err(|e| HarnessError::input(&p, format!("line {}: {e}", e.line())))
+    let text = crate::limits::read_text(&p, crate::limits::MAX_META_FILE_BYTES)?;
+    serde_json::from_str(&text).map_err(|e| {
+        HarnessError::input(
+            &p,
+            format!(
+                "line {}, column {}: {}; expected the meta.json that `pds-bench compare` writes",
+                e.line(),
+                e.column(),
+                crate::limits::json_message(&e)
+            ),
+        )
+    })
 }
 
 /// The map of a scenario as the plots need it.
@@ -242,9 +252,11 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
             methods.push(*m);
         }
     }
+    crate::limits::check_compare_flags(opts.runs, opts.threads, opts.particles)?;
     let file = ScenarioFile::load(&opts.scenario)?;
     let controllers = match &opts.settings {
         Some(settings) => {
+            crate::limits::check_flag_settings(settings, file.scenario.inputs().len())?;
             validate_settings(settings, Path::new("command line"))?;
             settings.clone()
         }
@@ -434,7 +446,7 @@ pub fn run_merge(dirs: &[PathBuf], out: &Path, plots: bool) -> Result<(Table, Ve
         runs = runs.max(meta.runs);
         wall += meta.wall_seconds;
         let runs_path = d.join(RUNS_FILE);
-        let loaded = load_runs(&runs_path)?;
+        let loaded = crate::records::load_shard_runs(&runs_path)?;
         records
             .extend(loaded.records.into_iter().filter(|r| first.configs.get(&r.method) == Some(&r.config)));
     }

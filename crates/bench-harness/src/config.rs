@@ -100,7 +100,7 @@ impl ScenarioFile {
     /// [`HarnessError::Io`] if unreadable; [`HarnessError::InvalidInput`] with `robot-walker`'s
     /// message (file, field, line/column), the `[controllers]` table included.
     pub fn load(path: &Path) -> Result<ScenarioFile> {
-        let text = std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?;
+        let text = crate::limits::read_text(path, robot_walker::limits::MAX_FILE_BYTES)?;
         let scenario = robot_walker::Scenario::from_toml_str(&text, path).map_err(HarnessError::Scenario)?;
         Ok(ScenarioFile {
             path: path.to_path_buf(),

@@ -44,7 +44,15 @@ impl MixtureJson {
     pub fn parse(text: &str, origin: impl AsRef<Path>) -> Result<Self> {
         let origin = origin.as_ref();
         let m: MixtureJson = serde_json::from_str(text).map_err(|e| {
-            HarnessError::input(origin, format!("line {}, column {}: {e}", e.line(), e.column()))
+            HarnessError::input(
+                origin,
+                format!(
+                    "line {}, column {}: {}; expected {{\"points\": [[x1, ..., xD], ...], \"weights\": [w1, ...]}}",
+                    e.line(),
+                    e.column(),
+                    crate::limits::json_message(&e)
+                ),
+            )
         })?;
         m.check_shape(origin)?;
         Ok(m)
@@ -55,24 +63,48 @@ impl MixtureJson {
     /// # Errors
     /// As [`MixtureJson::parse`], plus [`HarnessError::Io`].
     pub fn read(path: &Path) -> Result<Self> {
+        use crate::limits::{MAX_DM_FILE_BYTES, read_stream, read_text, text};
         let text = if path.as_os_str() == "-" {
-            let mut s = String::new();
-            std::io::Read::read_to_string(&mut std::io::stdin(), &mut s)
-                .map_err(|e| HarnessError::io(path, e))?;
-            s
+            text(read_stream(std::io::stdin().lock(), path, MAX_DM_FILE_BYTES)?, path)?
         } else {
-            std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?
+            read_text(path, MAX_DM_FILE_BYTES)?
         };
         Self::parse(&text, path)
     }
 
     fn check_shape(&self, origin: &Path) -> Result<()> {
+        use crate::limits::{MAX_DM_POINTS, MAX_DM_VALUE};
         let Some(first) = self.points.first() else {
             return Err(HarnessError::input(
                 origin,
                 "\"points\" is empty: a mixture needs at least one point",
             ));
         };
+        if self.points.len() > MAX_DM_POINTS {
+            return Err(HarnessError::input(
+                origin,
+                format!("{} points; at most {MAX_DM_POINTS} are accepted", self.points.len()),
+            ));
+        }
+        for (i, p) in self.points.iter().enumerate() {
+            if let Some((j, v)) = p.iter().enumerate().find(|(_, v)| !(v.is_finite() && v.abs() <= MAX_DM_VALUE)) {
+                return Err(HarnessError::input(
+                    origin,
+                    format!("point {i}, coordinate {j} is {v}; expected a finite number of magnitude at most {MAX_DM_VALUE:e}"),
+                ));
+            }
+        }
+        if let Some(w) = &self.weights {
+            if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0 && **v <= MAX_DM_VALUE)) {
+                return Err(HarnessError::input(
+                    origin,
+                    format!("weight {i} is {v}; expected a finite, non-negative number"),
+                ));
+            }
+            if w.iter().sum::<f64>() <= 0.0 {
+                return Err(HarnessError::input(origin, "the weights sum to 0; expected a positive sum"));
+            }
+        }
         let d = first.len();
         if d == 0 || d > MAX_DIM {
             return Err(HarnessError::input(
@@ -213,6 +245,15 @@ pub fn sample_json(
     if count == 0 {
         return Err(HarnessError::Usage { flag: "--count", reason: "must be at least 1".into() });
     }
+    crate::limits::flag_at_most("--count", count, crate::limits::MAX_DM_COUNT)?;
+    for (flag, values) in [("--mean", mean), ("--cov", cov)] {
+        if let Some(v) = values.and_then(|v| v.iter().find(|v| !(v.is_finite() && v.abs() <= crate::limits::MAX_DM_VALUE))) {
+            return Err(HarnessError::Usage {
+                flag,
+                reason: format!("{v}: expected finite values of magnitude at most {:e}", crate::limits::MAX_DM_VALUE),
+            });
+        }
+    }
     with_dim!(dim, D => {
         let mean_v = match mean {
             None => Vector::<D>::zeros(),
@@ -245,7 +286,14 @@ pub fn sample_json(
             KindArg::MomentMatched => SampleKind::MomentMatched,
             KindArg::Optimal => SampleKind::Optimal,
         };
-        let dm = sample_with(&mean_v, &cov_m, count, SetOptions { kind, ..SetOptions::default() })?;
+        let dm = sample_with(&mean_v, &cov_m, count, SetOptions { kind, ..SetOptions::default() }).map_err(|e| match e {
+            // The covariance comes from the command line: a usage error naming the flag.
+            dirac_mixture::Error::NotPositiveDefinite => HarnessError::Usage {
+                flag: "--cov",
+                reason: "the covariance is not symmetric positive definite; expected variances > 0 or an SPD matrix".into(),
+            },
+            other => HarnessError::Mixture(other),
+        })?;
         Ok(MixtureJson::from_mixture(&dm))
     })
 }
@@ -272,10 +320,14 @@ pub fn reduce_json(input: &MixtureJson, count: usize) -> Result<(MixtureJson, St
     if count == 0 {
         return Err(HarnessError::Usage { flag: "--count", reason: "must be at least 1".into() });
     }
+    crate::limits::flag_at_most("--count", count, crate::limits::MAX_DM_COUNT)?;
     with_dim!(input.dim()?, D => {
         let dm = input.to_mixture::<D>()?;
         let mut reducer = dm_reduce::Reducer::<D>::default();
-        let r = reducer.reduce(&dm, count).map_err(|e| HarnessError::input("--input", e.to_string()))?;
+        let r = reducer.reduce(&dm, count).map_err(|e| match e {
+            dm_reduce::Error::Mixture(m) => HarnessError::Mixture(m),
+            other => HarnessError::Usage { flag: "--count", reason: other.to_string() },
+        })?;
         let report = serde_json::json!({
             "input_components": dm.len(), "count": r.mixture.len(), "distance": r.report.distance,
             "iterations": r.report.iterations, "converged": r.report.converged,

@@ -43,6 +43,7 @@ pub mod compare;
 pub mod config;
 pub mod dmtools;
 mod error;
+pub mod limits;
 pub mod plot;
 pub mod progress;
 pub mod records;

@@ -7,7 +7,7 @@
 
 use std::collections::BTreeMap;
 use std::fs::{File, OpenOptions};
-use std::io::{Read, Seek, SeekFrom, Write};
+use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
@@ -101,14 +101,13 @@ pub struct LoadedRuns {
 /// [`HarnessError::InvalidInput`] for a complete line that does not parse (with its line number);
 /// [`HarnessError::Io`] if the file cannot be read.
 pub fn load_runs(path: &Path) -> Result<LoadedRuns> {
-    let mut bytes = Vec::new();
-    match File::open(path) {
-        Ok(mut f) => {
-            f.read_to_end(&mut bytes).map_err(|e| HarnessError::io(path, e))?;
+    let bytes = match crate::limits::read_bounded(path, crate::limits::MAX_RUNS_FILE_BYTES) {
+        Ok(bytes) => bytes,
+        Err(HarnessError::Io { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+            return Ok(LoadedRuns::default());
         }
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(LoadedRuns::default()),
-        Err(e) => return Err(HarnessError::io(path, e)),
-    }
+        Err(e) => return Err(e),
+    };
     let mut out = LoadedRuns::default();
     let mut start = 0usize;
     let mut line_no = 0usize;
@@ -120,6 +119,16 @@ pub fn load_runs(path: &Path) -> Result<LoadedRuns> {
         };
         let line = &bytes[start..end];
         let next = if terminated { end + 1 } else { end };
+        if line.len() > crate::limits::MAX_RUN_LINE_BYTES {
+            return Err(HarnessError::input(
+                path,
+                format!(
+                    "line {line_no} has {} bytes; a run record has at most {} (remove the line or use a fresh --out)",
+                    line.len(),
+                    crate::limits::MAX_RUN_LINE_BYTES
+                ),
+            ));
+        }
         if line.iter().all(u8::is_ascii_whitespace) {
             start = next;
             if terminated {
@@ -140,7 +149,12 @@ pub fn load_runs(path: &Path) -> Result<LoadedRuns> {
             Err(e) => {
                 return Err(HarnessError::input(
                     path,
-                    format!("line {line_no}: not a run record ({e}); remove the line or use a fresh --out"),
+                    format!(
+                        "line {line_no}, column {}: not a run record: {}; expected one JSON run record per line \
+                         (remove the line or use a fresh --out)",
+                        e.column(),
+                        crate::limits::json_message(&e)
+                    ),
                 ));
             }
         }
@@ -149,11 +163,54 @@ pub fn load_runs(path: &Path) -> Result<LoadedRuns> {
     Ok(out)
 }
 
+/// Reads the `runs.jsonl` of a shard directory for `merge`, which, unlike `--resume`, must not
+/// silently drop a cut-off last line: that run would just be missing from the merged set.
+///
+/// # Errors
+/// [`HarnessError::Io`] if the file is missing or unreadable; [`HarnessError::InvalidInput`] if
+/// a line is not a run record or the last line is cut off.
+pub fn load_shard_runs(path: &Path) -> Result<LoadedRuns> {
+    if !path.is_file() {
+        return Err(HarnessError::io(
+            path,
+            std::io::Error::new(
+                std::io::ErrorKind::NotFound,
+                "missing: expected the runs.jsonl of a `pds-bench compare` output directory",
+            ),
+        ));
+    }
+    let loaded = load_runs(path)?;
+    if loaded.dropped_partial_line {
+        return Err(HarnessError::input(
+            path,
+            format!(
+                "the last line is cut off after {} complete records (an interrupted write); run the same \
+                 `compare ... --resume` on that directory first",
+                loaded.records.len()
+            ),
+        ));
+    }
+    Ok(loaded)
+}
+
 /// Append-only writer of `runs.jsonl`, shared by the worker threads.
+///
+/// A failed write (a full disk, a file-size limit) may have written part of its line; the log
+/// then cuts the file back to its last complete line and refuses further appends, so no later
+/// line lands behind a partial one (which `--resume` could not repair).
 #[derive(Debug)]
 pub struct RunLog {
     path: PathBuf,
-    file: Mutex<File>,
+    file: Mutex<LogFile>,
+}
+
+#[derive(Debug)]
+struct LogFile {
+    file: File,
+    /// Length up to the end of the last complete line written.
+    len: u64,
+    /// A write failed: the log is closed for appends.
+    failed: bool,
 }
 
 impl RunLog {
@@ -166,6 +223,7 @@ impl RunLog {
         let io = |e| HarnessError::io(path, e);
         if !resume {
             let file = File::create(path).map_err(io)?;
+            let file = LogFile { file, len: 0, failed: false };
             return Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, Vec::new()));
         }
         let loaded = load_runs(path)?;
@@ -183,7 +241,8 @@ impl RunLog {
             }
             file.sync_data().map_err(io)?;
         }
-        file.seek(SeekFrom::End(0)).map_err(io)?;
+        let len = file.seek(SeekFrom::End(0)).map_err(io)?;
+        let file = LogFile { file, len, failed: false };
         Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, loaded.records))
     }
 
@@ -196,11 +255,35 @@ impl RunLog {
             HarnessError::io(&self.path, std::io::Error::new(std::io::ErrorKind::InvalidData, e))
         })?;
         line.push('\n');
-        let mut f = self.file.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        f.write_all(line.as_bytes()).map_err(|e| HarnessError::io(&self.path, e))?;
-        f.flush().map_err(|e| HarnessError::io(&self.path, e))?;
-        f.sync_data().map_err(|e| HarnessError::io(&self.path, e))?;
-        Ok(())
+        let mut log = self.file.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        if log.failed {
+            return Err(HarnessError::io(
+                &self.path,
+                std::io::Error::other("an earlier write to this file failed; no further runs are recorded"),
+            ));
+        }
+        let written = (|| -> std::io::Result<()> {
+            log.file.write_all(line.as_bytes())?;
+            log.file.flush()?;
+            log.file.sync_data()
+        })();
+        match written {
+            Ok(()) => {
+                log.len += line.len() as u64;
+                Ok(())
+            }
+            Err(e) => {
+                log.failed = true;
+                // Best effort: remove the partial line (shrinking a file needs no space). If even
+                // that fails, the partial line is the last one, which `--resume` cuts off.
+                let len = log.len;
+                if log.file.set_len(len).is_ok() {
+                    let _ = log.file.seek(SeekFrom::Start(len));
+                    let _ = log.file.sync_data();
+                }
+                Err(HarnessError::io(&self.path, e))
+            }
+        }
     }
 }
 

@@ -105,6 +105,33 @@ pub enum Problem {
         /// What is wrong and what is expected.
         reason: String,
     },
+    /// A count or size above what this crate accepts (see `crate::limits`), checked before
+    /// anything of that size is allocated.
+    #[error("{value} is too large: at most {max} ({what})")]
+    TooLarge {
+        /// The offending value.
+        value: u128,
+        /// The largest accepted value.
+        max: u128,
+        /// What the limit protects.
+        what: &'static str,
+    },
+    /// A number outside its sane range.
+    #[error("must be in [{min}, {max}], got {value}")]
+    OutOfRange {
+        /// The offending value.
+        value: f64,
+        /// Smallest accepted value.
+        min: f64,
+        /// Largest accepted value.
+        max: f64,
+    },
+    /// A length that must be positive (a step of the input set).
+    #[error("must be positive, got {value}")]
+    NonPositive {
+        /// The offending value.
+        value: f64,
+    },
     /// A value-function parameter has a sign that breaks the bound used by branch and bound.
     #[error("must be {expected}, got {value}")]
     WrongSign {
@@ -118,6 +145,16 @@ pub enum Problem {
 /// Everything that can go wrong in this crate.
 #[derive(Debug, thiserror::Error)]
 pub enum Error {
+    /// The text is larger than [`crate::limits::MAX_FILE_BYTES`].
+    #[error("{}: the file has {size} bytes; at most {max} are read (a scenario is a few kB)", file.display())]
+    FileTooLarge {
+        /// The file.
+        file: PathBuf,
+        /// Its size in bytes.
+        size: u64,
+        /// The limit.
+        max: u64,
+    },
     /// The scenario file could not be read.
     #[error("{}: cannot read: {source}", file.display())]
     Io {
@@ -127,7 +164,7 @@ pub enum Error {
         source: std::io::Error,
     },
     /// The file is not valid TOML, or a value has the wrong type.
-    #[error("{}:{line}:{column}: {message}", file.display())]
+    #[error("{}:{line}:{column}: {}{message}", file.display(), field.as_ref().map_or(String::new(), |f| format!("field `{f}`: ")))]
     Syntax {
         /// The file (or the name given for a string source).
         file: PathBuf,
@@ -141,12 +178,14 @@ pub enum Error {
         message: String,
     },
     /// A key that the scenario format does not know.
-    #[error("{}:{line}:{column}: unknown key `{key}`", file.display())]
+    #[error("{}:{line}:{column}: unknown key `{key}`; expected {expected}", file.display())]
     UnknownKey {
         /// The file.
         file: PathBuf,
         /// The unknown key, with its table (dotted path).
         key: String,
+        /// The keys its table accepts (`` `a`, `b` or `c` ``).
+        expected: String,
         /// Line, from 1.
         line: usize,
         /// Column, from 1.

@@ -52,9 +52,11 @@
 
 mod error;
 pub mod geometry;
+pub mod limits;
 pub mod model;
 pub mod path;
 pub mod scenario;
+mod toml_de;
 pub mod value;
 
 pub use error::{Error, GeometryError, Problem, Result};

@@ -65,6 +65,7 @@
 //! ```
 
 use crate::error::{Error, GeometryError, Problem, Result};
+use crate::{limits, toml_de};
 use crate::geometry::{Point, Polygon, SegmentHit, World};
 use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
 use crate::path::{PathTracker, ReferencePath};
@@ -239,17 +240,21 @@ impl ScenarioConfig {
     /// // An unknown key is caught while parsing, with its position.
     /// let typo = text.replace("[start]", "[start]\nheadnig_deg = 5.0");
     /// let err = ScenarioConfig::from_toml_str(&typo, "mine.toml").unwrap_err();
-    /// assert_eq!(err.to_string(), "mine.toml:5:1: unknown key `start.headnig_deg`");
+    /// assert_eq!(
+    ///     err.to_string(),
+    ///     "mine.toml:5:1: unknown key `start.headnig_deg`; expected `position_mm` or `heading_deg`"
+    /// );
     /// # Ok::<(), robot_walker::Error>(())
     /// ```
     pub fn from_toml_str(text: &str, source: impl Into<PathBuf>) -> Result<Self> {
         let source = source.into();
-        match toml::from_str::<ScenarioConfig>(text) {
+        crate::limits::check_text(text, &source)?;
+        match toml_de::from_str::<ScenarioConfig>(text) {
             Ok(mut config) => {
                 config.source = source;
                 Ok(config)
             }
-            Err(error) => Err(classify_toml_error(&error, text, source)),
+            Err(error) => Err(classify_toml_error(error, text, source)),
         }
     }
 
@@ -277,6 +282,7 @@ impl ScenarioConfig {
         if self.particles == 0 {
             return Err(invalid("particles".into(), Problem::ZeroCount { value: 0 }));
         }
+        self.check_limits()?;
         finite("start.position_mm", &self.start.position_mm)?;
         finite("start.heading_deg", &[self.start.heading_deg])?;
         let start = State::new(
@@ -345,8 +351,10 @@ impl ScenarioConfig {
             Some(list) => {
                 let mut inputs = Vec::with_capacity(list.len());
                 for (i, input) in list.iter().enumerate() {
-                    finite(&format!("inputs[{i}].step_mm"), &[input.step_mm])?;
-                    finite(&format!("inputs[{i}].turn_deg"), &[input.turn_deg])?;
+                    limits::positive(input.step_mm, limits::MAX_LENGTH_MM)
+                        .map_err(|p| invalid(format!("inputs[{i}].step_mm"), p))?;
+                    limits::range(input.turn_deg, limits::MAX_ANGLE_DEG)
+                        .map_err(|p| invalid(format!("inputs[{i}].turn_deg"), p))?;
                     inputs.push(WalkerInput::new(input.step_mm, input.turn_deg.to_radians()));
                 }
                 inputs
@@ -357,10 +365,16 @@ impl ScenarioConfig {
         value.check().map_err(|(field, problem)| invalid(format!("value.{field}"), problem))?;
 
         let process_noise_std = process_std(&self.noise);
-        let transition = WalkerTransition::new(process_noise_std)
-            .map_err(|_| invalid("noise".into(), Problem::NonPositiveStd { value: f64::NAN }))?;
-        let sensor = RangeSensor::new(landmarks.clone(), self.noise.measurement_std_mm)
-            .map_err(|_| invalid("noise.measurement_std_mm".into(), Problem::NoLandmarks))?;
+        // The stds and landmarks were checked above, so these constructors accept them; should
+        // one still refuse, its own reason is reported (never a guessed `Problem`).
+        let transition = WalkerTransition::new(process_noise_std).map_err(|e| {
+            invalid("noise.process_position_std_mm".into(), Problem::Setting { reason: e.to_string() })
+        })?;
+        let sensor = RangeSensor::new(landmarks.clone(), self.noise.measurement_std_mm).map_err(|e| {
+            invalid("noise.measurement_std_mm".into(), Problem::Setting { reason: e.to_string() })
+        })?;
+        limits::check_controllers(&self.controllers, inputs.len())
+            .map_err(|(name, problem)| invalid(format!("controllers.{name}"), problem))?;
         self.controllers.validate().map_err(|e| match e {
             nmpc_tree::Error::InvalidParameter { name, reason } => {
                 invalid(format!("controllers.{name}"), Problem::Setting { reason })
@@ -389,6 +403,92 @@ impl ScenarioConfig {
     }
 }
 
+impl ScenarioConfig {
+    /// Sizes and ranges (see [`crate::limits`]), before anything of those sizes is built.
+    fn check_limits(&self) -> Result<()> {
+        let invalid =
+            |field: String, problem: Problem| Error::Invalid { file: self.source.clone(), field, problem };
+        let count = |field: &str, value: usize, max: usize, what: &'static str| {
+            limits::count(value, max, what).map_err(|p| invalid(field.to_string(), p))
+        };
+        let coords = |field: &str, points: &[[f64; 2]]| -> Result<()> {
+            for (i, p) in points.iter().enumerate() {
+                for (j, &v) in p.iter().enumerate() {
+                    if v.is_finite() {
+                        limits::range(v, limits::MAX_COORDINATE_MM)
+                            .map_err(|p| invalid(format!("{field}[{i}][{j}]"), p))?;
+                    }
+                }
+            }
+            Ok(())
+        };
+        let coord = |field: &str, p: &[f64; 2]| -> Result<()> {
+            for &v in p.iter().filter(|v| v.is_finite()) {
+                limits::range(v, limits::MAX_COORDINATE_MM).map_err(|p| invalid(field.to_string(), p))?;
+            }
+            Ok(())
+        };
+        let length = |field: &str, values: &[f64]| -> Result<()> {
+            for &v in values.iter().filter(|v| v.is_finite() && **v > 0.0) {
+                limits::range(v, limits::MAX_LENGTH_MM).map_err(|p| invalid(field.to_string(), p))?;
+            }
+            Ok(())
+        };
+        let angle = |field: &str, values: &[f64]| -> Result<()> {
+            for &v in values.iter().filter(|v| v.is_finite()) {
+                limits::range(v, limits::MAX_ANGLE_DEG).map_err(|p| invalid(field.to_string(), p))?;
+            }
+            Ok(())
+        };
+        count("particles", self.particles, limits::MAX_PARTICLES, "particles of the particle filter")?;
+        count("path.points_mm", self.path.points_mm.len(), limits::MAX_PATH_POINTS, "path points")?;
+        count("obstacles", self.obstacles.len(), limits::MAX_OBSTACLES, "obstacles")?;
+        let mut total = 0usize;
+        for (i, o) in self.obstacles.iter().enumerate() {
+            let field = format!("obstacles[{i}].vertices_mm");
+            count(&field, o.vertices_mm.len(), limits::MAX_VERTICES_PER_OBSTACLE, "vertices of an obstacle")?;
+            total += o.vertices_mm.len();
+            coords(&field, &o.vertices_mm)?;
+        }
+        count("obstacles", total, limits::MAX_TOTAL_VERTICES, "obstacle vertices in total")?;
+        count("landmarks_mm", self.landmarks_mm.len(), limits::MAX_LANDMARKS, "landmarks")?;
+        if let Some(inputs) = &self.inputs {
+            count("inputs", inputs.len(), limits::MAX_INPUTS, "inputs")?;
+        }
+        count("value.max_steps", self.value.max_steps, limits::MAX_STEPS, "steps per run")?;
+        for (name, v) in [
+            ("value.motion_cost", self.value.motion_cost),
+            ("value.distance_cost", self.value.distance_cost),
+            ("value.distance_scale_mm", self.value.distance_scale),
+            ("value.heading_cost", self.value.heading_cost),
+            ("value.collision_value", self.value.collision_value),
+            ("value.budget", self.value.budget),
+        ] {
+            if v.is_finite() {
+                limits::range(v, limits::MAX_VALUE_PARAMETER).map_err(|p| invalid(name.to_string(), p))?;
+            }
+        }
+        coord("start.position_mm", &self.start.position_mm)?;
+        angle("start.heading_deg", &[self.start.heading_deg])?;
+        coords("path.points_mm", &self.path.points_mm)?;
+        coords("landmarks_mm", &self.landmarks_mm)?;
+        if let Some(b) = &self.initial_belief {
+            if let Some(p) = &b.position_mm {
+                coord("initial_belief.position_mm", p)?;
+            }
+            if let Some(h) = b.heading_deg {
+                angle("initial_belief.heading_deg", &[h])?;
+            }
+            length("initial_belief.position_std_mm", &b.position_std_mm)?;
+            angle("initial_belief.heading_std_deg", &[b.heading_std_deg])?;
+        }
+        length("noise.process_position_std_mm", &self.noise.process_position_std_mm)?;
+        angle("noise.process_heading_std_deg", &[self.noise.process_heading_std_deg])?;
+        length("noise.measurement_std_mm", &[self.noise.measurement_std_mm])?;
+        Ok(())
+    }
+}
+
 fn process_std(noise: &NoiseConfig) -> State {
     State::new(
         noise.process_position_std_mm[0],
@@ -407,77 +507,48 @@ fn line_column(text: &str, at: usize) -> (usize, usize) {
     (line, column)
 }
 
-/// The dotted table path in force at byte offset `at` (e.g. `obstacles[2]`), from the last
-/// `[table]` / `[[array]]` header before it; empty at the top level.
-fn table_at(text: &str, at: usize) -> String {
-    let before = text.get(..at.min(text.len())).unwrap_or(text);
-    let mut current = String::new();
-    let mut array_counts: Vec<(String, usize)> = Vec::new();
-    for line in before.lines() {
-        let line = line.trim();
-        if let Some(name) = line.strip_prefix("[[").and_then(|l| l.split("]]").next()) {
-            let name = name.trim().to_string();
-            let count = match array_counts.iter_mut().find(|(n, _)| *n == name) {
-                Some((_, c)) => {
-                    *c += 1;
-                    *c
-                }
-                None => {
-                    array_counts.push((name.clone(), 0));
-                    0
-                }
-            };
-            current = format!("{name}[{count}]");
-        } else if let Some(name) = line.strip_prefix('[').and_then(|l| l.split(']').next()) {
-            current = name.trim().to_string();
-        }
-    }
-    current
-}
-
-/// The key assigned on the line holding byte offset `at`, if the line is `key = value`.
-fn key_on_line(text: &str, at: usize) -> Option<String> {
-    let at = at.min(text.len());
-    let line_start = text.get(..at)?.rfind('\n').map_or(0, |i| i + 1);
-    let line = text.get(line_start..)?.lines().next()?;
-    let (key, _) = line.split_once('=')?;
-    let key = key.trim();
-    (!key.is_empty() && !key.starts_with('[') && !key.starts_with('#')).then(|| key.to_string())
-}
-
 fn join(table: &str, key: &str) -> String {
     if table.is_empty() { key.to_string() } else { format!("{table}.{key}") }
 }
 
-/// The name between the first pair of backticks of a serde message.
-fn quoted(message: &str) -> Option<&str> {
-    let start = message.find('`')? + 1;
-    let len = message.get(start..)?.find('`')?;
-    message.get(start..start + len)
-}
-
-fn classify_toml_error(error: &toml::de::Error, text: &str, file: PathBuf) -> Error {
-    let message = error.message().trim().to_string();
-    let at = error.span().map_or(0, |s| s.start);
-    let (line, column) = line_column(text, at);
-    let table = table_at(text, at);
-    if message.starts_with("unknown field") {
-        let key = quoted(&message).unwrap_or("?");
-        // Inside an inline table (`start = { .., colour = 1 }`) the line's own key is the table.
-        let table = match key_on_line(text, at) {
-            Some(line_key) if line_key != key => join(&table, &line_key),
-            _ => table,
-        };
-        return Error::UnknownKey { file, key: join(&table, key), line, column };
+/// Maps a parse failure to the crate's error from its structure (see [`crate::toml_de`] for
+/// why not from `toml::de::Error`'s message).
+fn classify_toml_error(
+    error: std::result::Result<toml::de::Error, toml_de::DeError>,
+    text: &str,
+    file: PathBuf,
+) -> Error {
+    match error {
+        // Genuine TOML syntax: toml's message already says what was expected.
+        Ok(syntax) => {
+            let at = syntax.span().map_or(0, |s| s.start);
+            let (line, column) = line_column(text, at);
+            let message = syntax.message().trim().to_string();
+            Error::Syntax { file, line, column, field: None, message }
+        }
+        Err(e) => {
+            let at = e.span.as_ref().map_or(0, |s| s.start);
+            let (line, column) = line_column(text, at);
+            let table = toml_de::dotted(&e.path);
+            match e.kind {
+                toml_de::Kind::UnknownField { field, expected } => Error::UnknownKey {
+                    file,
+                    key: join(&table, &field),
+                    expected: toml_de::one_of(expected),
+                    line,
+                    column,
+                },
+                toml_de::Kind::MissingField { field } => Error::MissingKey { file, key: join(&table, field) },
+                toml_de::Kind::Value(message) => Error::Syntax {
+                    file,
+                    line,
+                    column,
+                    field: (!table.is_empty()).then_some(table),
+                    message,
+                },
+            }
+        }
     }
-    if message.starts_with("missing field") {
-        let key = quoted(&message).unwrap_or("?");
-        // The span covers the table missing the key; name that table.
-        let table = if at == 0 && error.span().is_none_or(|s| s.start == 0) { String::new() } else { table };
-        return Error::MissingKey { file, key: join(&table, key) };
-    }
-    let field = key_on_line(text, at).map(|key| join(&table, &key));
-    Error::Syntax { file, line, column, field, message }
 }
 
 /// A validated scenario (internal units: mm and radians).

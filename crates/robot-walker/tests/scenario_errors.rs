@@ -113,7 +113,7 @@ fn wrong_type_names_the_field() {
         Err(Error::Syntax { line, field, message, .. }) => {
             assert_eq!(line, 6);
             assert_eq!(field.as_deref(), Some("start.heading_deg"));
-            assert!(message.contains("invalid type"), "{message}");
+            assert!(message.contains("expected f64") && message.contains("north"), "{message}");
         }
         other => panic!("expected a type error, got {other:?}"),
     }
