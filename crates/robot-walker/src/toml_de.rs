@@ -192,7 +192,17 @@ impl<'de> de::Deserializer<'de> for ValueDeserializer<'_, '_> {
             DeValue::Datetime(d) => {
                 Err(de::Error::invalid_type(de::Unexpected::Other(&format!("datetime {d}")), &visitor))
             }
-            DeValue::Array(a) => visitor.visit_seq(Seq { items: a.iter().enumerate(), len: a.len() }),
+            DeValue::Array(a) => {
+                let mut seq = Seq { items: a.iter().enumerate(), len: a.len() };
+                let value = visitor.visit_seq(&mut seq)?;
+                // A visitor of a fixed-size array stops early: elements left over are an error
+                // (`[x, y, z]` where `[x, y]` is expected), not silently dropped.
+                if seq.items.next().is_some() {
+                    let e: DeError = de::Error::invalid_length(a.len(), &"fewer elements");
+                    return Err(e.at(span));
+                }
+                Ok(value)
+            }
             DeValue::Table(t) => visitor.visit_map(Table { entries: t.iter(), value: None }),
         };
         result.map_err(|e| e.at(span))
@@ -352,6 +362,19 @@ mod tests {
         assert_eq!(dotted(&e.path), "list[1].a");
         assert_eq!(&text[e.span.clone().unwrap()], "\"q\"");
         assert!(matches!(&e.kind, Kind::Value(m) if m.contains("expected f64")), "{e:?}");
+        let e = err("name = \"x\"\ninner = { a = 1.0, b = -3 }\n");
+        assert_eq!(dotted(&e.path), "inner.b");
+        #[derive(Debug, serde::Deserialize)]
+        struct Pair {
+            #[allow(dead_code)]
+            p: [f64; 2],
+        }
+        let e = match from_str::<Pair>("p = [1.0, 2.0, 3.0]") {
+            Err(Err(e)) => e,
+            other => panic!("{other:?}"),
+        };
+        assert_eq!(dotted(&e.path), "p");
+        assert!(e.to_string().contains("3 elements"), "{e}");
         let e = err("name = \"x\"\ninner = { a = 1.0, b = -3 }\n");
         assert_eq!(dotted(&e.path), "inner.b");
         assert!(e.to_string().contains("expected usize"), "{e}");
