@@ -117,7 +117,7 @@ pub enum Problem {
         what: &'static str,
     },
     /// A number outside its sane range.
-    #[error("must be in [{min}, {max}], got {value}")]
+    #[error("must be in [{}, {}], got {}", num(*min), num(*max), num(*value))]
     OutOfRange {
         /// The offending value.
         value: f64,
@@ -140,6 +140,11 @@ pub enum Problem {
         /// What is required.
         expected: &'static str,
     },
+}
+
+/// A number for a message: `1e308` rather than its 309 digits.
+fn num(v: f64) -> String {
+    if v != 0.0 && !(1e-3..1e6).contains(&v.abs()) { format!("{v:e}") } else { format!("{v}") }
 }
 
 /// Everything that can go wrong in this crate.

@@ -193,12 +193,12 @@ impl<'de> de::Deserializer<'de> for ValueDeserializer<'_, '_> {
                 Err(de::Error::invalid_type(de::Unexpected::Other(&format!("datetime {d}")), &visitor))
             }
             DeValue::Array(a) => {
-                let mut seq = Seq { items: a.iter().enumerate(), len: a.len() };
+                let mut seq = Seq { items: a.iter().enumerate(), len: a.len(), taken: 0 };
                 let value = visitor.visit_seq(&mut seq)?;
                 // A visitor of a fixed-size array stops early: elements left over are an error
                 // (`[x, y, z]` where `[x, y]` is expected), not silently dropped.
                 if seq.items.next().is_some() {
-                    let e: DeError = de::Error::invalid_length(a.len(), &"fewer elements");
+                    let e = DeError::value(format!("expected {} elements, found {}", seq.taken, a.len()));
                     return Err(e.at(span));
                 }
                 Ok(value)
@@ -261,6 +261,8 @@ impl<'de> de::Deserializer<'de> for TableDeserializer<'_, '_> {
 struct Seq<I> {
     items: I,
     len: usize,
+    /// Elements the visitor asked for.
+    taken: usize,
 }
 
 impl<'de, 'a, 'i: 'a, I> SeqAccess<'de> for Seq<I>
@@ -270,6 +272,7 @@ where
     type Error = DeError;
 
     fn next_element_seed<T: DeserializeSeed<'de>>(&mut self, seed: T) -> Result<Option<T::Value>, DeError> {
+        self.taken += 1;
         match self.items.next() {
             None => Ok(None),
             Some((i, value)) => seed
@@ -280,7 +283,7 @@ where
     }
 
     fn size_hint(&self) -> Option<usize> {
-        Some(self.len)
+        Some(self.len.saturating_sub(self.taken))
     }
 }
 
@@ -374,7 +377,7 @@ mod tests {
             other => panic!("{other:?}"),
         };
         assert_eq!(dotted(&e.path), "p");
-        assert!(e.to_string().contains("3 elements"), "{e}");
+        assert_eq!(e.to_string(), "expected 2 elements, found 3");
         let e = err("name = \"x\"\ninner = { a = 1.0, b = -3 }\n");
         assert_eq!(dotted(&e.path), "inner.b");
         assert!(e.to_string().contains("expected usize"), "{e}");
