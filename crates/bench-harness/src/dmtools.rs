@@ -87,15 +87,21 @@ impl MixtureJson {
             ));
         }
         for (i, p) in self.points.iter().enumerate() {
-            if let Some((j, v)) = p.iter().enumerate().find(|(_, v)| !(v.is_finite() && v.abs() <= MAX_DM_VALUE)) {
+            if let Some((j, v)) =
+                p.iter().enumerate().find(|(_, v)| !(v.is_finite() && v.abs() <= MAX_DM_VALUE))
+            {
                 return Err(HarnessError::input(
                     origin,
-                    format!("point {i}, coordinate {j} is {v}; expected a finite number of magnitude at most {MAX_DM_VALUE:e}"),
+                    format!(
+                        "point {i}, coordinate {j} is {v}; expected a finite number of magnitude at most {MAX_DM_VALUE:e}"
+                    ),
                 ));
             }
         }
         if let Some(w) = &self.weights {
-            if let Some((i, v)) = w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0 && **v <= MAX_DM_VALUE)) {
+            if let Some((i, v)) =
+                w.iter().enumerate().find(|(_, v)| !(v.is_finite() && **v >= 0.0 && **v <= MAX_DM_VALUE))
+            {
                 return Err(HarnessError::input(
                     origin,
                     format!("weight {i} is {v}; expected a finite, non-negative number"),
@@ -247,10 +253,15 @@ pub fn sample_json(
     }
     crate::limits::flag_at_most("--count", count, crate::limits::MAX_DM_COUNT)?;
     for (flag, values) in [("--mean", mean), ("--cov", cov)] {
-        if let Some(v) = values.and_then(|v| v.iter().find(|v| !(v.is_finite() && v.abs() <= crate::limits::MAX_DM_VALUE))) {
+        if let Some(v) =
+            values.and_then(|v| v.iter().find(|v| !(v.is_finite() && v.abs() <= crate::limits::MAX_DM_VALUE)))
+        {
             return Err(HarnessError::Usage {
                 flag,
-                reason: format!("{v}: expected finite values of magnitude at most {:e}", crate::limits::MAX_DM_VALUE),
+                reason: format!(
+                    "{v}: expected finite values of magnitude at most {:e}",
+                    crate::limits::MAX_DM_VALUE
+                ),
             });
         }
     }

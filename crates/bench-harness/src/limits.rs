@@ -33,7 +33,11 @@ pub const MAX_RUNS_FILE_BYTES: u64 = 4 * 1024 * 1024 * 1024;
 pub const MAX_RUN_LINE_BYTES: usize = 64 * 1024 * 1024;
 
 /// `Err(Usage)` if `value > max`.
-pub(crate) fn flag_at_most<T: PartialOrd + std::fmt::Display>(flag: &'static str, value: T, max: T) -> Result<()> {
+pub(crate) fn flag_at_most<T: PartialOrd + std::fmt::Display>(
+    flag: &'static str,
+    value: T,
+    max: T,
+) -> Result<()> {
     if value > max {
         return Err(HarnessError::Usage { flag, reason: format!("{value} is too large: at most {max}") });
     }
@@ -131,7 +135,10 @@ pub(crate) fn read_text(path: &Path, max: u64) -> Result<String> {
 /// The bytes as UTF-8 text.
 pub(crate) fn text(bytes: Vec<u8>, origin: &Path) -> Result<String> {
     String::from_utf8(bytes).map_err(|e| {
-        HarnessError::input(origin, format!("is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()))
+        HarnessError::input(
+            origin,
+            format!("is not UTF-8 text (invalid byte at offset {})", e.utf8_error().valid_up_to()),
+        )
     })
 }
 

@@ -64,7 +64,11 @@ fn run(args: &[String], cwd: &Path, limit: Duration) -> (Option<i32>, String, St
         std::thread::sleep(Duration::from_millis(5));
     }
     let out = child.wait_with_output().unwrap();
-    (out.status.code(), String::from_utf8_lossy(&out.stderr).into_owned(), String::from_utf8_lossy(&out.stdout).into_owned())
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+    )
 }
 
 #[test]
@@ -110,11 +114,23 @@ fn every_bad_input_fails_cleanly_with_its_exit_code_and_message() {
             }
         }
         if !problems.is_empty() {
-            failures.push(format!("cases.txt:{}: {}\n  {}\n  stderr: {}", case.line, problems.join("; "), args.join(" "), stderr.trim()));
+            failures.push(format!(
+                "cases.txt:{}: {}\n  {}\n  stderr: {}",
+                case.line,
+                problems.join("; "),
+                args.join(" "),
+                stderr.trim()
+            ));
         }
     }
     let _ = std::fs::remove_dir_all(&root);
-    assert!(failures.is_empty(), "{} of {} cases failed:\n{}", failures.len(), all.len(), failures.join("\n"));
+    assert!(
+        failures.is_empty(),
+        "{} of {} cases failed:\n{}",
+        failures.len(),
+        all.len(),
+        failures.join("\n")
+    );
 }
 
 #[test]
@@ -124,7 +140,8 @@ fn an_oversized_scenario_file_is_refused_before_parsing() {
     let p = tmp.join("big.toml");
     let size = robot_walker::limits::MAX_FILE_BYTES as usize + 10;
     std::fs::write(&p, "#".repeat(size)).unwrap();
-    let (code, stderr, _) = run(&["scenario".into(), "check".into(), p.display().to_string()], &tmp, Duration::from_secs(60));
+    let (code, stderr, _) =
+        run(&["scenario".into(), "check".into(), p.display().to_string()], &tmp, Duration::from_secs(60));
     assert_eq!(code, Some(3), "{stderr}");
     assert!(stderr.contains("at most") && stderr.contains("bytes"), "{stderr}");
     let _ = std::fs::remove_dir_all(&tmp);

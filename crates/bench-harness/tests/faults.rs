@@ -13,7 +13,10 @@ use bench_harness::records::{RunRecord, load_runs};
 const BIN: &str = env!("CARGO_BIN_EXE_pds-bench");
 
 fn corpus_scenario() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/fixtures/bad/ok-small.toml").canonicalize().unwrap()
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/fixtures/bad/ok-small.toml")
+        .canonicalize()
+        .unwrap()
 }
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -86,7 +89,10 @@ fn sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run() {
         let loaded = load_runs(&out.join("runs.jsonl"));
         assert!(loaded.is_ok(), "after a kill: {:?}", loaded.err());
     }
-    assert!(interrupted >= 10, "only {interrupted} of 20 kills hit a running compare; the test proves nothing");
+    assert!(
+        interrupted >= 10,
+        "only {interrupted} of 20 kills hit a running compare; the test proves nothing"
+    );
     let status = Command::new(BIN).args(&args).status().unwrap();
     assert!(status.success());
     assert_eq!(records(&out), expected, "resumed runs differ from the uninterrupted ones");

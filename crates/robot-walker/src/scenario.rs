@@ -65,11 +65,11 @@
 //! ```
 
 use crate::error::{Error, GeometryError, Problem, Result};
-use crate::{limits, toml_de};
 use crate::geometry::{Point, Polygon, SegmentHit, World};
 use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
 use crate::path::{PathTracker, ReferencePath};
 use crate::value::{State, ValueParams, WalkerValue};
+use crate::{limits, toml_de};
 use nmpc_tree::MethodSettings;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -539,13 +539,9 @@ fn classify_toml_error(
                     column,
                 },
                 toml_de::Kind::MissingField { field } => Error::MissingKey { file, key: join(&table, field) },
-                toml_de::Kind::Value(message) => Error::Syntax {
-                    file,
-                    line,
-                    column,
-                    field: (!table.is_empty()).then_some(table),
-                    message,
-                },
+                toml_de::Kind::Value(message) => {
+                    Error::Syntax { file, line, column, field: (!table.is_empty()).then_some(table), message }
+                }
             }
         }
     }

@@ -113,7 +113,11 @@ impl de::Error for DeError {
         DeError::value(format!("expected one of {}, found `{variant}`", one_of(expected)))
     }
     fn unknown_field(field: &str, expected: &'static [&'static str]) -> Self {
-        DeError { kind: Kind::UnknownField { field: field.to_string(), expected }, path: Vec::new(), span: None }
+        DeError {
+            kind: Kind::UnknownField { field: field.to_string(), expected },
+            path: Vec::new(),
+            span: None,
+        }
     }
     fn missing_field(field: &'static str) -> Self {
         DeError { kind: Kind::MissingField { field }, path: Vec::new(), span: None }
@@ -167,7 +171,10 @@ fn float(value: &toml::de::DeFloat<'_>) -> Result<f64, DeError> {
     let text = value.as_str();
     let lower = text.to_ascii_lowercase();
     // Rust's parser reads `nan`/`inf` with an optional sign, as TOML spells them.
-    lower.trim_start_matches('+').parse::<f64>().map_err(|_| DeError::value(format!("float `{text}` cannot be read")))
+    lower
+        .trim_start_matches('+')
+        .parse::<f64>()
+        .map_err(|_| DeError::value(format!("float `{text}` cannot be read")))
 }
 
 impl<'de> de::Deserializer<'de> for ValueDeserializer<'_, '_> {

@@ -16,7 +16,8 @@ const LIMIT: Duration = Duration::from_secs(10);
 fn within_limit(text: String) -> Result<(), TestCaseError> {
     let (tx, rx) = mpsc::channel();
     let worker = std::thread::spawn(move || {
-        let outcome = Scenario::from_toml_str(&text, "case.toml").map(|s| s.particles()).map_err(|e| e.to_string());
+        let outcome =
+            Scenario::from_toml_str(&text, "case.toml").map(|s| s.particles()).map_err(|e| e.to_string());
         let _ = tx.send(outcome);
     });
     match rx.recv_timeout(LIMIT) {
@@ -26,11 +27,15 @@ fn within_limit(text: String) -> Result<(), TestCaseError> {
             prop_assert!(message.matches("case.toml").count() == 1, "{message}");
             Ok(())
         }
-        Err(mpsc::RecvTimeoutError::Timeout) => Err(TestCaseError::fail(format!("no answer within {LIMIT:?}"))),
+        Err(mpsc::RecvTimeoutError::Timeout) => {
+            Err(TestCaseError::fail(format!("no answer within {LIMIT:?}")))
+        }
         // The worker dropped the sender without sending: it panicked.
         Err(mpsc::RecvTimeoutError::Disconnected) => {
             let panic = worker.join().err().map(|p| {
-                p.downcast_ref::<String>().cloned().or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
+                p.downcast_ref::<String>()
+                    .cloned()
+                    .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
             });
             Err(TestCaseError::fail(format!("panicked: {panic:?}")))
         }
@@ -57,9 +62,40 @@ fn seeds() -> Vec<String> {
 
 /// Fragments a mutation inserts: numbers at and beyond every limit, signs, structure.
 const TOKENS: &[&str] = &[
-    "0", "-1", "1e308", "-1e308", "nan", "inf", "-inf", "1000000000000", "99999999999999999999", "0.0", "-60.0",
-    "[", "]", "[[", "]]", "{", "}", "=", ",", "\"", "'", "\n", "#", ".", "[]", "[[0.0, 0.0]]", "true", "1979-05-27",
-    "x = 1\n", "[controllers]\n", "[[obstacles]]\n", "[[inputs]]\n", "\u{0}", "é",
+    "0",
+    "-1",
+    "1e308",
+    "-1e308",
+    "nan",
+    "inf",
+    "-inf",
+    "1000000000000",
+    "99999999999999999999",
+    "0.0",
+    "-60.0",
+    "[",
+    "]",
+    "[[",
+    "]]",
+    "{",
+    "}",
+    "=",
+    ",",
+    "\"",
+    "'",
+    "\n",
+    "#",
+    ".",
+    "[]",
+    "[[0.0, 0.0]]",
+    "true",
+    "1979-05-27",
+    "x = 1\n",
+    "[controllers]\n",
+    "[[obstacles]]\n",
+    "[[inputs]]\n",
+    "\u{0}",
+    "é",
 ];
 
 #[derive(Debug, Clone)]
