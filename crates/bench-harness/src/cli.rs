@@ -291,7 +291,7 @@ pub enum DmCommand {
 
 fn emit(out: Option<&Path>, text: &str) -> Result<()> {
     match out {
-        Some(p) => std::fs::write(p, text).map_err(|e| HarnessError::io(p, e)),
+        Some(p) => crate::limits::write_atomic(p, text.as_bytes()),
         None => {
             // print! (not a raw stdout handle) so test harnesses capture it.
             print!("{text}");

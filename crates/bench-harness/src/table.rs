@@ -232,7 +232,7 @@ impl Table {
     pub fn write_all(&self, dir: &Path) -> Result<()> {
         let write = |name: &str, text: String| {
             let p = dir.join(name);
-            std::fs::write(&p, text).map_err(|e| HarnessError::io(p, e))
+            crate::limits::write_atomic(&p, text.as_bytes())
         };
         write("table.md", self.to_markdown())?;
         write("table.csv", self.to_csv())?;

@@ -61,6 +61,12 @@ impl MeasurementNoise {
     /// assert!(MeasurementNoise::Diagonal(DVector::from_vec(vec![0.1, 0.0])).validate().is_err());
     /// ```
     pub fn validate(&self) -> Result<()> {
+        if self.dim() == 0 {
+            return Err(Error::InvalidCovariance {
+                which: "measurement noise",
+                reason: "it has no components; a measurement needs at least one".into(),
+            });
+        }
         match self {
             Self::Diagonal(std) => {
                 if let Some((i, s)) = std.iter().enumerate().find(|(_, s)| !(s.is_finite() && **s > 0.0)) {

@@ -170,8 +170,7 @@ mod tests {
         assert_eq!(check_controllers(&s, 64).unwrap_err().0, "pds.schedule");
         s.ekf.mc_samples = MAX_MC_SAMPLES + 1;
         assert_eq!(check_controllers(&s, 3).unwrap_err().0, "ekf.mc_samples");
-        let mut s = MethodSettings::default();
-        s.noise_components = 5000;
+        let s = MethodSettings { noise_components: 5000, ..MethodSettings::default() };
         assert_eq!(check_controllers(&s, 3).unwrap_err().0, "noise_components");
         let mut s = MethodSettings::default();
         s.dm.horizon = 100;
