@@ -1,0 +1,29 @@
+//! Public constructors of the crate (and of dm-reduce's options it re-exports) return errors,
+//! never panic, on empty, zero and non-finite settings (issue 13).
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use nmpc_tree::dm_reduce::{Reduce, Reducer, ReducerSettings};
+use nmpc_tree::{ComponentSchedule, DiracMixture, MethodSettings, SearchOptions, TreeSearch, Vector};
+
+#[test]
+fn schedules_search_and_settings_refuse_bad_values() {
+    assert!(ComponentSchedule::new(Vec::new()).is_err());
+    assert!(ComponentSchedule::new(vec![0]).is_err());
+    assert!(ComponentSchedule::new(vec![3, 1, 2]).is_err());
+    assert!(TreeSearch::<f64>::new(SearchOptions::new(0)).is_err());
+    let mut s = MethodSettings::default();
+    s.ekf.mc_samples = 0;
+    assert!(s.validate().is_err());
+    // (An infinite step limit is no limit, as `None` is: accepted.)
+    for bad in [0.0, -1.0, f64::NAN, f64::NEG_INFINITY] {
+        let settings = ReducerSettings { thorough: false, max_step: Some(bad) };
+        assert!(settings.options().is_err(), "{bad}");
+    }
+}
+
+#[test]
+fn the_reducer_refuses_a_zero_count() {
+    let dm = DiracMixture::uniform(vec![Vector::<2>::zeros(), Vector::<2>::new(1.0, 0.0)]).unwrap();
+    let mut reducer = Reducer::<2>::default();
+    assert!(reducer.reduce(&dm, 0).is_err());
+}
