@@ -349,8 +349,8 @@ fn cli_error_paths_have_their_exit_codes() {
     assert_eq!(run(&["dm", "sample", "--dim", "7", "--count", "3"]), 2);
     assert_eq!(run(&["dm", "sample", "--dim", "2", "--count", "0"]), 2);
     assert_eq!(run(&["dm", "sample", "--dim", "2", "--count", "3", "--mean", "1,2,3"]), 2);
-    // Invalid settings from the command line or the file: 3.
-    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--pds-schedule", "5,8", "--quiet"]), 3);
+    // Invalid settings: from the command line a usage error naming the flag (2), from the file 3.
+    assert_eq!(run(&["compare", "--scenario", s, "--out", o, "--pds-schedule", "5,8", "--quiet"]), 2);
     let bad_controllers = dir.join("bad-controllers.toml");
     std::fs::write(&bad_controllers, SCENARIO.replace("mc_samples = 10", "mc_samples = 0")).unwrap();
     assert_eq!(run(&["compare", "--scenario", bad_controllers.to_str().unwrap(), "--out", o, "--quiet"]), 3);

@@ -425,7 +425,13 @@ mod tests {
         assert!(e.to_string().contains("line 2"), "{e}");
         let e = MixtureJson::parse(r#"{"points": [[1.0], [2.0]], "weights": [1.0]}"#, "f.json").unwrap_err();
         assert!(e.to_string().contains("2 points but 1 weights"), "{e}");
-        let m = MixtureJson::parse(r#"{"points": [[1.0], [2.0]], "weights": [1.0, -1.0]}"#, "f").unwrap();
+        // Values are checked while reading, so the message names the file.
+        let e = MixtureJson::parse(r#"{"points": [[1.0], [2.0]], "weights": [1.0, -1.0]}"#, "f.json")
+            .unwrap_err();
+        assert_eq!(e.exit_code(), 3);
+        assert!(e.to_string().starts_with("f.json: weight 1 is -1"), "{e}");
+        // A mixture built in code is still checked on conversion.
+        let m = MixtureJson { points: vec![vec![1.0], vec![2.0]], weights: Some(vec![1.0, -1.0]) };
         assert_eq!(m.to_mixture::<1>().unwrap_err().exit_code(), 3);
     }
 
@@ -451,9 +457,10 @@ mod tests {
         assert!(sample_json(2, 4, KindArg::MomentMatched, Some(&[1.0]), None).is_err());
         assert!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[1.0, 2.0, 3.0])).is_err());
         assert!(sample_json(2, 4, KindArg::MomentMatched, None, Some(&[1.0, 2.0, 0.0, 1.0])).is_err());
+        // The covariance is a flag value: a usage error naming the flag.
         assert_eq!(
             sample_json(2, 4, KindArg::MomentMatched, None, Some(&[-1.0, 1.0])).unwrap_err().exit_code(),
-            3
+            2
         );
         assert!(sample_json(2, 0, KindArg::MomentMatched, None, None).is_err());
     }

@@ -209,8 +209,9 @@ struct LogFile {
     file: File,
     /// Length up to the end of the last complete line written.
     len: u64,
-    /// A write failed: the log is closed for appends.
-    failed: bool,
+    /// A write failed (its error, repeated to later appends, which may be reported first by
+    /// a parallel run): the log is closed for appends.
+    failed: Option<(std::io::ErrorKind, String)>,
 }
 
 impl RunLog {
@@ -223,7 +224,7 @@ impl RunLog {
         let io = |e| HarnessError::io(path, e);
         if !resume {
             let file = File::create(path).map_err(io)?;
-            let file = LogFile { file, len: 0, failed: false };
+            let file = LogFile { file, len: 0, failed: None };
             return Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, Vec::new()));
         }
         let loaded = load_runs(path)?;
@@ -242,7 +243,7 @@ impl RunLog {
             file.sync_data().map_err(io)?;
         }
         let len = file.seek(SeekFrom::End(0)).map_err(io)?;
-        let file = LogFile { file, len, failed: false };
+        let file = LogFile { file, len, failed: None };
         Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, loaded.records))
     }
 
@@ -256,10 +257,10 @@ impl RunLog {
         })?;
         line.push('\n');
         let mut log = self.file.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
-        if log.failed {
+        if let Some((kind, message)) = &log.failed {
             return Err(HarnessError::io(
                 &self.path,
-                std::io::Error::other("an earlier write to this file failed; no further runs are recorded"),
+                std::io::Error::new(*kind, format!("{message}; no further runs were recorded")),
             ));
         }
         let written = (|| -> std::io::Result<()> {
@@ -273,7 +274,7 @@ impl RunLog {
                 Ok(())
             }
             Err(e) => {
-                log.failed = true;
+                log.failed = Some((e.kind(), e.to_string()));
                 // Best effort: remove the partial line (shrinking a file needs no space). If even
                 // that fails, the partial line is the last one, which `--resume` cuts off.
                 let len = log.len;
