@@ -404,7 +404,15 @@ pub fn distance_json(a: &MixtureJson, b: &MixtureJson, b_max: Option<f64>) -> Re
                 })
             }
         };
-        Ok(DistanceJson { distance: distance(&x, &y, form)?, form: name.to_string(), b_max, mean_gap: gap })
+        let d = distance(&x, &y, form)?;
+        if !d.is_finite() {
+            // A huge b_max overflows the kernel integral: say so rather than print `null`.
+            return Err(HarnessError::Usage {
+                flag: "--b-max",
+                reason: format!("the distance is not finite ({d}) for this b_max; expected a b_max of the scale of the data"),
+            });
+        }
+        Ok(DistanceJson { distance: d, form: name.to_string(), b_max, mean_gap: gap })
     })
 }
 
