@@ -429,8 +429,15 @@ impl ScenarioConfig {
             Ok(())
         };
         let length = |field: &str, values: &[f64]| -> Result<()> {
+            // Non-positive values are left to the standard-deviation check, which says so.
             for &v in values.iter().filter(|v| v.is_finite() && **v > 0.0) {
-                limits::range(v, limits::MAX_LENGTH_MM).map_err(|p| invalid(field.to_string(), p))?;
+                limits::positive(v, limits::MAX_LENGTH_MM).map_err(|p| invalid(field.to_string(), p))?;
+            }
+            Ok(())
+        };
+        let angle_std = |field: &str, values: &[f64]| -> Result<()> {
+            for &v in values.iter().filter(|v| v.is_finite() && **v > 0.0) {
+                limits::positive(v, limits::MAX_ANGLE_DEG).map_err(|p| invalid(field.to_string(), p))?;
             }
             Ok(())
         };
@@ -480,10 +487,10 @@ impl ScenarioConfig {
                 angle("initial_belief.heading_deg", &[h])?;
             }
             length("initial_belief.position_std_mm", &b.position_std_mm)?;
-            angle("initial_belief.heading_std_deg", &[b.heading_std_deg])?;
+            angle_std("initial_belief.heading_std_deg", &[b.heading_std_deg])?;
         }
         length("noise.process_position_std_mm", &self.noise.process_position_std_mm)?;
-        angle("noise.process_heading_std_deg", &[self.noise.process_heading_std_deg])?;
+        angle_std("noise.process_heading_std_deg", &[self.noise.process_heading_std_deg])?;
         length("noise.measurement_std_mm", &[self.noise.measurement_std_mm])?;
         Ok(())
     }

@@ -191,7 +191,9 @@ impl<'de> de::Deserializer<'de> for ValueDeserializer<'_, '_> {
                 } else if let Ok(v) = u64::try_from(v) {
                     visitor.visit_u64(v)
                 } else {
-                    visitor.visit_i128(v)
+                    Err(DeError::value(format!(
+                        "expected a 64-bit integer, found `{i}`, which is out of range"
+                    )))
                 }
             }
             DeValue::Float(x) => visitor.visit_f64(float(x).map_err(|e| e.at(span.clone()))?),
