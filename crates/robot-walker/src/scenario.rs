@@ -594,9 +594,16 @@ impl Scenario {
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn from_file(file: impl AsRef<Path>) -> Result<Self> {
+        use std::io::Read as _;
         let file = file.as_ref();
-        let text =
-            std::fs::read_to_string(file).map_err(|source| Error::Io { file: file.to_path_buf(), source })?;
+        let io = |source| Error::Io { file: file.to_path_buf(), source };
+        // Read at most one byte past the limit, so a huge (or endless) file is refused unread.
+        let mut text = String::new();
+        std::fs::File::open(file)
+            .map_err(io)?
+            .take(limits::MAX_FILE_BYTES + 1)
+            .read_to_string(&mut text)
+            .map_err(io)?;
         Self::from_toml_str(&text, file)
     }
 
