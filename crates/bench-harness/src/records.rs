@@ -222,14 +222,32 @@ impl RunLog {
     /// As [`load_runs`], plus I/O errors creating or truncating the file.
     pub fn open(path: &Path, resume: bool) -> Result<(RunLog, Vec<RunRecord>)> {
         let io = |e| HarnessError::io(path, e);
+        let mut file =
+            OpenOptions::new().create(true).read(true).write(true).truncate(false).open(path).map_err(io)?;
+        // Two processes appending to one file without coordination would interleave and cut
+        // each other's lines; the second one is refused (an advisory lock, released when the
+        // process ends, however it ends). Taken before the file is read or truncated.
+        match file.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(HarnessError::io(
+                    path,
+                    std::io::Error::new(
+                        std::io::ErrorKind::ResourceBusy,
+                        "another pds-bench process is writing this file; wait for it or use another --out",
+                    ),
+                ));
+            }
+            // A file system without locks (some network mounts): go on unprotected rather
+            // than refuse to work.
+            Err(std::fs::TryLockError::Error(_)) => {}
+        }
         if !resume {
-            let file = File::create(path).map_err(io)?;
+            file.set_len(0).map_err(io)?;
             let file = LogFile { file, len: 0, failed: None };
             return Ok((RunLog { path: path.to_path_buf(), file: Mutex::new(file) }, Vec::new()));
         }
         let loaded = load_runs(path)?;
-        let mut file =
-            OpenOptions::new().create(true).read(true).write(true).truncate(false).open(path).map_err(io)?;
         let len = file.metadata().map_err(io)?.len();
         if len != loaded.valid_len {
             // A complete record without its newline is kept: finish its line.
@@ -369,6 +387,22 @@ mod tests {
         let (_log, old) = RunLog::open(&p, false).unwrap();
         assert!(old.is_empty());
         assert!(load_runs(&p).unwrap().records.is_empty());
+    }
+
+    #[test]
+    fn a_second_writer_is_refused_while_the_first_holds_the_file() {
+        let p = tmp("lock");
+        let (log, _) = RunLog::open(&p, false).unwrap();
+        log.append(&sample("pds", 0)).unwrap();
+        for resume in [false, true] {
+            let e = RunLog::open(&p, resume).unwrap_err();
+            assert_eq!(e.exit_code(), 4);
+            assert!(e.to_string().contains("another pds-bench process"), "{e}");
+        }
+        // Refused without touching the file.
+        assert_eq!(load_runs(&p).unwrap().records.len(), 1);
+        drop(log);
+        assert_eq!(RunLog::open(&p, true).unwrap().1.len(), 1);
     }
 
     #[test]
