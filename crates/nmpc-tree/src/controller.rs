@@ -585,7 +585,7 @@ pub struct Decision<I> {
 }
 
 /// The built propagator and its search, one variant per kind of planner.
-enum Engine<M, C, const N: usize, const W: usize>
+pub(crate) enum Engine<M, C, const N: usize, const W: usize>
 where
     M: TransitionModel<N, W>,
     C: Propagator<N>,
@@ -1052,6 +1052,36 @@ where
             complete: plan.complete,
             elapsed: started.elapsed(),
         })
+    }
+
+    /// What the search behind `decision` believed and planned: the estimator's belief, the
+    /// root mixture, the plan's predicted beliefs per depth and the exact best value of every
+    /// first input ([`explain_plan`](crate::explain_plan)). Call it right after
+    /// [`decide`](Self::decide), before [`apply`](Self::apply), so the estimator still holds
+    /// the belief the decision was made from. It draws nothing from the planner stream and
+    /// leaves later decisions unchanged; it costs about one more search.
+    ///
+    /// # Errors
+    /// As [`decide`](Self::decide).
+    pub fn explain(&mut self, decision: &Decision<M::Input>) -> Result<crate::Explanation<N>>
+    where
+        C::Belief: crate::BeliefPoints<N>,
+    {
+        let belief = self.estimator.belief();
+        self.engine.explain(&self.value, &self.inputs, belief, &decision.plan)
+    }
+
+    /// [`explain`](Self::explain) for a decision made by [`decide_with`](Self::decide_with)
+    /// with the value function `value`.
+    ///
+    /// # Errors
+    /// As [`decide`](Self::decide).
+    pub fn explain_with(&mut self, value: &V, decision: &Decision<M::Input>) -> Result<crate::Explanation<N>>
+    where
+        C::Belief: crate::BeliefPoints<N>,
+    {
+        let belief = self.estimator.belief();
+        self.engine.explain(value, &self.inputs, belief, &decision.plan)
     }
 
     /// Time update of the estimator with the input that was applied (draws from the planner

@@ -77,6 +77,7 @@
 pub mod controller;
 mod dm;
 mod error;
+mod explain;
 mod factor;
 mod gaussian;
 mod point;
@@ -92,6 +93,7 @@ pub use dirac_mixture::DiracMixture;
 pub use dirac_mixture::{Matrix, Vector};
 pub use dm::{ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator, MixtureBelief};
 pub use error::{Error, Result};
+pub use explain::{BeliefPoints, Explanation, PlannedDepth, PriorBelief, WeightedPoints, explain_plan};
 /// The random-number crates the API names (`Rng`, `SeedableRng`, `Distribution`).
 pub use estimators::{Xoshiro256PlusPlus, rand, rand_distr};
 pub use gaussian::{Gaussian, GaussianBelief, GaussianPropagator};

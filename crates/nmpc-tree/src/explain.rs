@@ -1,0 +1,404 @@
+//! Decision introspection: what a search believed and planned, as plain data.
+//!
+//! After a decision, [`explain_plan`] (or [`Controller::explain`](crate::Controller::explain))
+//! reconstructs
+//! - the root belief the search started from (after the root's conversion, e.g. the particle
+//!   set reduced to `schedule[0]` Diracs),
+//! - the chosen plan's predicted belief at every depth, by rolling the plan out through the
+//!   propagator with the same calls the search makes (`root`, `prepare_expansion`,
+//!   `propagate`), so the mixtures are exactly the ones the search evaluated, and
+//! - the value of every first input: the **exact** best expected value of the sequences that
+//!   start with it, from one branch-and-bound search per input over the subtree below that
+//!   root child (horizon `H - 1`, depths shifted by one). The chosen input's value equals the
+//!   plan's value (up to the order of the floating-point sums).
+//!
+//! This costs about one more full search per decision (the subtree searches share no
+//! incumbent), so it is meant for recorded decisions only; nothing here runs during an
+//! ordinary [`TreeSearch::plan`]. The propagators are pure functions of their arguments, so
+//! explaining a decision does not change later decisions.
+
+use dirac_mixture::Vector;
+use estimators::BeliefRef;
+
+use crate::{
+    Error, GaussianBelief, MixtureBelief, Propagator, Result, SearchOptions, StepReport, TreeSearch,
+    ValueFunction,
+};
+
+/// A belief as weighted points in plain arrays (what a recording or a plot needs).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct WeightedPoints<const N: usize> {
+    /// The points.
+    pub points: Vec<[f64; N]>,
+    /// Their weights (summing to 1), one per point.
+    pub weights: Vec<f64>,
+}
+
+impl<const N: usize> WeightedPoints<N> {
+    /// From points and weights of nalgebra vectors.
+    pub fn from_weighted<'a>(items: impl IntoIterator<Item = (&'a Vector<N>, f64)>) -> Self {
+        let (points, weights) = items.into_iter().map(|(p, w)| (array(p), w)).unzip();
+        Self { points, weights }
+    }
+
+    /// Equally weighted points.
+    pub fn uniform<'a>(points: impl ExactSizeIterator<Item = &'a Vector<N>>) -> Self {
+        let w = 1.0 / points.len().max(1) as f64;
+        Self::from_weighted(points.map(|p| (p, w)))
+    }
+
+    /// The weighted mean (zeros for no points).
+    pub fn mean(&self) -> [f64; N] {
+        let mut m = [0.0; N];
+        for (p, w) in self.points.iter().zip(&self.weights) {
+            for (mi, pi) in m.iter_mut().zip(p) {
+                *mi += w * pi;
+            }
+        }
+        m
+    }
+
+    /// Number of points.
+    pub fn len(&self) -> usize {
+        self.points.len()
+    }
+
+    /// Whether there are no points.
+    pub fn is_empty(&self) -> bool {
+        self.points.is_empty()
+    }
+}
+
+fn array<const N: usize>(v: &Vector<N>) -> [f64; N] {
+    std::array::from_fn(|i| v[i])
+}
+
+/// A tree node's belief viewed as weighted points, for introspection
+/// ([`explain_plan`]). Implemented for the beliefs of this crate's propagators; implement it
+/// for a custom propagator's belief to explain its decisions.
+pub trait BeliefPoints<const N: usize> {
+    /// The points propagated to the node's children (for a Dirac mixture: the reduced mixture
+    /// once the node has been prepared for expansion, the prediction before).
+    fn propagated_points(&self) -> WeightedPoints<N>;
+
+    /// The points expected values at the node are taken over (for a Dirac mixture: the
+    /// unreduced prediction). Default: [`propagated_points`](Self::propagated_points).
+    fn evaluated_points(&self) -> WeightedPoints<N> {
+        self.propagated_points()
+    }
+}
+
+impl<const N: usize> BeliefPoints<N> for MixtureBelief<N> {
+    fn propagated_points(&self) -> WeightedPoints<N> {
+        WeightedPoints::from_weighted(self.propagated().unwrap_or(self.evaluated()).iter())
+    }
+
+    fn evaluated_points(&self) -> WeightedPoints<N> {
+        WeightedPoints::from_weighted(self.evaluated().iter())
+    }
+}
+
+/// The Monte-Carlo samples the expected values are taken over (equally weighted).
+impl<const N: usize> BeliefPoints<N> for GaussianBelief<N> {
+    fn propagated_points(&self) -> WeightedPoints<N> {
+        WeightedPoints::uniform(self.samples.iter())
+    }
+}
+
+/// A point estimate: one point of weight 1.
+impl<const N: usize> BeliefPoints<N> for Vector<N> {
+    fn propagated_points(&self) -> WeightedPoints<N> {
+        WeightedPoints { points: vec![array(self)], weights: vec![1.0] }
+    }
+}
+
+/// The estimator's belief a decision started from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PriorBelief<const N: usize> {
+    /// A particle set (the particle filter's posterior).
+    Particles(WeightedPoints<N>),
+    /// A Gaussian (the EKF's estimate).
+    Gaussian {
+        /// Mean.
+        mean: [f64; N],
+        /// Covariance, row-major.
+        covariance: [[f64; N]; N],
+    },
+}
+
+impl<const N: usize> PriorBelief<N> {
+    /// The estimator's belief as plain data.
+    pub fn from_belief(belief: &BeliefRef<'_, N>) -> Self {
+        match belief {
+            BeliefRef::Particles(m) => PriorBelief::Particles(WeightedPoints::from_weighted(m.iter())),
+            BeliefRef::Gaussian { mean, covariance } => PriorBelief::Gaussian {
+                mean: array(mean),
+                covariance: std::array::from_fn(|r| std::array::from_fn(|c| covariance[(r, c)])),
+            },
+        }
+    }
+}
+
+/// The chosen plan's predicted belief at one depth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedDepth<const N: usize> {
+    /// Depth `1 ..= H` (after `depth` inputs of the plan).
+    pub depth: usize,
+    /// Index of the input that led here (`plan[depth - 1]`).
+    pub input: usize,
+    /// The prediction expected values are taken over (for PDS: `schedule[depth - 1] * L_w`
+    /// Diracs, a single point in the deterministic tail).
+    pub predicted: WeightedPoints<N>,
+    /// The reduced mixture propagated further (`schedule[depth]` Diracs); `None` at depth `H`,
+    /// which is never expanded.
+    pub propagated: Option<WeightedPoints<N>>,
+    /// The expected stage value at this depth under the plan's next input (the expected
+    /// terminal value at depth `H`).
+    pub expected_value: f64,
+}
+
+/// Everything [`explain_plan`] reconstructs about one decision.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Explanation<const N: usize> {
+    /// The estimator's belief ([`Controller::explain`](crate::Controller::explain) only;
+    /// `None` from [`explain_plan`]).
+    pub prior: Option<PriorBelief<N>>,
+    /// The root belief the search propagated (the prior after the planner's conversion).
+    pub root: WeightedPoints<N>,
+    /// The expected stage value at depth 0 (the same for every sequence with a state-only
+    /// value function).
+    pub root_value: f64,
+    /// The plan's predicted beliefs, depths `1 ..= H`.
+    pub plan: Vec<PlannedDepth<N>>,
+    /// Per input (in input-set order): the exact best expected value of the sequences starting
+    /// with it.
+    pub input_values: Vec<f64>,
+}
+
+/// A propagator seen `by` depths deeper: the subtree below a root child searched as a tree
+/// of its own, whose prior is the child's belief.
+struct Shifted<'a, P> {
+    inner: &'a mut P,
+    by: usize,
+}
+
+impl<const N: usize, P: Propagator<N>> Propagator<N> for Shifted<'_, P> {
+    type Input = P::Input;
+    type Prior = P::Belief;
+    type Belief = P::Belief;
+
+    fn check_horizon(&self, horizon: usize) -> Result<()> {
+        self.inner.check_horizon(horizon + self.by)
+    }
+
+    fn root(&mut self, prior: &P::Belief, _horizon: usize) -> Result<(P::Belief, StepReport)> {
+        Ok((prior.clone(), StepReport::default()))
+    }
+
+    fn propagate(
+        &mut self,
+        depth: usize,
+        belief: &P::Belief,
+        input: &P::Input,
+        out: &mut P::Belief,
+    ) -> Result<StepReport> {
+        self.inner.propagate(depth + self.by, belief, input, out)
+    }
+
+    fn prepare_expansion(&mut self, depth: usize, belief: &mut P::Belief) -> Result<StepReport> {
+        self.inner.prepare_expansion(depth + self.by, belief)
+    }
+
+    fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, depth: usize, belief: &P::Belief, f: F) -> f64 {
+        self.inner.expectation(depth + self.by, belief, f)
+    }
+}
+
+/// The value function of the subtree [`Shifted`] searches.
+struct ShiftedValue<'a, V> {
+    inner: &'a V,
+    by: usize,
+}
+
+impl<const N: usize, V: ValueFunction<N>> ValueFunction<N> for ShiftedValue<'_, V> {
+    type Input = V::Input;
+
+    fn stage_value(&self, step: usize, x: &Vector<N>, u: &V::Input) -> f64 {
+        self.inner.stage_value(step + self.by, x, u)
+    }
+
+    fn stage_upper_bound(&self, step: usize) -> f64 {
+        self.inner.stage_upper_bound(step + self.by)
+    }
+
+    fn terminal_value(&self, x: &Vector<N>) -> f64 {
+        self.inner.terminal_value(x)
+    }
+
+    fn terminal_upper_bound(&self) -> f64 {
+        self.inner.terminal_upper_bound()
+    }
+
+    fn stage_value_is_state_only(&self) -> bool {
+        self.inner.stage_value_is_state_only()
+    }
+}
+
+fn finite(v: f64, what: &'static str, step: usize) -> Result<f64> {
+    if v.is_finite() { Ok(v) } else { Err(Error::NonFiniteValue { what, step }) }
+}
+
+/// Explains the plan `plan` (input indices, its length the horizon) found for `prior`: the
+/// root belief, the plan's predicted beliefs per depth and the exact best value of every first
+/// input (see the [module documentation](self)). Uses `propagator` as the search did (a
+/// Monte-Carlo propagator must still carry the decision's seed).
+///
+/// # Errors
+/// [`Error::ZeroHorizon`] for an empty plan, [`Error::EmptyInputSet`], an input index out of
+/// range ([`Error::InvalidParameter`]), and the propagator's and search's errors.
+///
+/// ```
+/// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, Vector};
+/// use nmpc_tree::{PointPropagator, SearchOptions, TreeSearch, ValueFunction, explain_plan};
+/// struct Integrator;
+/// impl DeterministicTransition<1> for Integrator {
+///     type Input = f64;
+///     fn apply(&self, x: &Vector<1>, u: &f64) -> Vector<1> { x + Vector::<1>::new(*u) }
+/// }
+/// struct Target;
+/// impl ValueFunction<1> for Target {
+///     type Input = f64;
+///     fn stage_value(&self, _: usize, x: &Vector<1>, _: &f64) -> f64 { -(x[0] - 3.0).abs() }
+///     fn stage_upper_bound(&self, _: usize) -> f64 { 0.0 }
+///     fn terminal_value(&self, x: &Vector<1>) -> f64 { -(x[0] - 3.0).abs() }
+///     fn terminal_upper_bound(&self) -> f64 { 0.0 }
+/// }
+/// let mut p = PointPropagator::new(AdditiveNoise::new(Integrator, Matrix::<1>::identity())?);
+/// let inputs = [-1.0, 0.0, 1.0];
+/// let x0 = Vector::<1>::new(0.0);
+/// let plan = TreeSearch::new(SearchOptions::new(3))?.plan(&mut p, &Target, &inputs, &x0)?;
+/// let e = explain_plan(&mut p, &Target, &inputs, &x0, &plan.inputs)?;
+/// assert_eq!(e.plan.iter().map(|d| d.predicted.points[0][0]).collect::<Vec<_>>(), [1.0, 2.0, 3.0]);
+/// assert!((e.input_values[2] - plan.value).abs() < 1e-12); // the chosen input's value
+/// assert!(e.input_values[0] < e.input_values[1] && e.input_values[1] < e.input_values[2]);
+/// # Ok::<(), Box<dyn std::error::Error>>(())
+/// ```
+pub fn explain_plan<const N: usize, P, V>(
+    propagator: &mut P,
+    value: &V,
+    inputs: &[P::Input],
+    prior: &P::Prior,
+    plan: &[usize],
+) -> Result<Explanation<N>>
+where
+    P: Propagator<N>,
+    P::Belief: BeliefPoints<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
+    let horizon = plan.len();
+    if horizon == 0 {
+        return Err(Error::ZeroHorizon);
+    }
+    let first = inputs.first().ok_or(Error::EmptyInputSet)?;
+    if let Some(&bad) = plan.iter().find(|&&u| u >= inputs.len()) {
+        return Err(Error::InvalidParameter {
+            name: "plan",
+            reason: format!("input index {bad} is not below the input count {}", inputs.len()),
+        });
+    }
+    propagator.check_horizon(horizon)?;
+    let state_only = value.stage_value_is_state_only();
+    // The search evaluates a state-only stage value once per node, with the first input.
+    let evaluated_with = |u: usize| if state_only { first } else { &inputs[u] };
+
+    let (mut root, _) = propagator.root(prior, horizon)?;
+    propagator.prepare_expansion(0, &mut root)?;
+    let root_points = root.propagated_points();
+    let stage =
+        |p: &P, depth: usize, b: &P::Belief, u: usize| p.expectation(depth, b, |x| value.stage_value(depth, x, evaluated_with(u)));
+    let root_value = finite(stage(propagator, 0, &root, plan[0]), "expected stage value", 0)?;
+
+    // The plan, rolled out as the search expanded it.
+    let mut depths = Vec::with_capacity(horizon);
+    let mut current = root.clone();
+    let mut next = root.clone();
+    for (d, &u) in plan.iter().enumerate() {
+        propagator.propagate(d, &current, &inputs[u], &mut next)?;
+        let depth = d + 1;
+        let predicted = next.evaluated_points();
+        let (propagated, expected_value) = if depth < horizon {
+            propagator.prepare_expansion(depth, &mut next)?;
+            let v = stage(propagator, depth, &next, plan[depth]);
+            (Some(next.propagated_points()), finite(v, "expected stage value", depth)?)
+        } else {
+            let v = propagator.expectation(depth, &next, |x| value.terminal_value(x));
+            (None, finite(v, "expected terminal value", depth)?)
+        };
+        depths.push(PlannedDepth { depth, input: u, predicted, propagated, expected_value });
+        std::mem::swap(&mut current, &mut next);
+    }
+
+    // The exact best value below every root child.
+    let mut input_values = Vec::with_capacity(inputs.len());
+    let mut sub = if horizon > 1 { Some(TreeSearch::new(SearchOptions::new(horizon - 1))?) } else { None };
+    let mut child = root.clone();
+    for (u, input) in inputs.iter().enumerate() {
+        let edge = finite(stage(propagator, 0, &root, u), "expected stage value", 0)?;
+        propagator.propagate(0, &root, input, &mut child)?;
+        let below = match sub.as_mut() {
+            None => propagator.expectation(1, &child, |x| value.terminal_value(x)),
+            Some(search) => {
+                propagator.prepare_expansion(1, &mut child)?;
+                let mut shifted = Shifted { inner: &mut *propagator, by: 1 };
+                search.plan(&mut shifted, &ShiftedValue { inner: value, by: 1 }, inputs, &child)?.value
+            }
+        };
+        input_values.push(finite(edge + below, "expected value", 0)?);
+    }
+    Ok(Explanation { prior: None, root: root_points, root_value, plan: depths, input_values })
+}
+
+impl<M, C, const N: usize, const W: usize> crate::controller::Engine<M, C, N, W>
+where
+    M: estimators::TransitionModel<N, W> + Clone,
+    C: Propagator<N, Input = M::Input>,
+{
+    /// [`explain_plan`] with the prior converted as [`plan`](Self::plan) converted it (the
+    /// propagator keeps the decision's seed).
+    pub(crate) fn explain<V>(
+        &mut self,
+        value: &V,
+        inputs: &[M::Input],
+        belief: BeliefRef<'_, N>,
+        plan: &[usize],
+    ) -> Result<Explanation<N>>
+    where
+        V: ValueFunction<N, Input = M::Input>,
+        C::Prior: crate::FromBelief<N>,
+        C::Belief: BeliefPoints<N>,
+    {
+        use crate::controller::Engine;
+        let prior = PriorBelief::from_belief(&belief);
+        let mut e = match self {
+            Engine::Mixture { propagator, .. } => match belief {
+                BeliefRef::Particles(particles) => explain_plan(propagator.as_mut(), value, inputs, particles, plan)?,
+                BeliefRef::Gaussian { mean, covariance } => {
+                    let count = propagator.schedule().counts().first().copied().unwrap_or(1);
+                    let prior = dirac_mixture::gaussian::sample(&mean, &covariance, count)?;
+                    explain_plan(propagator.as_mut(), value, inputs, &prior, plan)?
+                }
+            },
+            Engine::Gaussian { propagator, .. } => {
+                let prior = crate::Gaussian::new(belief.mean(), belief.covariance())?;
+                explain_plan(propagator.as_mut(), value, inputs, &prior, plan)?
+            }
+            Engine::Point { propagator, .. } => explain_plan(propagator, value, inputs, &belief.mean(), plan)?,
+            Engine::Custom { propagator, .. } => {
+                let prior = <C::Prior as crate::FromBelief<N>>::from_belief(belief)?;
+                explain_plan(propagator.as_mut(), value, inputs, &*prior, plan)?
+            }
+        };
+        e.prior = Some(prior);
+        Ok(e)
+    }
+}
