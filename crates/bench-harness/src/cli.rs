@@ -36,6 +36,8 @@ pub enum Command {
     Plot(PlotArgs),
     /// Write a Markdown results page (table, acceptance checks, figures) from an output directory.
     Report(ReportArgs),
+    /// Write a self-contained interactive HTML replay of recorded runs (compare --record).
+    Replay(ReplayArgs),
     /// Validate or draw a scenario file.
     #[command(subcommand)]
     Scenario(ScenarioCommand),
@@ -143,6 +145,10 @@ pub struct CompareArgs {
     /// milliseconds (results then depend on the machine).
     #[arg(long, value_name = "MS")]
     pub deadline_ms: Option<f64>,
+    /// Record every decision of these runs into OUT/replays/ for `pds-bench replay`:
+    /// METHOD:RUNS[,...], runs as indices, ranges a-b or *, e.g. pds:0-4,det:0.
+    #[arg(long, value_name = "RUNS", value_parser = clap::value_parser!(crate::replay::RecordSpec))]
+    pub record: Option<crate::replay::RecordSpec>,
 }
 
 impl CompareArgs {
@@ -186,6 +192,23 @@ impl CompareArgs {
         }
         Ok(())
     }
+}
+
+/// Arguments of `replay`.
+#[derive(Debug, Args)]
+pub struct ReplayArgs {
+    /// Output directory of a comparison (with replays/ from `compare --record`).
+    #[arg(long, default_value = "out")]
+    pub dir: PathBuf,
+    /// Methods, comma-separated, drawn side by side with one slider.
+    #[arg(long, value_delimiter = ',', default_value = "pds")]
+    pub method: Vec<Method>,
+    /// Run index.
+    #[arg(long)]
+    pub run: u64,
+    /// HTML file to write.
+    #[arg(short, long)]
+    pub out: PathBuf,
 }
 
 /// Arguments of `merge`.
@@ -368,6 +391,7 @@ fn compare_one(a: &CompareArgs, scenario: &Path, out: &Path) -> Result<()> {
         max_expansions: a.max_expansions,
         deadline_ms: a.deadline_ms,
         collision: a.collision,
+        record: a.record.clone(),
     };
     let outcome = run_compare(&opts)?;
     emit(None, &outcome.table.to_markdown())?;
@@ -448,6 +472,11 @@ pub fn run(cli: Cli) -> Result<()> {
                 eprintln!("[{met}] {}: {}", c.criterion, c.measured);
             }
             eprintln!("wrote {}", a.to.display());
+            Ok(())
+        }
+        Command::Replay(a) => {
+            let out = crate::replay::write_replay(&a.dir, &a.method, a.run, &a.out)?;
+            eprintln!("wrote {}", out.display());
             Ok(())
         }
         Command::Scenario(ScenarioCommand::Check { file }) => {

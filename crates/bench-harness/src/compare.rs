@@ -105,6 +105,9 @@ pub struct CompareOptions {
     pub deadline_ms: Option<f64>,
     /// Collision rule of the truth simulation.
     pub collision: TruthCollision,
+    /// Runs whose every decision is recorded into `OUT/replays/` (`--record`; not part of the
+    /// fingerprints: recording changes no result).
+    pub record: Option<crate::replay::RecordSpec>,
 }
 
 impl CompareOptions {
@@ -126,6 +129,7 @@ impl CompareOptions {
             max_expansions: None,
             deadline_ms: None,
             collision: TruthCollision::Segment,
+            record: None,
         }
     }
 }
@@ -338,11 +342,26 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
     let result: Result<()> = pool.install(|| {
         tasks.par_iter().try_for_each(|&(method, run)| {
             let config = configs.get(&method).map_or("", String::as_str);
-            let record = simulate(&setup, method, run, config).map_err(|e| HarnessError::RunFailed {
+            let failed = |e: crate::sim::RunError| HarnessError::RunFailed {
                 method: method.name().to_string(),
                 run,
                 reason: e.to_string(),
-            })?;
+            };
+            let record = if opts.record.as_ref().is_some_and(|r| r.contains(method, run)) {
+                let (record, steps) = crate::sim::simulate_recorded(&setup, method, run, config).map_err(failed)?;
+                crate::replay::Replay {
+                    version: 1,
+                    method,
+                    run,
+                    config: record.config.clone(),
+                    inputs: file.scenario.inputs().iter().map(|u| [u.step, u.turn]).collect(),
+                    steps,
+                }
+                .write(&opts.out)?;
+                record
+            } else {
+                simulate(&setup, method, run, config).map_err(failed)?
+            };
             log.append(&record)?;
             progress.inc();
             Ok(())
@@ -730,6 +749,19 @@ pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
             if obstacles.is_empty() { "-".to_string() } else { obstacles }
         );
     }
+    let replays = crate::replay::write_recorded_replays(dir, figures, "")?;
+    if !replays.is_empty() {
+        let _ = writeln!(
+            s,
+            "\n## Replays of the recorded runs\n\nInteractive, self-contained HTML (open in a browser): the particles, the \
+             reduced mixtures, the plan and the value of every first input at each decision (`compare --record`, \
+             `pds-bench replay`).\n"
+        );
+        for (run, methods, path) in &replays {
+            let names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+            let _ = writeln!(s, "- [run {run}: {}]({})", names.join(", "), relative_link(to, path));
+        }
+    }
     if !fig_links.is_empty() {
         let _ = writeln!(s, "\n## Fig. 3: trajectories (first 25 runs per method)\n");
         for (name, link) in &fig_links {
@@ -834,6 +866,17 @@ fn run_suite_report(dir: &Path, maps: &[PathBuf], to: &Path, figures: &Path) -> 
             }
             let _ = writeln!(sections);
             all_checks.extend(checks);
+        }
+        let replays = crate::replay::write_recorded_replays(map_dir, figures, &format!("{}-", meta.scenario_name))?;
+        if !replays.is_empty() {
+            let links: Vec<String> = replays
+                .iter()
+                .map(|(run, methods, path)| {
+                    let names: Vec<&str> = methods.iter().map(|m| m.name()).collect();
+                    format!("[run {run}: {}]({})", names.join(", "), relative_link(to, path))
+                })
+                .collect();
+            let _ = writeln!(sections, "Replays of the recorded runs: {}.\n", links.join(", "));
         }
         let src = map_dir.join("fig3-all.svg");
         if src.exists() {

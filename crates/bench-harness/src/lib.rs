@@ -46,6 +46,7 @@ mod error;
 pub mod plot;
 pub mod progress;
 pub mod records;
+pub mod replay;
 pub mod seeds;
 pub mod sim;
 pub mod table;

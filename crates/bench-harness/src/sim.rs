@@ -27,6 +27,7 @@ use robot_walker::value::{PathSearch, State, WalkerValue};
 
 use crate::config::Method;
 use crate::records::{RunRecord, StopReason};
+use crate::replay::ReplayStep;
 use crate::seeds::RunSeeds;
 
 /// How the truth simulation decides that the robot collided (the planners' own rule is the
@@ -153,18 +154,45 @@ fn pose(x: &State) -> [f64; 3] {
 /// # Errors
 /// [`RunError`] if the estimator, the reducer or the search fails.
 pub fn simulate(setup: &RunSetup<'_>, method: Method, run: u64, config: &str) -> Result<RunRecord, RunError> {
+    simulate_inner(setup, method, run, config, None)
+}
+
+/// [`simulate`] recording every decision (`compare --record`): the run's record (identical to
+/// [`simulate`]'s apart from the timings) and one [`ReplayStep`] per decision. Each decision is
+/// explained after it was timed, so `decision_ms` does not include the explanation.
+///
+/// # Errors
+/// As [`simulate`].
+pub fn simulate_recorded(
+    setup: &RunSetup<'_>,
+    method: Method,
+    run: u64,
+    config: &str,
+) -> Result<(RunRecord, Vec<ReplayStep>), RunError> {
+    let mut steps = Vec::new();
+    let record = simulate_inner(setup, method, run, config, Some(&mut steps))?;
+    Ok((record, steps))
+}
+
+fn simulate_inner(
+    setup: &RunSetup<'_>,
+    method: Method,
+    run: u64,
+    config: &str,
+    recorder: Option<&mut Vec<ReplayStep>>,
+) -> Result<RunRecord, RunError> {
     let scenario = setup.scenario;
     let seeds = RunSeeds::derive(setup.seed, method, run);
     let truth = Truth::new(scenario, seeds.truth_rng())?;
     match method {
         Method::Ekf => {
             let c = controller(setup, method, seeds.planner_rng(), kalman_filter(scenario))?;
-            closed_loop(setup, method, run, config, seeds, truth, c)
+            closed_loop(setup, method, run, config, seeds, truth, c, recorder)
         }
         Method::Pds | Method::Det | Method::Dm => {
             let c =
                 controller(setup, method, seeds.planner_rng(), particle_filter(scenario, setup.particles))?;
-            closed_loop(setup, method, run, config, seeds, truth, c)
+            closed_loop(setup, method, run, config, seeds, truth, c, recorder)
         }
     }
 }
@@ -187,6 +215,7 @@ impl Truth {
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn closed_loop<'a, E: Estimator<3>>(
     setup: &RunSetup<'a>,
     method: Method,
@@ -195,6 +224,7 @@ fn closed_loop<'a, E: Estimator<3>>(
     seeds: RunSeeds,
     mut truth_side: Truth,
     mut controller: WalkerController<'a, E>,
+    mut recorder: Option<&mut Vec<ReplayStep>>,
 ) -> Result<RunRecord, RunError> {
     let scenario = setup.scenario;
     let params = *scenario.value_params();
@@ -246,6 +276,11 @@ fn closed_loop<'a, E: Estimator<3>>(
         }
         decision_expansions.push(decision.stats.nodes_expanded);
         incomplete_decisions += usize::from(!decision.complete);
+        if let Some(steps) = recorder.as_deref_mut() {
+            let explanation = controller.explain_with(&value, &decision)?;
+            let ms = decision_ms.last().copied().unwrap_or_default();
+            steps.push(ReplayStep::new(steps.len(), &decision, &explanation, ms));
+        }
 
         // True motion (truth stream: one process-noise draw every step).
         let w = truth_side.process_noise.sample(truth_rng);
