@@ -91,7 +91,13 @@ impl FromStr for RecordSpec {
                 }
                 None => item,
             };
-            let method = current.ok_or_else(|| format!("'{item}': name the method first, e.g. pds:{item}"))?;
+            let method = match current {
+                Some(m) => m,
+                None if item.parse::<Method>().is_ok() => {
+                    return Err(format!("'{item}': give its runs, e.g. {item}:0-4 or {item}:*"));
+                }
+                None => return Err(format!("'{item}': name the method first, e.g. pds:{item}")),
+            };
             let number =
                 |t: &str| t.trim().parse::<u64>().map_err(|_| format!("'{t}' in '{item}' is not a run index"));
             let range = match runs.split_once('-') {
