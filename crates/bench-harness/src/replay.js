@@ -30,6 +30,15 @@
   var steps = Math.max.apply(null, panels.map(function (p) { return p.data.steps.length; }).concat([1]));
   slider.max = String(steps - 1);
 
+  var zoomSelect = document.getElementById("zoom");
+  var zoom = 1;
+  // Zoom: the view follows the estimate; sizes on screen stay the same.
+  function frameView(panel, e) {
+    var w = F.w / zoom, h = F.h / zoom;
+    var x = zoom === 1 ? 0 : px(e[0]) - w / 2, y = zoom === 1 ? 0 : py(e[1]) - h / 2;
+    panel.svg.setAttribute("viewBox", fmt(x, 1) + " " + fmt(y, 1) + " " + fmt(w, 1) + " " + fmt(h, 1));
+    panel.svg.style.setProperty("--z", String(zoom));
+  }
   function px(x) { return (x - F.x0) * F.s; }
   function py(y) { return (F.y1 - y) * F.s; }
   function el(name, attrs, parent) {
@@ -56,7 +65,7 @@
     var w = weights(cloud);
     for (var i = 0; i < w.length; i++) {
       var x = cloud.xy[2 * i], y = cloud.xy[2 * i + 1];
-      var r = Math.min(rmax, Math.max(rmin, scale * Math.sqrt(w[i])));
+      var r = Math.min(rmax, Math.max(rmin, scale * Math.sqrt(w[i]))) / zoom;
       var c = el("circle", { "class": cls, cx: fmt(px(x), 1), cy: fmt(py(y), 1), r: fmt(r, 2),
         "data-x": x, "data-y": y, "data-w": w[i], "data-what": what }, g);
       if (style) { c.setAttribute("style", style); }
@@ -101,11 +110,14 @@
     circles(g, s.root, "root", 20, 1.5, 7, "root mixture");
     var kk = Math.min(k, p.truth.length - 1);
     var t = p.truth[ended ? p.truth.length - 1 : kk];
-    el("circle", { "class": "truth-now", cx: fmt(px(t[0]), 1), cy: fmt(py(t[1]), 1), r: 6,
+    el("circle", { "class": "truth-now", cx: fmt(px(t[0]), 1), cy: fmt(py(t[1]), 1), r: fmt(6 / zoom, 2),
       "data-x": t[0], "data-y": t[1], "data-w": 1, "data-what": "truth" }, g);
     var e = p.estimate[Math.min(k, p.estimate.length - 1)];
     var ex = px(e[0]), ey = py(e[1]);
-    el("path", { "class": "est-now", d: "M" + fmt(ex - 5, 1) + "," + fmt(ey - 5, 1) + " l10,10 m0,-10 l-10,10",
+    var c5 = 5 / zoom;
+    frameView(panel, e);
+    el("path", { "class": "est-now", d: "M" + fmt(ex - c5, 2) + "," + fmt(ey - c5, 2) + " l" + fmt(2 * c5, 2) + "," + fmt(2 * c5, 2) +
+      " m0," + fmt(-2 * c5, 2) + " l" + fmt(-2 * c5, 2) + "," + fmt(2 * c5, 2),
       "data-x": e[0], "data-y": e[1], "data-w": 1, "data-what": "estimate" }, g);
     var st = s.stats;
     panel.status.textContent = (ended ? "run ended after " + p.steps.length + " decisions (" + p.stop + "); showing the last\n" : "") +
@@ -146,6 +158,7 @@
     playButton.textContent = timer ? "pause" : "play";
   }
   slider.addEventListener("input", function () { show(Number(slider.value)); });
+  zoomSelect.addEventListener("change", function () { zoom = Number(zoomSelect.value) || 1; show(current); });
   playButton.addEventListener("click", function () { play(!timer); });
   document.addEventListener("keydown", function (e) {
     if (e.target === slider && (e.key === "ArrowLeft" || e.key === "ArrowRight")) { return; }
@@ -164,6 +177,8 @@
 
   var hash = window.location.hash || "";
   var start = /step=(\d+)/.exec(hash);
+  var zoomed = /zoom=(\d+)/.exec(hash);
+  if (zoomed) { zoom = Number(zoomed[1]) || 1; zoomSelect.value = String(zoom); }
   if (hash.indexOf("selftest") >= 0) {
     var counts = [], ok = true;
     for (var k = 0; k < steps; k++) {

@@ -25,7 +25,7 @@
 //! mixture, the planned trajectory with each depth's mixture (circle area proportional to
 //! weight) and the value of every first input. Opened with `#selftest` the page steps
 //! through every step by itself and writes the counts it drew into `<pre id="selftest">` and
-//! the document title (what the browser test reads); `#step=K` opens at step `K`.
+//! the document title (what the browser test reads); `#step=K` opens at step `K`, `#zoom=Z` zoomed `Z` times around the estimate.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -529,7 +529,9 @@ pub fn replay_html(map: &MapView, runs: &[(&RunRecord, &Replay)]) -> Result<Stri
         h,
         "<header><h1>{}</h1><div class=\"controls\"><button id=\"play\" type=\"button\">play</button> \
          <input id=\"step\" type=\"range\" min=\"0\" max=\"0\" value=\"0\" aria-label=\"step\"> \
-         <span id=\"stepno\"></span> <span class=\"keys\">keys: left/right step, space play/pause, home/end</span></div>\
+         <span id=\"stepno\"></span> <label>zoom <select id=\"zoom\"><option value=\"1\">1x</option>\
+         <option value=\"2\">2x</option><option value=\"4\">4x</option><option value=\"8\">8x</option>\
+         <option value=\"16\">16x</option></select></label> <span class=\"keys\">keys: left/right step, space play/pause, home/end</span></div>\
          <div id=\"info\">hover a point for its coordinates and weight</div></header>\n<main>\n",
         escape(&title)
     );

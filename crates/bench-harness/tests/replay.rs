@@ -210,7 +210,8 @@ fn browser_check(html: &Path, dir: &Path) {
     let shots = std::env::var_os("REPLAY_SCREENSHOTS").map_or_else(|| dir.to_path_buf(), PathBuf::from);
     for step in [0, pds.len() - 1] {
         let png = shots.join(format!("replay-step{step}.png"));
-        chrome(&["--window-size=1400,1100".into(), format!("--screenshot={}", png.display()), url(&format!("step={step}"))]);
+        let zoom = if step == 0 { 1 } else { 4 };
+        chrome(&["--window-size=1400,1100".into(), format!("--screenshot={}", png.display()), url(&format!("step={step}&zoom={zoom}"))]);
         let bytes = std::fs::read(&png).unwrap();
         assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000, "{}", png.display());
         eprintln!("screenshot {}", png.display());
