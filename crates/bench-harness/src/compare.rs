@@ -348,7 +348,8 @@ pub fn run_compare(opts: &CompareOptions) -> Result<CompareOutcome> {
                 reason: e.to_string(),
             };
             let record = if opts.record.as_ref().is_some_and(|r| r.contains(method, run)) {
-                let (record, steps) = crate::sim::simulate_recorded(&setup, method, run, config).map_err(failed)?;
+                let (record, steps) =
+                    crate::sim::simulate_recorded(&setup, method, run, config).map_err(failed)?;
                 crate::replay::Replay {
                     version: 1,
                     method,
@@ -867,7 +868,8 @@ fn run_suite_report(dir: &Path, maps: &[PathBuf], to: &Path, figures: &Path) -> 
             let _ = writeln!(sections);
             all_checks.extend(checks);
         }
-        let replays = crate::replay::write_recorded_replays(map_dir, figures, &format!("{}-", meta.scenario_name))?;
+        let replays =
+            crate::replay::write_recorded_replays(map_dir, figures, &format!("{}-", meta.scenario_name))?;
         if !replays.is_empty() {
             let links: Vec<String> = replays
                 .iter()

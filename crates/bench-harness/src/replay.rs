@@ -98,8 +98,9 @@ impl FromStr for RecordSpec {
                 }
                 None => return Err(format!("'{item}': name the method first, e.g. pds:{item}")),
             };
-            let number =
-                |t: &str| t.trim().parse::<u64>().map_err(|_| format!("'{t}' in '{item}' is not a run index"));
+            let number = |t: &str| {
+                t.trim().parse::<u64>().map_err(|_| format!("'{t}' in '{item}' is not a run index"))
+            };
             let range = match runs.split_once('-') {
                 _ if runs == "*" => (0, u64::MAX),
                 Some((a, b)) => (number(a)?, number(b)?),
@@ -311,7 +312,8 @@ impl Replay {
         if let Some(parent) = path.parent() {
             std::fs::create_dir_all(parent).map_err(|e| HarnessError::io(parent, e))?;
         }
-        let text = serde_json::to_string(self).map_err(|e| HarnessError::io(&path, std::io::Error::other(e)))?;
+        let text =
+            serde_json::to_string(self).map_err(|e| HarnessError::io(&path, std::io::Error::other(e)))?;
         std::fs::write(&path, text).map_err(|e| HarnessError::io(&path, e))?;
         Ok(path)
     }
@@ -322,7 +324,8 @@ impl Replay {
     /// [`HarnessError::Io`] if missing, [`HarnessError::InvalidInput`] if unparsable.
     pub fn read(path: &Path) -> Result<Replay> {
         let text = std::fs::read_to_string(path).map_err(|e| HarnessError::io(path, e))?;
-        serde_json::from_str(&text).map_err(|e| HarnessError::input(path, format!("not a replay recording: {e}")))
+        serde_json::from_str(&text)
+            .map_err(|e| HarnessError::input(path, format!("not a replay recording: {e}")))
     }
 }
 
@@ -377,7 +380,8 @@ struct Frame {
 
 impl Frame {
     fn fit(points: impl Iterator<Item = [f64; 2]>, width: f64) -> Frame {
-        let (mut x0, mut y0, mut x1, mut y1) = (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
+        let (mut x0, mut y0, mut x1, mut y1) =
+            (f64::INFINITY, f64::INFINITY, f64::NEG_INFINITY, f64::NEG_INFINITY);
         for [x, y] in points.filter(|p| p[0].is_finite() && p[1].is_finite()) {
             (x0, y0, x1, y1) = (x0.min(x), y0.min(y), x1.max(x), y1.max(y));
         }
@@ -489,7 +493,11 @@ pub fn replay_html(map: &MapView, runs: &[(&RunRecord, &Replay)]) -> Result<Stri
             method: r.method,
             title: r.method.title(),
             colour: colour_hex(r.method),
-            truth: r.truth.iter().map(|p| [round_to(p[0], 2), round_to(p[1], 2), round_to(p[2], 5)]).collect(),
+            truth: r
+                .truth
+                .iter()
+                .map(|p| [round_to(p[0], 2), round_to(p[1], 2), round_to(p[2], 5)])
+                .collect(),
             estimate: r
                 .estimate
                 .iter()
@@ -570,15 +578,19 @@ pub fn write_replay(dir: &Path, methods: &[Method], run: u64, out: &Path) -> Res
     let map = map_view(&file.scenario);
     let mut pairs = Vec::new();
     for &m in methods {
-        let record = records.iter().find(|r| r.method == m && r.run == run).ok_or_else(|| HarnessError::Usage {
-            flag: "--run",
-            reason: format!("{} holds no run {run} of method {m}", dir.join(RUNS_FILE).display()),
-        })?;
+        let record =
+            records.iter().find(|r| r.method == m && r.run == run).ok_or_else(|| HarnessError::Usage {
+                flag: "--run",
+                reason: format!("{} holds no run {run} of method {m}", dir.join(RUNS_FILE).display()),
+            })?;
         let path = Replay::path(dir, m, run);
         if !path.exists() {
             return Err(HarnessError::Usage {
                 flag: "--run",
-                reason: format!("run {run} of {m} was not recorded (no {}); record it with compare --record {m}:{run}", path.display()),
+                reason: format!(
+                    "run {run} of {m} was not recorded (no {}); record it with compare --record {m}:{run}",
+                    path.display()
+                ),
             });
         }
         pairs.push((record, Replay::read(&path)?));
@@ -597,7 +609,11 @@ pub fn write_replay(dir: &Path, methods: &[Method], run: u64, out: &Path) -> Res
 ///
 /// # Errors
 /// As [`write_replay`].
-pub fn write_recorded_replays(dir: &Path, figures: &Path, prefix: &str) -> Result<Vec<(u64, Vec<Method>, PathBuf)>> {
+pub fn write_recorded_replays(
+    dir: &Path,
+    figures: &Path,
+    prefix: &str,
+) -> Result<Vec<(u64, Vec<Method>, PathBuf)>> {
     let mut by_run: BTreeMap<u64, Vec<Method>> = BTreeMap::new();
     for (m, r) in recorded_runs(dir)? {
         by_run.entry(r).or_default().push(m);
@@ -627,7 +643,10 @@ mod tests {
     #[test]
     fn cloud_merges_copies_and_drops_uniform_weights() {
         use nmpc_tree::WeightedPoints;
-        let pts = WeightedPoints { points: vec![[1.0, 2.0, 0.0], [1.0, 2.0, 0.0], [3.0, 4.0, 0.0]], weights: vec![1.0 / 3.0; 3] };
+        let pts = WeightedPoints {
+            points: vec![[1.0, 2.0, 0.0], [1.0, 2.0, 0.0], [3.0, 4.0, 0.0]],
+            weights: vec![1.0 / 3.0; 3],
+        };
         let merged = Cloud::from_points(&pts, true);
         assert_eq!(merged.xy, vec![1.0, 2.0, 3.0, 4.0]);
         assert_eq!(merged.w, Some(vec![0.6667, 0.3333]));

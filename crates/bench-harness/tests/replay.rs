@@ -64,7 +64,19 @@ fn compare(dir: &Path, out: &str, record: Option<&str>) -> PathBuf {
     std::fs::write(&scenario, SCENARIO).unwrap();
     let out = dir.join(out);
     let (s, o) = (scenario.display().to_string(), out.display().to_string());
-    let mut args = vec!["compare", "--scenario", &s, "--out", &o, "--runs", "2", "--quiet", "--no-plots", "--threads", "1"];
+    let mut args = vec![
+        "compare",
+        "--scenario",
+        &s,
+        "--out",
+        &o,
+        "--runs",
+        "2",
+        "--quiet",
+        "--no-plots",
+        "--threads",
+        "1",
+    ];
     if let Some(r) = record {
         args.extend(["--record", r]);
     }
@@ -92,7 +104,10 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
     let plain = compare(&dir, "plain", None);
     let recorded = compare(&dir, "rec", Some("pds:0-1,det:0,ekf:0,dm:0"));
     let (a, b) = (records(&plain), records(&recorded));
-    assert_eq!(a.iter().map(RunRecord::without_timings).collect::<Vec<_>>(), b.iter().map(RunRecord::without_timings).collect::<Vec<_>>());
+    assert_eq!(
+        a.iter().map(RunRecord::without_timings).collect::<Vec<_>>(),
+        b.iter().map(RunRecord::without_timings).collect::<Vec<_>>()
+    );
     assert!(!plain.join("replays").exists());
     for name in ["pds-0", "pds-1", "det-0", "ekf-0", "dm-0"] {
         assert!(recorded.join("replays").join(format!("{name}.json")).exists(), "{name}");
@@ -106,7 +121,8 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
     // Self-contained: nothing loaded from elsewhere.
     for external in ["src=", "href=", "http://", "https://", "@import", "url("] {
         let hits: Vec<&str> = html.matches(external).collect();
-        let allowed = external == "http://" && html.matches("http://www.w3.org/2000/svg").count() == hits.len();
+        let allowed =
+            external == "http://" && html.matches("http://www.w3.org/2000/svg").count() == hits.len();
         assert!(hits.is_empty() || allowed, "{external} in the page");
     }
     let data = page_data(&html);
@@ -130,7 +146,10 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
             let values = step["input_values"].as_array().unwrap();
             assert_eq!(values.len(), 3);
             assert!(close(&values[input], step["value"].as_f64().unwrap(), 1e-4), "{method} {k}");
-            assert_eq!(step["depths"].as_array().unwrap().len(), if method == "pds" || method == "det" { 3 } else { 2 });
+            assert_eq!(
+                step["depths"].as_array().unwrap().len(),
+                if method == "pds" || method == "det" { 3 } else { 2 }
+            );
             // The estimator's belief at step k has the record's estimate as its mean.
             let est = record.estimate[k];
             if method == "ekf" {
@@ -142,7 +161,10 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
                 let w = cloud.w.clone().unwrap_or_else(|| vec![1.0 / n as f64; n]);
                 let mx: f64 = (0..n).map(|i| w[i] * cloud.xy[2 * i]).sum::<f64>() / w.iter().sum::<f64>();
                 let my: f64 = (0..n).map(|i| w[i] * cloud.xy[2 * i + 1]).sum::<f64>() / w.iter().sum::<f64>();
-                assert!((mx - est[0]).abs() < 0.5 && (my - est[1]).abs() < 0.5, "{method} {k}: ({mx}, {my}) vs {est:?}");
+                assert!(
+                    (mx - est[0]).abs() < 0.5 && (my - est[1]).abs() < 0.5,
+                    "{method} {k}: ({mx}, {my}) vs {est:?}"
+                );
                 assert!(n > 1 && n <= 80);
             }
         }
@@ -172,7 +194,8 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
 /// Headless Chromium loads the page with `#selftest`: the page steps through every step and
 /// reports the particles drawn per step and any script errors; then two screenshots.
 fn browser_check(html: &Path, dir: &Path) {
-    let chromium = std::env::var_os("CHROMIUM").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
+    let chromium =
+        std::env::var_os("CHROMIUM").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
     if !chromium.exists() {
         eprintln!(
             "SKIPPED the browser check: no Chromium at {} (apt-get install -y chromium; .ci/run installs it)",
@@ -182,7 +205,8 @@ fn browser_check(html: &Path, dir: &Path) {
     }
     let url = |fragment: &str| format!("file://{}#{fragment}", html.display());
     let chrome = |extra: &[String]| {
-        let profile = dir.join(format!("chromium-profile-{}", extra.len() + extra.iter().map(String::len).sum::<usize>()));
+        let profile = dir
+            .join(format!("chromium-profile-{}", extra.len() + extra.iter().map(String::len).sum::<usize>()));
         let out = Command::new(&chromium)
             .args(["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run"])
             .args(["--disable-background-networking", "--disable-component-update", "--disable-sync"])
@@ -194,7 +218,8 @@ fn browser_check(html: &Path, dir: &Path) {
         String::from_utf8_lossy(&out.stdout).into_owned()
     };
     let dom = chrome(&["--dump-dom".into(), url("selftest")]);
-    let start = dom.find(r#"<pre id="selftest">"#).expect("the self-test report") + r#"<pre id="selftest">"#.len();
+    let start =
+        dom.find(r#"<pre id="selftest">"#).expect("the self-test report") + r#"<pre id="selftest">"#.len();
     let end = start + dom[start..].find("</pre>").unwrap();
     let report: serde_json::Value = serde_json::from_str(&dom[start..end].replace("&quot;", "\"")).unwrap();
     assert_eq!(report["errors"], serde_json::json!([]), "script errors: {report}");
@@ -211,7 +236,11 @@ fn browser_check(html: &Path, dir: &Path) {
     for step in [0, pds.len() - 1] {
         let png = shots.join(format!("replay-step{step}.png"));
         let zoom = if step == 0 { 1 } else { 4 };
-        chrome(&["--window-size=1400,1100".into(), format!("--screenshot={}", png.display()), url(&format!("step={step}&zoom={zoom}"))]);
+        chrome(&[
+            "--window-size=1400,1100".into(),
+            format!("--screenshot={}", png.display()),
+            url(&format!("step={step}&zoom={zoom}")),
+        ]);
         let bytes = std::fs::read(&png).unwrap();
         assert!(bytes.starts_with(b"\x89PNG") && bytes.len() > 10_000, "{}", png.display());
         eprintln!("screenshot {}", png.display());
@@ -223,8 +252,10 @@ fn browser_check(html: &Path, dir: &Path) {
 #[test]
 fn a_40_step_500_particle_replay_is_under_2_mb() {
     let cloud = |n: usize, seed: usize, weighted: bool| {
-        let xy = (0..2 * n).map(|i| ((i * 7919 + seed * 104_729) % 400_000) as f64 / 100.0 + 1000.0).collect();
-        let w = weighted.then(|| (0..n).map(|i| ((i % 7 + 1) as f64 / (4.0 * n as f64) * 1e4).round() / 1e4).collect());
+        let xy =
+            (0..2 * n).map(|i| ((i * 7919 + seed * 104_729) % 400_000) as f64 / 100.0 + 1000.0).collect();
+        let w = weighted
+            .then(|| (0..n).map(|i| ((i % 7 + 1) as f64 / (4.0 * n as f64) * 1e4).round() / 1e4).collect());
         Cloud { xy, w }
     };
     let schedule = [25usize, 20, 14, 8, 1, 1, 1];

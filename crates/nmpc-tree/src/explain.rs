@@ -314,8 +314,9 @@ where
     let (mut root, _) = propagator.root(prior, horizon)?;
     propagator.prepare_expansion(0, &mut root)?;
     let root_points = root.propagated_points();
-    let stage =
-        |p: &P, depth: usize, b: &P::Belief, u: usize| p.expectation(depth, b, |x| value.stage_value(depth, x, evaluated_with(u)));
+    let stage = |p: &P, depth: usize, b: &P::Belief, u: usize| {
+        p.expectation(depth, b, |x| value.stage_value(depth, x, evaluated_with(u)))
+    };
     let root_value = finite(stage(propagator, 0, &root, plan[0]), "expected stage value", 0)?;
 
     // The plan, rolled out as the search expanded it.
@@ -381,7 +382,9 @@ where
         let prior = PriorBelief::from_belief(&belief);
         let mut e = match self {
             Engine::Mixture { propagator, .. } => match belief {
-                BeliefRef::Particles(particles) => explain_plan(propagator.as_mut(), value, inputs, particles, plan)?,
+                BeliefRef::Particles(particles) => {
+                    explain_plan(propagator.as_mut(), value, inputs, particles, plan)?
+                }
                 BeliefRef::Gaussian { mean, covariance } => {
                     let count = propagator.schedule().counts().first().copied().unwrap_or(1);
                     let prior = dirac_mixture::gaussian::sample(&mean, &covariance, count)?;
@@ -392,7 +395,9 @@ where
                 let prior = crate::Gaussian::new(belief.mean(), belief.covariance())?;
                 explain_plan(propagator.as_mut(), value, inputs, &prior, plan)?
             }
-            Engine::Point { propagator, .. } => explain_plan(propagator, value, inputs, &belief.mean(), plan)?,
+            Engine::Point { propagator, .. } => {
+                explain_plan(propagator, value, inputs, &belief.mean(), plan)?
+            }
             Engine::Custom { propagator, .. } => {
                 let prior = <C::Prior as crate::FromBelief<N>>::from_belief(belief)?;
                 explain_plan(propagator.as_mut(), value, inputs, &*prior, plan)?

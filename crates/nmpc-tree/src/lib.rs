@@ -93,9 +93,9 @@ pub use dirac_mixture::DiracMixture;
 pub use dirac_mixture::{Matrix, Vector};
 pub use dm::{ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator, MixtureBelief};
 pub use error::{Error, Result};
-pub use explain::{BeliefPoints, Explanation, PlannedDepth, PriorBelief, WeightedPoints, explain_plan};
 /// The random-number crates the API names (`Rng`, `SeedableRng`, `Distribution`).
 pub use estimators::{Xoshiro256PlusPlus, rand, rand_distr};
+pub use explain::{BeliefPoints, Explanation, PlannedDepth, PriorBelief, WeightedPoints, explain_plan};
 pub use gaussian::{Gaussian, GaussianBelief, GaussianPropagator};
 pub use point::PointPropagator;
 pub use propagator::{Propagator, StepReport};

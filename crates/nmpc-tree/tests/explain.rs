@@ -12,7 +12,7 @@ use estimators::nalgebra::DVector;
 use estimators::{MeasurementModel, MeasurementNoise, ParticleFilter, Vector};
 use nmpc_tree::prelude::*;
 use nmpc_tree::{
-    BeliefPoints, DiracMixturePropagator, GaussianPropagator, Propagator, PriorBelief, brute_force_observed,
+    BeliefPoints, DiracMixturePropagator, GaussianPropagator, PriorBelief, Propagator, brute_force_observed,
     explain_plan,
 };
 
@@ -21,14 +21,21 @@ fn value() -> ToyValue {
 }
 
 /// Best leaf value per first input, from the brute-force search's leaves.
-fn brute_force_per_input<P>(p: &mut P, prior: &P::Prior, us: &[[f64; 2]], horizon: usize) -> (Vec<f64>, Vec<usize>)
+fn brute_force_per_input<P>(
+    p: &mut P,
+    prior: &P::Prior,
+    us: &[[f64; 2]],
+    horizon: usize,
+) -> (Vec<f64>, Vec<usize>)
 where
     P: Propagator<3, Input = [f64; 2]>,
 {
     let mut rec = Recorder::default();
     let best = brute_force_observed(p, &value(), us, prior, horizon, &mut rec).unwrap();
     let per_input = (0..us.len())
-        .map(|u| rec.leaves.iter().filter(|(s, _)| s[0] == u).map(|(_, v)| *v).fold(f64::NEG_INFINITY, f64::max))
+        .map(|u| {
+            rec.leaves.iter().filter(|(s, _)| s[0] == u).map(|(_, v)| *v).fold(f64::NEG_INFINITY, f64::max)
+        })
         .collect();
     (per_input, best.inputs)
 }
@@ -39,10 +46,14 @@ fn input_values_are_the_brute_force_optima_per_first_input() {
     let prior = prior_mixture([0.0, 0.0, 0.0], 0.05, 40);
     for horizon in [1, 2, 4] {
         let schedule = ComponentSchedule::new(vec![8, 4, 1, 1][..horizon].to_vec()).unwrap();
-        let mut p = DiracMixturePropagator::new(model([0.02, 0.02, 0.02]), SortingReducer::default(), schedule, 3)
-            .unwrap();
+        let mut p =
+            DiracMixturePropagator::new(model([0.02, 0.02, 0.02]), SortingReducer::default(), schedule, 3)
+                .unwrap();
         let (expected, best) = brute_force_per_input(&mut p, &prior, &us, horizon);
-        let plan = TreeSearch::new(SearchOptions::new(horizon)).unwrap().plan(&mut p, &value(), &us, &prior).unwrap();
+        let plan = TreeSearch::new(SearchOptions::new(horizon))
+            .unwrap()
+            .plan(&mut p, &value(), &us, &prior)
+            .unwrap();
         assert_eq!(plan.inputs, best);
         let e = explain_plan(&mut p, &value(), &us, &prior, &plan.inputs).unwrap();
         for (u, (got, want)) in e.input_values.iter().zip(&expected).enumerate() {
@@ -88,7 +99,9 @@ fn explain_rejects_bad_plans() {
     let us = inputs(3, 0.2, 0.5);
     let prior = prior_mixture([0.0, 0.0, 0.0], 0.05, 10);
     let schedule = ComponentSchedule::new(vec![4, 1]).unwrap();
-    let mut p = DiracMixturePropagator::new(model([0.02, 0.02, 0.02]), SortingReducer::default(), schedule, 3).unwrap();
+    let mut p =
+        DiracMixturePropagator::new(model([0.02, 0.02, 0.02]), SortingReducer::default(), schedule, 3)
+            .unwrap();
     assert!(explain_plan(&mut p, &value(), &us, &prior, &[]).is_err());
     assert!(explain_plan(&mut p, &value(), &us, &prior, &[0, 3]).is_err());
     assert!(explain_plan(&mut p, &value(), &us, &prior, &[0, 0, 0]).is_err()); // schedule too short
@@ -110,12 +123,16 @@ impl MeasurementModel<3> for Ranges {
     }
 }
 
-fn controller(planner: Planner<nmpc_tree::NoCustom<[f64; 2]>>) -> Controller<common::Model, Ranges, ToyValue, ParticleFilter<3>, 3, 3> {
+fn controller(
+    planner: Planner<nmpc_tree::NoCustom<[f64; 2]>>,
+) -> Controller<common::Model, Ranges, ToyValue, ParticleFilter<3>, 3, 3> {
     let p0 = Matrix::<3>::identity() * 1e-3;
     Controller::builder(model([0.02, 0.02, 0.02]), Ranges, value())
         .inputs(inputs(3, 0.2, 0.5))
         .planner(planner)
-        .estimator_with(move |rng| ParticleFilter::from_gaussian(Vector::<3>::zeros(), p0, 100, Default::default(), rng))
+        .estimator_with(move |rng| {
+            ParticleFilter::from_gaussian(Vector::<3>::zeros(), p0, 100, Default::default(), rng)
+        })
         .seed(4)
         .build()
         .unwrap()
@@ -155,7 +172,8 @@ fn explaining_every_decision_changes_no_decision() {
 fn belief_points_of_the_real_reducer() {
     // The workspace's reducer: the reduced root has schedule[0] points, weights sum to 1.
     let schedule = ComponentSchedule::new(vec![6, 3, 1]).unwrap();
-    let mut p = DiracMixturePropagator::new(model([0.02, 0.02, 0.02]), Reducer::<3>::default(), schedule, 3).unwrap();
+    let mut p =
+        DiracMixturePropagator::new(model([0.02, 0.02, 0.02]), Reducer::<3>::default(), schedule, 3).unwrap();
     let prior = prior_mixture([0.0, 0.0, 0.0], 0.05, 50);
     let (mut root, _) = p.root(&prior, 3).unwrap();
     assert_eq!(root.propagated_points().len(), 50); // not prepared yet: the prior
