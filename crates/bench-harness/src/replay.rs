@@ -544,10 +544,10 @@ pub fn replay_html(map: &MapView, runs: &[(&RunRecord, &Replay)]) -> Result<Stri
         escape(&title)
     );
     for p in &panels {
-        let _ = write!(
+        let _ = writeln!(
             h,
             "<section class=\"panel\" data-method=\"{}\"><h2 style=\"color:{}\">{}</h2>{}<div class=\"status\"></div>\
-             <div class=\"values\"></div></section>\n",
+             <div class=\"values\"></div></section>",
             p.method,
             p.colour,
             escape(p.title),
@@ -562,7 +562,7 @@ pub fn replay_html(map: &MapView, runs: &[(&RunRecord, &Replay)]) -> Result<Stri
          estimate. Input values: the exact best expected value of the sequences starting with each input \
          (one search per input below the root).</footer>\n<pre id=\"selftest\" hidden></pre>\n",
     );
-    let _ = write!(h, "<script type=\"application/json\" id=\"replay-data\">{data}</script>\n");
+    let _ = writeln!(h, "<script type=\"application/json\" id=\"replay-data\">{data}</script>");
     let _ = write!(h, "<script>\n{REPLAY_JS}\n</script>\n</body></html>\n");
     Ok(h)
 }
