@@ -206,6 +206,9 @@ pub struct ReplayArgs {
     /// Run index.
     #[arg(long)]
     pub run: u64,
+    /// Scenario file for the map (default: the one in DIR/meta.json).
+    #[arg(long)]
+    pub scenario: Option<PathBuf>,
     /// HTML file to write.
     #[arg(short, long)]
     pub out: PathBuf,
@@ -475,7 +478,7 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Replay(a) => {
-            let out = crate::replay::write_replay(&a.dir, &a.method, a.run, &a.out)?;
+            let out = crate::replay::write_replay(&a.dir, &a.method, a.run, a.scenario.as_deref(), &a.out)?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }

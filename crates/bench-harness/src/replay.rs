@@ -567,14 +567,21 @@ pub fn replay_html(map: &MapView, runs: &[(&RunRecord, &Replay)]) -> Result<Stri
     Ok(h)
 }
 
-/// `replay`: the page for `methods`' run `run` of the output directory `dir`, written to `out`.
+/// `replay`: the page for `methods`' run `run` of the output directory `dir`, written to `out`
+/// (the map from `scenario`, default the scenario path in `meta.json`).
 ///
 /// # Errors
 /// [`HarnessError::Usage`] for a run that was not recorded; the errors of reading the
 /// directory, its scenario and the recordings; I/O errors writing `out`.
-pub fn write_replay(dir: &Path, methods: &[Method], run: u64, out: &Path) -> Result<PathBuf> {
+pub fn write_replay(
+    dir: &Path,
+    methods: &[Method],
+    run: u64,
+    scenario: Option<&Path>,
+    out: &Path,
+) -> Result<PathBuf> {
     let (meta, records) = load_dir(dir)?;
-    let file = ScenarioFile::load(Path::new(&meta.scenario_path))?;
+    let file = ScenarioFile::load(scenario.unwrap_or(Path::new(&meta.scenario_path)))?;
     let map = map_view(&file.scenario);
     let mut pairs = Vec::new();
     for &m in methods {
@@ -622,7 +629,7 @@ pub fn write_recorded_replays(
     for (run, mut methods) in by_run {
         methods.sort();
         let out = figures.join(format!("{prefix}replay-{run}.html"));
-        write_replay(dir, &methods, run, &out)?;
+        write_replay(dir, &methods, run, None, &out)?;
         written.push((run, methods, out));
     }
     Ok(written)
@@ -631,6 +638,8 @@ pub fn write_recorded_replays(
 #[cfg(test)]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    // The file stores exactly these numbers.
+    #![allow(clippy::float_cmp)]
     use super::*;
 
     #[test]

@@ -310,7 +310,7 @@ fn a_40_step_500_particle_replay_is_under_2_mb() {
         decision_cpu_ms: vec![12.0; 40],
         decision_expansions: vec![120; 40],
         incomplete_decisions: 0,
-        truth: (0..=40).map(|k| [1000.0 + 60.123_456 * k as f64, 1000.123_456, 0.123_456_789]).collect(),
+        truth: (0..=40).map(|k| [1000.0 + 60.123_456 * k as f64, 1_000.123_456, 0.123_456_789]).collect(),
         estimate: (0..40).map(|k| [1000.0 + 60.1 * k as f64, 1000.1, 0.12]).collect(),
     };
     let map = MapView {
