@@ -47,6 +47,7 @@ pub mod limits;
 pub mod plot;
 pub mod progress;
 pub mod records;
+pub mod replay;
 pub mod seeds;
 pub mod sim;
 pub mod table;

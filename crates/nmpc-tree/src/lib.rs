@@ -77,6 +77,7 @@
 pub mod controller;
 mod dm;
 mod error;
+mod explain;
 mod factor;
 mod gaussian;
 mod point;
@@ -94,6 +95,7 @@ pub use dm::{ComponentSchedule, DEFAULT_NOISE_COMPONENTS, DiracMixturePropagator
 pub use error::{Error, Result};
 /// The random-number crates the API names (`Rng`, `SeedableRng`, `Distribution`).
 pub use estimators::{Xoshiro256PlusPlus, rand, rand_distr};
+pub use explain::{BeliefPoints, Explanation, PlannedDepth, PriorBelief, WeightedPoints, explain_plan};
 pub use gaussian::{Gaussian, GaussianBelief, GaussianPropagator};
 pub use point::PointPropagator;
 pub use propagator::{Propagator, StepReport};
