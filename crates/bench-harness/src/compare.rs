@@ -627,7 +627,7 @@ pub fn acceptance(table: &Table, meta: &RunMeta) -> Vec<Check> {
 /// # Errors
 /// I/O errors; errors of [`load_dir`].
 pub fn run_report(dir: &Path, to: &Path, figures: &Path) -> Result<Vec<Check>> {
-    if !dir.join(META_FILE).exists() {
+    if dir.is_dir() && !dir.join(META_FILE).exists() {
         let maps = suite_dirs(dir)?;
         if !maps.is_empty() {
             return run_suite_report(dir, &maps, to, figures);
