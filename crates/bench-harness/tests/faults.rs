@@ -66,8 +66,12 @@ fn sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run() {
     const RUNS: u64 = 60;
     let root = temp_dir("kill");
     let reference = root.join("reference");
+    let started = std::time::Instant::now();
     let status = Command::new(BIN).args(compare_args(&reference, RUNS)).status().unwrap();
     assert!(status.success());
+    // Kill moments scale with how long the whole comparison takes on this machine (a fixed
+    // range let fast machines finish between kills): 20 delays summing to about half of it.
+    let span_ms = (started.elapsed().as_millis() as u64 / 20).max(4);
     let expected = records(&reference);
     assert_eq!(expected.len(), 4 * RUNS as usize);
 
@@ -78,7 +82,7 @@ fn sigkill_at_random_moments_then_resume_equals_an_uninterrupted_run() {
     let mut interrupted = 0;
     for _ in 0..20 {
         let mut child = Command::new(BIN).args(&args).stderr(Stdio::null()).spawn().unwrap();
-        let delay = Duration::from_millis(5 + next(&mut state) % 60);
+        let delay = Duration::from_millis(1 + next(&mut state) % span_ms);
         std::thread::sleep(delay);
         if child.try_wait().unwrap().is_none() {
             interrupted += 1;
