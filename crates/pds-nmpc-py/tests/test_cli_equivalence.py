@@ -117,7 +117,6 @@ def test_messages_are_the_cli_messages(cli):
     w_neg = w.copy()
     w_neg[2] = -0.5
     cases = [
-        (lambda: pds_nmpc.reduce(x, 5, w_neg), ["dm", "reduce", "--input", cli.write(x, w_neg), "--count", 5]),
         (lambda: pds_nmpc.reduce(np.zeros((4, 7)), 2), ["dm", "reduce", "--input", cli.write(np.zeros((4, 7))), "--count", 2]),
         (
             lambda: pds_nmpc.sample_gaussian([0.0, 0.0], [[1.0, 2.0], [2.0, 1.0]], 5),
@@ -131,6 +130,12 @@ def test_messages_are_the_cli_messages(cli):
         out = cli.run(*args, check=False)
         assert out.returncode != 0
         assert str(err.value) in out.stderr, (str(err.value), out.stderr)
+    # A negative weight: the library names the component; the CLI checks the file while
+    # reading it and names the file and the weight's position in its own words.
+    with pytest.raises(ValueError, match=r"^weight of component 2 is -0\.5; weights must be finite and non-negative$"):
+        pds_nmpc.reduce(x, 5, w_neg)
+    out = cli.run("dm", "reduce", "--input", cli.write(x, w_neg), "--count", 5, check=False)
+    assert out.returncode == 3 and "weight 2 is -0.5" in out.stderr, out.stderr
     # NaN cannot be written as JSON; the mixture's own message (component and coordinate).
     with pytest.raises(ValueError, match=r"^position of component 3 is not finite \(coordinate 1\)$"):
         pds_nmpc.reduce(x_nan, 5)
