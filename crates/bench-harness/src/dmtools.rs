@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::error::{HarnessError, Result};
 
 /// Largest dimension the JSON tools dispatch to.
-pub const MAX_DIM: usize = 6;
+pub const MAX_DIM: usize = dirac_mixture::MAX_DIM;
 
 /// A Dirac mixture of run-time dimension, in the JSON schema.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -180,36 +180,10 @@ impl MixtureJson {
 /// Calls `$body` with a const `D` equal to the run-time dimension `$dim` (1..=6).
 macro_rules! with_dim {
     ($dim:expr, $D:ident => $body:expr) => {
-        match $dim {
-            1 => {
-                const $D: usize = 1;
-                $body
-            }
-            2 => {
-                const $D: usize = 2;
-                $body
-            }
-            3 => {
-                const $D: usize = 3;
-                $body
-            }
-            4 => {
-                const $D: usize = 4;
-                $body
-            }
-            5 => {
-                const $D: usize = 5;
-                $body
-            }
-            6 => {
-                const $D: usize = 6;
-                $body
-            }
-            d => Err(HarnessError::Usage {
-                flag: "dimension",
-                reason: format!("{d} is not supported; supported dimensions are 1..={MAX_DIM}"),
-            }),
-        }
+        dirac_mixture::with_dim!($dim, $D => $body, d => Err(HarnessError::Usage {
+            flag: "dimension",
+            reason: format!("{d} is not supported; supported dimensions are 1..={MAX_DIM}"),
+        }))
     };
 }
 #[allow(unused_imports)]

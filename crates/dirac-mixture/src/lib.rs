@@ -45,3 +45,52 @@ pub type Vector<const D: usize> = nalgebra::SVector<f64, D>;
 /// A `D x D` matrix.
 pub type Matrix<const D: usize> = nalgebra::SMatrix<f64, D, D>;
 pub use nalgebra;
+
+/// The largest dimension [`with_dim!`] dispatches to.
+pub const MAX_DIM: usize = 6;
+
+/// Runs `$body` with a `const $D: usize` equal to the run-time dimension `$dim` when it is in
+/// `1..=`[`MAX_DIM`], and `$other` (with `$d` bound to the dimension) otherwise: the one
+/// dispatch from a run-time dimension to the const-generic types, for the CLI's and the Python
+/// package's Dirac-mixture tools.
+///
+/// ```
+/// use dirac_mixture::{Vector, with_dim};
+/// fn zeros_len(dim: usize) -> Result<usize, String> {
+///     with_dim!(dim, D => Ok(Vector::<D>::zeros().len()), d => Err(format!("dimension {d}")))
+/// }
+/// assert_eq!(zeros_len(4), Ok(4));
+/// assert_eq!(zeros_len(7), Err("dimension 7".to_string()));
+/// ```
+#[macro_export]
+macro_rules! with_dim {
+    ($dim:expr, $D:ident => $body:expr, $d:ident => $other:expr) => {
+        match $dim {
+            1 => {
+                const $D: usize = 1;
+                $body
+            }
+            2 => {
+                const $D: usize = 2;
+                $body
+            }
+            3 => {
+                const $D: usize = 3;
+                $body
+            }
+            4 => {
+                const $D: usize = 4;
+                $body
+            }
+            5 => {
+                const $D: usize = 5;
+                $body
+            }
+            6 => {
+                const $D: usize = 6;
+                $body
+            }
+            $d => $other,
+        }
+    };
+}

@@ -63,33 +63,7 @@ pub fn check_dim(what: &str, dim: usize) -> Result<usize> {
 /// `with_dim!` does.
 macro_rules! with_dim {
     ($dim:expr, $D:ident => $body:expr) => {
-        match $dim {
-            1 => {
-                const $D: usize = 1;
-                $body
-            }
-            2 => {
-                const $D: usize = 2;
-                $body
-            }
-            3 => {
-                const $D: usize = 3;
-                $body
-            }
-            4 => {
-                const $D: usize = 4;
-                $body
-            }
-            5 => {
-                const $D: usize = 5;
-                $body
-            }
-            6 => {
-                const $D: usize = 6;
-                $body
-            }
-            d => Err(format!("dimension {d} is not supported; supported dimensions are 1..={MAX_DIM}")),
-        }
+        dirac_mixture::with_dim!($dim, $D => $body, d => Err(format!("dimension {d} is not supported; supported dimensions are 1..={MAX_DIM}")))
     };
 }
 
