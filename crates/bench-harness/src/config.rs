@@ -46,19 +46,26 @@ pub fn validate_settings(settings: &MethodSettings, origin: &Path) -> Result<()>
 /// working across versions).
 pub fn method_json(settings: &MethodSettings, method: Method, particles: usize) -> serde_json::Value {
     let mut json = method_json_without_reducer(settings, method, particles);
-    // The reducer settings count for the mixture methods only, and only when not the
-    // defaults, so that fingerprints of runs made before the setting existed still match.
+    // The reducer settings count for the mixture methods only, and only when they differ from
+    // the converged single start the controllers used before these settings existed, so that
+    // fingerprints of such runs still match (and runs with today's capped default do not).
     if matches!(method, Method::Pds | Method::Dm)
-        && !settings.reducer.is_default()
+        && settings.reducer != CONVERGED_REDUCER
         && let Some(map) = json.as_object_mut()
     {
+        let r = &settings.reducer;
         map.insert(
             "reducer".into(),
-            serde_json::json!({ "thorough": settings.reducer.thorough, "max_step": settings.reducer.max_step }),
+            serde_json::json!({ "thorough": r.thorough, "max_step": r.max_step, "iterations": r.iterations }),
         );
     }
     json
 }
+
+/// The reducer settings of every pds/dm run before `iterations` existed: one start, no step
+/// limit, reductions run to convergence (dm-reduce's library default of 100 iterations).
+const CONVERGED_REDUCER: dm_reduce::ReducerSettings =
+    dm_reduce::ReducerSettings { thorough: false, max_step: None, iterations: 100 };
 
 fn method_json_without_reducer(
     settings: &MethodSettings,
@@ -170,14 +177,20 @@ mod tests {
         assert!((o.max_step - 0.25).abs() < 1e-15);
         assert_eq!(
             MethodSettings::default().reducer.options().unwrap(),
-            dm_reduce::ReducerOptions::default()
+            dm_reduce::ReducerOptions::planning()
         );
         let d = MethodSettings::default();
+        let mut converged = MethodSettings::default();
+        converged.reducer.iterations = 100;
+        assert_eq!(converged.reducer.options().unwrap(), dm_reduce::ReducerOptions::default());
         for m in Method::ALL {
+            let mixture = matches!(m, Method::Pds | Method::Dm);
             let changed = method_json(&c, m, 500) != method_json(&d, m, 500);
-            assert_eq!(changed, matches!(m, Method::Pds | Method::Dm), "{m:?}");
-            // The default settings leave the fingerprint as it was before the setting existed.
-            assert_eq!(method_json(&d, m, 500), method_json_without_reducer(&d, m, 500));
+            assert_eq!(changed, mixture, "{m:?}");
+            // Converged reductions (the behaviour before the cap) keep the fingerprint as it
+            // was; the capped default is a different fingerprint for the mixture methods.
+            assert_eq!(method_json(&converged, m, 500), method_json_without_reducer(&d, m, 500));
+            assert_eq!(method_json(&d, m, 500) != method_json(&converged, m, 500), mixture, "{m:?}");
         }
         assert!(scenario_with("[controllers.reducer]\nstarts = 3\n").is_err());
     }
@@ -188,11 +201,22 @@ mod tests {
         let d = MethodSettings::default();
         assert_eq!(
             method_json(&d, Method::Pds, 500).to_string(),
-            r#"{"noise_components":5,"particles":500,"schedule":[25,20,14,8,1,1,1]}"#
+            r#"{"noise_components":5,"particles":500,"reducer":{"iterations":6,"max_step":null,"thorough":false},"schedule":[25,20,14,8,1,1,1]}"#
         );
         assert_eq!(method_json(&d, Method::Ekf, 500).to_string(), r#"{"horizon":4,"mc_samples":100}"#);
         assert_eq!(
             method_json(&d, Method::Dm, 500).to_string(),
+            r#"{"components":20,"horizon":4,"noise_components":5,"particles":500,"reducer":{"iterations":6,"max_step":null,"thorough":false}}"#
+        );
+        // Outputs made before the iteration cap (converged reductions) keep their fingerprints.
+        let mut converged = MethodSettings::default();
+        converged.reducer.iterations = 100;
+        assert_eq!(
+            method_json(&converged, Method::Pds, 500).to_string(),
+            r#"{"noise_components":5,"particles":500,"schedule":[25,20,14,8,1,1,1]}"#
+        );
+        assert_eq!(
+            method_json(&converged, Method::Dm, 500).to_string(),
             r#"{"components":20,"horizon":4,"noise_components":5,"particles":500}"#
         );
         assert_eq!(method_json(&d, Method::Det, 500).to_string(), r#"{"horizon":8,"particles":500}"#);

@@ -36,7 +36,7 @@ pub mod special;
 mod whitening;
 
 pub use error::{Error, Result};
-pub use mixture::DiracMixture;
+pub use mixture::{DiracMixture, weighted_sums};
 pub use other::OtherError;
 pub use whitening::{REL_EIGEN_FLOOR, Whitening};
 

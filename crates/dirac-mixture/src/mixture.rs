@@ -141,6 +141,23 @@ impl<const D: usize> DiracMixture<D> {
         self.iter().map(|(x, w)| w * f(x)).sum()
     }
 
+    /// The expected values of `out.len()` functions in one pass: `f(x, values)` writes the
+    /// function values at `x`, and `out[k]` receives `E{f_k(x)}`, summed in the same order as
+    /// [`expectation`](Self::expectation) sums (so it equals that function's `expectation`
+    /// bit for bit). `f` is called once per component with a buffer of `out.len()` values.
+    ///
+    /// ```
+    /// use dirac_mixture::{DiracMixture, Vector};
+    /// let dm = DiracMixture::new(vec![Vector::<1>::new(1.0), Vector::<1>::new(3.0)], vec![0.25, 0.75])?;
+    /// let mut out = [0.0; 2];
+    /// dm.expectations(|x, v| { v[0] = x[0]; v[1] = x[0] * x[0]; }, &mut out);
+    /// assert_eq!(out, [dm.expectation(|x| x[0]), dm.expectation(|x| x[0] * x[0])]);
+    /// # Ok::<(), dirac_mixture::Error>(())
+    /// ```
+    pub fn expectations(&self, f: impl FnMut(&Vector<D>, &mut [f64]), out: &mut [f64]) {
+        weighted_sums(self.iter(), f, out);
+    }
+
     /// Maps every position through `f`, keeping the weights (the density of `f(x)`).
     ///
     /// # Errors
@@ -272,4 +289,31 @@ pub(crate) fn check_points<const D: usize>(points: &[Vector<D>]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// `out[k] = sum_i w_i f_k(x_i)` over `(x_i, w_i)` in iteration order, folded from `-0.0` like
+/// `Sum for f64` (so each sum equals `components.map(|(x, w)| w * f_k(x)).sum()` bit for bit);
+/// `f(x, values)` writes the `out.len()` function values at `x`. The one-pass form of
+/// [`DiracMixture::expectations`] for other weighted point sets (equal weights: pass `1.0` and
+/// divide afterwards).
+pub fn weighted_sums<'a, const D: usize>(
+    components: impl Iterator<Item = (&'a Vector<D>, f64)>,
+    mut f: impl FnMut(&Vector<D>, &mut [f64]),
+    out: &mut [f64],
+) {
+    out.fill(-0.0);
+    let mut values = [0.0f64; 8];
+    let mut heap = Vec::new();
+    let buffer: &mut [f64] = if out.len() <= values.len() {
+        &mut values[..out.len()]
+    } else {
+        heap.resize(out.len(), 0.0);
+        &mut heap
+    };
+    for (x, w) in components {
+        f(x, buffer);
+        for (o, v) in out.iter_mut().zip(buffer.iter()) {
+            *o += w * v;
+        }
+    }
 }

@@ -215,3 +215,25 @@ proptest! {
         }
     }
 }
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(64))]
+
+    /// `expectations` (one pass, several functions) equals `expectation` of each function bit
+    /// for bit, with the stack buffer (<= 8 functions) and the heap one (more).
+    #[test]
+    fn expectations_equal_expectation_bit_for_bit(
+        raw in proptest::collection::vec((-1e3..1e3f64, -1e3..1e3f64, 1e-6..1.0f64), 1..40),
+        functions in 1usize..12,
+    ) {
+        let points = raw.iter().map(|&(a, b, _)| v2(a, b)).collect();
+        let weights = raw.iter().map(|&(_, _, w)| w).collect();
+        let dm = DiracMixture::new(points, weights).unwrap();
+        let f = |k: usize, x: &Vector<2>| (x[0] * (k as f64 + 1.0)).sin() * x[1] - (k as f64) * x[0].abs().sqrt();
+        let mut out = vec![f64::NAN; functions];
+        dm.expectations(|x, v| v.iter_mut().enumerate().for_each(|(k, o)| *o = f(k, x)), &mut out);
+        for (k, o) in out.iter().enumerate() {
+            prop_assert_eq!(o.to_bits(), dm.expectation(|x| f(k, x)).to_bits(), "function {}", k);
+        }
+    }
+}

@@ -83,7 +83,7 @@ pub use dirac_mixture::DiracMixture;
 pub use error::{Error, Result};
 pub use init::Init;
 pub use reducer::{Reducer, ReducerOptions, Solver};
-pub use settings::ReducerSettings;
+pub use settings::{MAX_ITERATIONS, PLANNING_ITERATIONS, ReducerSettings};
 
 /// A Dirac-mixture reducer.
 ///

@@ -145,6 +145,20 @@ impl ReducerOptions {
         }
     }
 
+    /// The default solver stopped after [`PLANNING_ITERATIONS`](crate::PLANNING_ITERATIONS)
+    /// trust-region iterations: what the controllers reduce with (an approximate minimiser at
+    /// about a third of the cost of a converged reduction; see that constant).
+    ///
+    /// ```
+    /// use dm_reduce::{ReducerOptions, PLANNING_ITERATIONS};
+    /// let o = ReducerOptions::planning();
+    /// assert_eq!(o.newton_iterations, PLANNING_ITERATIONS);
+    /// assert_eq!(ReducerOptions { newton_iterations: 100, ..o }, ReducerOptions::default());
+    /// ```
+    pub fn planning() -> Self {
+        Self { newton_iterations: crate::PLANNING_ITERATIONS, ..Self::default() }
+    }
+
     /// These options with the solver's iteration limit set to `budget`.
     fn truncated(&self, budget: usize) -> Self {
         let mut o = self.clone();

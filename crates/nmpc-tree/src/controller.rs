@@ -181,6 +181,7 @@ impl Default for DmSettings {
 /// components = 20
 /// [reducer]                             # dm_reduce::ReducerSettings
 /// thorough = false
+/// iterations = 6                        # per reduction (dm_reduce::PLANNING_ITERATIONS)
 /// ```
 ///
 /// ```
@@ -252,11 +253,14 @@ impl MethodSettings {
             }
         }
         if let Err(e) = self.reducer.options() {
-            let reason = match e {
-                dm_reduce::Error::InvalidOption { reason, .. } => reason,
-                other => other.to_string(),
+            let (name, reason) = match e {
+                dm_reduce::Error::InvalidOption { name: "iterations", reason } => {
+                    ("reducer.iterations", reason)
+                }
+                dm_reduce::Error::InvalidOption { reason, .. } => ("reducer.max_step", reason),
+                other => ("reducer", other.to_string()),
             };
-            return Err(Error::InvalidParameter { name: "reducer.max_step", reason });
+            return Err(Error::InvalidParameter { name, reason });
         }
         Ok(())
     }
@@ -363,28 +367,29 @@ pub enum Planner<C> {
 }
 
 impl<I> Planner<NoCustom<I>> {
-    /// The paper's PDS-SNMPC: schedule `[25, 20, 14, 8, 1, 1, 1]`, `L_w = 5`, the default
-    /// reducer.
+    /// The paper's PDS-SNMPC: schedule `[25, 20, 14, 8, 1, 1, 1]`, `L_w = 5`, the planners'
+    /// reducer ([`ReducerOptions::planning`]).
     pub fn pds() -> Self {
         Self::pds_with(ComponentSchedule::pds())
     }
 
-    /// PDS-SNMPC with the given schedule, `L_w = 5`, the default reducer.
+    /// PDS-SNMPC with the given schedule, `L_w = 5`, [`ReducerOptions::planning`].
     pub fn pds_with(schedule: ComponentSchedule) -> Self {
         Planner::Pds {
             schedule,
             noise_components: DEFAULT_NOISE_COMPONENTS,
-            reducer: ReducerOptions::default(),
+            reducer: ReducerOptions::planning(),
         }
     }
 
-    /// Constant-DM NMPC (the paper's: `constant_dm(20, 4)`), `L_w = 5`, the default reducer.
+    /// Constant-DM NMPC (the paper's: `constant_dm(20, 4)`), `L_w = 5`,
+    /// [`ReducerOptions::planning`].
     pub fn constant_dm(components: usize, horizon: usize) -> Self {
         Planner::ConstantDm {
             components,
             horizon,
             noise_components: DEFAULT_NOISE_COMPONENTS,
-            reducer: ReducerOptions::default(),
+            reducer: ReducerOptions::planning(),
         }
     }
 

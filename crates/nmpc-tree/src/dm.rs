@@ -366,6 +366,16 @@ where
         belief.evaluated.expectation(f)
     }
 
+    fn expectations<F: FnMut(&Vector<N>, &mut [f64])>(
+        &self,
+        _depth: usize,
+        belief: &MixtureBelief<N>,
+        f: F,
+        out: &mut [f64],
+    ) {
+        belief.evaluated.expectations(f, out);
+    }
+
     fn deterministic_point(&self, depth: usize, belief: &MixtureBelief<N>) -> Option<Vector<N>> {
         // From a depth whose schedule entry is 1 on, the prediction uses the noise mean only.
         let propagated = belief.propagated()?;

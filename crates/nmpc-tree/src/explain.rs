@@ -212,6 +212,16 @@ impl<const N: usize, P: Propagator<N>> Propagator<N> for Shifted<'_, P> {
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, depth: usize, belief: &P::Belief, f: F) -> f64 {
         self.inner.expectation(depth + self.by, belief, f)
     }
+
+    fn expectations<F: FnMut(&Vector<N>, &mut [f64])>(
+        &self,
+        depth: usize,
+        belief: &P::Belief,
+        f: F,
+        out: &mut [f64],
+    ) {
+        self.inner.expectations(depth + self.by, belief, f, out);
+    }
 }
 
 /// The value function of the subtree [`Shifted`] searches.
@@ -225,6 +235,10 @@ impl<const N: usize, V: ValueFunction<N>> ValueFunction<N> for ShiftedValue<'_, 
 
     fn stage_value(&self, step: usize, x: &Vector<N>, u: &V::Input) -> f64 {
         self.inner.stage_value(step + self.by, x, u)
+    }
+
+    fn stage_values(&self, step: usize, x: &Vector<N>, inputs: &[V::Input], out: &mut [f64]) {
+        self.inner.stage_values(step + self.by, x, inputs, out);
     }
 
     fn stage_upper_bound(&self, step: usize) -> f64 {

@@ -231,6 +231,19 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for
         sum / belief.samples.len() as f64
     }
 
+    fn expectations<F: FnMut(&Vector<N>, &mut [f64])>(
+        &self,
+        _depth: usize,
+        belief: &GaussianBelief<N>,
+        f: F,
+        out: &mut [f64],
+    ) {
+        // Equal weights 1 / n: the same sums as `expectation`, divided once at the end.
+        dirac_mixture::weighted_sums(belief.samples.iter().map(|x| (x, 1.0)), f, out);
+        let n = belief.samples.len() as f64;
+        out.iter_mut().for_each(|o| *o /= n);
+    }
+
     fn reseed(&mut self, seed: u64) {
         self.seed = seed;
     }

@@ -77,6 +77,16 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for
         f(belief)
     }
 
+    fn expectations<F: FnMut(&Vector<N>, &mut [f64])>(
+        &self,
+        _depth: usize,
+        belief: &Vector<N>,
+        mut f: F,
+        out: &mut [f64],
+    ) {
+        f(belief, out);
+    }
+
     fn deterministic_point(&self, _depth: usize, belief: &Vector<N>) -> Option<Vector<N>> {
         Some(*belief)
     }

@@ -76,6 +76,40 @@ pub trait Propagator<const N: usize> {
     /// The expected value `E{f(x)}` of `f` under `belief` (a node at depth `depth`).
     fn expectation<F: FnMut(&Vector<N>) -> f64>(&self, depth: usize, belief: &Self::Belief, f: F) -> f64;
 
+    /// The expected values of several functions at once: `f(x, values)` writes the
+    /// `out.len()` function values at `x`, and `out[k]` receives the expectation of the `k`-th,
+    /// equal bit for bit to [`expectation`](Self::expectation) of that function alone. The
+    /// search takes a node's expected stage values for all inputs with one call.
+    ///
+    /// The default evaluates `f` once per component through `expectation` (which must visit
+    /// the components in the same order every time, as a pure function of the belief does)
+    /// and then sums every function with `expectation`; it allocates, so the propagators of
+    /// this crate override it with one pass.
+    fn expectations<F: FnMut(&Vector<N>, &mut [f64])>(
+        &self,
+        depth: usize,
+        belief: &Self::Belief,
+        mut f: F,
+        out: &mut [f64],
+    ) {
+        let k = out.len();
+        let mut values = vec![0.0; k];
+        let mut per_component = Vec::new();
+        self.expectation(depth, belief, |x| {
+            f(x, &mut values);
+            per_component.extend_from_slice(&values);
+            0.0
+        });
+        for (j, o) in out.iter_mut().enumerate() {
+            let mut i = 0;
+            *o = self.expectation(depth, belief, |_| {
+                let v = per_component.get(i * k + j).copied().unwrap_or(f64::NAN);
+                i += 1;
+                v
+            });
+        }
+    }
+
     /// The node's belief as a single state from which every later prediction is deterministic
     /// (the model with its noise at the mean), if it is one, once the node has been prepared for
     /// expansion: lets the search use

@@ -243,8 +243,17 @@ where
         }
         return Ok(());
     }
-    for (o, u) in out.iter_mut().zip(inputs) {
-        *o = stage_expectation(propagator, value, bounds, depth, belief, u)?;
+    // All inputs in one pass over the belief (the value function may share work between
+    // them); the same sums, checks and errors as one `stage_expectation` per input.
+    propagator.expectations(depth, belief, |x, o| value.stage_values(depth, x, inputs, o), out);
+    let bound = bounds.stage[depth];
+    for &e in out.iter() {
+        if !e.is_finite() {
+            return Err(Error::NonFiniteValue { what: "expected stage value", step: depth });
+        }
+        if e > bound + Bounds::tolerance(bound) {
+            return Err(Error::UpperBoundViolated { step: depth, value: e, bound });
+        }
     }
     Ok(())
 }

@@ -73,6 +73,18 @@ pub trait ValueFunction<const N: usize> {
     /// [`stage_upper_bound(step)`](Self::stage_upper_bound).
     fn stage_value(&self, step: usize, x: &Vector<N>, u: &Self::Input) -> f64;
 
+    /// [`stage_value`](Self::stage_value) of one state for every input of `inputs`, into `out`
+    /// (`out.len() == inputs.len()`): the search asks for all inputs of a node at once, so a
+    /// value function whose inputs share work (the robot's path projection of the state, with
+    /// only the motion-segment test depending on the input) can do it once. Must equal
+    /// `stage_value(step, x, u)` for every input bit for bit. Default: one `stage_value` per
+    /// input.
+    fn stage_values(&self, step: usize, x: &Vector<N>, inputs: &[Self::Input], out: &mut [f64]) {
+        for (o, u) in out.iter_mut().zip(inputs) {
+            *o = self.stage_value(step, x, u);
+        }
+    }
+
     /// An upper bound of [`stage_value(step, ., .)`](Self::stage_value) over all states and
     /// inputs (for the robot: the motion cost -0.1, since every other term is <= 0).
     fn stage_upper_bound(&self, step: usize) -> f64;

@@ -16,8 +16,15 @@ fn schedules_search_and_settings_refuse_bad_values() {
     assert!(s.validate().is_err());
     // (An infinite step limit is no limit, as `None` is: accepted.)
     for bad in [0.0, -1.0, f64::NAN, f64::NEG_INFINITY] {
-        let settings = ReducerSettings { thorough: false, max_step: Some(bad) };
+        let settings = ReducerSettings { max_step: Some(bad), ..ReducerSettings::default() };
         assert!(settings.options().is_err(), "{bad}");
+    }
+    for bad in [0, nmpc_tree::dm_reduce::MAX_ITERATIONS + 1] {
+        let settings = ReducerSettings { iterations: bad, ..ReducerSettings::default() };
+        assert!(settings.options().unwrap_err().to_string().contains("iterations"), "{bad}");
+        let mut s = MethodSettings::default();
+        s.reducer.iterations = bad;
+        assert!(s.validate().unwrap_err().to_string().contains("reducer.iterations"), "{bad}");
     }
 }
 

@@ -9,7 +9,7 @@ mod common;
 use std::borrow::Cow;
 
 use common::{Model, ToyValue, model};
-use dm_reduce::Reducer;
+use dm_reduce::{Reducer, ReducerOptions};
 use estimators::nalgebra::DVector;
 use estimators::{
     BeliefRef, Estimator, ExtendedKalmanFilter, MeasurementModel, MeasurementNoise, ParticleFilter, Vector,
@@ -53,8 +53,13 @@ fn hand_written_pds(seed: u64, steps: usize) -> Vec<(usize, f64)> {
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
     let mut pf = ParticleFilter::from_gaussian(m0, p0, 150, Default::default(), &mut rng).unwrap();
     let schedule = ComponentSchedule::new(vec![10, 6, 1, 1]).unwrap();
-    let mut propagator =
-        DiracMixturePropagator::new(model.clone(), Reducer::<3>::default(), schedule, 5).unwrap();
+    let mut propagator = DiracMixturePropagator::new(
+        model.clone(),
+        Reducer::<3>::new(ReducerOptions::planning()).unwrap(),
+        schedule,
+        5,
+    )
+    .unwrap();
     let mut search = TreeSearch::new(SearchOptions::new(4)).unwrap();
     let mut truth = m0;
     let mut out = Vec::new();

@@ -197,3 +197,90 @@ fn pds_plans_with_the_real_reducer_match_brute_force() {
     assert_eq!(plan.value.to_bits(), reference.value.to_bits());
     assert!(plan.stats.reductions <= reference.stats.reductions);
 }
+
+/// Forwards everything but `expectations`, which it leaves to the trait's default.
+struct DefaultExpectations<P>(P);
+
+impl<P: Propagator<3>> Propagator<3> for DefaultExpectations<P> {
+    type Input = P::Input;
+    type Prior = P::Prior;
+    type Belief = P::Belief;
+    fn check_horizon(&self, horizon: usize) -> nmpc_tree::Result<()> {
+        self.0.check_horizon(horizon)
+    }
+    fn root(
+        &mut self,
+        prior: &P::Prior,
+        horizon: usize,
+    ) -> nmpc_tree::Result<(P::Belief, nmpc_tree::StepReport)> {
+        self.0.root(prior, horizon)
+    }
+    fn propagate(
+        &mut self,
+        depth: usize,
+        belief: &P::Belief,
+        input: &P::Input,
+        out: &mut P::Belief,
+    ) -> nmpc_tree::Result<nmpc_tree::StepReport> {
+        self.0.propagate(depth, belief, input, out)
+    }
+    fn prepare_expansion(
+        &mut self,
+        depth: usize,
+        belief: &mut P::Belief,
+    ) -> nmpc_tree::Result<nmpc_tree::StepReport> {
+        self.0.prepare_expansion(depth, belief)
+    }
+    fn expectation<F: FnMut(&Vector<3>) -> f64>(&self, depth: usize, belief: &P::Belief, f: F) -> f64 {
+        self.0.expectation(depth, belief, f)
+    }
+}
+
+/// `expectations` (all functions in one pass, as the search takes a node's stage values) must
+/// equal `expectation` per function bit for bit: the overrides of the mixture and Gaussian
+/// propagators, and the trait's default.
+fn check_expectations<P: Propagator<3>>(p: &P, beliefs: &[P::Belief]) {
+    let f = |k: usize, x: &Vector<3>| (x[0] * (k as f64 + 1.0)).sin() + x[1] * x[2] - k as f64 * x.norm();
+    for (depth, b) in beliefs.iter().enumerate() {
+        for functions in [1, 3, 9] {
+            let mut out = vec![f64::NAN; functions];
+            p.expectations(
+                depth,
+                b,
+                |x, v| v.iter_mut().enumerate().for_each(|(k, o)| *o = f(k, x)),
+                &mut out,
+            );
+            for (k, o) in out.iter().enumerate() {
+                assert_eq!(
+                    o.to_bits(),
+                    p.expectation(depth, b, |x| f(k, x)).to_bits(),
+                    "depth {depth}, f{k}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn expectations_of_several_functions_equal_one_expectation_each() {
+    let m = model([0.0035, 0.0035, 1f64.to_radians()]);
+    let u = inputs(3, 0.06, 25f64.to_radians());
+    let sequence = [u[1], u[0], u[2], u[0], u[1]];
+    let prior = prior_mixture([0.0, 0.0, 0.0], 0.02, 60);
+    let mk = || {
+        DiracMixturePropagator::new(m.clone(), SortingReducer::default(), ComponentSchedule::pds(), 5)
+            .unwrap()
+    };
+    let mut p = mk();
+    let beliefs = walk(&mut p, &prior, &sequence);
+    check_expectations(&p, &beliefs);
+    let mut d = DefaultExpectations(mk());
+    let beliefs = walk(&mut d, &prior, &sequence);
+    check_expectations(&d, &beliefs);
+
+    let q = Matrix::<3>::new(0.02, 0.01, 0.0, 0.01, 0.03, 0.0, 0.0, 0.0, 0.01);
+    let mut g = GaussianPropagator::new(AdditiveNoise::new(Linear, q).unwrap(), 50, 5).unwrap();
+    let prior = Gaussian::new(Vector::<3>::new(1.0, -1.0, 0.5), Matrix::<3>::identity() * 0.3).unwrap();
+    let beliefs = walk(&mut g, &prior, &[0.3, -0.2, 0.1]);
+    check_expectations(&g, &beliefs);
+}

@@ -61,6 +61,7 @@
 //! components = 20
 //! [controllers.reducer]              # dm_reduce::ReducerSettings
 //! thorough = false
+//! iterations = 6                     # trust-region iterations per reduction (100: converged)
 //! # max_step = 0.3
 //! ```
 

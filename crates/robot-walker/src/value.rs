@@ -329,6 +329,26 @@ impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
         self.stage_value_with_input(x, u)
     }
 
+    fn stage_values(&self, _step: usize, x: &State, inputs: &[Self::Input], out: &mut [f64]) {
+        // The pose value (path projection, pose collision) once; only the motion segment
+        // depends on the input. Equal to `stage_value_with_input` per input.
+        let value = self.stage_value(x);
+        for (o, input) in out.iter_mut().zip(inputs) {
+            *o = if self.params.collision_check == CollisionCheck::Motion
+                && value > self.params.collision_value
+            {
+                let end = crate::model::nominal_step(x, input);
+                if self.world.segment_hit(Point::new(x.x, x.y), Point::new(end.x, end.y)).is_some() {
+                    self.params.collision_value
+                } else {
+                    value
+                }
+            } else {
+                value
+            };
+        }
+    }
+
     fn stage_value_is_state_only(&self) -> bool {
         self.params.collision_check == CollisionCheck::Pose
     }

@@ -58,3 +58,39 @@ fn motion_check_sees_a_step_into_an_obstacle_that_the_pose_check_misses_only_at_
     }
     assert!(found, "no free state found whose step hits obstacle 0");
 }
+
+/// The search takes a node's stage values for all inputs at once (`stage_values`: one path
+/// projection per state); it must equal `stage_value` per input bit for bit, under both
+/// collision checks, near and far from obstacles, and for non-finite states.
+#[test]
+fn stage_values_for_all_inputs_equal_stage_value_per_input() {
+    for check in [None, Some("pose")] {
+        let scenario = scenario_with(check).unwrap();
+        let g = scenario.value_function();
+        let inputs = scenario.inputs().to_vec();
+        let mut out = vec![f64::NAN; inputs.len()];
+        let mut collisions = 0;
+        for i in 0..4000 {
+            let t = i as f64;
+            let x = State::new(
+                -200.0 + 2400.0 * (0.618_033_988_7 * t).fract(),
+                -600.0 + 1800.0 * (0.754_877_666_2 * t).fract(),
+                -7.0 + 14.0 * (0.569_840_290_9 * t).fract(),
+            );
+            g.stage_values(0, &x, &inputs, &mut out);
+            for (o, u) in out.iter().zip(&inputs) {
+                let one = ValueFunction::stage_value(&g, 0, &x, u);
+                assert_eq!(o.to_bits(), one.to_bits(), "{x:?} {u:?}");
+                collisions += usize::from(one == g.collision_value());
+            }
+        }
+        assert!(collisions > 0, "the states must reach the obstacles");
+        let bad = State::new(f64::NAN, 0.0, 0.0);
+        g.stage_values(0, &bad, &inputs, &mut out);
+        assert!(
+            out.iter()
+                .zip(&inputs)
+                .all(|(o, u)| o.to_bits() == ValueFunction::stage_value(&g, 0, &bad, u).to_bits())
+        );
+    }
+}
