@@ -199,6 +199,106 @@ pub struct World {
     mesh: Option<TriMesh>,
     /// Obstacle index of each mesh triangle.
     triangle_owner: Vec<usize>,
+    /// Lower bounds of the distance to the obstacles on a grid, built on the first query: a
+    /// point (or a segment start) farther from every obstacle than the query can reach is
+    /// answered without the exact test, with the answer the exact test gives.
+    clearance: std::sync::OnceLock<Clearance>,
+}
+
+/// Cells per side of the clearance grid at most (the longer side of the obstacles' bounding
+/// box, plus margins, is split into this many cells).
+const CLEARANCE_CELLS: usize = 256;
+/// Margin of the grid around the obstacles' bounding box, in cells.
+const CLEARANCE_MARGIN_CELLS: usize = 8;
+
+/// A uniform grid of lower bounds on the distance from any point of a cell to the nearest
+/// obstacle (the exact distance from the cell's centre minus half its diagonal, minus a
+/// rounding allowance; zero where the centre is inside). Outside the grid, the distance to
+/// the grid's rectangle plus its margin bounds it (every obstacle lies at least `margin`
+/// inside the rectangle).
+#[derive(Debug, Clone)]
+struct Clearance {
+    origin: Point,
+    cell: f64,
+    nx: usize,
+    ny: usize,
+    margin: f64,
+    lower: Vec<f64>,
+}
+
+impl Clearance {
+    fn build(obstacles: &[Polygon], inside: impl Fn(Point) -> bool) -> Self {
+        let (mut lo, mut hi) = (Point::repeat(f64::INFINITY), Point::repeat(f64::NEG_INFINITY));
+        for v in obstacles.iter().flat_map(|o| o.vertices()) {
+            lo = lo.inf(v);
+            hi = hi.sup(v);
+        }
+        let boxes: Vec<(Point, Point)> = obstacles
+            .iter()
+            .map(|o| {
+                let v = o.vertices();
+                v.iter().fold((v[0], v[0]), |(a, b), p| (a.inf(p), b.sup(p)))
+            })
+            .collect();
+        let extent = (hi - lo).max();
+        let usable = (CLEARANCE_CELLS - 2 * CLEARANCE_MARGIN_CELLS) as f64;
+        let cell = if extent > 0.0 && extent.is_finite() { extent / usable } else { 1.0 };
+        let margin = CLEARANCE_MARGIN_CELLS as f64 * cell;
+        let origin = lo - Point::repeat(margin);
+        let cells_for =
+            |len: f64| ((len + 2.0 * margin) / cell).ceil().clamp(1.0, CLEARANCE_CELLS as f64) as usize;
+        let (nx, ny) = (cells_for(hi.x - lo.x), cells_for(hi.y - lo.y));
+        let half_diagonal = 0.5 * cell * std::f64::consts::SQRT_2;
+        let scale = lo.abs().max().max(hi.abs().max()).max(cell);
+        let mut lower = Vec::with_capacity(nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let c = origin + Point::new((i as f64 + 0.5) * cell, (j as f64 + 0.5) * cell);
+                let d = if inside(c) { 0.0 } else { boundary_distance(obstacles, &boxes, c) };
+                // The allowance covers the rounding of the distance and of the cell lookup.
+                lower.push((d - half_diagonal - 1e-9 * scale).max(0.0));
+            }
+        }
+        Self { origin, cell, nx, ny, margin, lower }
+    }
+
+    /// A lower bound of the distance from `p` (finite) to every obstacle.
+    fn lower_bound(&self, p: Point) -> f64 {
+        let q = (p - self.origin) / self.cell;
+        let (i, j) = (q.x.floor(), q.y.floor());
+        if i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny {
+            return self.lower[j as usize * self.nx + i as usize];
+        }
+        let size = Point::new(self.nx as f64, self.ny as f64) * self.cell;
+        let outside = (self.origin - p).sup(&(p - self.origin - size)).sup(&Point::zeros());
+        // Outside the rectangle by `outside.norm()`, and the obstacles are `margin` inside it
+        // (less the rounding allowance).
+        (outside.norm() + self.margin * (1.0 - 1e-9) - 1e-9 * self.cell).max(0.0)
+    }
+}
+
+/// Distance from `p` to the nearest obstacle edge (the distance to the obstacles for a point
+/// outside all of them), skipping polygons whose bounding box is already farther.
+fn boundary_distance(obstacles: &[Polygon], boxes: &[(Point, Point)], p: Point) -> f64 {
+    let mut best = f64::INFINITY;
+    for (polygon, (lo, hi)) in obstacles.iter().zip(boxes) {
+        let gap = (lo - p).sup(&(p - hi)).sup(&Point::zeros()).norm();
+        if gap >= best {
+            continue;
+        }
+        let v = polygon.vertices();
+        for k in 0..v.len() {
+            let (a, b) = (v[k], v[(k + 1) % v.len()]);
+            let ab = b - a;
+            let t = if ab.norm_squared() > 0.0 {
+                ((p - a).dot(&ab) / ab.norm_squared()).clamp(0.0, 1.0)
+            } else {
+                0.0
+            };
+            best = best.min((p - (a + ab * t)).norm());
+        }
+    }
+    best
 }
 
 impl std::fmt::Debug for World {
@@ -248,7 +348,19 @@ impl World {
         } else {
             Some(TriMesh::new(vertices, indices).map_err(|_| GeometryError::Triangulation { obstacle: 0 })?)
         };
-        Ok(Self { obstacles, mesh, triangle_owner })
+        Ok(Self { obstacles, mesh, triangle_owner, clearance: std::sync::OnceLock::new() })
+    }
+
+    /// A lower bound of the distance from the finite point `p` to every obstacle (0 when
+    /// nothing is known); the grid is built on the first call.
+    fn clearance_at(&self, p: Point) -> f64 {
+        let grid = self.clearance.get_or_init(|| {
+            Clearance::build(&self.obstacles, |c| match &self.mesh {
+                Some(mesh) => mesh.contains_local_point(to_glam(c)),
+                None => false,
+            })
+        });
+        grid.lower_bound(p)
     }
 
     /// The obstacles, as given (counter-clockwise).
@@ -273,7 +385,7 @@ impl World {
     /// ```
     pub fn obstacle_at(&self, p: Point) -> Option<usize> {
         let mesh = self.mesh.as_ref()?;
-        if !(p.x.is_finite() && p.y.is_finite()) {
+        if !(p.x.is_finite() && p.y.is_finite()) || self.clearance_at(p) > 0.0 {
             return None;
         }
         let triangle = CompositeShapeRef(mesh).contains_local_point(to_glam(p))?;
@@ -283,7 +395,9 @@ impl World {
     /// Whether `p` is inside (or on the boundary of) any obstacle.
     pub fn is_in_obstacle(&self, p: Point) -> bool {
         match &self.mesh {
-            Some(mesh) if p.x.is_finite() && p.y.is_finite() => mesh.contains_local_point(to_glam(p)),
+            Some(mesh) if p.x.is_finite() && p.y.is_finite() => {
+                self.clearance_at(p) <= 0.0 && mesh.contains_local_point(to_glam(p))
+            }
             _ => false,
         }
     }
@@ -307,6 +421,16 @@ impl World {
     /// ```
     pub fn segment_hit(&self, from: Point, to: Point) -> Option<SegmentHit> {
         let mesh = self.mesh.as_ref()?;
+        // Every point of the segment is within its length of `from`: farther from every
+        // obstacle than that, it touches none (the common case, answered from the grid).
+        if from.x.is_finite()
+            && from.y.is_finite()
+            && to.x.is_finite()
+            && to.y.is_finite()
+            && self.clearance_at(from) > (to - from).norm() * (1.0 + 1e-12)
+        {
+            return None;
+        }
         if let Some(obstacle) = self.obstacle_at(from) {
             return Some(SegmentHit { obstacle, fraction: 0.0 });
         }

@@ -271,6 +271,47 @@ fn distance_to_boundary(poly: &Polygon, q: Point) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
+/// Two obstacles 5 m apart (a coarse clearance grid) and the comb: queries from far away,
+/// from outside the grid and from close by, with short and long segments.
+fn spread_world() -> (World, Vec<Polygon>) {
+    let wall =
+        Polygon::new(vec![p(5000.0, -400.0), p(5004.0, -400.0), p(5004.0, 900.0), p(5000.0, 900.0)]).unwrap();
+    let obstacles = vec![comb(), wall];
+    (World::new(obstacles.clone()).unwrap(), obstacles)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(256))]
+
+    /// The world answers point and segment queries from a grid of distance lower bounds where
+    /// it can; the answers must be those of the exact predicates everywhere.
+    #[test]
+    fn grid_accelerated_queries_match_brute_force(
+        x0 in -3000.0..8000.0f64, y0 in -3000.0..3000.0f64, angle in 0.0..std::f64::consts::TAU,
+        len in prop_oneof![0.0..100.0f64, 0.0..4000.0f64],
+    ) {
+        let (world, obstacles) = spread_world();
+        let a = p(x0, y0);
+        let b = a + p(angle.cos(), angle.sin()) * len;
+        let away = |q: Point| obstacles.iter().all(|o| distance_to_boundary(o, q) > 1e-6);
+        prop_assume!(away(a) && away(b));
+        let grazing = obstacles.iter().flat_map(|o| o.vertices()).any(|&c| {
+            let t = if len > 0.0 { ((c - a).dot(&(b - a)) / (b - a).norm_squared()).clamp(0.0, 1.0) } else { 0.0 };
+            (c - (a + (b - a) * t)).norm() < 1e-6
+        });
+        prop_assume!(!grazing);
+        let inside = |q: Point| obstacles.iter().position(|o| o.contains(q));
+        prop_assert_eq!(world.obstacle_at(a), inside(a));
+        prop_assert_eq!(world.is_in_obstacle(a), inside(a).is_some());
+        let crosses = obstacles.iter().any(|o| {
+            let v = o.vertices();
+            (0..v.len()).any(|i| proper_crossing(a, b, v[i], v[(i + 1) % v.len()]))
+        });
+        let expected = inside(a).is_some() || inside(b).is_some() || crosses;
+        prop_assert_eq!(world.segment_hit(a, b).is_some(), expected, "{:?} -> {:?}", a, b);
+    }
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(48))]
 
