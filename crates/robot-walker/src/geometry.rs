@@ -220,6 +220,7 @@ const CLEARANCE_MARGIN_CELLS: usize = 8;
 struct Clearance {
     origin: Point,
     cell: f64,
+    inverse_cell: f64,
     nx: usize,
     ny: usize,
     margin: f64,
@@ -259,15 +260,19 @@ impl Clearance {
                 lower.push((d - half_diagonal - 1e-9 * scale).max(0.0));
             }
         }
-        Self { origin, cell, nx, ny, margin, lower }
+        Self { origin, cell, inverse_cell: 1.0 / cell, nx, ny, margin, lower }
     }
 
     /// A lower bound of the distance from `p` (finite) to every obstacle.
     fn lower_bound(&self, p: Point) -> f64 {
-        let q = (p - self.origin) / self.cell;
-        let (i, j) = (q.x.floor(), q.y.floor());
-        if i >= 0.0 && j >= 0.0 && (i as usize) < self.nx && (j as usize) < self.ny {
-            return self.lower[j as usize * self.nx + i as usize];
+        let q = (p - self.origin) * self.inverse_cell;
+        // Truncation is the floor for q >= 0 (and saturates far outside); a point that
+        // rounding puts into a neighbouring cell is within the allowance of its bound.
+        if q.x >= 0.0 && q.y >= 0.0 {
+            let (i, j) = (q.x as usize, q.y as usize);
+            if i < self.nx && j < self.ny {
+                return self.lower[j * self.nx + i];
+            }
         }
         let size = Point::new(self.nx as f64, self.ny as f64) * self.cell;
         let outside = (self.origin - p).sup(&(p - self.origin - size)).sup(&Point::zeros());
@@ -421,13 +426,13 @@ impl World {
     /// ```
     pub fn segment_hit(&self, from: Point, to: Point) -> Option<SegmentHit> {
         let mesh = self.mesh.as_ref()?;
-        // Every point of the segment is within its length of `from`: farther from every
-        // obstacle than that, it touches none (the common case, answered from the grid).
+        // Every point of the segment is within half its length of its midpoint: farther from
+        // every obstacle than that, it touches none (the common case, answered from the grid).
         if from.x.is_finite()
             && from.y.is_finite()
             && to.x.is_finite()
             && to.y.is_finite()
-            && self.clearance_at(from) > (to - from).norm() * (1.0 + 1e-12)
+            && self.clearance_at((from + to) * 0.5) > 0.5 * (to - from).norm() * (1.0 + 1e-12)
         {
             return None;
         }
