@@ -356,8 +356,33 @@ impl World {
         Ok(Self { obstacles, mesh, triangle_owner, clearance: std::sync::OnceLock::new() })
     }
 
-    /// A lower bound of the distance from the finite point `p` to every obstacle (0 when
-    /// nothing is known); the grid is built on the first call.
+    /// A lower bound of the distance from `p` to every obstacle, from a grid built on the
+    /// first call (so it is exact to within a grid cell): a motion segment from `p` shorter
+    /// than this cannot touch an obstacle. `0` for a non-finite point; infinite without
+    /// obstacles.
+    ///
+    /// ```
+    /// use robot_walker::geometry::{Point, Polygon, World};
+    /// let block = Polygon::new(vec![
+    ///     Point::new(0.0, 0.0), Point::new(100.0, 0.0), Point::new(100.0, 100.0), Point::new(0.0, 100.0),
+    /// ])?;
+    /// let world = World::new(vec![block])?;
+    /// let c = world.clearance(Point::new(300.0, 50.0));
+    /// assert!(c <= 200.0 && c > 190.0);
+    /// assert_eq!(world.clearance(Point::new(50.0, 50.0)), 0.0);
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
+    pub fn clearance(&self, p: Point) -> f64 {
+        if self.mesh.is_none() {
+            return f64::INFINITY;
+        }
+        if !(p.x.is_finite() && p.y.is_finite()) {
+            return 0.0;
+        }
+        self.clearance_at(p)
+    }
+
+    /// [`clearance`](Self::clearance) of a finite point in a world with obstacles.
     fn clearance_at(&self, p: Point) -> f64 {
         let grid = self.clearance.get_or_init(|| {
             Clearance::build(&self.obstacles, |c| match &self.mesh {

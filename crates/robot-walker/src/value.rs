@@ -333,10 +333,15 @@ impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
         // The pose value (path projection, pose collision) once; only the motion segment
         // depends on the input. Equal to `stage_value_with_input` per input.
         let value = self.stage_value(x);
+        let motion =
+            self.params.collision_check == CollisionCheck::Motion && value > self.params.collision_value;
+        // A step shorter than the clearance of its start cannot reach an obstacle (its segment
+        // test would say so too): one grid lookup instead of a segment test per input.
+        let clearance = if motion { self.world.clearance(Point::new(x.x, x.y)) } else { 0.0 };
         for (o, input) in out.iter_mut().zip(inputs) {
-            *o = if self.params.collision_check == CollisionCheck::Motion
-                && value > self.params.collision_value
-            {
+            *o = if motion && clearance > input.step.abs() * (1.0 + 1e-9) {
+                value
+            } else if motion {
                 let end = crate::model::nominal_step(x, input);
                 if self.world.segment_hit(Point::new(x.x, x.y), Point::new(end.x, end.y)).is_some() {
                     self.params.collision_value
