@@ -28,6 +28,10 @@ pub const LANES: usize = 8;
 /// `ln(T) d -> 0` as `T -> 0`, and the clamp reproduces both limits to far below rounding.
 const T_FLOOR: f64 = 1e-300;
 
+/// Reduced sets up to this size keep their diagonal Hessian blocks on the stack while the
+/// fused evaluation accumulates them (larger ones allocate once per evaluation).
+const DIAGONAL_ON_STACK: usize = 32;
+
 /// Pairwise sum of the lanes (fixed order, so deterministic).
 #[inline(always)]
 fn lane_sum(a: &[f64; LANES]) -> f64 {
@@ -326,7 +330,6 @@ impl<const D: usize> Objective<D> {
         let w = 1.0 / l as f64;
         let scale = 4.0 * self.prefactor * w;
         grad.iter_mut().for_each(|g| *g = 0.0);
-        hess.iter_mut().for_each(|h| *h = 0.0);
         let mut mean = [0.0; D];
         for i in 0..l {
             for k in 0..D {
@@ -340,6 +343,18 @@ impl<const D: usize> Objective<D> {
                     hess[(bj * D + c) * n + bi * D + r] += f * k[r][c];
                 }
             }
+        };
+        // Every block of the Hessian is written: an off-diagonal block (a, b) gets exactly one
+        // pair's term (stored, `0.0 +` keeping the sign of zero that accumulation from zero
+        // gives), the diagonal blocks accumulate in a small buffer in the order a full matrix
+        // would, so no zero fill and no scattered read-modify-write per pair.
+        let mut on_stack = [[[0.0f64; D]; D]; DIAGONAL_ON_STACK];
+        let mut on_heap = Vec::new();
+        let diagonal: &mut [[[f64; D]; D]] = if l <= DIAGONAL_ON_STACK {
+            &mut on_stack[..l]
+        } else {
+            on_heap.resize(l, [[0.0f64; D]; D]);
+            &mut on_heap
         };
         let mut self_phi = 0.0;
         for a in 0..l {
@@ -363,10 +378,31 @@ impl<const D: usize> Objective<D> {
                     }
                     k[r][r] += ln_t;
                 }
-                add(hess, a, a, scale * w, &k);
-                add(hess, b, b, scale * w, &k);
-                add(hess, a, b, -scale * w, &k);
-                add(hess, b, a, -scale * w, &k);
+                let (on, off) = (scale * w, -scale * w);
+                for r in 0..D {
+                    for c in 0..D {
+                        diagonal[a][r][c] += on * k[r][c];
+                    }
+                }
+                for r in 0..D {
+                    for c in 0..D {
+                        diagonal[b][r][c] += on * k[r][c];
+                    }
+                }
+                for r in 0..D {
+                    for c in 0..D {
+                        let v = 0.0 + off * k[r][c];
+                        hess[(b * D + c) * n + a * D + r] = v;
+                        hess[(a * D + c) * n + b * D + r] = v;
+                    }
+                }
+            }
+        }
+        for (i, block) in diagonal.iter().enumerate() {
+            for r in 0..D {
+                for c in 0..D {
+                    hess[(i * D + c) * n + i * D + r] = block[r][c];
+                }
             }
         }
         let mut cross_phi = 0.0;
