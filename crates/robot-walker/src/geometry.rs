@@ -199,17 +199,27 @@ pub struct World {
     mesh: Option<TriMesh>,
     /// Obstacle index of each mesh triangle.
     triangle_owner: Vec<usize>,
+    /// Bounding box of every obstacle.
+    boxes: Vec<(Point, Point)>,
     /// Lower bounds of the distance to the obstacles on a grid, built on the first query: a
     /// point (or a segment start) farther from every obstacle than the query can reach is
     /// answered without the exact test, with the answer the exact test gives.
     clearance: std::sync::OnceLock<Clearance>,
 }
 
-/// Cells per side of the clearance grid at most (the longer side of the obstacles' bounding
-/// box, plus margins, is split into this many cells).
-const CLEARANCE_CELLS: usize = 256;
+/// Cells of the clearance grid over the obstacles' bounding box (square cells; margins come on
+/// top), so that long thin maps get cells as fine as compact ones.
+const CLEARANCE_CELLS: f64 = 65_536.0;
+/// Cells per side at most.
+const CLEARANCE_MAX_SIDE: usize = 4096;
 /// Margin of the grid around the obstacles' bounding box, in cells.
 const CLEARANCE_MARGIN_CELLS: usize = 8;
+/// Worlds with at most this many obstacles answer [`World::segment_collides`] by testing the
+/// edges of every obstacle whose bounding box meets the segment's; larger ones by the ray cast
+/// through the triangulation's bounding volume hierarchy.
+pub const DIRECT_SEGMENT_TEST_OBSTACLES: usize = 64;
+/// Halvings of a segment whose midpoint clearance is too small before the exact test runs.
+const CLEARANCE_SPLITS: u32 = 3;
 
 /// A uniform grid of lower bounds on the distance from any point of a cell to the nearest
 /// obstacle (the exact distance from the cell's centre minus half its diagonal, minus a
@@ -228,26 +238,20 @@ struct Clearance {
 }
 
 impl Clearance {
-    fn build(obstacles: &[Polygon], inside: impl Fn(Point) -> bool) -> Self {
+    fn build(obstacles: &[Polygon], boxes: &[(Point, Point)], inside: impl Fn(Point) -> bool) -> Self {
         let (mut lo, mut hi) = (Point::repeat(f64::INFINITY), Point::repeat(f64::NEG_INFINITY));
         for v in obstacles.iter().flat_map(|o| o.vertices()) {
             lo = lo.inf(v);
             hi = hi.sup(v);
         }
-        let boxes: Vec<(Point, Point)> = obstacles
-            .iter()
-            .map(|o| {
-                let v = o.vertices();
-                v.iter().fold((v[0], v[0]), |(a, b), p| (a.inf(p), b.sup(p)))
-            })
-            .collect();
-        let extent = (hi - lo).max();
-        let usable = (CLEARANCE_CELLS - 2 * CLEARANCE_MARGIN_CELLS) as f64;
-        let cell = if extent > 0.0 && extent.is_finite() { extent / usable } else { 1.0 };
+        let size = hi - lo;
+        let usable = (CLEARANCE_MAX_SIDE - 2 * CLEARANCE_MARGIN_CELLS) as f64;
+        let cell = (size.x * size.y / CLEARANCE_CELLS).sqrt().max(size.max() / usable);
+        let cell = if cell > 0.0 && cell.is_finite() { cell } else { size.max().max(1.0) };
         let margin = CLEARANCE_MARGIN_CELLS as f64 * cell;
         let origin = lo - Point::repeat(margin);
         let cells_for =
-            |len: f64| ((len + 2.0 * margin) / cell).ceil().clamp(1.0, CLEARANCE_CELLS as f64) as usize;
+            |len: f64| ((len + 2.0 * margin) / cell).ceil().clamp(1.0, CLEARANCE_MAX_SIDE as f64) as usize;
         let (nx, ny) = (cells_for(hi.x - lo.x), cells_for(hi.y - lo.y));
         let half_diagonal = 0.5 * cell * std::f64::consts::SQRT_2;
         let scale = lo.abs().max().max(hi.abs().max()).max(cell);
@@ -255,7 +259,7 @@ impl Clearance {
         for j in 0..ny {
             for i in 0..nx {
                 let c = origin + Point::new((i as f64 + 0.5) * cell, (j as f64 + 0.5) * cell);
-                let d = if inside(c) { 0.0 } else { boundary_distance(obstacles, &boxes, c) };
+                let d = if inside(c) { 0.0 } else { boundary_distance(obstacles, boxes, c) };
                 // The allowance covers the rounding of the distance and of the cell lookup.
                 lower.push((d - half_diagonal - 1e-9 * scale).max(0.0));
             }
@@ -353,7 +357,8 @@ impl World {
         } else {
             Some(TriMesh::new(vertices, indices).map_err(|_| GeometryError::Triangulation { obstacle: 0 })?)
         };
-        Ok(Self { obstacles, mesh, triangle_owner, clearance: std::sync::OnceLock::new() })
+        let boxes = obstacles.iter().map(|o| bounding_box(o.vertices())).collect();
+        Ok(Self { obstacles, mesh, triangle_owner, boxes, clearance: std::sync::OnceLock::new() })
     }
 
     /// A lower bound of the distance from `p` to every obstacle, from a grid built on the
@@ -382,10 +387,24 @@ impl World {
         self.clearance_at(p)
     }
 
+    /// Whether the grid shows that the finite segment `[a, b]` touches no obstacle, halving it
+    /// up to `splits` times where its midpoint is too close.
+    fn clear_by_grid(&self, a: Point, b: Point, splits: u32) -> bool {
+        let mid = (a + b) * 0.5;
+        let c = self.clearance_at(mid);
+        if c > 0.5 * (b - a).norm() * (1.0 + 1e-12) {
+            return true;
+        }
+        splits > 0
+            && c > 0.0
+            && self.clear_by_grid(a, mid, splits - 1)
+            && self.clear_by_grid(mid, b, splits - 1)
+    }
+
     /// [`clearance`](Self::clearance) of a finite point in a world with obstacles.
     fn clearance_at(&self, p: Point) -> f64 {
         let grid = self.clearance.get_or_init(|| {
-            Clearance::build(&self.obstacles, |c| match &self.mesh {
+            Clearance::build(&self.obstacles, &self.boxes, |c| match &self.mesh {
                 Some(mesh) => mesh.contains_local_point(to_glam(c)),
                 None => false,
             })
@@ -451,13 +470,14 @@ impl World {
     /// ```
     pub fn segment_hit(&self, from: Point, to: Point) -> Option<SegmentHit> {
         let mesh = self.mesh.as_ref()?;
-        // Every point of the segment is within half its length of its midpoint: farther from
-        // every obstacle than that, it touches none (the common case, answered from the grid).
+        // Every point of a segment is within half its length of its midpoint: farther from every
+        // obstacle than that, it touches none. Segments (or all their halves, quarters, ...)
+        // that pass are answered from the grid, the common case; the others by the exact test.
         if from.x.is_finite()
             && from.y.is_finite()
             && to.x.is_finite()
             && to.y.is_finite()
-            && self.clearance_at((from + to) * 0.5) > 0.5 * (to - from).norm() * (1.0 + 1e-12)
+            && self.clear_by_grid(from, to, CLEARANCE_SPLITS)
         {
             return None;
         }
@@ -481,8 +501,46 @@ impl World {
         self.obstacle_at(to).map(|obstacle| SegmentHit { obstacle, fraction: 1.0 })
     }
 
-    /// Whether the straight motion from `from` to `to` touches any obstacle.
+    /// Whether the straight motion from `from` to `to` touches any obstacle: the question of
+    /// [`segment_hit`](Self::segment_hit) without the contact point, answered with exact
+    /// orientation predicates on the obstacles' edges where the grid cannot (a segment that
+    /// starts outside every obstacle touches one exactly when it meets one of its edges), with
+    /// the ray cast only for worlds of more than [`DIRECT_SEGMENT_TEST_OBSTACLES`] obstacles.
+    /// Non-finite end points touch nothing, as for `segment_hit`.
+    ///
+    /// ```
+    /// use robot_walker::geometry::{Point, Polygon, World};
+    /// let wall = Polygon::new(vec![
+    ///     Point::new(100.0, -50.0), Point::new(101.0, -50.0), Point::new(101.0, 50.0), Point::new(100.0, 50.0),
+    /// ])?;
+    /// let world = World::new(vec![wall])?;
+    /// assert!(world.segment_collides(Point::new(70.0, 0.0), Point::new(130.0, 0.0)));
+    /// assert!(world.segment_collides(Point::new(70.0, 50.0), Point::new(130.0, 50.0))); // grazes the top edge
+    /// assert!(!world.segment_collides(Point::new(70.0, 51.0), Point::new(130.0, 51.0)));
+    /// # Ok::<(), robot_walker::GeometryError>(())
+    /// ```
     pub fn segment_collides(&self, from: Point, to: Point) -> bool {
-        self.segment_hit(from, to).is_some()
+        if self.mesh.is_none()
+            || !(from.x.is_finite() && from.y.is_finite() && to.x.is_finite() && to.y.is_finite())
+        {
+            return false;
+        }
+        if self.clear_by_grid(from, to, CLEARANCE_SPLITS) {
+            return false;
+        }
+        if self.obstacles.len() > DIRECT_SEGMENT_TEST_OBSTACLES {
+            return self.segment_hit(from, to).is_some();
+        }
+        if self.obstacle_at(from).is_some() {
+            return true;
+        }
+        let (lo, hi) = (from.inf(&to), from.sup(&to));
+        self.obstacles.iter().zip(&self.boxes).any(|(polygon, (blo, bhi))| {
+            let disjoint = hi.x < blo.x || hi.y < blo.y || lo.x > bhi.x || lo.y > bhi.y;
+            !disjoint && {
+                let v = polygon.vertices();
+                (0..v.len()).any(|k| segments_intersect(from, to, v[k], v[(k + 1) % v.len()]))
+            }
+        })
     }
 }

@@ -304,7 +304,7 @@ impl<'a> WalkerValue<'a> {
         let value = self.stage_value(state);
         if self.params.collision_check == CollisionCheck::Motion && value > self.params.collision_value {
             let end = crate::model::nominal_step(state, input);
-            if self.world.segment_hit(Point::new(state.x, state.y), Point::new(end.x, end.y)).is_some() {
+            if self.world.segment_collides(Point::new(state.x, state.y), Point::new(end.x, end.y)) {
                 return self.params.collision_value;
             }
         }
@@ -343,7 +343,7 @@ impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
                 value
             } else if motion {
                 let end = crate::model::nominal_step(x, input);
-                if self.world.segment_hit(Point::new(x.x, x.y), Point::new(end.x, end.y)).is_some() {
+                if self.world.segment_collides(Point::new(x.x, x.y), Point::new(end.x, end.y)) {
                     self.params.collision_value
                 } else {
                     value

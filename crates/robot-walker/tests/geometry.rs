@@ -309,6 +309,37 @@ proptest! {
         });
         let expected = inside(a).is_some() || inside(b).is_some() || crosses;
         prop_assert_eq!(world.segment_hit(a, b).is_some(), expected, "{:?} -> {:?}", a, b);
+        prop_assert_eq!(world.segment_collides(a, b), expected, "{:?} -> {:?}", a, b);
+        prop_assert_eq!(world.segment_collides(b, a), expected, "{:?} -> {:?}", b, a);
+    }
+}
+
+/// Above `DIRECT_SEGMENT_TEST_OBSTACLES` obstacles `segment_collides` uses the ray cast; both
+/// paths agree with the reference on a field of many small squares.
+#[test]
+fn segment_collides_agrees_with_segment_hit_on_small_and_large_worlds() {
+    let square = |x: f64, y: f64| {
+        Polygon::new(vec![p(x, y), p(x + 20.0, y), p(x + 20.0, y + 20.0), p(x, y + 20.0)]).unwrap()
+    };
+    for count in [3usize, robot_walker::geometry::DIRECT_SEGMENT_TEST_OBSTACLES + 10] {
+        let obstacles: Vec<Polygon> =
+            (0..count).map(|i| square(60.0 * (i % 10) as f64, 60.0 * (i / 10) as f64)).collect();
+        let world = World::new(obstacles).unwrap();
+        let (mut hits, mut misses) = (0, 0);
+        for i in 0..3000 {
+            let t = i as f64;
+            let (w, h) = (60.0 * count.min(10) as f64, 60.0 * count.div_ceil(10) as f64);
+            let a = p(
+                -30.0 + (w + 20.0) * (0.618_033_988_7 * t).fract(),
+                -30.0 + (h + 20.0) * (0.754_877_666_2 * t).fract(),
+            );
+            let angle = std::f64::consts::TAU * (0.569_840_290_9 * t).fract();
+            let b = a + p(angle.cos(), angle.sin()) * (5.0 + 80.0 * (0.347_296_355_3 * t).fract());
+            let hit = world.segment_hit(a, b).is_some();
+            assert_eq!(world.segment_collides(a, b), hit, "{count} obstacles: {a:?} -> {b:?}");
+            if hit { hits += 1 } else { misses += 1 }
+        }
+        assert!(hits > 100 && misses > 100, "{hits} hits, {misses} misses");
     }
 }
 
