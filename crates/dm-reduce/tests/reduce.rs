@@ -451,3 +451,33 @@ fn error_variants() {
         other => panic!("expected Mixture(NonFiniteArgument), got {other:?}"),
     }
 }
+
+/// The planners' reducer (`ReducerOptions::planning`, at most `PLANNING_ITERATIONS`
+/// trust-region iterations): the contract holds (count, equal weights, exact mean), it stops
+/// where it says, and its distance stays within a small factor of the converged reduction's on
+/// the inputs a tree search reduces (tree-node-like clusters and particle posteriors).
+#[test]
+fn planning_reductions_keep_the_contract_and_stay_near_the_converged_distance() {
+    use dm_reduce::PLANNING_ITERATIONS;
+    let mut capped = Reducer::<3>::new(ReducerOptions::planning()).unwrap();
+    let mut converged = Reducer::<3>::default();
+    let mut ratios = Vec::new();
+    for (kind, m, l) in [("tree", 125, 20), ("tree", 100, 14), ("tree", 70, 8), ("posterior", 500, 25)] {
+        for seed in 0..6u64 {
+            let input = by_kind(kind, m, 7000 + seed).unwrap();
+            let a = capped.reduce(&input, l).unwrap();
+            let b = converged.reduce(&input, l).unwrap();
+            assert_eq!(a.mixture.len(), l);
+            assert!(a.mixture.weights().iter().all(|&w| (w - 1.0 / l as f64).abs() < 1e-15));
+            assert!((a.mixture.mean() - input.mean()).norm() < 1e-9 * (1.0 + input.mean().norm()));
+            assert!(a.report.iterations <= PLANNING_ITERATIONS, "{kind} {m}->{l}: {:?}", a.report);
+            assert!(b.report.converged && b.report.iterations > PLANNING_ITERATIONS, "{kind} {m}->{l}: {:?}", b.report);
+            let ratio = a.report.distance / b.report.distance;
+            assert!(ratio < 4.0, "{kind} {m}->{l} seed {seed}: capped {} vs converged {}", a.report.distance, b.report.distance);
+            ratios.push(ratio);
+        }
+    }
+    ratios.sort_by(f64::total_cmp);
+    let median = ratios[ratios.len() / 2];
+    assert!(median > 1.0 && median < 1.8, "median distance ratio {median}");
+}
