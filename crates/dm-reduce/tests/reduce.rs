@@ -471,9 +471,18 @@ fn planning_reductions_keep_the_contract_and_stay_near_the_converged_distance() 
             assert!(a.mixture.weights().iter().all(|&w| (w - 1.0 / l as f64).abs() < 1e-15));
             assert!((a.mixture.mean() - input.mean()).norm() < 1e-9 * (1.0 + input.mean().norm()));
             assert!(a.report.iterations <= PLANNING_ITERATIONS, "{kind} {m}->{l}: {:?}", a.report);
-            assert!(b.report.converged && b.report.iterations > PLANNING_ITERATIONS, "{kind} {m}->{l}: {:?}", b.report);
+            assert!(
+                b.report.converged && b.report.iterations > PLANNING_ITERATIONS,
+                "{kind} {m}->{l}: {:?}",
+                b.report
+            );
             let ratio = a.report.distance / b.report.distance;
-            assert!(ratio < 4.0, "{kind} {m}->{l} seed {seed}: capped {} vs converged {}", a.report.distance, b.report.distance);
+            assert!(
+                ratio < 4.0,
+                "{kind} {m}->{l} seed {seed}: capped {} vs converged {}",
+                a.report.distance,
+                b.report.distance
+            );
             ratios.push(ratio);
         }
     }
