@@ -210,6 +210,11 @@ pub struct World {
 /// Cells of the clearance grid over the obstacles' bounding box (square cells; margins come on
 /// top), so that long thin maps get cells as fine as compact ones.
 const CLEARANCE_CELLS: f64 = 65_536.0;
+/// Cells times obstacle vertices at most for building the grid (each cell's distance visits
+/// the edges of the obstacles near it): huge worlds get a coarser grid, never a long build.
+const CLEARANCE_BUILD_WORK: f64 = 2e8;
+/// Cells at least, however large the world.
+const CLEARANCE_MIN_CELLS: f64 = 1024.0;
 /// Cells per side at most.
 const CLEARANCE_MAX_SIDE: usize = 4096;
 /// Margin of the grid around the obstacles' bounding box, in cells.
@@ -246,7 +251,9 @@ impl Clearance {
         }
         let size = hi - lo;
         let usable = (CLEARANCE_MAX_SIDE - 2 * CLEARANCE_MARGIN_CELLS) as f64;
-        let cell = (size.x * size.y / CLEARANCE_CELLS).sqrt().max(size.max() / usable);
+        let vertices = obstacles.iter().map(|o| o.vertices().len()).sum::<usize>().max(1) as f64;
+        let cells = (CLEARANCE_BUILD_WORK / vertices).clamp(CLEARANCE_MIN_CELLS, CLEARANCE_CELLS);
+        let cell = (size.x * size.y / cells).sqrt().max(size.max() / usable);
         let cell = if cell > 0.0 && cell.is_finite() { cell } else { size.max().max(1.0) };
         let margin = CLEARANCE_MARGIN_CELLS as f64 * cell;
         let origin = lo - Point::repeat(margin);
