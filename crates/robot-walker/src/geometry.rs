@@ -488,6 +488,12 @@ impl World {
         {
             return None;
         }
+        self.exact_segment_hit(mesh, from, to)
+    }
+
+    /// [`segment_hit`](Self::segment_hit) without the grid: the start's containment, the ray
+    /// cast, the end's containment.
+    fn exact_segment_hit(&self, mesh: &TriMesh, from: Point, to: Point) -> Option<SegmentHit> {
         if let Some(obstacle) = self.obstacle_at(from) {
             return Some(SegmentHit { obstacle, fraction: 0.0 });
         }
@@ -527,16 +533,15 @@ impl World {
     /// # Ok::<(), robot_walker::GeometryError>(())
     /// ```
     pub fn segment_collides(&self, from: Point, to: Point) -> bool {
-        if self.mesh.is_none()
-            || !(from.x.is_finite() && from.y.is_finite() && to.x.is_finite() && to.y.is_finite())
-        {
+        let Some(mesh) = &self.mesh else { return false };
+        if !(from.x.is_finite() && from.y.is_finite() && to.x.is_finite() && to.y.is_finite()) {
             return false;
         }
         if self.clear_by_grid(from, to, CLEARANCE_SPLITS) {
             return false;
         }
         if self.obstacles.len() > DIRECT_SEGMENT_TEST_OBSTACLES {
-            return self.segment_hit(from, to).is_some();
+            return self.exact_segment_hit(mesh, from, to).is_some();
         }
         if self.obstacle_at(from).is_some() {
             return true;

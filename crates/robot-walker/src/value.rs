@@ -301,14 +301,9 @@ impl<'a> WalkerValue<'a> {
     /// # Ok::<(), robot_walker::GeometryError>(())
     /// ```
     pub fn stage_value_with_input(&self, state: &State, input: &crate::model::WalkerInput) -> f64 {
-        let value = self.stage_value(state);
-        if self.params.collision_check == CollisionCheck::Motion && value > self.params.collision_value {
-            let end = crate::model::nominal_step(state, input);
-            if self.world.segment_collides(Point::new(state.x, state.y), Point::new(end.x, end.y)) {
-                return self.params.collision_value;
-            }
-        }
-        value
+        let mut out = [0.0];
+        nmpc_tree::ValueFunction::stage_values(self, 0, state, std::slice::from_ref(input), &mut out);
+        out[0]
     }
 
     /// The collision value.
@@ -331,7 +326,7 @@ impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
 
     fn stage_values(&self, _step: usize, x: &State, inputs: &[Self::Input], out: &mut [f64]) {
         // The pose value (path projection, pose collision) once; only the motion segment
-        // depends on the input. Equal to `stage_value_with_input` per input.
+        // depends on the input (`stage_value_with_input` is this for one input).
         let value = self.stage_value(x);
         let motion =
             self.params.collision_check == CollisionCheck::Motion && value > self.params.collision_value;
