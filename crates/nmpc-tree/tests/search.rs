@@ -462,6 +462,35 @@ fn an_expansion_budget_is_anytime_and_reproducible() {
 }
 
 #[test]
+fn a_larger_expansion_budget_never_returns_a_worse_plan() {
+    // The budget toy problem from several starting beliefs: within each root subtree the
+    // traversal is the exact search's up to its cut, a larger budget cuts later, and a better
+    // incumbent from an earlier subtree only cuts what cannot beat it.
+    let mut improved = 0;
+    for (k, centre) in
+        [[0.0, 0.0, 0.0], [0.3, -0.4, 0.5], [-0.5, 0.6, -0.8], [1.0, 0.2, 1.4]].iter().enumerate()
+    {
+        let (mut p, v, u, _) = budget_problem();
+        let prior = prior_mixture(*centre, 0.2, 9);
+        let mut plan_with = |max_expansions: Option<u64>| {
+            let options = SearchOptions { max_expansions, ..SearchOptions::new(6) };
+            TreeSearch::new(options).unwrap().plan(&mut p, &v, &u, &prior).unwrap()
+        };
+        let exact = plan_with(None);
+        let full = exact.stats.nodes_expanded;
+        improved += usize::from(plan_with(Some(0)).value < exact.value);
+        let mut previous = f64::NEG_INFINITY;
+        for budget in 0..=2 * full {
+            let plan = plan_with(Some(budget));
+            assert!(plan.value >= previous, "start {k}, budget {budget}: {} after {previous}", plan.value);
+            previous = plan.value;
+        }
+        assert!(previous <= exact.value, "start {k}");
+    }
+    assert!(improved >= 2, "budgets change the plan on only {improved} of 4 starts: a weak test");
+}
+
+#[test]
 fn a_deadline_that_has_passed_returns_the_first_descent() {
     let plan = budgeted(None, Some(std::time::Duration::ZERO));
     let first_descent = budgeted(Some(0), None);
