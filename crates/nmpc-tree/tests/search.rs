@@ -427,9 +427,19 @@ fn budget_problem() -> BudgetProblem {
 
 /// Plans of the budget toy problem with an expansion budget or a deadline.
 fn budgeted(max_expansions: Option<u64>, deadline: Option<std::time::Duration>) -> Plan {
-    let (mut p, v, u, prior) = budget_problem();
+    let (_, _, _, prior) = budget_problem();
+    budgeted_from(&prior, max_expansions, deadline)
+}
+
+/// [`budgeted`] from another starting belief.
+fn budgeted_from(
+    prior: &DiracMixture<3>,
+    max_expansions: Option<u64>,
+    deadline: Option<std::time::Duration>,
+) -> Plan {
+    let (mut p, v, u, _) = budget_problem();
     let options = SearchOptions { max_expansions, deadline, ..SearchOptions::new(6) };
-    TreeSearch::new(options).unwrap().plan(&mut p, &v, &u, &prior).unwrap()
+    TreeSearch::new(options).unwrap().plan(&mut p, &v, &u, prior).unwrap()
 }
 
 #[test]
@@ -470,12 +480,8 @@ fn a_larger_expansion_budget_never_returns_a_worse_plan() {
     for (k, centre) in
         [[0.0, 0.0, 0.0], [0.3, -0.4, 0.5], [-0.5, 0.6, -0.8], [1.0, 0.2, 1.4]].iter().enumerate()
     {
-        let (mut p, v, u, _) = budget_problem();
         let prior = prior_mixture(*centre, 0.2, 9);
-        let mut plan_with = |max_expansions: Option<u64>| {
-            let options = SearchOptions { max_expansions, ..SearchOptions::new(6) };
-            TreeSearch::new(options).unwrap().plan(&mut p, &v, &u, &prior).unwrap()
-        };
+        let plan_with = |max_expansions| budgeted_from(&prior, max_expansions, None);
         let exact = plan_with(None);
         let full = exact.stats.nodes_expanded;
         improved += usize::from(plan_with(Some(0)).value < exact.value);
