@@ -18,6 +18,7 @@
 use std::f64::consts::PI;
 use std::time::Duration;
 
+use pds_nmpc::bench_harness::planners::PaperPlanner;
 use pds_nmpc::estimators::nalgebra::DVector;
 use pds_nmpc::nmpc_tree::prelude::*;
 use pds_nmpc::nmpc_tree::{Error, Xoshiro256PlusPlus, rand_distr::Distribution};
@@ -185,11 +186,12 @@ pub fn world() -> World {
     World { lane_radius: 2.0, discs: vec![([0.0, 2.0], 0.35), ([-1.15, 2.05], 0.3), ([-2.0, -0.2], 0.35)] }
 }
 
-type Planners = [(&'static str, Planner<pds_nmpc::nmpc_tree::NoCustom<Input>>); 2];
-
-fn planners() -> Result<Planners, Error> {
+fn planners() -> Result<[(&'static str, PaperPlanner); 2], Error> {
     let schedule = ComponentSchedule::new(vec![15, 10, 6, 1, 1, 1])?;
-    Ok([("PDS-SNMPC", Planner::pds_with(schedule)), ("deterministic", Planner::deterministic(6))])
+    Ok([
+        ("PDS-SNMPC", PaperPlanner::Pds(PdsPlanner::new(schedule)?)),
+        ("deterministic", PaperPlanner::Det(DeterministicPlanner::new(6)?)),
+    ])
 }
 
 /// Runs the comparison and returns one summary per planner (PDS first).

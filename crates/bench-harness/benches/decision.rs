@@ -22,7 +22,7 @@ fn decisions(c: &mut Criterion) {
     };
     let mut group = c.benchmark_group("decision_at_start");
     for method in Method::ALL {
-        let mut d = StartDecision::new(&setup, method).unwrap();
+        let mut d = StartDecision::new(&setup, method, false).unwrap();
         group.bench_function(method.name(), |b| b.iter(|| d.decide().unwrap()));
     }
     group.finish();
@@ -31,14 +31,15 @@ fn decisions(c: &mut Criterion) {
     let pool = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
     let mut group = c.benchmark_group("decision_at_start_2_threads");
     for method in [Method::Pds, Method::Dm, Method::Ekf] {
-        let mut d = StartDecision::new(&setup, method).unwrap();
-        assert_eq!(d.decide().unwrap(), pool.install(|| d.decide_parallel()).unwrap());
-        group.bench_function(method.name(), |b| b.iter(|| pool.install(|| d.decide_parallel().unwrap())));
+        let mut d = StartDecision::new(&setup, method, true).unwrap();
+        let mut sequential = StartDecision::new(&setup, method, false).unwrap();
+        assert_eq!(sequential.decide().unwrap(), pool.install(|| d.decide()).unwrap());
+        group.bench_function(method.name(), |b| b.iter(|| pool.install(|| d.decide().unwrap())));
     }
     group.finish();
 
     // The PF -> DM conversion alone (the root reduction of pds: 500 -> 25; of dm: 500 -> 20).
-    let d = StartDecision::new(&setup, Method::Pds).unwrap();
+    let d = StartDecision::new(&setup, Method::Pds, false).unwrap();
     let posterior = d.particles().unwrap();
     let mut reducer = dm_reduce::Reducer::<3>::default();
     let mut group = c.benchmark_group("pf_to_dm_at_start");

@@ -1,8 +1,8 @@
 //! Controller settings and scenario files.
 //!
-//! The settings are `nmpc_tree::MethodSettings` (the paper's values as defaults); a scenario
-//! file's optional `[controllers]` table reads straight into them through robot-walker's
-//! scenario format, and the command line's flags set their fields:
+//! The settings are [`MethodSettings`] (the paper's values as defaults); a scenario file's
+//! optional `[controllers]` table reads straight into them (the rest of the file is the
+//! system's: robot-walker's scenario format), and the command line's flags set their fields:
 //!
 //! ```toml
 //! [controllers]            # optional, in the scenario file; every key optional
@@ -24,7 +24,7 @@
 
 use std::path::{Path, PathBuf};
 
-pub use nmpc_tree::{Method, MethodSettings};
+pub use crate::planners::{Method, MethodSettings};
 
 use crate::error::{HarnessError, Result};
 
@@ -88,14 +88,29 @@ fn method_json_without_reducer(
     }
 }
 
-/// A loaded scenario file: the validated scenario (with its controller settings) and the
-/// text's fingerprint.
+/// The top-level keys of a scenario file that belong to the experiment, not to the system:
+/// read by [`ScenarioFile::load`] into [`ExperimentTables`], while the system reads the rest.
+pub const EXPERIMENT_KEYS: &[&str] = &["controllers"];
+
+/// The experiment's tables of a scenario file (every one optional).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ExperimentTables {
+    /// The planners' settings (`[controllers]`; the paper's where absent).
+    #[serde(default)]
+    pub controllers: MethodSettings,
+}
+
+/// A loaded scenario file: the validated scenario, the experiment's tables and the text's
+/// fingerprint.
 #[derive(Debug, Clone)]
 pub struct ScenarioFile {
     /// Where it came from.
     pub path: PathBuf,
     /// The validated scenario.
     pub scenario: robot_walker::Scenario,
+    /// The experiment's tables, validated.
+    pub tables: ExperimentTables,
     /// FNV-1a of the whole file text, hex.
     pub text_hash: String,
 }
@@ -108,18 +123,48 @@ impl ScenarioFile {
     /// message (file, field, line/column), the `[controllers]` table included.
     pub fn load(path: &Path) -> Result<ScenarioFile> {
         let text = crate::limits::read_text(path, robot_walker::limits::MAX_FILE_BYTES)?;
-        let scenario = robot_walker::Scenario::from_toml_str(&text, path).map_err(HarnessError::Scenario)?;
+        Self::from_text(&text, path)
+    }
+
+    /// [`load`](Self::load) of a text; `path` names it in errors.
+    ///
+    /// # Errors
+    /// As [`load`](Self::load).
+    pub fn from_text(text: &str, path: &Path) -> Result<ScenarioFile> {
+        let config = robot_walker::ScenarioConfig::from_toml_str_without(text, path, EXPERIMENT_KEYS)
+            .map_err(HarnessError::Scenario)?;
+        let tables: ExperimentTables = robot_walker::scenario::read_tables(text, path, EXPERIMENT_KEYS)
+            .map_err(HarnessError::Scenario)?;
+        let scenario = config.validate().map_err(HarnessError::Scenario)?;
+        check_controllers(&tables.controllers, scenario.inputs().len(), path)?;
         Ok(ScenarioFile {
             path: path.to_path_buf(),
             scenario,
+            tables,
             text_hash: format!("{:016x}", crate::seeds::fnv1a64(text.as_bytes())),
         })
     }
 
     /// The file's controller settings (the paper's where the file has none).
     pub fn controllers(&self) -> &MethodSettings {
-        self.scenario.controllers()
+        &self.tables.controllers
     }
+}
+
+/// The limits and the validity of the `[controllers]` table of `file`, for an input set of
+/// `inputs` inputs, as scenario errors naming the field (`controllers.pds.schedule`, ...).
+fn check_controllers(settings: &MethodSettings, inputs: usize, file: &Path) -> Result<()> {
+    let invalid = |field: String, problem: robot_walker::Problem| {
+        HarnessError::Scenario(robot_walker::Error::Invalid { file: file.to_path_buf(), field, problem })
+    };
+    crate::planners::check_limits(settings, inputs)
+        .map_err(|(name, problem)| invalid(format!("controllers.{name}"), problem))?;
+    settings.validate().map_err(|e| match e {
+        nmpc_tree::Error::InvalidParameter { name, reason } => {
+            invalid(format!("controllers.{name}"), robot_walker::Problem::Setting { reason })
+        }
+        other => invalid("controllers".into(), robot_walker::Problem::Setting { reason: other.to_string() }),
+    })
 }
 
 #[cfg(test)]
@@ -127,12 +172,12 @@ mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
 
-    fn scenario_with(controllers: &str) -> std::result::Result<robot_walker::Scenario, robot_walker::Error> {
+    fn scenario_with(controllers: &str) -> Result<ScenarioFile> {
         let text = format!(
             "name = \"x\"\nlandmarks_mm = [[0.0, 500.0]]\n[start]\nposition_mm = [0.0, 0.0]\n\
              [path]\npoints_mm = [[0.0, 0.0], [1000.0, 0.0]]\n{controllers}"
         );
-        robot_walker::Scenario::from_toml_str(&text, "s.toml")
+        ScenarioFile::from_text(&text, Path::new("s.toml"))
     }
 
     #[test]

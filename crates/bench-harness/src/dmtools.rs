@@ -190,7 +190,8 @@ macro_rules! with_dim {
 pub(crate) use with_dim;
 
 /// Which standard-normal set `dm sample` maps.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 pub enum KindArg {
     /// Sample mean and covariance equal the requested ones exactly.
     #[default]

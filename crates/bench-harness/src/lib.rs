@@ -38,12 +38,14 @@
 //! wall-clock decision times.
 #![deny(missing_docs)]
 
+#[cfg(feature = "cli")]
 pub mod cli;
 pub mod compare;
 pub mod config;
 pub mod dmtools;
 mod error;
 pub mod limits;
+pub mod planners;
 pub mod plot;
 pub mod progress;
 pub mod records;

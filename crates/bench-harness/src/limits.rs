@@ -1,7 +1,8 @@
 //! Limits on every size a `pds-bench` user controls, bounded reads and atomic writes.
 //!
-//! The scenario file's own limits (particles, obstacles, horizons, `|U|^H`, ...) are
-//! `robot_walker::limits`; these are the harness's flags and files. Every limit is checked
+//! The scenario file's own limits (particles, obstacles, ...) are `robot_walker::limits`, those
+//! of its `[controllers]` table (horizons, `|U|^H`, ...) [`crate::planners::check_limits`];
+//! these are the harness's flags and files. Every limit is checked
 //! before anything of that size is allocated, so an absurd value is an error naming the flag or
 //! the file (exit 2 or 3), never an allocation failure that aborts the process. The table is in
 //! `docs/cli.md` and `docs/reliability.md`.
@@ -66,7 +67,7 @@ fn settings_flag(field: &str) -> &'static str {
 /// # Errors
 /// [`HarnessError::Usage`] for the first bad setting.
 pub fn check_flag_settings(settings: &crate::config::MethodSettings, inputs: usize) -> Result<()> {
-    if let Err((field, problem)) = robot_walker::limits::check_controllers(settings, inputs) {
+    if let Err((field, problem)) = crate::planners::check_limits(settings, inputs) {
         return Err(HarnessError::Usage { flag: settings_flag(field), reason: problem.to_string() });
     }
     settings.validate().map_err(|e| match e {

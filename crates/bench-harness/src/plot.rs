@@ -6,6 +6,7 @@
 
 use std::path::Path;
 
+#[cfg(feature = "plots")]
 use plotters::prelude::*;
 
 use crate::config::Method;
@@ -27,14 +28,19 @@ pub struct MapView {
     pub landmarks: Vec<[f64; 2]>,
 }
 
-/// Colour of a method's trajectories.
-pub fn method_colour(method: Method) -> RGBColor {
+/// Colour of a method's trajectories (red, green, blue).
+pub fn method_colour(method: Method) -> [u8; 3] {
     match method {
-        Method::Pds => RGBColor(0, 140, 60),
-        Method::Det => RGBColor(200, 40, 40),
-        Method::Ekf => RGBColor(200, 120, 0),
-        Method::Dm => RGBColor(110, 50, 180),
+        Method::Pds => [0, 140, 60],
+        Method::Det => [200, 40, 40],
+        Method::Ekf => [200, 120, 0],
+        Method::Dm => [110, 50, 180],
     }
+}
+
+#[cfg(feature = "plots")]
+fn rgb([r, g, b]: [u8; 3]) -> RGBColor {
+    RGBColor(r, g, b)
 }
 
 /// Trajectories of one method to draw.
@@ -48,6 +54,7 @@ pub struct MethodRuns<'a> {
     pub mean_distance_mm: Option<f64>,
 }
 
+#[cfg(feature = "plots")]
 struct Frame {
     x0: f64,
     y1: f64,
@@ -55,6 +62,7 @@ struct Frame {
     margin: f64,
 }
 
+#[cfg(feature = "plots")]
 impl Frame {
     fn fit(points: impl Iterator<Item = [f64; 2]>, width: u32, height: u32, margin: f64, top: f64) -> Frame {
         let (mut x0, mut y0, mut x1, mut y1) =
@@ -85,6 +93,7 @@ impl Frame {
     }
 }
 
+#[cfg(feature = "plots")]
 fn plot_err(path: &Path, e: impl std::fmt::Display) -> HarnessError {
     HarnessError::Plot { path: path.to_path_buf(), reason: e.to_string() }
 }
@@ -94,6 +103,7 @@ fn plot_err(path: &Path, e: impl std::fmt::Display) -> HarnessError {
 ///
 /// # Errors
 /// [`HarnessError::Plot`] if the file cannot be written.
+#[cfg(feature = "plots")]
 pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &str) -> Result<()> {
     let (width, height) = (1000u32, 760u32);
     let all_points = map
@@ -143,7 +153,7 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
     }
     // Trajectories.
     for m in methods {
-        let colour = method_colour(m.method);
+        let colour = rgb(method_colour(m.method));
         for r in &m.runs {
             let pts: Vec<(i32, i32)> = r.truth.iter().map(|p| frame.px([p[0], p[1]])).collect();
             root.draw(&PathElement::new(pts, colour.mix(0.55).stroke_width(1)))
@@ -189,7 +199,7 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
         .map_err(|e| plot_err(out, e))?;
     for m in methods {
         y += 24;
-        let colour = method_colour(m.method);
+        let colour = rgb(method_colour(m.method));
         root.draw(&PathElement::new(vec![(20, y - 3), (44, y - 3)], colour.stroke_width(3)))
             .map_err(|e| plot_err(out, e))?;
         let caption = match m.mean_distance_mm {
@@ -209,7 +219,19 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
     Ok(())
 }
 
-#[cfg(test)]
+/// Without the `plots` feature there is nothing to draw with: every plot is refused.
+///
+/// # Errors
+/// [`HarnessError::Plot`] always.
+#[cfg(not(feature = "plots"))]
+pub fn draw_map(out: &Path, _: &MapView, _: &[MethodRuns<'_>], _: &str) -> Result<()> {
+    Err(HarnessError::Plot {
+        path: out.to_path_buf(),
+        reason: "bench-harness was built without its `plots` feature (turn plots off, or enable it)".into(),
+    })
+}
+
+#[cfg(all(test, feature = "plots"))]
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;

@@ -1,10 +1,11 @@
-//! Progress reporting: an indicatif bar with ETA on a terminal, plain periodic lines otherwise
-//! (logs of batch schedulers stay readable).
+//! Progress reporting: an indicatif bar with ETA on a terminal (feature `cli`), plain periodic
+//! lines otherwise (logs of batch schedulers stay readable).
 
 use std::io::IsTerminal;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
+#[cfg(feature = "cli")]
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 
 /// How progress is shown.
@@ -21,6 +22,7 @@ pub enum ProgressMode {
 /// A thread-safe progress reporter over a known number of runs.
 #[derive(Debug)]
 pub struct Progress {
+    #[cfg(feature = "cli")]
     bar: Option<ProgressBar>,
     lines: Option<Mutex<LineState>>,
     total: u64,
@@ -39,8 +41,14 @@ impl Progress {
     pub fn new(mode: ProgressMode, total: u64, label: &str) -> Progress {
         let use_bar = mode == ProgressMode::Auto && std::io::stderr().is_terminal();
         if mode == ProgressMode::Quiet || total == 0 {
-            return Progress { bar: None, lines: None, total };
+            return Progress {
+                #[cfg(feature = "cli")]
+                bar: None,
+                lines: None,
+                total,
+            };
         }
+        #[cfg(feature = "cli")]
         if use_bar {
             let bar = ProgressBar::with_draw_target(Some(total), ProgressDrawTarget::stderr());
             let style = ProgressStyle::with_template(
@@ -53,7 +61,10 @@ impl Progress {
         }
         eprintln!("{label}: {total} runs to do");
         let now = Instant::now();
+        #[cfg(not(feature = "cli"))]
+        let _ = use_bar;
         Progress {
+            #[cfg(feature = "cli")]
             bar: None,
             lines: Some(Mutex::new(LineState {
                 done: 0,
@@ -67,6 +78,7 @@ impl Progress {
 
     /// One more run finished.
     pub fn inc(&self) {
+        #[cfg(feature = "cli")]
         if let Some(bar) = &self.bar {
             bar.inc(1);
         }
@@ -85,6 +97,7 @@ impl Progress {
 
     /// Ends the bar.
     pub fn finish(&self) {
+        #[cfg(feature = "cli")]
         if let Some(bar) = &self.bar {
             bar.finish();
         }

@@ -145,7 +145,7 @@ pub struct Cloud {
 
 impl Cloud {
     /// From weighted 3-D points (x, y used), merging points at the same rounded position.
-    pub fn from_points(points: &nmpc_tree::WeightedPoints<3>, merge: bool) -> Cloud {
+    pub fn from_points(points: &nmpc_tree::explain::WeightedPoints<3>, merge: bool) -> Cloud {
         let mut xy = Vec::with_capacity(points.len() * 2);
         let mut w: Vec<f64> = Vec::with_capacity(points.len());
         let mut seen: std::collections::HashMap<(i64, i64), usize> = std::collections::HashMap::new();
@@ -243,8 +243,8 @@ impl ReplayStep {
     ) -> ReplayStep {
         let s = decision.stats;
         let (particles, gaussian) = match &explanation.prior {
-            Some(nmpc_tree::PriorBelief::Particles(p)) => (Some(Cloud::from_points(p, true)), None),
-            Some(nmpc_tree::PriorBelief::Gaussian { mean, covariance: c }) => (
+            Some(nmpc_tree::explain::PriorBelief::Particles(p)) => (Some(Cloud::from_points(p, true)), None),
+            Some(nmpc_tree::explain::PriorBelief::Gaussian { mean, covariance: c }) => (
                 None,
                 Some(PlaneGaussian {
                     mean: [round_to(mean[0], 2), round_to(mean[1], 2)],
@@ -411,7 +411,7 @@ impl Frame {
 
 fn colour_hex(method: Method) -> String {
     let c = method_colour(method);
-    format!("#{:02x}{:02x}{:02x}", c.0, c.1, c.2)
+    format!("#{:02x}{:02x}{:02x}", c[0], c[1], c[2])
 }
 
 fn escape(s: &str) -> String {
@@ -651,7 +651,7 @@ mod tests {
 
     #[test]
     fn cloud_merges_copies_and_drops_uniform_weights() {
-        use nmpc_tree::WeightedPoints;
+        use nmpc_tree::explain::WeightedPoints;
         let pts = WeightedPoints {
             points: vec![[1.0, 2.0, 0.0], [1.0, 2.0, 0.0], [3.0, 4.0, 0.0]],
             weights: vec![1.0 / 3.0; 3],

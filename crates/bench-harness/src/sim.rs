@@ -16,7 +16,7 @@ use std::time::Instant;
 
 use estimators::{Estimator, ExtendedKalmanFilter, GaussianSampler, ParticleFilter, ParticleFilterOptions};
 use estimators::{MeasurementModel, TransitionModel};
-use nmpc_tree::{Controller, MethodSettings};
+use nmpc_tree::Controller;
 use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use robot_walker::Scenario;
@@ -25,16 +25,15 @@ use robot_walker::model::{RangeSensor, WalkerTransition};
 use robot_walker::path::PathTracker;
 use robot_walker::value::{PathSearch, State, WalkerValue};
 
-use crate::config::Method;
+use crate::config::{Method, MethodSettings};
 use crate::records::{RunRecord, StopReason};
 use crate::replay::ReplayStep;
 use crate::seeds::RunSeeds;
 
 /// How the truth simulation decides that the robot collided (the planners' own rule is the
 /// scenario's `value.collision_check`, robot-walker's `CollisionCheck`).
-#[derive(
-    Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize, clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "snake_case")]
 pub enum TruthCollision {
     /// The motion segment of a step meets an obstacle (no tunnelling, no corner cutting): the
@@ -87,6 +86,7 @@ fn controller<'a, E, F>(
     method: Method,
     rng: Xoshiro256PlusPlus,
     make: F,
+    parallel: bool,
 ) -> Result<WalkerController<'a, E>, RunError>
 where
     E: Estimator<3>,
@@ -100,6 +100,7 @@ where
     )
     .inputs(scenario.inputs().to_vec())
     .planner(setup.controllers.planner(method)?)
+    .parallel(parallel)
     .rng(rng)
     .max_expansions(setup.max_expansions)
     .deadline(setup.deadline)
@@ -186,12 +187,17 @@ fn simulate_inner(
     let truth = Truth::new(scenario, seeds.truth_rng())?;
     match method {
         Method::Ekf => {
-            let c = controller(setup, method, seeds.planner_rng(), kalman_filter(scenario))?;
+            let c = controller(setup, method, seeds.planner_rng(), kalman_filter(scenario), false)?;
             closed_loop(setup, method, run, config, seeds, truth, c, recorder)
         }
         Method::Pds | Method::Det | Method::Dm => {
-            let c =
-                controller(setup, method, seeds.planner_rng(), particle_filter(scenario, setup.particles))?;
+            let c = controller(
+                setup,
+                method,
+                seeds.planner_rng(),
+                particle_filter(scenario, setup.particles),
+                false,
+            )?;
             closed_loop(setup, method, run, config, seeds, truth, c, recorder)
         }
     }
@@ -358,23 +364,26 @@ pub struct StartDecision<'a> {
 
 impl<'a> StartDecision<'a> {
     /// Builds the estimator (PF with `setup.particles`, or the EKF) and the controller of
-    /// `method`, and applies one noise-free measurement at the start pose.
+    /// `method` (searching the root's subtrees in parallel on the current rayon pool if
+    /// `parallel`: the same decisions), and applies one noise-free measurement at the start
+    /// pose.
     ///
     /// # Errors
     /// As [`simulate`].
-    pub fn new(setup: &RunSetup<'a>, method: Method) -> Result<Self, RunError> {
+    pub fn new(setup: &RunSetup<'a>, method: Method, parallel: bool) -> Result<Self, RunError> {
         let scenario = setup.scenario;
         let rng = RunSeeds::derive(setup.seed, method, 0).planner_rng();
         let z = scenario.sensor().measure(&scenario.start());
         let (controller, est) = match method {
             Method::Ekf => {
-                let mut c = controller(setup, method, rng, kalman_filter(scenario))?;
+                let mut c = controller(setup, method, rng, kalman_filter(scenario), parallel)?;
                 c.observe(&z)?;
                 let est = c.estimator().mean();
                 (AnyController::Gaussian(c), est)
             }
             Method::Pds | Method::Det | Method::Dm => {
-                let mut c = controller(setup, method, rng, particle_filter(scenario, setup.particles))?;
+                let mut c =
+                    controller(setup, method, rng, particle_filter(scenario, setup.particles), parallel)?;
                 c.observe(&z)?;
                 let est = c.estimator().mean();
                 (AnyController::Particles(c), est)
@@ -400,33 +409,18 @@ impl<'a> StartDecision<'a> {
     /// # Errors
     /// As [`simulate`].
     pub fn decide(&mut self) -> Result<usize, RunError> {
-        self.decide_on(false)
-    }
-
-    /// [`decide`](Self::decide) with the root's subtrees searched in parallel on the current
-    /// rayon pool (the same decision).
-    ///
-    /// # Errors
-    /// As [`simulate`].
-    pub fn decide_parallel(&mut self) -> Result<usize, RunError> {
-        self.decide_on(true)
-    }
-
-    fn decide_on(&mut self, parallel: bool) -> Result<usize, RunError> {
         fn one<'a, E: Estimator<3>>(
             c: &mut WalkerController<'a, E>,
             scenario: &'a Scenario,
             progress: f64,
-            parallel: bool,
         ) -> Result<usize, RunError> {
             c.reseed(7);
             let value = value_at(scenario, progress, c.horizon());
-            let decision = if parallel { c.decide_parallel_with(&value)? } else { c.decide_with(&value)? };
-            Ok(decision.index)
+            Ok(c.decide_with(&value)?.index)
         }
         match &mut self.controller {
-            AnyController::Particles(c) => one(c, self.scenario, self.progress, parallel),
-            AnyController::Gaussian(c) => one(c, self.scenario, self.progress, parallel),
+            AnyController::Particles(c) => one(c, self.scenario, self.progress),
+            AnyController::Gaussian(c) => one(c, self.scenario, self.progress),
         }
     }
 }

@@ -139,3 +139,8 @@ pub struct ReductionReport {
     /// Whether the solver stopped on a convergence criterion rather than an iteration limit.
     pub converged: bool,
 }
+
+/// The README's examples, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

@@ -309,6 +309,32 @@ where
     P::Belief: BeliefPoints<N>,
     V: ValueFunction<N, Input = P::Input>,
 {
+    explain_plan_with(
+        propagator,
+        value,
+        inputs,
+        prior,
+        plan,
+        P::Belief::propagated_points,
+        P::Belief::evaluated_points,
+    )
+}
+
+/// [`explain_plan`] with the beliefs' points given as functions (a planner explains beliefs of
+/// a type that need not implement [`BeliefPoints`]).
+pub(crate) fn explain_plan_with<const N: usize, P, V>(
+    propagator: &mut P,
+    value: &V,
+    inputs: &[P::Input],
+    prior: &P::Prior,
+    plan: &[usize],
+    propagated_points: fn(&P::Belief) -> WeightedPoints<N>,
+    evaluated_points: fn(&P::Belief) -> WeightedPoints<N>,
+) -> Result<Explanation<N>>
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
     let horizon = plan.len();
     if horizon == 0 {
         return Err(Error::ZeroHorizon);
@@ -327,7 +353,7 @@ where
 
     let (mut root, _) = propagator.root(prior, horizon)?;
     propagator.prepare_expansion(0, &mut root)?;
-    let root_points = root.propagated_points();
+    let root_points = propagated_points(&root);
     let stage = |p: &P, depth: usize, b: &P::Belief, u: usize| {
         p.expectation(depth, b, |x| value.stage_value(depth, x, evaluated_with(u)))
     };
@@ -340,11 +366,11 @@ where
     for (d, &u) in plan.iter().enumerate() {
         propagator.propagate(d, &current, &inputs[u], &mut next)?;
         let depth = d + 1;
-        let predicted = next.evaluated_points();
+        let predicted = evaluated_points(&next);
         let (propagated, expected_value) = if depth < horizon {
             propagator.prepare_expansion(depth, &mut next)?;
             let v = stage(propagator, depth, &next, plan[depth]);
-            (Some(next.propagated_points()), finite(v, "expected stage value", depth)?)
+            (Some(propagated_points(&next)), finite(v, "expected stage value", depth)?)
         } else {
             let v = propagator.expectation(depth, &next, |x| value.terminal_value(x));
             (None, finite(v, "expected terminal value", depth)?)
@@ -371,53 +397,4 @@ where
         input_values.push(finite(edge + below, "expected value", 0)?);
     }
     Ok(Explanation { prior: None, root: root_points, root_value, plan: depths, input_values })
-}
-
-impl<M, C, const N: usize, const W: usize> crate::controller::Engine<M, C, N, W>
-where
-    M: estimators::TransitionModel<N, W> + Clone,
-    C: Propagator<N, Input = M::Input>,
-{
-    /// [`explain_plan`] with the prior converted as [`plan`](Self::plan) converted it (the
-    /// propagator keeps the decision's seed).
-    pub(crate) fn explain<V>(
-        &mut self,
-        value: &V,
-        inputs: &[M::Input],
-        belief: BeliefRef<'_, N>,
-        plan: &[usize],
-    ) -> Result<Explanation<N>>
-    where
-        V: ValueFunction<N, Input = M::Input>,
-        C::Prior: crate::FromBelief<N>,
-        C::Belief: BeliefPoints<N>,
-    {
-        use crate::controller::Engine;
-        let prior = PriorBelief::from_belief(&belief);
-        let mut e = match self {
-            Engine::Mixture { propagator, .. } => match belief {
-                BeliefRef::Particles(particles) => {
-                    explain_plan(propagator.as_mut(), value, inputs, particles, plan)?
-                }
-                BeliefRef::Gaussian { mean, covariance } => {
-                    let count = propagator.schedule().counts().first().copied().unwrap_or(1);
-                    let prior = dirac_mixture::gaussian::sample(&mean, &covariance, count)?;
-                    explain_plan(propagator.as_mut(), value, inputs, &prior, plan)?
-                }
-            },
-            Engine::Gaussian { propagator, .. } => {
-                let prior = crate::Gaussian::new(belief.mean(), belief.covariance())?;
-                explain_plan(propagator.as_mut(), value, inputs, &prior, plan)?
-            }
-            Engine::Point { propagator, .. } => {
-                explain_plan(propagator, value, inputs, &belief.mean(), plan)?
-            }
-            Engine::Custom { propagator, .. } => {
-                let prior = <C::Prior as crate::FromBelief<N>>::from_belief(belief)?;
-                explain_plan(propagator.as_mut(), value, inputs, &*prior, plan)?
-            }
-        };
-        e.prior = Some(prior);
-        Ok(e)
-    }
 }

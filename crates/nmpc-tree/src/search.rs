@@ -1,4 +1,57 @@
 //! Depth-first branch and bound over input sequences, and the brute-force reference search.
+//!
+//! [`TreeSearch`] is what every planner of this crate runs at a decision; use it directly to
+//! plan from a belief you hold yourself, with any [`Propagator`]: children ordered by a
+//! one-step look-ahead, an admissible bound from the value function's per-stage upper bounds,
+//! deterministic tie-breaking (lower input index wins), reusable node buffers, an optional
+//! warm start from the previous shifted plan, anytime budgets, and (feature `parallel`) rayon
+//! over the root subtrees with identical results. [`brute_force`] is the reference with the
+//! same interface.
+//!
+//! ```
+//! use nmpc_tree::dm_reduce::Reducer;
+//! use nmpc_tree::estimators::{AdditiveNoise, DeterministicTransition, Matrix, Vector};
+//! use nmpc_tree::{ComponentSchedule, DiracMixture, DiracMixturePropagator, SearchOptions, TreeSearch, ValueFunction};
+//!
+//! /// A unicycle: state (x, y, heading), input (step, turn).
+//! struct Unicycle;
+//! impl DeterministicTransition<3> for Unicycle {
+//!     type Input = [f64; 2];
+//!     fn apply(&self, x: &Vector<3>, u: &[f64; 2]) -> Vector<3> {
+//!         let h = x[2] + u[1];
+//!         Vector::<3>::new(x[0] + u[0] * h.cos(), x[1] + u[0] * h.sin(), h)
+//!     }
+//! }
+//! /// Follow y = 0; -4 inside the disc of radius 0.3 around (1, 0).
+//! struct Corridor;
+//! impl Corridor {
+//!     fn pose(x: &Vector<3>) -> f64 {
+//!         if (x[0] - 1.0).hypot(x[1]) < 0.3 { -4.0 } else { -0.1 - 0.05 * x[1].abs() }
+//!     }
+//! }
+//! impl ValueFunction<3> for Corridor {
+//!     type Input = [f64; 2];
+//!     fn stage_value(&self, _: usize, x: &Vector<3>, _: &[f64; 2]) -> f64 { Self::pose(x) }
+//!     fn stage_upper_bound(&self, _: usize) -> f64 { -0.1 }
+//!     fn terminal_value(&self, x: &Vector<3>) -> f64 { Self::pose(x) }
+//!     fn terminal_upper_bound(&self) -> f64 { -0.1 }
+//! }
+//!
+//! let model = AdditiveNoise::new(Unicycle, Matrix::<3>::identity() * 1e-4)?;
+//! // A PDS-style schedule over 4 steps, 5 noise Diracs, the workspace's reducer.
+//! let schedule = ComponentSchedule::new(vec![6, 4, 1, 1])?;
+//! let mut propagator = DiracMixturePropagator::new(model, Reducer::<3>::default(), schedule, 5)?;
+//! let belief = DiracMixture::uniform(
+//!     (0..6).map(|j| Vector::<3>::new(0.01 * j as f64, 0.0, 0.0)).collect(),
+//! )?;
+//! let inputs = [[0.25, 0.0], [0.25, 0.4], [0.25, -0.4]];
+//! let mut search = TreeSearch::new(SearchOptions::new(4))?;
+//! let plan = search.plan(&mut propagator, &Corridor, &inputs, &belief)?;
+//! assert_eq!(plan.inputs.len(), 4);
+//! assert!(plan.value > -1.0); // the obstacle straight ahead is avoided
+//! let _apply_now = inputs[plan.first_input()];
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 use std::cmp::Ordering;
 use std::time::{Duration, Instant};

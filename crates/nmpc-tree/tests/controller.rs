@@ -16,8 +16,8 @@ use estimators::{
 };
 use nmpc_tree::prelude::*;
 use nmpc_tree::{
-    DiracMixturePropagator, Error, FromBelief, Gaussian, GaussianPropagator, PointPropagator, Propagator,
-    StepReport,
+    DiracMixturePropagator, Error, FromBelief, Gaussian, GaussianPropagator, ParticleController,
+    PointPropagator, Propagator, StepReport, TreeSearch,
 };
 
 /// Ranges to two landmarks.
@@ -76,10 +76,10 @@ fn hand_written_pds(seed: u64, steps: usize) -> Vec<(usize, f64)> {
     out
 }
 
-type ToyController<E, C = nmpc_tree::NoCustom<[f64; 2]>> = Controller<Model, Ranges, ToyValue, E, 3, 3, C>;
+type ToyController<E> = Controller<Model, Ranges, ToyValue, E, 3, 3>;
 
-fn pf_controller(
-    planner: Planner<nmpc_tree::NoCustom<[f64; 2]>>,
+fn pf_controller<P: Planner<Model, ToyValue, 3, 3>>(
+    planner: P,
     seed: u64,
 ) -> ToyController<ParticleFilter<3>> {
     let (model, value, inputs) = toy();
@@ -93,11 +93,7 @@ fn pf_controller(
         .unwrap()
 }
 
-fn drive<E: Estimator<3>, C>(controller: &mut ToyController<E, C>, steps: usize) -> Vec<(usize, f64)>
-where
-    C: Propagator<3, Input = [f64; 2]>,
-    C::Prior: FromBelief<3>,
-{
+fn drive<E: Estimator<3>>(controller: &mut ToyController<E>, steps: usize) -> Vec<(usize, f64)> {
     let (model, _, _) = toy();
     let mut truth = x0().0;
     let mut out = Vec::new();
@@ -115,7 +111,7 @@ where
 #[test]
 fn controller_reproduces_the_hand_written_loop_bit_for_bit() {
     let schedule = ComponentSchedule::new(vec![10, 6, 1, 1]).unwrap();
-    let mut controller = pf_controller(Planner::pds_with(schedule), 11);
+    let mut controller = pf_controller(PdsPlanner::new(schedule).unwrap(), 11);
     let ours = drive(&mut controller, 6);
     assert_eq!(ours, hand_written_pds(11, 6));
     // The obstacle straight ahead is avoided: some decision turns.
@@ -124,20 +120,36 @@ fn controller_reproduces_the_hand_written_loop_bit_for_bit() {
 
 #[test]
 fn same_seed_same_decisions() {
-    let run = |seed| drive(&mut pf_controller(Planner::constant_dm(6, 3), seed), 5);
+    let run = |seed| drive(&mut pf_controller(ConstantDmPlanner::new(6, 3).unwrap(), seed), 5);
     assert_eq!(run(3), run(3));
+}
+
+/// Runs `$body` once with `$p` bound to each planner type of the crate.
+macro_rules! each_planner {
+    ($p:ident => $body:block) => {{
+        {
+            let $p = PdsPlanner::new(ComponentSchedule::new(vec![8, 4, 1]).unwrap()).unwrap();
+            $body
+        }
+        {
+            let $p = ConstantDmPlanner::new(5, 3).unwrap();
+            $body
+        }
+        {
+            let $p = EkfPlanner::new(3, 20).unwrap();
+            $body
+        }
+        {
+            let $p = DeterministicPlanner::new(4).unwrap();
+            $body
+        }
+    }};
 }
 
 #[test]
 fn every_planner_runs_on_both_estimators() {
     let (m0, p0) = x0();
-    let planners = [
-        Planner::pds_with(ComponentSchedule::new(vec![8, 4, 1]).unwrap()),
-        Planner::constant_dm(5, 3),
-        Planner::ekf(3, 20),
-        Planner::deterministic(4),
-    ];
-    for planner in planners {
+    each_planner!(planner => {
         let horizon = planner.horizon();
         let mut on_pf = pf_controller(planner.clone(), 5);
         assert_eq!(on_pf.horizon(), horizon);
@@ -152,13 +164,30 @@ fn every_planner_runs_on_both_estimators() {
             .unwrap();
         let d = drive(&mut on_ekf, 3);
         assert!(d.iter().all(|&(_, v)| v.is_finite()), "{planner:?}");
+    });
+}
+
+#[test]
+fn a_controller_lives_in_a_struct_field_whatever_its_planner() {
+    // The planner does not appear in the controller's type: one field holds any of them.
+    struct Robot {
+        controller: ParticleController<Model, Ranges, ToyValue, 3, 3>,
+    }
+    let mut robots = Vec::new();
+    each_planner!(planner => {
+        robots.push(Robot { controller: pf_controller(planner, 5) });
+    });
+    let names: Vec<_> = robots.iter().map(|r| r.controller.planner_name()).collect();
+    assert_eq!(names, ["pds", "constant-dm", "ekf", "deterministic"]);
+    for robot in &mut robots {
+        assert!(drive(&mut robot.controller, 2).iter().all(|&(_, v)| v.is_finite()));
     }
 }
 
 #[test]
 fn deterministic_planner_plans_on_the_estimate_mean() {
     // The controller's det planner must give exactly the plan of a search on the PF mean.
-    let mut controller = pf_controller(Planner::deterministic(5), 9);
+    let mut controller = pf_controller(DeterministicPlanner::new(5).unwrap(), 9);
     controller.observe(&Ranges.measure(&Vector::<3>::zeros())).unwrap();
     let mean = controller.estimator().mean();
     let decision = controller.decide().unwrap();
@@ -174,11 +203,11 @@ fn deterministic_planner_plans_on_the_estimate_mean() {
 #[test]
 fn ekf_planner_reseeds_per_decision_from_the_planner_stream() {
     // Two controllers with the same seed agree; the Monte-Carlo samples come from the stream.
-    let a = drive(&mut pf_controller(Planner::ekf(3, 30), 4), 4);
-    let b = drive(&mut pf_controller(Planner::ekf(3, 30), 4), 4);
+    let a = drive(&mut pf_controller(EkfPlanner::new(3, 30).unwrap(), 4), 4);
+    let b = drive(&mut pf_controller(EkfPlanner::new(3, 30).unwrap(), 4), 4);
     assert_eq!(a, b);
     // And equal the search with the propagator seeded by the stream's draw.
-    let mut c = pf_controller(Planner::ekf(3, 30), 4);
+    let mut c = pf_controller(EkfPlanner::new(3, 30).unwrap(), 4);
     c.observe(&Ranges.measure(&Vector::<3>::zeros())).unwrap();
     let (mean, cov) = (c.estimator().mean(), c.estimator().covariance());
     let decision = c.decide().unwrap();
@@ -251,13 +280,13 @@ fn a_custom_propagator_plugs_in_and_reports_its_own_error() {
     let flaky = Flaky { inner: PointPropagator::new(model.clone()), fail_after: usize::MAX, calls: 0 };
     let mut ok = Controller::builder(model.clone(), Ranges, value.clone())
         .inputs(inputs.clone())
-        .planner(Planner::custom(flaky.clone(), 5))
+        .planner(PropagatorPlanner::new(flaky.clone(), 5).unwrap())
         .estimator(ExtendedKalmanFilter::new(m0, p0).unwrap())
         .build()
         .unwrap();
     let mut reference = Controller::builder(model.clone(), Ranges, value.clone())
         .inputs(inputs.clone())
-        .planner(Planner::deterministic(5))
+        .planner(DeterministicPlanner::new(5).unwrap())
         .estimator(ExtendedKalmanFilter::new(m0, p0).unwrap())
         .build()
         .unwrap();
@@ -265,7 +294,7 @@ fn a_custom_propagator_plugs_in_and_reports_its_own_error() {
 
     let mut failing = Controller::builder(model, Ranges, value)
         .inputs(inputs)
-        .planner(Planner::custom(Flaky { fail_after: 4, ..flaky }, 5))
+        .planner(PropagatorPlanner::new(Flaky { fail_after: 4, ..flaky }, 5).unwrap())
         .estimator(ExtendedKalmanFilter::new(m0, p0).unwrap())
         .build()
         .unwrap();
@@ -322,29 +351,23 @@ fn builder_errors_name_what_is_missing_or_wrong() {
     let err = base().inputs(inputs.clone()).estimator(ekf()).build().unwrap_err();
     assert!(matches!(err, Error::Missing { what: "a planner", .. }), "{err}");
     assert!(err.to_string().contains("ControllerBuilder::planner"));
-    let err = base().planner(Planner::deterministic(3)).estimator(ekf()).build().unwrap_err();
+    let det = || DeterministicPlanner::new(3).unwrap();
+    let err = base().planner(det()).estimator(ekf()).build().unwrap_err();
     assert_eq!(err, Error::EmptyInputSet);
-    let err = base()
-        .inputs(inputs.clone())
-        .planner(Planner::deterministic(0))
-        .estimator(ekf())
-        .build()
-        .unwrap_err();
-    assert_eq!(err, Error::ZeroHorizon);
-    let err = base().inputs(inputs.clone()).planner(Planner::ekf(3, 0)).estimator(ekf()).build().unwrap_err();
-    assert!(matches!(err, Error::InvalidParameter { name: "mc_samples", .. }), "{err}");
-    assert!(Planner::<nmpc_tree::NoCustom<[f64; 2]>>::constant_dm(5, 3).with_noise_components(0).is_err());
-    let err = base()
-        .inputs(inputs.clone())
-        .planner(Planner::constant_dm(0, 3))
-        .estimator(ekf())
-        .build()
-        .unwrap_err();
-    assert!(err.to_string().contains("schedule"), "{err}");
+    // Settings are checked where they are set, naming the setting.
+    assert!(matches!(DeterministicPlanner::new(0), Err(Error::InvalidParameter { name: "horizon", .. })));
+    assert!(matches!(EkfPlanner::new(3, 0), Err(Error::InvalidParameter { name: "mc_samples", .. })));
+    let err = ConstantDmPlanner::new(5, 3).unwrap().with_noise_components(0).unwrap_err();
+    assert!(matches!(err, Error::InvalidParameter { name: "noise_components", .. }), "{err}");
+    assert!(matches!(ConstantDmPlanner::new(0, 3), Err(Error::InvalidParameter { name: "components", .. })));
+    let growing = ComponentSchedule::new(vec![3, 5, 1]).unwrap();
+    assert!(matches!(PdsPlanner::new(growing), Err(Error::InvalidParameter { name: "schedule", .. })));
+    let flaky = Flaky { inner: PointPropagator::new(model.clone()), fail_after: usize::MAX, calls: 0 };
+    assert_eq!(PropagatorPlanner::new(flaky, 0).unwrap_err(), Error::ZeroHorizon);
     // An estimator that cannot be made reports the estimator's error.
     let err = base()
         .inputs(inputs.clone())
-        .planner(Planner::deterministic(3))
+        .planner(det())
         .estimator_with(|rng| {
             ParticleFilter::from_gaussian(
                 Vector::<3>::zeros(),
@@ -358,7 +381,7 @@ fn builder_errors_name_what_is_missing_or_wrong() {
         .unwrap_err();
     assert!(matches!(err, Error::Estimator(estimators::Error::InvalidCovariance { .. })), "{err}");
     // A measurement of the wrong size is the estimator's error, converted.
-    let mut c = base().inputs(inputs).planner(Planner::deterministic(3)).estimator(ekf()).build().unwrap();
+    let mut c = base().inputs(inputs).planner(det()).estimator(ekf()).build().unwrap();
     let err = c.observe(&DVector::from_element(3, 1.0)).unwrap_err();
     assert!(matches!(err, Error::Estimator(estimators::Error::DimensionMismatch { .. })), "{err}");
 }
@@ -366,25 +389,31 @@ fn builder_errors_name_what_is_missing_or_wrong() {
 #[cfg(feature = "parallel")]
 #[test]
 fn parallel_decisions_equal_sequential_ones() {
-    let planners = [
-        Planner::pds_with(ComponentSchedule::new(vec![10, 6, 1, 1]).unwrap()),
-        Planner::ekf(3, 20),
-        Planner::deterministic(5),
-    ];
-    for planner in planners {
+    fn check<P: nmpc_tree::ParallelPlanner<Model, ToyValue, 3, 3> + Clone>(planner: P) {
+        let (model, value, inputs) = toy();
+        let (m0, p0) = x0();
         let mut seq = pf_controller(planner.clone(), 21);
-        let mut par = pf_controller(planner, 21);
-        let (model, _, _) = toy();
+        let mut par = Controller::builder(model.clone(), Ranges, value)
+            .inputs(inputs)
+            .planner(planner)
+            .parallel(true)
+            .estimator_with(move |rng| ParticleFilter::from_gaussian(m0, p0, 150, Default::default(), rng))
+            .seed(21)
+            .build()
+            .unwrap();
         let mut truth = x0().0;
         for _ in 0..4 {
             let z = Ranges.measure(&truth);
             seq.observe(&z).unwrap();
             par.observe(&z).unwrap();
-            let (a, b) = (seq.decide().unwrap(), par.decide_parallel().unwrap());
+            let (a, b) = (seq.decide().unwrap(), par.decide().unwrap());
             assert_eq!((a.index, &a.plan, a.value.to_bits()), (b.index, &b.plan, b.value.to_bits()));
             seq.apply(&a.input).unwrap();
             par.apply(&b.input).unwrap();
             truth = model.transition(&truth, &a.input, &Vector::<3>::zeros());
         }
     }
+    each_planner!(planner => { check(planner); });
+    let (model, _, _) = toy();
+    check(PropagatorPlanner::new(PointPropagator::new(model), 5).unwrap());
 }

@@ -10,11 +10,10 @@ use common::{Recorder, SortingReducer, ToyValue, inputs, model, prior_mixture};
 use dm_reduce::Reducer;
 use estimators::nalgebra::DVector;
 use estimators::{MeasurementModel, MeasurementNoise, ParticleFilter, Vector};
+use nmpc_tree::explain::{BeliefPoints, PriorBelief, explain_plan};
 use nmpc_tree::prelude::*;
-use nmpc_tree::{
-    BeliefPoints, DiracMixturePropagator, GaussianPropagator, PriorBelief, Propagator, brute_force_observed,
-    explain_plan,
-};
+use nmpc_tree::search::brute_force_observed;
+use nmpc_tree::{DiracMixturePropagator, GaussianPropagator, PointPropagator, Propagator, TreeSearch};
 
 fn value() -> ToyValue {
     ToyValue { obstacle: [0.7, 0.05], radius: 0.2, turn_cost: 0.01 }
@@ -123,8 +122,8 @@ impl MeasurementModel<3> for Ranges {
     }
 }
 
-fn controller(
-    planner: Planner<nmpc_tree::NoCustom<[f64; 2]>>,
+fn controller<P: Planner<common::Model, ToyValue, 3, 3>>(
+    planner: P,
 ) -> Controller<common::Model, Ranges, ToyValue, ParticleFilter<3>, 3, 3> {
     let p0 = Matrix::<3>::identity() * 1e-3;
     Controller::builder(model([0.02, 0.02, 0.02]), Ranges, value())
@@ -138,34 +137,43 @@ fn controller(
         .unwrap()
 }
 
+fn explaining_changes_no_decision<P: Planner<common::Model, ToyValue, 3, 3> + Clone>(planner: P) {
+    let mut plain = controller(planner.clone());
+    let mut explained = controller(planner);
+    let mut truth = Vector::<3>::zeros();
+    for _ in 0..5 {
+        let z = Ranges.measure(&truth);
+        let a = plain.step(&z).unwrap();
+        explained.observe(&z).unwrap();
+        let b = explained.decide().unwrap();
+        let e = explained.explain(&b).unwrap();
+        explained.apply(&b.input).unwrap();
+        assert_eq!((a.plan.clone(), a.value, a.stats), (b.plan.clone(), b.value, b.stats));
+        assert!((e.input_values[b.index] - b.value).abs() < 1e-9, "{:?} vs {}", e.input_values, b.value);
+        assert!(e.input_values.iter().all(|v| *v <= b.value + 1e-9));
+        match e.prior.as_ref().unwrap() {
+            PriorBelief::Particles(p) => assert_eq!(p.len(), 100),
+            PriorBelief::Gaussian { .. } => panic!("a particle filter's belief"),
+        }
+        truth = model([0.0; 3]).transition(&truth, &a.input, &Vector::<3>::zeros());
+    }
+}
+
 #[test]
 fn explaining_every_decision_changes_no_decision() {
-    let planners = [
-        Planner::pds_with(ComponentSchedule::new(vec![10, 5, 1, 1]).unwrap()),
-        Planner::ekf(3, 20),
-        Planner::deterministic(4),
-    ];
-    for planner in planners {
-        let mut plain = controller(planner.clone());
-        let mut explained = controller(planner);
-        let mut truth = Vector::<3>::zeros();
-        for _ in 0..5 {
-            let z = Ranges.measure(&truth);
-            let a = plain.step(&z).unwrap();
-            explained.observe(&z).unwrap();
-            let b = explained.decide().unwrap();
-            let e = explained.explain(&b).unwrap();
-            explained.apply(&b.input).unwrap();
-            assert_eq!((a.plan.clone(), a.value, a.stats), (b.plan.clone(), b.value, b.stats));
-            assert!((e.input_values[b.index] - b.value).abs() < 1e-9, "{:?} vs {}", e.input_values, b.value);
-            assert!(e.input_values.iter().all(|v| *v <= b.value + 1e-9));
-            match e.prior.as_ref().unwrap() {
-                PriorBelief::Particles(p) => assert_eq!(p.len(), 100),
-                PriorBelief::Gaussian { .. } => panic!("a particle filter's belief"),
-            }
-            truth = model([0.0; 3]).transition(&truth, &a.input, &Vector::<3>::zeros());
-        }
-    }
+    explaining_changes_no_decision(
+        PdsPlanner::new(ComponentSchedule::new(vec![10, 5, 1, 1]).unwrap()).unwrap(),
+    );
+    explaining_changes_no_decision(EkfPlanner::new(3, 20).unwrap());
+    explaining_changes_no_decision(DeterministicPlanner::new(4).unwrap());
+    // A propagator of the user's own explains itself once made explainable, and says so if not.
+    let point = || PointPropagator::new(model([0.02, 0.02, 0.02]));
+    explaining_changes_no_decision(PropagatorPlanner::new(point(), 4).unwrap().explainable());
+    let mut c = controller(PropagatorPlanner::new(point(), 4).unwrap());
+    c.observe(&Ranges.measure(&Vector::<3>::zeros())).unwrap();
+    let d = c.decide().unwrap();
+    let err = c.explain(&d).unwrap_err().to_string();
+    assert!(err.contains("explainable"), "{err}");
 }
 
 #[test]

@@ -5,10 +5,10 @@
 mod common;
 
 use common::{Recorder, SlippyUnicycle, SortingReducer, ToyValue, inputs, model, prior_mixture};
+use nmpc_tree::search::brute_force_observed;
 use nmpc_tree::{
     ComponentSchedule, DiracMixture, DiracMixturePropagator, Error, Gaussian, GaussianPropagator, Matrix,
     Plan, PointPropagator, Propagator, SearchOptions, TreeSearch, ValueFunction, Vector, brute_force,
-    brute_force_observed,
 };
 use proptest::prelude::*;
 

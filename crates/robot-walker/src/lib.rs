@@ -61,3 +61,8 @@ pub mod value;
 
 pub use error::{Error, GeometryError, Problem, Result};
 pub use scenario::{Scenario, ScenarioConfig};
+
+/// The README's examples, compiled and run as doctests.
+#[doc = include_str!("../README.md")]
+#[cfg(doctest)]
+pub struct ReadmeDoctests;

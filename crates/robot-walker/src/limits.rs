@@ -1,14 +1,12 @@
 //! Upper limits on every size and range a scenario file controls.
 //!
 //! They are checked on the parsed [`ScenarioConfig`](crate::ScenarioConfig), before anything of
-//! that size is allocated (a particle filter of `particles` particles, a tree of `|U|^H`
-//! leaves, ...), so that a typo such as `particles = 1000000000000` is an error naming the field
+//! that size is allocated (a particle filter of `particles` particles, ...), so that a typo such as `particles = 1000000000000` is an error naming the field
 //! rather than an allocation failure that aborts the process. The limits are generous: each is
 //! orders of magnitude above the paper's values and every scenario of `scenarios/`. The table
 //! is repeated in `docs/cli.md` and `docs/reliability.md`.
 
 use crate::error::Problem;
-use nmpc_tree::MethodSettings;
 
 /// Largest scenario file read, in bytes (the paper's scenario has 2 kB).
 pub const MAX_FILE_BYTES: u64 = 4 * 1024 * 1024;
@@ -28,16 +26,6 @@ pub const MAX_LANDMARKS: usize = 10_000;
 pub const MAX_INPUTS: usize = 64;
 /// Largest `value.max_steps` (paper: 40).
 pub const MAX_STEPS: usize = 100_000;
-/// Largest horizon of any controller (paper: at most 8).
-pub const MAX_HORIZON: usize = 64;
-/// Largest number of leaves of a search tree, `|U|^H` (paper: 3^8 = 6561).
-pub const MAX_TREE_LEAVES: u128 = 100_000_000;
-/// Largest Dirac count of a schedule entry or of `dm.components` (paper: 25).
-pub const MAX_COMPONENTS: usize = 10_000;
-/// Largest `noise_components` (paper: 5).
-pub const MAX_NOISE_COMPONENTS: usize = 1_000;
-/// Largest `ekf.mc_samples` (paper: 100).
-pub const MAX_MC_SAMPLES: usize = 100_000;
 /// Largest absolute coordinate (mm): 10 km. Squared distances of such coordinates stay far
 /// from overflow, unlike `1e308`, which passed a finiteness check and broke the controller.
 pub const MAX_COORDINATE_MM: f64 = 1e7;
@@ -78,63 +66,6 @@ pub(crate) fn positive(value: f64, max: f64) -> Result<(), Problem> {
     Ok(())
 }
 
-/// `base^exp`, saturating at `u128::MAX`.
-fn saturating_pow(base: usize, exp: usize) -> u128 {
-    let mut acc: u128 = 1;
-    for _ in 0..exp {
-        acc = acc.saturating_mul(base as u128);
-    }
-    acc
-}
-
-/// The size limits of controller settings for an input set of `inputs` inputs: horizons, the
-/// tree size `inputs^H`, component counts, Monte-Carlo samples. Returns the field (relative to
-/// `controllers.`) and the problem.
-///
-/// # Errors
-/// The first setting over its limit.
-///
-/// ```
-/// use nmpc_tree::MethodSettings;
-/// let mut s = MethodSettings::default();
-/// assert!(robot_walker::limits::check_controllers(&s, 3).is_ok());
-/// s.det.horizon = 40; // 3^40 leaves
-/// let (field, problem) = robot_walker::limits::check_controllers(&s, 3).unwrap_err();
-/// assert_eq!(field, "det.horizon");
-/// assert!(problem.to_string().contains("leaves"), "{problem}");
-/// ```
-pub fn check_controllers(settings: &MethodSettings, inputs: usize) -> Result<(), (&'static str, Problem)> {
-    let horizons = [
-        ("pds.schedule", settings.pds.schedule.counts().len()),
-        ("det.horizon", settings.det.horizon),
-        ("ekf.horizon", settings.ekf.horizon),
-        ("dm.horizon", settings.dm.horizon),
-    ];
-    for (name, h) in horizons {
-        count(h, MAX_HORIZON, "horizon").map_err(|p| (name, p))?;
-        let leaves = saturating_pow(inputs, h);
-        if leaves > MAX_TREE_LEAVES {
-            return Err((
-                name,
-                Problem::TooLarge {
-                    value: leaves,
-                    max: MAX_TREE_LEAVES,
-                    what: "leaves of the search tree, |U|^H with |U| the number of inputs",
-                },
-            ));
-        }
-    }
-    for &c in settings.pds.schedule.counts() {
-        count(c, MAX_COMPONENTS, "Diracs per stage").map_err(|p| ("pds.schedule", p))?;
-    }
-    count(settings.dm.components, MAX_COMPONENTS, "Diracs").map_err(|p| ("dm.components", p))?;
-    count(settings.noise_components, MAX_NOISE_COMPONENTS, "Diracs of the noise mixture")
-        .map_err(|p| ("noise_components", p))?;
-    count(settings.ekf.mc_samples, MAX_MC_SAMPLES, "samples per expected value")
-        .map_err(|p| ("ekf.mc_samples", p))?;
-    Ok(())
-}
-
 /// The size of a text before it is parsed.
 pub(crate) fn check_text(text: &str, file: &std::path::Path) -> crate::Result<()> {
     let size = text.len() as u64;
@@ -157,25 +88,5 @@ mod tests {
         assert!(matches!(positive(0.0, 1.0), Err(Problem::NonPositive { .. })));
         assert!(matches!(positive(-60.0, 1.0), Err(Problem::NonPositive { .. })));
         assert!(matches!(positive(2.0, 1.0), Err(Problem::OutOfRange { .. })));
-        assert_eq!(saturating_pow(3, 8), 6561);
-        assert_eq!(saturating_pow(64, 64), u128::MAX);
-        assert_eq!(saturating_pow(0, 0), 1);
-    }
-
-    #[test]
-    fn controller_limits() {
-        let mut s = MethodSettings::default();
-        check_controllers(&s, 3).unwrap();
-        // The paper's settings with 64 inputs exceed the tree limit (64^8 leaves).
-        assert_eq!(check_controllers(&s, 64).unwrap_err().0, "pds.schedule");
-        s.ekf.mc_samples = MAX_MC_SAMPLES + 1;
-        assert_eq!(check_controllers(&s, 3).unwrap_err().0, "ekf.mc_samples");
-        let s = MethodSettings { noise_components: 5000, ..MethodSettings::default() };
-        assert_eq!(check_controllers(&s, 3).unwrap_err().0, "noise_components");
-        let mut s = MethodSettings::default();
-        s.dm.horizon = 100;
-        let (field, p) = check_controllers(&s, 1).unwrap_err();
-        assert_eq!(field, "dm.horizon");
-        assert!(p.to_string().contains("at most 64"), "{p}");
     }
 }

@@ -47,22 +47,9 @@
 //! max_steps = 40
 //! collision_check = "motion"         # or "pose": the paper's g (see value::CollisionCheck)
 //!
-//! [controllers]                      # optional: nmpc_tree::MethodSettings, the paper's values
-//! noise_components = 5               # L_w of the pds/dm predictions
-//! [controllers.pds]
-//! schedule = [25, 20, 14, 8, 1, 1, 1]
-//! [controllers.det]
-//! horizon = 8
-//! [controllers.ekf]
-//! horizon = 4
-//! mc_samples = 100
-//! [controllers.dm]
-//! horizon = 4
-//! components = 20
-//! [controllers.reducer]              # dm_reduce::ReducerSettings
-//! thorough = false
-//! iterations = 6                     # trust-region iterations per reduction (100: converged)
-//! # max_step = 0.3
+//! # Other tables of the same file belong to the layers above: `pds-bench` reads `[controllers]`
+//! (the planners it compares) with `read_tables`, and the scenario with
+//! `ScenarioConfig::from_toml_str_without`.
 //! ```
 
 use crate::error::{Error, GeometryError, Problem, Result};
@@ -71,7 +58,6 @@ use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
 use crate::path::{PathTracker, ReferencePath};
 use crate::value::{State, ValueParams, WalkerValue};
 use crate::{limits, toml_de};
-use nmpc_tree::MethodSettings;
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
 
@@ -207,10 +193,6 @@ pub struct ScenarioConfig {
     /// Value-function parameters.
     #[serde(default)]
     pub value: ValueParams,
-    /// Settings of the four paper controllers (`[controllers]`, every key optional; the
-    /// defaults are the paper's): read straight into `nmpc_tree::MethodSettings`.
-    #[serde(default)]
-    pub controllers: MethodSettings,
     /// Where the configuration came from (for error messages).
     #[serde(skip)]
     pub source: PathBuf,
@@ -248,9 +230,33 @@ impl ScenarioConfig {
     /// # Ok::<(), robot_walker::Error>(())
     /// ```
     pub fn from_toml_str(text: &str, source: impl Into<PathBuf>) -> Result<Self> {
+        Self::from_toml_str_without(text, source, &[])
+    }
+
+    /// [`from_toml_str`](Self::from_toml_str) of a file whose top-level keys `other_keys`
+    /// belong to another reader of the same text (an experiment's `[controllers]` table, say:
+    /// see [`read_tables`]); every other key is the scenario's, unknown ones are errors.
+    ///
+    /// # Errors
+    /// As [`from_toml_str`](Self::from_toml_str).
+    ///
+    /// ```
+    /// use robot_walker::ScenarioConfig;
+    /// let text = "name = \"x\"\nlandmarks_mm = [[0.0, 500.0]]\n[start]\nposition_mm = [0.0, 0.0]\n\
+    ///             [path]\npoints_mm = [[0.0, 0.0], [1000.0, 0.0]]\n[controllers]\nhorizon = 3\n";
+    /// assert!(ScenarioConfig::from_toml_str(text, "s.toml").is_err()); // not the scenario's key
+    /// let config = ScenarioConfig::from_toml_str_without(text, "s.toml", &["controllers"])?;
+    /// assert_eq!(config.name, "x");
+    /// # Ok::<(), robot_walker::Error>(())
+    /// ```
+    pub fn from_toml_str_without(
+        text: &str,
+        source: impl Into<PathBuf>,
+        other_keys: &[&str],
+    ) -> Result<Self> {
         let source = source.into();
         crate::limits::check_text(text, &source)?;
-        match toml_de::from_str::<ScenarioConfig>(text) {
+        match toml_de::from_str_filtered::<ScenarioConfig>(text, |key| !other_keys.contains(&key)) {
             Ok(mut config) => {
                 config.source = source;
                 Ok(config)
@@ -374,15 +380,6 @@ impl ScenarioConfig {
         let sensor = RangeSensor::new(landmarks.clone(), self.noise.measurement_std_mm).map_err(|e| {
             invalid("noise.measurement_std_mm".into(), Problem::Setting { reason: e.to_string() })
         })?;
-        limits::check_controllers(&self.controllers, inputs.len())
-            .map_err(|(name, problem)| invalid(format!("controllers.{name}"), problem))?;
-        self.controllers.validate().map_err(|e| match e {
-            nmpc_tree::Error::InvalidParameter { name, reason } => {
-                invalid(format!("controllers.{name}"), Problem::Setting { reason })
-            }
-            other => invalid("controllers".into(), Problem::Setting { reason: other.to_string() }),
-        })?;
-
         Ok(Scenario {
             name: self.name.clone(),
             description: self.description.clone(),
@@ -399,7 +396,6 @@ impl ScenarioConfig {
             value,
             transition,
             sensor,
-            controllers: self.controllers.clone(),
         })
     }
 }
@@ -519,6 +515,37 @@ fn join(table: &str, key: &str) -> String {
     if table.is_empty() { key.to_string() } else { format!("{table}.{key}") }
 }
 
+/// Reads the top-level keys `keys` of a scenario file's text into `T`, with the structured
+/// errors of the scenario itself (file, line and column, the dotted key, the keys expected):
+/// how a layer above reads its own tables of the same file (e.g. `pds-bench`'s
+/// `[controllers]`), while [`ScenarioConfig::from_toml_str_without`] reads the rest.
+///
+/// # Errors
+/// [`Error::Syntax`], [`Error::UnknownKey`], [`Error::MissingKey`] and the size limits of
+/// [`from_toml_str`](ScenarioConfig::from_toml_str).
+///
+/// ```
+/// #[derive(serde::Deserialize, Debug)]
+/// #[serde(deny_unknown_fields)]
+/// struct Mine { #[serde(default)] controllers: Option<Limits> }
+/// #[derive(serde::Deserialize, Debug)]
+/// #[serde(deny_unknown_fields)]
+/// struct Limits { horizon: usize }
+/// let text = "name = \"x\"\n[controllers]\nhorizn = 3\n";
+/// let err = robot_walker::scenario::read_tables::<Mine>(text, "s.toml", &["controllers"]).unwrap_err();
+/// assert_eq!(err.to_string(), "s.toml:3:1: unknown key `controllers.horizn`; expected `horizon`");
+/// ```
+pub fn read_tables<T: serde::de::DeserializeOwned>(
+    text: &str,
+    source: impl Into<PathBuf>,
+    keys: &[&str],
+) -> Result<T> {
+    let source = source.into();
+    crate::limits::check_text(text, &source)?;
+    toml_de::from_str_filtered::<T>(text, |key| keys.contains(&key))
+        .map_err(|error| classify_toml_error(error, text, source))
+}
+
 /// Maps a parse failure to the crate's error from its structure (see [`crate::toml_de`] for
 /// why not from `toml::de::Error`'s message).
 fn classify_toml_error(
@@ -573,7 +600,6 @@ pub struct Scenario {
     value: ValueParams,
     transition: WalkerTransition,
     sensor: RangeSensor,
-    controllers: MethodSettings,
 }
 
 impl Scenario {
@@ -696,10 +722,6 @@ impl Scenario {
     /// Value-function parameters and stopping rule.
     pub fn value_params(&self) -> &ValueParams {
         &self.value
-    }
-    /// The settings of the four paper controllers (`[controllers]`; the paper's where absent).
-    pub fn controllers(&self) -> &MethodSettings {
-        &self.controllers
     }
     /// The motion model (1) with this scenario's process noise.
     pub fn transition(&self) -> &WalkerTransition {

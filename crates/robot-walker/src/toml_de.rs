@@ -139,18 +139,21 @@ pub(crate) fn one_of(names: &[&str]) -> String {
     }
 }
 
-/// Parses `text` and deserializes it into `T`.
+/// Parses `text` and deserializes the document's top-level keys for which `keep` is true into
+/// `T` (the other keys belong to another reader of the same text; spans stay those of the whole
+/// text).
 ///
 /// # Errors
 /// `Err(Ok(e))`: TOML syntax error (toml's own, with its span); `Err(Err(e))`: the document is
 /// valid TOML but does not fit `T`.
-pub(crate) fn from_str<T: de::DeserializeOwned>(
+pub(crate) fn from_str_filtered<T: de::DeserializeOwned>(
     text: &str,
+    keep: impl Fn(&str) -> bool,
 ) -> std::result::Result<T, std::result::Result<toml::de::Error, DeError>> {
     let doc = DeTable::parse(text).map_err(Ok)?;
     let span = doc.span();
-    T::deserialize(TableDeserializer { table: doc.get_ref(), span: span.clone() })
-        .map_err(|e| Err(e.at(span)))
+    let doc: DeTable<'_> = doc.into_inner().into_iter().filter(|(key, _)| keep(key.get_ref())).collect();
+    T::deserialize(TableDeserializer { table: &doc, span: span.clone() }).map_err(|e| Err(e.at(span)))
 }
 
 struct ValueDeserializer<'a, 'i> {
@@ -332,6 +335,12 @@ where
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
+
+    fn from_str<T: de::DeserializeOwned>(
+        text: &str,
+    ) -> std::result::Result<T, std::result::Result<toml::de::Error, DeError>> {
+        from_str_filtered(text, |_| true)
+    }
 
     #[derive(Debug, serde::Deserialize, PartialEq)]
     #[serde(deny_unknown_fields)]

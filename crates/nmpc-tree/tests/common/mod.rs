@@ -6,7 +6,8 @@ use std::collections::HashMap;
 
 use dm_reduce::{Reduce, Reduction, ReductionReport};
 use estimators::{AdditiveNoise, DeterministicTransition, Matrix, TransitionModel, Vector};
-use nmpc_tree::{DiracMixture, SearchObserver, ValueFunction};
+use nmpc_tree::search::SearchObserver;
+use nmpc_tree::{DiracMixture, ValueFunction};
 
 /// Unicycle: state (x, y, heading), input (step length, turn); turn first, then step.
 #[derive(Debug, Clone)]

@@ -1,0 +1,467 @@
+//! The paper's planner menu, as an experiment configures it: the four methods by name
+//! ([`Method`]: `pds`, `det`, `ekf`, `dm`, with their Table I titles), their settings table
+//! ([`MethodSettings`], what a scenario file's `[controllers]` table reads into) and its limits,
+//! built on `nmpc_tree`'s planner types.
+
+use std::fmt;
+use std::str::FromStr;
+
+use dm_reduce::ReducerSettings;
+use estimators::TransitionModel;
+use nmpc_tree::{
+    BuiltPlanner, ComponentSchedule, ConstantDmPlanner, DEFAULT_NOISE_COMPONENTS, DeterministicPlanner,
+    EkfPlanner, PdsPlanner, Planner, SearchOptions, ValueFunction,
+};
+use robot_walker::Problem;
+use serde::{Deserialize, Serialize};
+
+/// The four controllers of the paper, by name (`pds`, `det`, `ekf`, `dm`): what a
+/// configuration file, a command line or a results table calls them.
+///
+/// ```
+/// use bench_harness::planners::Method;
+/// let m: Method = "ekf".parse()?;
+/// assert_eq!((m, m.to_string(), m.title()), (Method::Ekf, "ekf".to_string(), "EKF based NMPC"));
+/// assert!("mpc".parse::<Method>().is_err());
+/// # Ok::<(), nmpc_tree::Error>(())
+/// ```
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Method {
+    /// PDS-SNMPC: Dirac-mixture prediction with a shrinking component schedule.
+    Pds,
+    /// Deterministic NMPC on the estimate's mean.
+    Det,
+    /// EKF-style prediction with Monte-Carlo expected values (on the EKF's estimate).
+    Ekf,
+    /// Dirac-mixture NMPC with a constant number of components.
+    Dm,
+}
+
+impl Method {
+    /// All four, in the paper's table order.
+    pub const ALL: [Method; 4] = [Method::Pds, Method::Det, Method::Ekf, Method::Dm];
+
+    /// The short name (`pds`, `det`, `ekf`, `dm`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Pds => "pds",
+            Method::Det => "det",
+            Method::Ekf => "ekf",
+            Method::Dm => "dm",
+        }
+    }
+
+    /// The controller's name in the paper's Table I.
+    pub fn title(self) -> &'static str {
+        match self {
+            Method::Pds => "PDS-SNMPC (prop.)",
+            Method::Det => "det. NMPC",
+            Method::Ekf => "EKF based NMPC",
+            Method::Dm => "DM based NMPC",
+        }
+    }
+}
+
+impl fmt::Display for Method {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl FromStr for Method {
+    type Err = nmpc_tree::Error;
+
+    fn from_str(s: &str) -> nmpc_tree::Result<Method> {
+        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| nmpc_tree::Error::InvalidParameter {
+            name: "method",
+            reason: format!("'{s}' is none of pds, det, ekf, dm"),
+        })
+    }
+}
+
+/// PDS-SNMPC settings of [`MethodSettings`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PdsSettings {
+    /// Diracs at each prediction depth; the horizon is its length.
+    pub schedule: ComponentSchedule,
+}
+
+impl Default for PdsSettings {
+    fn default() -> Self {
+        Self { schedule: ComponentSchedule::pds() }
+    }
+}
+
+/// Deterministic NMPC settings of [`MethodSettings`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DetSettings {
+    /// Horizon.
+    pub horizon: usize,
+}
+
+impl Default for DetSettings {
+    fn default() -> Self {
+        Self { horizon: DeterministicPlanner::paper().horizon() }
+    }
+}
+
+/// EKF-NMPC settings of [`MethodSettings`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct EkfSettings {
+    /// Horizon.
+    pub horizon: usize,
+    /// Monte-Carlo samples per expected value.
+    pub mc_samples: usize,
+}
+
+impl Default for EkfSettings {
+    fn default() -> Self {
+        let paper = EkfPlanner::paper();
+        Self { horizon: paper.horizon(), mc_samples: paper.mc_samples() }
+    }
+}
+
+/// Constant-DM NMPC settings of [`MethodSettings`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct DmSettings {
+    /// Horizon.
+    pub horizon: usize,
+    /// Diracs at every depth.
+    pub components: usize,
+}
+
+impl Default for DmSettings {
+    fn default() -> Self {
+        let paper = ConstantDmPlanner::paper();
+        Self { horizon: paper.horizon(), components: paper.components() }
+    }
+}
+
+/// The settings of all four paper controllers, with the paper's values as defaults: what a
+/// scenario file's `[controllers]` table reads into (every key optional).
+///
+/// ```toml
+/// noise_components = 5                  # L_w of the pds/dm predictions
+/// [pds]
+/// schedule = [25, 20, 14, 8, 1, 1, 1]   # horizon = schedule length
+/// [det]
+/// horizon = 8
+/// [ekf]
+/// horizon = 4
+/// mc_samples = 100
+/// [dm]
+/// horizon = 4
+/// components = 20
+/// [reducer]                             # dm_reduce::ReducerSettings
+/// thorough = false
+/// iterations = 6                        # per reduction (dm_reduce::PLANNING_ITERATIONS)
+/// ```
+///
+/// ```
+/// use bench_harness::planners::{Method, MethodSettings, PaperPlanner};
+/// let settings = MethodSettings::default();
+/// assert_eq!(settings.horizon(Method::Pds), 7);
+/// assert_eq!(settings.planner(Method::Ekf)?, PaperPlanner::Ekf(nmpc_tree::EkfPlanner::new(4, 100)?));
+/// let mut bad = MethodSettings::default();
+/// bad.dm.components = 0;
+/// assert!(bad.validate().unwrap_err().to_string().contains("dm.components"));
+/// # Ok::<(), nmpc_tree::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct MethodSettings {
+    /// `L_w`, the size of the process-noise Dirac mixture in the pds/dm predictions.
+    pub noise_components: usize,
+    /// PDS-SNMPC.
+    pub pds: PdsSettings,
+    /// Deterministic NMPC.
+    pub det: DetSettings,
+    /// EKF-NMPC.
+    pub ekf: EkfSettings,
+    /// Constant-DM NMPC.
+    pub dm: DmSettings,
+    /// The reducer of the pds and dm predictions.
+    pub reducer: ReducerSettings,
+}
+
+impl Default for MethodSettings {
+    fn default() -> Self {
+        Self {
+            noise_components: DEFAULT_NOISE_COMPONENTS,
+            pds: PdsSettings::default(),
+            det: DetSettings::default(),
+            ekf: EkfSettings::default(),
+            dm: DmSettings::default(),
+            reducer: ReducerSettings::default(),
+        }
+    }
+}
+
+impl MethodSettings {
+    /// Checks every setting by building the four planners from them.
+    ///
+    /// # Errors
+    /// [`nmpc_tree::Error::InvalidParameter`] whose name is the field's path
+    /// (`pds.schedule`, `ekf.mc_samples`, `reducer.max_step`, ...).
+    pub fn validate(&self) -> nmpc_tree::Result<()> {
+        for method in Method::ALL {
+            self.planner(method)?;
+        }
+        Ok(())
+    }
+
+    /// The horizon of `method`.
+    pub fn horizon(&self, method: Method) -> usize {
+        match method {
+            Method::Pds => self.pds.schedule.counts().len(),
+            Method::Det => self.det.horizon,
+            Method::Ekf => self.ekf.horizon,
+            Method::Dm => self.dm.horizon,
+        }
+    }
+
+    /// The planner of `method` with these settings.
+    ///
+    /// # Errors
+    /// [`nmpc_tree::Error::InvalidParameter`] naming the field's path.
+    pub fn planner(&self, method: Method) -> nmpc_tree::Result<PaperPlanner> {
+        let reducer = || {
+            self.reducer.options().map_err(|e| {
+                let (name, reason) = match e {
+                    dm_reduce::Error::InvalidOption { name: "iterations", reason } => {
+                        ("reducer.iterations", reason)
+                    }
+                    dm_reduce::Error::InvalidOption { reason, .. } => ("reducer.max_step", reason),
+                    other => ("reducer", other.to_string()),
+                };
+                nmpc_tree::Error::InvalidParameter { name, reason }
+            })
+        };
+        let field = |prefix: &'static str| {
+            move |e: nmpc_tree::Error| match e {
+                nmpc_tree::Error::InvalidParameter { name, reason } => {
+                    nmpc_tree::Error::InvalidParameter { name: qualified(prefix, name), reason }
+                }
+                other => other,
+            }
+        };
+        Ok(match method {
+            Method::Pds => PaperPlanner::Pds(
+                PdsPlanner::new(self.pds.schedule.clone())
+                    .map_err(field("pds"))?
+                    .with_noise_components(self.noise_components)
+                    .map_err(field(""))?
+                    .with_reducer(reducer()?)?,
+            ),
+            Method::Det => {
+                PaperPlanner::Det(DeterministicPlanner::new(self.det.horizon).map_err(field("det"))?)
+            }
+            Method::Ekf => PaperPlanner::Ekf(
+                EkfPlanner::new(self.ekf.horizon, self.ekf.mc_samples).map_err(field("ekf"))?,
+            ),
+            Method::Dm => PaperPlanner::Dm(
+                ConstantDmPlanner::new(self.dm.components, self.dm.horizon)
+                    .map_err(field("dm"))?
+                    .with_noise_components(self.noise_components)
+                    .map_err(field(""))?
+                    .with_reducer(reducer()?)?,
+            ),
+        })
+    }
+}
+
+/// `prefix.name` for the planner fields the settings table nests (`pds.schedule`, ...).
+fn qualified(prefix: &'static str, name: &'static str) -> &'static str {
+    match (prefix, name) {
+        ("pds", "schedule") => "pds.schedule",
+        ("det", "horizon") => "det.horizon",
+        ("ekf", "horizon") => "ekf.horizon",
+        ("ekf", "mc_samples") => "ekf.mc_samples",
+        ("dm", "horizon") => "dm.horizon",
+        ("dm", "components") => "dm.components",
+        _ => name,
+    }
+}
+
+/// One of the paper's four planners, chosen by [`Method`]: a [`Planner`] like the types it
+/// wraps.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PaperPlanner {
+    /// PDS-SNMPC.
+    Pds(PdsPlanner),
+    /// Deterministic NMPC.
+    Det(DeterministicPlanner),
+    /// EKF-NMPC.
+    Ekf(EkfPlanner),
+    /// Constant-DM NMPC.
+    Dm(ConstantDmPlanner),
+}
+
+impl<M, V, const N: usize, const W: usize> Planner<M, V, N, W> for PaperPlanner
+where
+    M: TransitionModel<N, W> + Clone + Send + 'static,
+    V: ValueFunction<N, Input = M::Input>,
+{
+    fn horizon(&self) -> usize {
+        match self {
+            PaperPlanner::Pds(p) => p.horizon(),
+            PaperPlanner::Det(p) => p.horizon(),
+            PaperPlanner::Ekf(p) => p.horizon(),
+            PaperPlanner::Dm(p) => p.horizon(),
+        }
+    }
+
+    fn build(self, model: &M, search: SearchOptions) -> nmpc_tree::Result<Box<dyn BuiltPlanner<V, N>>> {
+        match self {
+            PaperPlanner::Pds(p) => Planner::<M, V, N, W>::build(p, model, search),
+            PaperPlanner::Det(p) => Planner::<M, V, N, W>::build(p, model, search),
+            PaperPlanner::Ekf(p) => Planner::<M, V, N, W>::build(p, model, search),
+            PaperPlanner::Dm(p) => Planner::<M, V, N, W>::build(p, model, search),
+        }
+    }
+}
+
+impl<M, V, const N: usize, const W: usize> nmpc_tree::ParallelPlanner<M, V, N, W> for PaperPlanner
+where
+    M: TransitionModel<N, W> + Clone + Send + 'static,
+    M::Input: Sync,
+    V: ValueFunction<N, Input = M::Input> + Sync,
+{
+    fn build_parallel(
+        self,
+        model: &M,
+        search: SearchOptions,
+    ) -> nmpc_tree::Result<Box<dyn BuiltPlanner<V, N>>> {
+        use nmpc_tree::ParallelPlanner as P;
+        match self {
+            PaperPlanner::Pds(p) => P::<M, V, N, W>::build_parallel(p, model, search),
+            PaperPlanner::Det(p) => P::<M, V, N, W>::build_parallel(p, model, search),
+            PaperPlanner::Ekf(p) => P::<M, V, N, W>::build_parallel(p, model, search),
+            PaperPlanner::Dm(p) => P::<M, V, N, W>::build_parallel(p, model, search),
+        }
+    }
+}
+
+/// Largest horizon of any controller (paper: at most 8).
+pub const MAX_HORIZON: usize = 64;
+/// Largest number of leaves of a search tree, `|U|^H` (paper: 3^8 = 6561).
+pub const MAX_TREE_LEAVES: u128 = 100_000_000;
+/// Largest Dirac count of a schedule entry or of `dm.components` (paper: 25).
+pub const MAX_COMPONENTS: usize = 10_000;
+/// Largest `noise_components` (paper: 5).
+pub const MAX_NOISE_COMPONENTS: usize = 1_000;
+/// Largest `ekf.mc_samples` (paper: 100).
+pub const MAX_MC_SAMPLES: usize = 100_000;
+
+/// `base^exp`, saturating at `u128::MAX`.
+fn saturating_pow(base: usize, exp: usize) -> u128 {
+    let mut acc: u128 = 1;
+    for _ in 0..exp {
+        acc = acc.saturating_mul(base as u128);
+    }
+    acc
+}
+
+fn count(value: usize, max: usize, what: &'static str) -> Result<(), Problem> {
+    if value > max { Err(Problem::TooLarge { value: value as u128, max: max as u128, what }) } else { Ok(()) }
+}
+
+/// The size limits of controller settings for an input set of `inputs` inputs: horizons, the
+/// tree size `inputs^H`, component counts, Monte-Carlo samples, checked before anything of
+/// that size is allocated. Returns the field (relative to `controllers.`) and the problem.
+///
+/// # Errors
+/// The first setting over its limit.
+///
+/// ```
+/// use bench_harness::planners::{MethodSettings, check_limits};
+/// let mut s = MethodSettings::default();
+/// assert!(check_limits(&s, 3).is_ok());
+/// s.det.horizon = 40; // 3^40 leaves
+/// let (field, problem) = check_limits(&s, 3).unwrap_err();
+/// assert_eq!(field, "det.horizon");
+/// assert!(problem.to_string().contains("leaves"), "{problem}");
+/// ```
+pub fn check_limits(settings: &MethodSettings, inputs: usize) -> Result<(), (&'static str, Problem)> {
+    let horizons = [
+        ("pds.schedule", settings.pds.schedule.counts().len()),
+        ("det.horizon", settings.det.horizon),
+        ("ekf.horizon", settings.ekf.horizon),
+        ("dm.horizon", settings.dm.horizon),
+    ];
+    for (name, h) in horizons {
+        count(h, MAX_HORIZON, "horizon").map_err(|p| (name, p))?;
+        let leaves = saturating_pow(inputs, h);
+        if leaves > MAX_TREE_LEAVES {
+            return Err((
+                name,
+                Problem::TooLarge {
+                    value: leaves,
+                    max: MAX_TREE_LEAVES,
+                    what: "leaves of the search tree, |U|^H with |U| the number of inputs",
+                },
+            ));
+        }
+    }
+    for &c in settings.pds.schedule.counts() {
+        count(c, MAX_COMPONENTS, "Diracs per stage").map_err(|p| ("pds.schedule", p))?;
+    }
+    count(settings.dm.components, MAX_COMPONENTS, "Diracs").map_err(|p| ("dm.components", p))?;
+    count(settings.noise_components, MAX_NOISE_COMPONENTS, "Diracs of the noise mixture")
+        .map_err(|p| ("noise_components", p))?;
+    count(settings.ekf.mc_samples, MAX_MC_SAMPLES, "samples per expected value")
+        .map_err(|p| ("ekf.mc_samples", p))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+    use super::*;
+
+    #[test]
+    fn limits_name_the_field() {
+        let mut s = MethodSettings::default();
+        check_limits(&s, 3).unwrap();
+        // The paper's settings with 64 inputs exceed the tree limit (64^8 leaves).
+        assert_eq!(check_limits(&s, 64).unwrap_err().0, "pds.schedule");
+        s.ekf.mc_samples = MAX_MC_SAMPLES + 1;
+        assert_eq!(check_limits(&s, 3).unwrap_err().0, "ekf.mc_samples");
+        let s = MethodSettings { noise_components: 5000, ..MethodSettings::default() };
+        assert_eq!(check_limits(&s, 3).unwrap_err().0, "noise_components");
+        let mut s = MethodSettings::default();
+        s.dm.horizon = 100;
+        let (field, p) = check_limits(&s, 1).unwrap_err();
+        assert_eq!(field, "dm.horizon");
+        assert!(p.to_string().contains("at most 64"), "{p}");
+        assert_eq!(saturating_pow(3, 8), 6561);
+        assert_eq!(saturating_pow(64, 64), u128::MAX);
+        assert_eq!(saturating_pow(0, 0), 1);
+    }
+
+    #[test]
+    fn validation_names_the_nested_field() {
+        let mut s = MethodSettings::default();
+        s.pds.schedule = ComponentSchedule::new(vec![5, 8]).unwrap();
+        assert!(s.validate().unwrap_err().to_string().contains("pds.schedule"));
+        let mut s = MethodSettings::default();
+        s.det.horizon = 0;
+        assert!(s.validate().unwrap_err().to_string().contains("det.horizon"));
+        let s = MethodSettings { noise_components: 0, ..MethodSettings::default() };
+        assert!(s.validate().unwrap_err().to_string().contains("noise_components"));
+    }
+
+    #[test]
+    fn the_paper_planners_are_the_library_types_paper_settings() {
+        let s = MethodSettings::default();
+        assert_eq!(s.planner(Method::Pds).unwrap(), PaperPlanner::Pds(PdsPlanner::paper()));
+        assert_eq!(s.planner(Method::Det).unwrap(), PaperPlanner::Det(DeterministicPlanner::paper()));
+        assert_eq!(s.planner(Method::Ekf).unwrap(), PaperPlanner::Ekf(EkfPlanner::paper()));
+        assert_eq!(s.planner(Method::Dm).unwrap(), PaperPlanner::Dm(ConstantDmPlanner::paper()));
+    }
+}
