@@ -19,9 +19,11 @@ use std::f64::consts::PI;
 use std::time::Duration;
 
 use pds_nmpc::bench_harness::planners::PaperPlanner;
+use pds_nmpc::bench_harness::system::{NoDecisionObserver, StepOutcome, System, closed_loop};
+use pds_nmpc::estimators::GaussianSampler;
 use pds_nmpc::estimators::nalgebra::DVector;
 use pds_nmpc::nmpc_tree::prelude::*;
-use pds_nmpc::nmpc_tree::{Error, Xoshiro256PlusPlus, rand_distr::Distribution};
+use pds_nmpc::nmpc_tree::{Error, Xoshiro256PlusPlus};
 
 /// Wraps an angle to (-pi, pi].
 pub fn wrap(a: f64) -> f64 {
@@ -194,29 +196,129 @@ fn planners() -> Result<[(&'static str, PaperPlanner); 2], Error> {
     ])
 }
 
+/// The unicycle on its lane as a closed-loop experiment sees it: the truth (start, process and
+/// bearing noise), what the planners plan with, and when a run ends.
+#[derive(Debug, Clone)]
+pub struct LaneSystem {
+    model: AdditiveNoise<Unicycle, 3>,
+    sensor: Bearings,
+    value: LaneValue,
+    inputs: Vec<Input>,
+    start: Vector<3>,
+    p0: Matrix<3>,
+    steps: usize,
+    start_noise: GaussianSampler<3>,
+    truth_noise: GaussianSampler<3>,
+    measurement_noise: MeasurementNoiseSampler,
+}
+
+impl LaneSystem {
+    /// The lane of [`world`], three beacons, five turns, runs of `steps` steps.
+    ///
+    /// # Errors
+    /// Invalid noise.
+    pub fn new(steps: usize) -> Result<Self, pds_nmpc::estimators::Error> {
+        let q = Matrix::<3>::from_diagonal(&Vector::<3>::new(
+            0.03f64.powi(2),
+            0.03f64.powi(2),
+            2f64.to_radians().powi(2),
+        ));
+        let p0 = Matrix::<3>::from_diagonal(&Vector::<3>::new(
+            0.02f64.powi(2),
+            0.02f64.powi(2),
+            2f64.to_radians().powi(2),
+        ));
+        let sensor = Bearings { beacons: vec![[3.0, 3.0], [-3.0, 1.0], [0.5, -3.0]], std: 2f64.to_radians() };
+        Ok(LaneSystem {
+            model: AdditiveNoise::new(Unicycle, q)?,
+            measurement_noise: MeasurementNoiseSampler::new(&sensor.noise())?,
+            sensor,
+            value: LaneValue { world: world() },
+            inputs: [-0.5, -0.25, 0.0, 0.25, 0.5].iter().map(|&t| [0.25, t]).collect(),
+            start: Vector::<3>::new(2.0, 0.0, PI / 2.0),
+            p0,
+            steps,
+            start_noise: GaussianSampler::new(Vector::<3>::zeros(), p0)?,
+            truth_noise: GaussianSampler::new(Vector::<3>::zeros(), q)?,
+        })
+    }
+}
+
+/// A lane run's figures.
+#[derive(Debug, Clone, Default)]
+pub struct LaneRun {
+    angle: f64,
+    /// Progress along the lane (m of arc, counter-clockwise).
+    pub progress: f64,
+    /// Sum of the true pose values (a collision adds -4).
+    pub value: f64,
+    /// Largest heading reached (deg, unwrapped).
+    pub max_heading_deg: f64,
+}
+
+impl System<3, 3> for LaneSystem {
+    type Model = AdditiveNoise<Unicycle, 3>;
+    type Sensor = Bearings;
+    type Value<'a> = LaneValue;
+    type Run = LaneRun;
+
+    fn model(&self) -> &Self::Model {
+        &self.model
+    }
+    fn sensor(&self) -> &Bearings {
+        &self.sensor
+    }
+    fn inputs(&self) -> &[Input] {
+        &self.inputs
+    }
+    fn initial_belief(&self) -> (Vector<3>, Matrix<3>) {
+        (self.start, self.p0)
+    }
+    fn max_steps(&self) -> usize {
+        self.steps
+    }
+    fn value(&self) -> LaneValue {
+        self.value.clone()
+    }
+    fn sample_start(&self, rng: &mut Xoshiro256PlusPlus) -> pds_nmpc::estimators::Result<Vector<3>> {
+        Ok(self.start + self.start_noise.sample(rng))
+    }
+    fn measure(&self, x: &Vector<3>, rng: &mut Xoshiro256PlusPlus) -> DVector<f64> {
+        let mut z = self.sensor.measure(x);
+        // The dimensions agree by construction.
+        let _ = self.measurement_noise.add_to(&mut z, rng);
+        z
+    }
+    fn process_noise(&self, rng: &mut Xoshiro256PlusPlus) -> Vector<3> {
+        self.truth_noise.sample(rng)
+    }
+    fn begin(&self, x0: &Vector<3>) -> LaneRun {
+        LaneRun { angle: x0[1].atan2(x0[0]), max_heading_deg: f64::NEG_INFINITY, ..LaneRun::default() }
+    }
+    fn decision_value(&self, _: &mut LaneRun, _: &Vector<3>, _: usize) -> LaneValue {
+        self.value.clone()
+    }
+    fn step(&self, run: &mut LaneRun, x: &Vector<3>, _: &Input, next: &Vector<3>) -> StepOutcome<3> {
+        if self.value.world.segment_hits(x, next) {
+            run.value -= 4.0;
+            return StepOutcome::End { reason: "collision", failed: true, state: *x };
+        }
+        let next_angle = next[1].atan2(next[0]);
+        run.progress += wrap(next_angle - run.angle) * self.value.world.lane_radius;
+        run.angle = next_angle;
+        run.max_heading_deg = run.max_heading_deg.max(next[2].to_degrees());
+        run.value += self.value.pose_value(next);
+        StepOutcome::Continue
+    }
+}
+
 /// Runs the comparison and returns one summary per planner (PDS first).
 ///
 /// # Errors
 /// Any controller error.
-pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
-    let q = Matrix::<3>::from_diagonal(&Vector::<3>::new(
-        0.03f64.powi(2),
-        0.03f64.powi(2),
-        2f64.to_radians().powi(2),
-    ));
-    let model = AdditiveNoise::new(Unicycle, q)?;
-    let sensor = Bearings { beacons: vec![[3.0, 3.0], [-3.0, 1.0], [0.5, -3.0]], std: 2f64.to_radians() };
-    let value = LaneValue { world: world() };
-    let inputs: Vec<Input> = [-0.5, -0.25, 0.0, 0.25, 0.5].iter().map(|&t| [0.25, t]).collect();
-    let start = Vector::<3>::new(2.0, 0.0, PI / 2.0);
-    let p0 = Matrix::<3>::from_diagonal(&Vector::<3>::new(
-        0.02f64.powi(2),
-        0.02f64.powi(2),
-        2f64.to_radians().powi(2),
-    ));
-    let truth_noise = pds_nmpc::estimators::GaussianSampler::new(Vector::<3>::zeros(), q)?;
-    let measurement_noise = MeasurementNoiseSampler::new(&sensor.noise())?;
-
+pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Box<dyn std::error::Error>> {
+    let system = LaneSystem::new(setup.steps)?;
+    let (start, p0) = system.initial_belief();
     let mut summaries = Vec::new();
     for (p, (name, planner)) in planners()?.into_iter().enumerate() {
         let (mut collisions, mut total_value, mut times, mut max_heading) =
@@ -227,36 +329,22 @@ pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
             // numbers), the planner's is the controller's own.
             let mut truth_rng = Xoshiro256PlusPlus::seed_from_u64(setup.seed.wrapping_mul(1_000_003) + run);
             let particles = setup.particles;
-            let mut controller = Controller::builder(model.clone(), sensor.clone(), value.clone())
-                .inputs(inputs.clone())
-                .planner(planner.clone())
-                .estimator_with(move |rng| {
-                    ParticleFilter::from_gaussian(start, p0, particles, Default::default(), rng)
-                })
-                .seed(setup.seed ^ (run << 8) ^ p as u64)
-                .build()?;
-            let mut x = start
-                + pds_nmpc::estimators::GaussianSampler::new(Vector::<3>::zeros(), p0)?
-                    .sample(&mut truth_rng);
-            let mut angle = x[1].atan2(x[0]);
-            for _ in 0..setup.steps {
-                let mut z = sensor.measure(&x);
-                measurement_noise.add_to(&mut z, &mut truth_rng)?;
-                let decision = controller.step(&z)?;
-                times.push(decision.elapsed);
-                let next = model.transition(&x, &decision.input, &truth_noise.sample(&mut truth_rng));
-                if value.world.segment_hits(&x, &next) {
-                    collisions += 1;
-                    total_value -= 4.0;
-                    break;
-                }
-                let next_angle = next[1].atan2(next[0]);
-                total_progress += wrap(next_angle - angle) * value.world.lane_radius;
-                angle = next_angle;
-                x = next;
-                max_heading = max_heading.max(x[2].to_degrees());
-                total_value += value.pose_value(&x);
-            }
+            let mut controller =
+                Controller::builder(system.model().clone(), system.sensor().clone(), system.value())
+                    .inputs(system.inputs().to_vec())
+                    .planner(planner.clone())
+                    .estimator_with(move |rng| {
+                        ParticleFilter::from_gaussian(start, p0, particles, Default::default(), rng)
+                    })
+                    .seed(setup.seed ^ (run << 8) ^ p as u64)
+                    .build()?;
+            let (trajectory, lane) =
+                closed_loop(&system, &mut controller, &mut truth_rng, &mut NoDecisionObserver)?;
+            collisions += usize::from(trajectory.failed);
+            total_value += lane.value;
+            total_progress += lane.progress;
+            max_heading = max_heading.max(lane.max_heading_deg);
+            times.extend(trajectory.decision_ms.iter().map(|ms| Duration::from_secs_f64(ms / 1e3)));
         }
         times.sort();
         summaries.push(Summary {

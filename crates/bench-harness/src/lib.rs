@@ -52,6 +52,8 @@ pub mod records;
 pub mod replay;
 pub mod seeds;
 pub mod sim;
+pub mod system;
+pub mod systems;
 pub mod table;
 
 pub use error::{HarnessError, Result};

@@ -12,23 +12,21 @@
 //! samples), seeded per run from (seed, method, run); this module keeps only the truth stream,
 //! and the planner's path tracker follows the *estimate*, never the truth.
 
-use std::time::Instant;
-
-use estimators::{Estimator, ExtendedKalmanFilter, GaussianSampler, ParticleFilter, ParticleFilterOptions};
-use estimators::{MeasurementModel, TransitionModel};
+use estimators::{Estimator, ExtendedKalmanFilter, ParticleFilter, ParticleFilterOptions};
 use nmpc_tree::Controller;
-use rand_distr::{Distribution, StandardNormal};
 use rand_xoshiro::Xoshiro256PlusPlus;
 use robot_walker::Scenario;
 use robot_walker::geometry::Point;
 use robot_walker::model::{RangeSensor, WalkerTransition};
-use robot_walker::path::PathTracker;
-use robot_walker::value::{PathSearch, State, WalkerValue};
+use robot_walker::value::WalkerValue;
 
 use crate::config::{Method, MethodSettings};
 use crate::records::{RunRecord, StopReason};
 use crate::replay::ReplayStep;
 use crate::seeds::RunSeeds;
+pub use crate::system::RunError;
+use crate::system::{DecisionObserver, NoDecisionObserver, System, closed_loop};
+use crate::systems::walker::{Walker, value_at};
 
 /// How the truth simulation decides that the robot collided (the planners' own rule is the
 /// scenario's `value.collision_check`, robot-walker's `CollisionCheck`).
@@ -63,17 +61,6 @@ pub struct RunSetup<'a> {
     pub max_expansions: Option<u64>,
     /// Anytime budget of every decision in real time (`None`: none).
     pub deadline: Option<std::time::Duration>,
-}
-
-/// What can go wrong inside a run (converted into [`crate::HarnessError::RunFailed`]).
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The truth simulation's noise description is invalid.
-    #[error("truth simulation: {0}")]
-    Estimator(#[from] estimators::Error),
-    /// The controller (estimator, planner or search) failed.
-    #[error("controller: {0}")]
-    Controller(#[from] nmpc_tree::Error),
 }
 
 /// The robot's closed-loop controller with estimator `E`.
@@ -128,28 +115,6 @@ fn kalman_filter(
     move |_| ExtendedKalmanFilter::new(mean, covariance)
 }
 
-/// The planner's value function for one decision: the scenario's, with the path search
-/// anchored at the estimate's progress `progress` (a window that covers the horizon).
-fn value_at<'a>(scenario: &'a Scenario, progress: f64, horizon: usize) -> WalkerValue<'a> {
-    let step = scenario.inputs().iter().map(|u| u.step.abs()).fold(0.0, f64::max);
-    let window = PathSearch::Window {
-        from: progress - PathTracker::DEFAULT_WINDOW,
-        to: progress + PathTracker::DEFAULT_WINDOW + step * horizon as f64,
-    };
-    scenario.value_function().with_search(window)
-}
-
-/// CPU-time clock of the calling thread (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, ns
-/// resolution; `None` where unsupported). `/proc/thread-self/schedstat`, used before, advances
-/// only at scheduler ticks (4 ms here), which made short decisions read as 0 ms.
-fn thread_cpu_clock() -> Option<cpu_time::ThreadTime> {
-    cpu_time::ThreadTime::try_now().ok()
-}
-
-fn pose(x: &State) -> [f64; 3] {
-    [x[0], x[1], x[2]]
-}
-
 /// Runs one closed loop: `method`, run index `run`, fingerprint `config` (stored in the record).
 ///
 /// # Errors
@@ -183,143 +148,26 @@ fn simulate_inner(
     recorder: Option<&mut Vec<ReplayStep>>,
 ) -> Result<RunRecord, RunError> {
     let scenario = setup.scenario;
+    let walker = Walker::new(scenario, setup.collision)?;
     let seeds = RunSeeds::derive(setup.seed, method, run);
-    let truth = Truth::new(scenario, seeds.truth_rng())?;
-    match method {
+    let mut truth_rng = seeds.truth_rng();
+    let mut recording = Recorder(recorder);
+    let (trajectory, walk) = match method {
         Method::Ekf => {
-            let c = controller(setup, method, seeds.planner_rng(), kalman_filter(scenario), false)?;
-            closed_loop(setup, method, run, config, seeds, truth, c, recorder)
+            let mut c = controller(setup, method, seeds.planner_rng(), kalman_filter(scenario), false)?;
+            closed_loop(&walker, &mut c, &mut truth_rng, &mut recording)?
         }
         Method::Pds | Method::Det | Method::Dm => {
-            let c = controller(
-                setup,
-                method,
-                seeds.planner_rng(),
-                particle_filter(scenario, setup.particles),
-                false,
-            )?;
-            closed_loop(setup, method, run, config, seeds, truth, c, recorder)
+            let pf = particle_filter(scenario, setup.particles);
+            let mut c = controller(setup, method, seeds.planner_rng(), pf, false)?;
+            closed_loop(&walker, &mut c, &mut truth_rng, &mut recording)?
         }
-    }
-}
-
-/// The truth side of a run: its own random stream, the true pose and the process noise.
-struct Truth {
-    rng: Xoshiro256PlusPlus,
-    process_noise: GaussianSampler<3>,
-    x: State,
-}
-
-impl Truth {
-    /// The initial pose is drawn from the initial belief (the filters start from that belief,
-    /// so it is the correct prior of the truth).
-    fn new(scenario: &Scenario, mut rng: Xoshiro256PlusPlus) -> Result<Self, RunError> {
-        let initial = GaussianSampler::new(scenario.initial_mean(), scenario.initial_covariance())?;
-        let process_noise = GaussianSampler::process_noise(scenario.transition())?;
-        let x = initial.sample(&mut rng);
-        Ok(Truth { rng, process_noise, x })
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn closed_loop<'a, E: Estimator<3>>(
-    setup: &RunSetup<'a>,
-    method: Method,
-    run: u64,
-    config: &str,
-    seeds: RunSeeds,
-    mut truth_side: Truth,
-    mut controller: WalkerController<'a, E>,
-    mut recorder: Option<&mut Vec<ReplayStep>>,
-) -> Result<RunRecord, RunError> {
-    let scenario = setup.scenario;
-    let params = *scenario.value_params();
-    let transition = scenario.transition();
-    let sensor = scenario.sensor();
-    let path = scenario.path();
-    let world = scenario.world();
-    let measurement_std = sensor.noise_std();
-    let truth_rng = &mut truth_side.rng;
-    let mut x = truth_side.x;
-
-    let mut truth_tracker = scenario.path_tracker();
-    let start_progress = truth_tracker.update(path, Point::new(x[0], x[1])).progress;
-    let mut planner_tracker = scenario.path_tracker();
-
-    let mut truth = vec![pose(&x)];
-    let mut estimate = Vec::new();
-    let mut decision_ms = Vec::new();
-    let mut cumulative = 0.0;
-    let mut collision_at = None;
-    let mut collision_obstacle = None;
-    let mut collision_motion_end = None;
-    let mut decision_cpu_ms = Vec::new();
-    let mut decision_expansions = Vec::new();
-    let mut incomplete_decisions = 0;
-    let mut stop = StopReason::MaxSteps;
-    let budget_reached = |v: f64| v <= params.budget + 1e-9 * params.budget.abs().max(1.0);
-
-    for _step in 0..params.max_steps {
-        // Measurement of the true pose (truth stream: one normal per landmark, every step).
-        let mut z = sensor.measure(&x);
-        for zi in z.iter_mut() {
-            let v: f64 = StandardNormal.sample(truth_rng);
-            *zi += measurement_std * v;
-        }
-        controller.observe(&z)?;
-        let est = controller.estimator().mean();
-        estimate.push(pose(&est));
-        let progress = planner_tracker.update(path, Point::new(est[0], est[1])).progress;
-
-        let cpu0 = thread_cpu_clock();
-        let t0 = Instant::now();
-        let value = value_at(scenario, progress, controller.horizon());
-        let decision = controller.decide_with(&value)?;
-        let u = decision.input;
-        decision_ms.push(t0.elapsed().as_secs_f64() * 1e3);
-        if let Some(elapsed) = cpu0.and_then(|c| c.try_elapsed().ok()) {
-            decision_cpu_ms.push(elapsed.as_secs_f64() * 1e3);
-        }
-        decision_expansions.push(decision.stats.nodes_expanded);
-        incomplete_decisions += usize::from(!decision.complete);
-        if let Some(steps) = recorder.as_deref_mut() {
-            let explanation = controller.explain_with(&value, &decision)?;
-            let ms = decision_ms.last().copied().unwrap_or_default();
-            steps.push(ReplayStep::new(steps.len(), &decision, &explanation, ms));
-        }
-
-        // True motion (truth stream: one process-noise draw every step).
-        let w = truth_side.process_noise.sample(truth_rng);
-        let next = transition.transition(&x, &u, &w);
-        let hit = match setup.collision {
-            TruthCollision::Segment => scenario.motion_hit(&x, &next),
-            TruthCollision::Pose => world
-                .obstacle_at(Point::new(next[0], next[1]))
-                .map(|obstacle| robot_walker::geometry::SegmentHit { obstacle, fraction: 1.0 }),
-        };
-        if let Some(hit) = hit {
-            let contact = x + (next - x) * hit.fraction;
-            collision_at = Some([contact[0], contact[1]]);
-            collision_obstacle = Some(hit.obstacle);
-            collision_motion_end = Some([next[0], next[1]]);
-            truth.push(pose(&contact));
-            truth_tracker.update(path, Point::new(contact[0], contact[1]));
-            cumulative += params.collision_value;
-            stop = StopReason::Collision;
-            break;
-        }
-        x = next;
-        truth.push(pose(&x));
-        let position = Point::new(x[0], x[1]);
-        let projection = truth_tracker.update(path, position);
-        cumulative += params.value_from_projection(x[2], world.is_in_obstacle(position), &projection);
-        if budget_reached(cumulative) {
-            stop = StopReason::Budget;
-            break;
-        }
-        controller.apply(&u)?;
-    }
-
+    };
+    let stop = match trajectory.stop {
+        "collision" => StopReason::Collision,
+        "budget" => StopReason::Budget,
+        _ => StopReason::MaxSteps,
+    };
     Ok(RunRecord {
         method,
         run,
@@ -327,25 +175,39 @@ fn closed_loop<'a, E: Estimator<3>>(
         truth_seed: seeds.truth,
         planner_seed: seeds.planner,
         config: config.to_string(),
-        steps: decision_ms.len(),
-        distance_mm: truth_tracker.progress() - start_progress,
-        collided: collision_at.is_some(),
-        collision_at,
-        collision_obstacle,
-        collision_motion_end,
+        steps: trajectory.steps(),
+        distance_mm: walk.distance_mm(),
+        collided: walk.collision_at.is_some(),
+        collision_at: walk.collision_at,
+        collision_obstacle: walk.collision_obstacle,
+        collision_motion_end: walk.collision_motion_end,
         stop,
-        cumulative_value: cumulative,
-        decision_cpu_ms: if decision_cpu_ms.len() == decision_ms.len() {
-            decision_cpu_ms
-        } else {
-            Vec::new()
-        },
-        decision_ms,
-        decision_expansions,
-        incomplete_decisions,
-        truth,
-        estimate,
+        cumulative_value: walk.cumulative_value,
+        decision_cpu_ms: trajectory.decision_cpu_ms,
+        decision_ms: trajectory.decision_ms,
+        decision_expansions: trajectory.decision_expansions,
+        incomplete_decisions: trajectory.incomplete_decisions,
+        truth: trajectory.truth,
+        estimate: trajectory.estimate,
     })
+}
+
+/// Records every decision with its explanation into a replay (when there is one to fill).
+struct Recorder<'r>(Option<&'r mut Vec<ReplayStep>>);
+
+impl<I> DecisionObserver<I, 3> for Recorder<'_> {
+    fn decided(
+        &mut self,
+        decision: &nmpc_tree::Decision<I>,
+        decision_ms: f64,
+        explain: &mut dyn FnMut() -> nmpc_tree::Result<nmpc_tree::Explanation<3>>,
+    ) -> nmpc_tree::Result<()> {
+        if let Some(steps) = self.0.as_deref_mut() {
+            let explanation = explain()?;
+            steps.push(ReplayStep::new(steps.len(), decision, &explanation, decision_ms));
+        }
+        Ok(())
+    }
 }
 
 /// A method's controller with either estimator.

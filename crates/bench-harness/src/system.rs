@@ -1,0 +1,261 @@
+//! What a closed-loop experiment needs of a system, and the closed loop over any of them.
+//!
+//! A [`System`] gives the truth (its start, its transition noise, its sensor noise), what the
+//! planners plan with (model, sensor, input set, initial belief, the value function of each
+//! decision), and the bookkeeping of a run (when it ends and why, its progress, its extras).
+//! [`closed_loop`] runs one seeded run of a [`Controller`] on it: the walking robot
+//! ([`crate::systems::walker`]) is one system, and a user's car is another, with nothing
+//! special about either.
+//!
+//! ```text
+//! x_0 ~ sample_start (truth stream)
+//! repeat up to max_steps:
+//!   z_k = measure(x_k) (truth stream) --> controller.observe --> estimate (recorded)
+//!   value = decision_value(run, estimate)          the per-decision anchoring hook
+//!   u_k = controller.decide_with(value)             [timed: wall clock and thread CPU]
+//!   x_{k+1} = model(x_k, u_k, process_noise)        (truth stream, a fixed number of draws)
+//!   step(run, x_k, u_k, x_{k+1}) --> continue, or end (with a reason, failed or not)
+//!   controller.apply(u_k)
+//! ```
+//! The truth stream draws the same numbers in the same order whatever the planner decides, so
+//! on the same run index every planner meets the same true start and the same noise sequence
+//! for as long as both runs last (common random numbers): the measurement noise of step `k` and
+//! the process noise of step `k` are the `k`-th draws of their kind.
+
+use std::time::Instant;
+
+use estimators::nalgebra::DVector;
+use estimators::{Estimator, MeasurementModel, TransitionModel};
+use nmpc_tree::explain::Explanation;
+use nmpc_tree::{Controller, Decision, Matrix, ValueFunction, Vector};
+use rand_xoshiro::Xoshiro256PlusPlus;
+
+/// The input type of a system's model.
+pub type InputOf<S, const N: usize, const W: usize> =
+    <<S as System<N, W>>::Model as TransitionModel<N, W>>::Input;
+
+/// How a step of the truth ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StepOutcome<const N: usize> {
+    /// The run goes on from the new state.
+    Continue,
+    /// The run ends here: `reason` is its name in the records (`collision`, `budget`, ...),
+    /// `failed` whether it counts as a failure (a collision, a violated constraint), `state`
+    /// the last true state to record (e.g. the first contact point of a colliding motion).
+    End {
+        /// Why (a short snake-case name).
+        reason: &'static str,
+        /// Whether the run failed.
+        failed: bool,
+        /// The last true state.
+        state: Vector<N>,
+    },
+}
+
+/// What a closed-loop experiment needs of a system (see the module documentation).
+pub trait System<const N: usize, const W: usize>: Sync {
+    /// The planners' model; the truth moves with it too, with noise from the truth stream.
+    type Model: TransitionModel<N, W, Input: Clone> + Clone + Send + 'static;
+    /// The sensor the estimator updates with.
+    type Sensor: MeasurementModel<N> + Clone + 'static;
+    /// The planners' value function; it may borrow the system.
+    type Value<'a>: ValueFunction<N, Input = InputOf<Self, N, W>>
+    where
+        Self: 'a;
+    /// A run's bookkeeping (e.g. progress along a path, the accumulated value).
+    type Run;
+
+    /// The planners' model.
+    fn model(&self) -> &Self::Model;
+    /// The sensor.
+    fn sensor(&self) -> &Self::Sensor;
+    /// The finite input set.
+    fn inputs(&self) -> &[InputOf<Self, N, W>];
+    /// The estimator's initial belief (mean, covariance).
+    fn initial_belief(&self) -> (Vector<N>, Matrix<N>);
+    /// The largest number of steps of a run.
+    fn max_steps(&self) -> usize;
+    /// The value function a controller is built with (the decisions use
+    /// [`decision_value`](Self::decision_value)).
+    fn value(&self) -> Self::Value<'_>;
+
+    /// Draws the truth's noise samplers' parameters once per run: the true start, from the
+    /// truth stream.
+    ///
+    /// # Errors
+    /// An invalid noise description.
+    fn sample_start(&self, rng: &mut Xoshiro256PlusPlus) -> estimators::Result<Vector<N>>;
+    /// A measurement of the true state `x`, its noise drawn from the truth stream (the same
+    /// number of draws every step).
+    fn measure(&self, x: &Vector<N>, rng: &mut Xoshiro256PlusPlus) -> DVector<f64>;
+    /// The true process noise of one step, from the truth stream (the same number of draws
+    /// every step).
+    fn process_noise(&self, rng: &mut Xoshiro256PlusPlus) -> Vector<W>;
+
+    /// A run's bookkeeping at the true start `x0`.
+    fn begin(&self, x0: &Vector<N>) -> Self::Run;
+    /// The value function of one decision from the estimate `estimate` (e.g. anchored at its
+    /// progress along a path), for a planner of horizon `horizon`.
+    fn decision_value(&self, run: &mut Self::Run, estimate: &Vector<N>, horizon: usize) -> Self::Value<'_>;
+    /// The truth moved from `x` to `next` under `input`: account for it and say whether the
+    /// run goes on.
+    fn step(
+        &self,
+        run: &mut Self::Run,
+        x: &Vector<N>,
+        input: &InputOf<Self, N, W>,
+        next: &Vector<N>,
+    ) -> StepOutcome<N>;
+}
+
+/// What the closed loop measured of one run, system-independent; the system's own figures are
+/// in its [`System::Run`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Trajectory<const N: usize> {
+    /// True states from the start to the end (`steps + 1`).
+    pub truth: Vec<[f64; N]>,
+    /// The estimator's mean at each decision (`steps` entries).
+    pub estimate: Vec<[f64; N]>,
+    /// Why the run ended (`max_steps` if it ran out of steps).
+    pub stop: &'static str,
+    /// Whether it failed.
+    pub failed: bool,
+    /// Wall-clock time of each decision, ms.
+    pub decision_ms: Vec<f64>,
+    /// Thread CPU time of each decision, ms (empty where the platform has no such clock).
+    pub decision_cpu_ms: Vec<f64>,
+    /// Nodes each decision's search expanded.
+    pub decision_expansions: Vec<u64>,
+    /// Decisions an anytime budget cut short.
+    pub incomplete_decisions: usize,
+}
+
+impl<const N: usize> Trajectory<N> {
+    /// Number of control steps applied.
+    pub fn steps(&self) -> usize {
+        self.decision_ms.len()
+    }
+}
+
+/// Called after every timed decision with the decision and the controller, before the input is
+/// applied (e.g. to explain it for a replay).
+pub trait DecisionObserver<I, const N: usize> {
+    /// One decision; `explain` explains it (costs about one more search).
+    ///
+    /// # Errors
+    /// The controller's, if explaining fails.
+    fn decided(
+        &mut self,
+        decision: &Decision<I>,
+        decision_ms: f64,
+        explain: &mut dyn FnMut() -> nmpc_tree::Result<Explanation<N>>,
+    ) -> nmpc_tree::Result<()>;
+}
+
+/// Observes nothing.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoDecisionObserver;
+
+impl<I, const N: usize> DecisionObserver<I, N> for NoDecisionObserver {
+    fn decided(
+        &mut self,
+        _: &Decision<I>,
+        _: f64,
+        _: &mut dyn FnMut() -> nmpc_tree::Result<Explanation<N>>,
+    ) -> nmpc_tree::Result<()> {
+        Ok(())
+    }
+}
+
+/// What can go wrong inside a run.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The truth simulation's noise description is invalid.
+    #[error("truth simulation: {0}")]
+    Estimator(#[from] estimators::Error),
+    /// The controller (estimator, planner or search) failed.
+    #[error("controller: {0}")]
+    Controller(#[from] nmpc_tree::Error),
+}
+
+/// CPU-time clock of the calling thread (`clock_gettime(CLOCK_THREAD_CPUTIME_ID)`, ns
+/// resolution; `None` where unsupported). `/proc/thread-self/schedstat` advances only at
+/// scheduler ticks (4 ms on some machines), which made short decisions read as 0 ms.
+fn thread_cpu_clock() -> Option<cpu_time::ThreadTime> {
+    cpu_time::ThreadTime::try_now().ok()
+}
+
+fn array<const N: usize>(x: &Vector<N>) -> [f64; N] {
+    std::array::from_fn(|i| x[i])
+}
+
+/// Runs one closed loop of `controller` on `system`, the truth drawing from `truth_rng`.
+/// Returns the trajectory and the run's bookkeeping.
+///
+/// # Errors
+/// [`RunError`] if the truth's noise or the controller fails.
+pub fn closed_loop<'s, S, E, O, const N: usize, const W: usize>(
+    system: &'s S,
+    controller: &mut Controller<S::Model, S::Sensor, S::Value<'s>, E, N, W>,
+    truth_rng: &mut Xoshiro256PlusPlus,
+    observer: &mut O,
+) -> Result<(Trajectory<N>, S::Run), RunError>
+where
+    S: System<N, W>,
+    E: Estimator<N>,
+    O: DecisionObserver<InputOf<S, N, W>, N>,
+{
+    let mut x = system.sample_start(truth_rng)?;
+    let mut run = system.begin(&x);
+    let mut t = Trajectory {
+        truth: vec![array(&x)],
+        estimate: Vec::new(),
+        stop: "max_steps",
+        failed: false,
+        decision_ms: Vec::new(),
+        decision_cpu_ms: Vec::new(),
+        decision_expansions: Vec::new(),
+        incomplete_decisions: 0,
+    };
+    let mut cpu_clock_works = true;
+    for _ in 0..system.max_steps() {
+        let z = system.measure(&x, truth_rng);
+        controller.observe(&z)?;
+        let estimate = controller.estimator().mean();
+        t.estimate.push(array(&estimate));
+
+        let cpu0 = thread_cpu_clock();
+        let t0 = Instant::now();
+        let value = system.decision_value(&mut run, &estimate, controller.horizon());
+        let decision = controller.decide_with(&value)?;
+        let ms = t0.elapsed().as_secs_f64() * 1e3;
+        t.decision_ms.push(ms);
+        match cpu0.and_then(|c| c.try_elapsed().ok()) {
+            Some(elapsed) => t.decision_cpu_ms.push(elapsed.as_secs_f64() * 1e3),
+            None => cpu_clock_works = false,
+        }
+        t.decision_expansions.push(decision.stats.nodes_expanded);
+        t.incomplete_decisions += usize::from(!decision.complete);
+        observer.decided(&decision, ms, &mut || controller.explain_with(&value, &decision))?;
+
+        let w = system.process_noise(truth_rng);
+        let next = system.model().transition(&x, &decision.input, &w);
+        match system.step(&mut run, &x, &decision.input, &next) {
+            StepOutcome::Continue => {
+                x = next;
+                t.truth.push(array(&x));
+            }
+            StepOutcome::End { reason, failed, state } => {
+                t.truth.push(array(&state));
+                t.stop = reason;
+                t.failed = failed;
+                break;
+            }
+        }
+        controller.apply(&decision.input)?;
+    }
+    if !cpu_clock_works {
+        t.decision_cpu_ms.clear();
+    }
+    Ok((t, run))
+}

@@ -1,0 +1,3 @@
+//! The systems `pds-bench` runs: each a [`crate::system::System`].
+
+pub mod walker;

@@ -1,0 +1,190 @@
+//! The paper's walking robot as a [`System`]: a scenario (world, path, landmarks, noise,
+//! value), the truth's collision rule, and the run's figures (progress along the path, the
+//! collision, the accumulated value against the budget).
+
+use estimators::GaussianSampler;
+use estimators::nalgebra::DVector;
+use nmpc_tree::{Matrix, Vector};
+use rand_distr::{Distribution, StandardNormal};
+use rand_xoshiro::Xoshiro256PlusPlus;
+use robot_walker::Scenario;
+use robot_walker::geometry::{Point, SegmentHit};
+use robot_walker::model::{RangeSensor, WalkerInput, WalkerTransition};
+use robot_walker::path::PathTracker;
+use robot_walker::value::{PathSearch, State, WalkerValue};
+
+use crate::sim::TruthCollision;
+use crate::system::{StepOutcome, System};
+
+/// The walking robot on a scenario, with the truth's collision rule.
+#[derive(Debug, Clone)]
+pub struct Walker<'a> {
+    scenario: &'a Scenario,
+    collision: TruthCollision,
+    initial: GaussianSampler<3>,
+    process_noise: GaussianSampler<3>,
+}
+
+impl<'a> Walker<'a> {
+    /// The robot on `scenario`; the truth collides by `collision`.
+    ///
+    /// # Errors
+    /// The scenario's initial belief or process noise cannot be sampled.
+    pub fn new(scenario: &'a Scenario, collision: TruthCollision) -> estimators::Result<Self> {
+        Ok(Walker {
+            scenario,
+            collision,
+            initial: GaussianSampler::new(scenario.initial_mean(), scenario.initial_covariance())?,
+            process_noise: GaussianSampler::process_noise(scenario.transition())?,
+        })
+    }
+
+    /// The scenario.
+    pub fn scenario(&self) -> &'a Scenario {
+        self.scenario
+    }
+}
+
+/// A walker run's figures.
+#[derive(Debug, Clone)]
+pub struct WalkerRun {
+    truth_tracker: PathTracker,
+    planner_tracker: PathTracker,
+    start_progress: f64,
+    /// Sum of the true stage values.
+    pub cumulative_value: f64,
+    /// The first contact point of a colliding motion (mm).
+    pub collision_at: Option<[f64; 2]>,
+    /// The obstacle hit (its index in the scenario).
+    pub collision_obstacle: Option<usize>,
+    /// Where the colliding motion would have ended (mm).
+    pub collision_motion_end: Option<[f64; 2]>,
+}
+
+impl WalkerRun {
+    /// Progress along the reference path since the start (mm).
+    pub fn distance_mm(&self) -> f64 {
+        self.truth_tracker.progress() - self.start_progress
+    }
+}
+
+/// The planner's value function for one decision: the scenario's, with the path search
+/// anchored at the estimate's progress `progress` (a window that covers the horizon).
+pub fn value_at(scenario: &Scenario, progress: f64, horizon: usize) -> WalkerValue<'_> {
+    let step = scenario.inputs().iter().map(|u| u.step.abs()).fold(0.0, f64::max);
+    let window = PathSearch::Window {
+        from: progress - PathTracker::DEFAULT_WINDOW,
+        to: progress + PathTracker::DEFAULT_WINDOW + step * horizon as f64,
+    };
+    scenario.value_function().with_search(window)
+}
+
+impl<'a> System<3, 3> for Walker<'a> {
+    type Model = WalkerTransition;
+    type Sensor = RangeSensor;
+    type Value<'b>
+        = WalkerValue<'b>
+    where
+        Self: 'b;
+    type Run = WalkerRun;
+
+    fn model(&self) -> &WalkerTransition {
+        self.scenario.transition()
+    }
+
+    fn sensor(&self) -> &RangeSensor {
+        self.scenario.sensor()
+    }
+
+    fn inputs(&self) -> &[WalkerInput] {
+        self.scenario.inputs()
+    }
+
+    fn initial_belief(&self) -> (Vector<3>, Matrix<3>) {
+        (self.scenario.initial_mean(), self.scenario.initial_covariance())
+    }
+
+    fn max_steps(&self) -> usize {
+        self.scenario.value_params().max_steps
+    }
+
+    fn value(&self) -> WalkerValue<'_> {
+        self.scenario.value_function()
+    }
+
+    /// The true start is drawn from the initial belief (the filters start from that belief, so
+    /// it is the correct prior of the truth).
+    fn sample_start(&self, rng: &mut Xoshiro256PlusPlus) -> estimators::Result<Vector<3>> {
+        Ok(self.initial.sample(rng))
+    }
+
+    /// One normal per landmark, every step.
+    fn measure(&self, x: &Vector<3>, rng: &mut Xoshiro256PlusPlus) -> DVector<f64> {
+        let sensor = self.scenario.sensor();
+        let std = sensor.noise_std();
+        let mut z = estimators::MeasurementModel::measure(sensor, x);
+        for zi in z.iter_mut() {
+            let v: f64 = StandardNormal.sample(rng);
+            *zi += std * v;
+        }
+        z
+    }
+
+    fn process_noise(&self, rng: &mut Xoshiro256PlusPlus) -> Vector<3> {
+        self.process_noise.sample(rng)
+    }
+
+    fn begin(&self, x0: &Vector<3>) -> WalkerRun {
+        let mut truth_tracker = self.scenario.path_tracker();
+        let start_progress = truth_tracker.update(self.scenario.path(), Point::new(x0[0], x0[1])).progress;
+        WalkerRun {
+            truth_tracker,
+            planner_tracker: self.scenario.path_tracker(),
+            start_progress,
+            cumulative_value: 0.0,
+            collision_at: None,
+            collision_obstacle: None,
+            collision_motion_end: None,
+        }
+    }
+
+    /// The planner's path tracker follows the estimate, never the truth.
+    fn decision_value(&self, run: &mut WalkerRun, estimate: &Vector<3>, horizon: usize) -> WalkerValue<'_> {
+        let p = Point::new(estimate[0], estimate[1]);
+        let progress = run.planner_tracker.update(self.scenario.path(), p).progress;
+        value_at(self.scenario, progress, horizon)
+    }
+
+    /// A collision of the motion (or of the pose reached, by the truth's rule) ends the run
+    /// with the collision value; otherwise the true stage value accumulates until the budget.
+    fn step(&self, run: &mut WalkerRun, x: &State, _: &WalkerInput, next: &State) -> StepOutcome<3> {
+        let scenario = self.scenario;
+        let params = scenario.value_params();
+        let path = scenario.path();
+        let world = scenario.world();
+        let hit = match self.collision {
+            TruthCollision::Segment => scenario.motion_hit(x, next),
+            TruthCollision::Pose => world
+                .obstacle_at(Point::new(next[0], next[1]))
+                .map(|obstacle| SegmentHit { obstacle, fraction: 1.0 }),
+        };
+        if let Some(hit) = hit {
+            let contact = x + (next - x) * hit.fraction;
+            run.collision_at = Some([contact[0], contact[1]]);
+            run.collision_obstacle = Some(hit.obstacle);
+            run.collision_motion_end = Some([next[0], next[1]]);
+            run.truth_tracker.update(path, Point::new(contact[0], contact[1]));
+            run.cumulative_value += params.collision_value;
+            return StepOutcome::End { reason: "collision", failed: true, state: contact };
+        }
+        let position = Point::new(next[0], next[1]);
+        let projection = run.truth_tracker.update(path, position);
+        run.cumulative_value +=
+            params.value_from_projection(next[2], world.is_in_obstacle(position), &projection);
+        let budget_reached = run.cumulative_value <= params.budget + 1e-9 * params.budget.abs().max(1.0);
+        if budget_reached {
+            return StepOutcome::End { reason: "budget", failed: false, state: *next };
+        }
+        StepOutcome::Continue
+    }
+}
