@@ -44,10 +44,10 @@ pub struct EkfUpdateReport {
 /// impl MeasurementModel<1> for Direct {
 ///     fn measurement_dim(&self) -> usize { 1 }
 ///     fn measure_into(&self, x: &Vector<1>, out: &mut DVector<f64>) { out[0] = x[0]; }
-///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::Diagonal(DVector::from_element(1, 1.0)) }
+///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::from_std_devs(DVector::from_element(1, 1.0)) }
 /// }
 ///
-/// let model = AdditiveNoise::new(Drift, Matrix::<1>::new(1.0))?;
+/// let model = AdditiveNoise::from_covariance(Drift, Matrix::<1>::new(1.0))?;
 /// let mut ekf = ExtendedKalmanFilter::new(Vector::<1>::new(0.0), Matrix::<1>::new(1.0))?;
 /// ekf.predict(&model, &1.0)?; // N(1, 2)
 /// let report = ekf.update(&Direct, &DVector::from_element(1, 4.0))?;

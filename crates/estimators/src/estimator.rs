@@ -84,12 +84,12 @@ impl<const N: usize> BeliefRef<'_, N> {
 /// impl MeasurementModel<1> for Direct {
 ///     fn measurement_dim(&self) -> usize { 1 }
 ///     fn measure_into(&self, x: &Vector<1>, out: &mut DVector<f64>) { out[0] = x[0]; }
-///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::Diagonal(DVector::from_element(1, 0.5)) }
+///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::from_std_devs(DVector::from_element(1, 0.5)) }
 /// }
 ///
 /// /// One filter step, whatever the estimator.
 /// fn step<E: Estimator<1>>(e: &mut E, rng: &mut impl rand::Rng) -> estimators::Result<f64> {
-///     let model = AdditiveNoise::new(Still, Matrix::<1>::new(0.01))?;
+///     let model = AdditiveNoise::from_covariance(Still, Matrix::<1>::new(0.01))?;
 ///     e.predict(&model, &(), rng)?;
 ///     e.update(&Direct, &DVector::from_element(1, 1.0), rng)?;
 ///     Ok(e.mean()[0])

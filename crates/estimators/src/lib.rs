@@ -13,6 +13,9 @@
 //! * [`ExtendedKalmanFilter`]: Joseph-form update, exactly symmetric covariance, a typed error
 //!   for a non-positive-definite innovation covariance, and the innovation with its covariance
 //!   in every [`EkfUpdateReport`] for gating.
+//! * [`Regularisation`]: optional Gaussian-kernel jitter after resampling (the regularised
+//!   particle filter of Musso, Oudjane and Le Gland), off by default, for a belief whose
+//!   spread matches its error.
 //! * [`Estimator`]: the interface both filters share (predict, update, mean, covariance).
 //!
 //! # Quick start
@@ -42,12 +45,13 @@
 //!         }
 //!     }
 //!     fn noise(&self) -> MeasurementNoise {
-//!         MeasurementNoise::Diagonal(DVector::from_element(self.landmarks.len(), 0.05))
+//!         // 0.05 m standard deviation per range.
+//!         MeasurementNoise::from_std_devs(DVector::from_element(self.landmarks.len(), 0.05))
 //!     }
 //! }
 //!
-//! let q = Matrix::<3>::from_diagonal(&Vector::<3>::new(1e-3, 1e-3, 1e-4));
-//! let model = AdditiveNoise::new(Unicycle, q)?;
+//! // Process noise per step: 0.03 m in x and y, 0.01 rad in heading (standard deviations).
+//! let model = AdditiveNoise::from_std_devs(Unicycle, Vector::<3>::new(0.03, 0.03, 0.01))?;
 //! let sensor = Ranges { landmarks: vec![Vector::<2>::new(0.0, 0.0), Vector::<2>::new(5.0, 0.0),
 //!                                       Vector::<2>::new(0.0, 5.0), Vector::<2>::new(5.0, 5.0)] };
 //! let (x0, p0) = (Vector::<3>::new(1.0, 1.0, 0.0), Matrix::<3>::identity() * 0.01);
@@ -91,6 +95,7 @@ mod estimator;
 mod model;
 mod noise;
 mod particle_filter;
+mod regularisation;
 mod resampling;
 
 pub use dirac_mixture::{DiracMixture, Matrix, Vector, nalgebra};
@@ -103,4 +108,10 @@ pub use particle_filter::{ParticleFilter, ParticleFilterOptions, ResamplePolicy,
 pub use rand;
 pub use rand_distr;
 pub use rand_xoshiro::Xoshiro256PlusPlus;
+pub use regularisation::{Regularisation, optimal_gaussian_bandwidth};
 pub use resampling::Resampling;
+
+/// The README's code, compiled and run as a doctest so the front page cannot rot.
+#[cfg(doctest)]
+#[doc = include_str!("../README.md")]
+pub struct ReadmeDoctests;

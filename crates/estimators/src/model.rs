@@ -91,7 +91,7 @@ pub trait TransitionModel<const N: usize, const W: usize> {
 ///     }
 /// }
 ///
-/// let model = AdditiveNoise::new(ConstantVelocity { dt: 0.1 }, Matrix::<2>::identity() * 1e-4)?;
+/// let model = AdditiveNoise::from_std_devs(ConstantVelocity { dt: 0.1 }, Vector::<2>::new(0.01, 0.01))?;
 /// let x = Vector::<2>::new(0.0, 1.0);
 /// let next = model.transition(&x, &0.0, &Vector::<2>::new(0.5, 0.0));
 /// assert!((next[0] - 0.6).abs() < 1e-15);
@@ -113,6 +113,9 @@ pub trait DeterministicTransition<const N: usize> {
 /// Adaptor turning a [`DeterministicTransition`] `f` into the [`TransitionModel`]
 /// `a(x, u, w) = f(x, u) + w` with `w ~ N(mean, covariance)`.
 ///
+/// Build it from standard deviations ([`from_std_devs`](Self::from_std_devs)) or a covariance
+/// ([`from_covariance`](Self::from_covariance)); the names say which units they take.
+///
 /// `jacobian_state` is `f`'s Jacobian and `jacobian_noise` is the identity (exactly).
 #[derive(Debug, Clone, PartialEq)]
 pub struct AdditiveNoise<F, const N: usize> {
@@ -123,19 +126,78 @@ pub struct AdditiveNoise<F, const N: usize> {
 }
 
 impl<F, const N: usize> AdditiveNoise<F, N> {
-    /// Wraps `model` with zero-mean additive Gaussian noise of the given covariance.
+    /// Wraps `model` with zero-mean additive Gaussian noise of the given **covariance** (in the
+    /// state's units squared per step, e.g. mm^2 and rad^2). Prefer the constructors that say
+    /// what they take: [`from_covariance`](Self::from_covariance) (the same as this) or
+    /// [`from_std_devs`](Self::from_std_devs).
     ///
     /// # Errors
     /// [`Error::InvalidCovariance`] if the covariance is not a finite symmetric positive
     /// semi-definite matrix.
     pub fn new(model: F, covariance: Matrix<N>) -> Result<Self> {
+        Self::from_covariance(model, covariance)
+    }
+
+    /// Wraps `model` with zero-mean additive Gaussian noise of the given **covariance** `Q`
+    /// (state units squared per step).
+    ///
+    /// # Errors
+    /// [`Error::InvalidCovariance`] if the covariance is not a finite symmetric positive
+    /// semi-definite matrix.
+    ///
+    /// ```
+    /// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, TransitionModel, Vector};
+    /// struct Still;
+    /// impl DeterministicTransition<2> for Still {
+    ///     type Input = ();
+    ///     fn apply(&self, x: &Vector<2>, _: &()) -> Vector<2> { *x }
+    /// }
+    /// // Variances 4 and 1 with correlation 0.5.
+    /// let q = Matrix::<2>::new(4.0, 1.0, 1.0, 1.0);
+    /// let model = AdditiveNoise::from_covariance(Still, q)?;
+    /// assert_eq!(model.noise_covariance(), q);
+    /// # Ok::<(), estimators::Error>(())
+    /// ```
+    pub fn from_covariance(model: F, covariance: Matrix<N>) -> Result<Self> {
         Self::with_mean(model, Vector::<N>::zeros(), covariance)
     }
 
-    /// Wraps `model` with additive Gaussian noise of the given mean and covariance.
+    /// Wraps `model` with zero-mean additive Gaussian noise of independent components with the
+    /// given **standard deviations** (state units per step, e.g. mm and rad): `Q = diag(std)^2`.
+    /// A zero standard deviation makes that component noise-free.
     ///
     /// # Errors
-    /// As [`AdditiveNoise::new`], and [`Error::NonFinite`] for a non-finite mean.
+    /// [`Error::InvalidCovariance`] naming the first standard deviation that is negative or not
+    /// finite.
+    ///
+    /// ```
+    /// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, TransitionModel, Vector};
+    /// struct Still;
+    /// impl DeterministicTransition<2> for Still {
+    ///     type Input = ();
+    ///     fn apply(&self, x: &Vector<2>, _: &()) -> Vector<2> { *x }
+    /// }
+    /// // 3.5 mm per step in position, 1 degree in heading.
+    /// let model = AdditiveNoise::from_std_devs(Still, Vector::<2>::new(3.5, 1f64.to_radians()))?;
+    /// assert_eq!(model.noise_covariance()[(0, 0)], 3.5 * 3.5);
+    /// assert!(AdditiveNoise::from_std_devs(Still, Vector::<2>::new(3.5, -1.0)).is_err());
+    /// # Ok::<(), estimators::Error>(())
+    /// ```
+    pub fn from_std_devs(model: F, std_devs: Vector<N>) -> Result<Self> {
+        if let Some((i, s)) = std_devs.iter().enumerate().find(|(_, s)| !(s.is_finite() && **s >= 0.0)) {
+            return Err(Error::InvalidCovariance {
+                which: "process noise",
+                reason: format!("standard deviation {i} is {s}; it must be finite and non-negative"),
+            });
+        }
+        Self::from_covariance(model, Matrix::<N>::from_diagonal(&std_devs.component_mul(&std_devs)))
+    }
+
+    /// Wraps `model` with additive Gaussian noise of the given mean (state units per step) and
+    /// **covariance** (state units squared per step).
+    ///
+    /// # Errors
+    /// As [`AdditiveNoise::from_covariance`], and [`Error::NonFinite`] for a non-finite mean.
     pub fn with_mean(model: F, mean: Vector<N>, covariance: Matrix<N>) -> Result<Self> {
         if mean.iter().any(|v| !v.is_finite()) {
             return Err(Error::NonFinite { what: "process noise mean" });
@@ -195,7 +257,7 @@ impl<F: DeterministicTransition<N>, const N: usize> TransitionModel<N, N> for Ad
 ///         for (o, l) in out.iter_mut().zip(&self.landmarks) { *o = (x - l).norm(); }
 ///     }
 ///     fn noise(&self) -> MeasurementNoise {
-///         MeasurementNoise::Diagonal(DVector::from_element(self.landmarks.len(), self.std))
+///         MeasurementNoise::from_std_devs(DVector::from_element(self.landmarks.len(), self.std))
 ///     }
 /// }
 ///

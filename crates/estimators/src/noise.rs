@@ -13,20 +13,59 @@ use crate::{Error, Result};
 const COVARIANCE_REL_TOL: f64 = 1e-10;
 
 /// Gaussian measurement noise `v ~ N(0, R)`.
+///
+/// Build it with the constructor that names what it takes:
+/// [`from_std_devs`](Self::from_std_devs) (standard deviations, in the measurement's units) or
+/// [`from_covariance`](Self::from_covariance) (the covariance `R`, in the measurement's units
+/// squared), as [`AdditiveNoise`](crate::AdditiveNoise) does for process noise.
 #[derive(Debug, Clone, PartialEq)]
 pub enum MeasurementNoise {
-    /// Independent components: `R = diag(std)^2`. Entries are standard deviations (> 0).
+    /// Independent components: `R = diag(std)^2`. Entries are **standard deviations** (> 0,
+    /// in the measurement's units, e.g. mm or rad), not variances.
     Diagonal(DVector<f64>),
-    /// Full covariance `R` (symmetric positive definite).
+    /// Full **covariance** `R` (symmetric positive definite, in the measurement's units
+    /// squared).
     Full(DMatrix<f64>),
 }
 
 impl MeasurementNoise {
+    /// Independent components with the given **standard deviations** (the measurement's units):
+    /// `R = diag(std)^2`, the [`Diagonal`](Self::Diagonal) variant.
+    ///
+    /// Not checked here, so a [`MeasurementModel::noise`] implementation can return it
+    /// directly: [`validate`](Self::validate) checks it, and so does every filter update and
+    /// [`MeasurementNoiseSampler::new`].
+    ///
+    /// ```
+    /// use estimators::{MeasurementNoise, nalgebra::{DMatrix, DVector}};
+    /// // Two ranges with 5 mm standard deviation.
+    /// let noise = MeasurementNoise::from_std_devs(DVector::from_element(2, 5.0));
+    /// assert_eq!(noise.covariance(), DMatrix::identity(2, 2) * 25.0);
+    /// assert!(MeasurementNoise::from_std_devs(DVector::from_vec(vec![5.0, 0.0])).validate().is_err());
+    /// ```
+    pub fn from_std_devs(std_devs: DVector<f64>) -> Self {
+        MeasurementNoise::Diagonal(std_devs)
+    }
+
+    /// Noise with the given **covariance** `R` (the measurement's units squared), the
+    /// [`Full`](Self::Full) variant. Not checked here (see [`from_std_devs`](Self::from_std_devs)).
+    ///
+    /// ```
+    /// use estimators::{MeasurementNoise, nalgebra::DMatrix};
+    /// let r = DMatrix::from_row_slice(2, 2, &[0.09, 0.02, 0.02, 0.04]);
+    /// let noise = MeasurementNoise::from_covariance(r.clone());
+    /// assert_eq!(noise.covariance(), r);
+    /// assert!(noise.validate().is_ok());
+    /// ```
+    pub fn from_covariance(covariance: DMatrix<f64>) -> Self {
+        MeasurementNoise::Full(covariance)
+    }
+
     /// Number of measurement components.
     ///
     /// ```
     /// use estimators::{MeasurementNoise, nalgebra::DVector};
-    /// assert_eq!(MeasurementNoise::Diagonal(DVector::from_element(4, 0.005)).dim(), 4);
+    /// assert_eq!(MeasurementNoise::from_std_devs(DVector::from_element(4, 0.005)).dim(), 4);
     /// ```
     pub fn dim(&self) -> usize {
         match self {
@@ -39,7 +78,7 @@ impl MeasurementNoise {
     ///
     /// ```
     /// use estimators::{MeasurementNoise, nalgebra::{DVector, DMatrix}};
-    /// let r = MeasurementNoise::Diagonal(DVector::from_vec(vec![2.0, 3.0])).covariance();
+    /// let r = MeasurementNoise::from_std_devs(DVector::from_vec(vec![2.0, 3.0])).covariance();
     /// assert_eq!(r, DMatrix::from_diagonal(&DVector::from_vec(vec![4.0, 9.0])));
     /// ```
     pub fn covariance(&self) -> DMatrix<f64> {
@@ -57,8 +96,8 @@ impl MeasurementNoise {
     ///
     /// ```
     /// use estimators::{MeasurementNoise, nalgebra::DVector};
-    /// assert!(MeasurementNoise::Diagonal(DVector::from_vec(vec![0.1, 0.2])).validate().is_ok());
-    /// assert!(MeasurementNoise::Diagonal(DVector::from_vec(vec![0.1, 0.0])).validate().is_err());
+    /// assert!(MeasurementNoise::from_std_devs(DVector::from_vec(vec![0.1, 0.2])).validate().is_ok());
+    /// assert!(MeasurementNoise::from_std_devs(DVector::from_vec(vec![0.1, 0.0])).validate().is_err());
     /// ```
     pub fn validate(&self) -> Result<()> {
         if self.dim() == 0 {
@@ -101,7 +140,7 @@ impl MeasurementNoise {
 /// use estimators::rand::SeedableRng;
 /// use estimators::Xoshiro256PlusPlus;
 ///
-/// let noise = MeasurementNoise::Diagonal(DVector::from_vec(vec![0.1, 2.0]));
+/// let noise = MeasurementNoise::from_std_devs(DVector::from_vec(vec![0.1, 2.0])); // std devs
 /// let sampler = MeasurementNoiseSampler::new(&noise)?;
 /// let mut rng = Xoshiro256PlusPlus::seed_from_u64(3);
 /// let n = 20_000;
@@ -236,6 +275,25 @@ pub(crate) fn validate_covariance(
     Ok(())
 }
 
+/// A factor `F` with `F F' = sym(covariance)`: the lower Cholesky factor when the symmetric
+/// part is positive definite, otherwise the eigen-factor `V sqrt(max(Lambda, 0))`, which is
+/// exact for a semi-definite matrix (directions of zero variance get a zero column) and drops
+/// negative eigenvalues that are rounding noise. The caller ensures finite entries.
+pub(crate) fn semidefinite_factor<const D: usize>(covariance: &Matrix<D>) -> Matrix<D> {
+    let symmetric = (covariance + covariance.transpose()) * 0.5;
+    match symmetric.cholesky() {
+        Some(chol) => chol.unpack(),
+        None => {
+            // Static-size eigen-decomposition needs typenum bounds a const generic cannot
+            // give, so decompose a dynamic copy (rare path: semi-definite matrices only).
+            let eigen = DMatrix::from_column_slice(D, D, symmetric.as_slice()).symmetric_eigen();
+            let sqrt = eigen.eigenvalues.map(|l| l.max(0.0).sqrt());
+            let factor = eigen.eigenvectors * DMatrix::from_diagonal(&sqrt);
+            Matrix::<D>::from_column_slice(factor.as_slice())
+        }
+    }
+}
+
 /// How a residual is whitened: `L^{-1} r` with `R = L L'`.
 #[derive(Debug, Clone)]
 enum Whitener {
@@ -258,7 +316,7 @@ enum Whitener {
 /// impl MeasurementModel<1> for Direct {
 ///     fn measurement_dim(&self) -> usize { 1 }
 ///     fn measure_into(&self, x: &Vector<1>, out: &mut DVector<f64>) { out[0] = x[0]; }
-///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::Diagonal(DVector::from_vec(vec![1.0])) }
+///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::from_std_devs(DVector::from_vec(vec![1.0])) }
 /// }
 ///
 /// let mut ws = LikelihoodWorkspace::new(&Direct)?;
@@ -414,19 +472,7 @@ impl<const D: usize> GaussianSampler<D> {
             return Err(Error::NonFinite { what: "Gaussian mean" });
         }
         validate_covariance(covariance.as_slice(), D, "Gaussian", false)?;
-        let symmetric = (covariance + covariance.transpose()) * 0.5;
-        let factor = match symmetric.cholesky() {
-            Some(chol) => chol.unpack(),
-            None => {
-                // Static-size eigen-decomposition needs typenum bounds a const generic cannot
-                // give, so decompose a dynamic copy (rare path: semi-definite noise only).
-                let eigen = DMatrix::from_column_slice(D, D, symmetric.as_slice()).symmetric_eigen();
-                let sqrt = eigen.eigenvalues.map(|l| l.max(0.0).sqrt());
-                let factor = eigen.eigenvectors * DMatrix::from_diagonal(&sqrt);
-                Matrix::<D>::from_column_slice(factor.as_slice())
-            }
-        };
-        Ok(Self { mean, factor })
+        Ok(Self { mean, factor: semidefinite_factor(&covariance) })
     }
 
     /// Sampler for the process noise of `model`.

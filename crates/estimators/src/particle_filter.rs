@@ -7,11 +7,14 @@ use rand_distr::Distribution;
 
 use crate::model::{MeasurementModel, TransitionModel};
 use crate::noise::{GaussianSampler, LikelihoodWorkspace};
+use crate::regularisation::{Regularisation, jitter};
 use crate::resampling::Resampling;
 use crate::{Error, Result};
 
 /// When the particle filter resamples after an update.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum ResamplePolicy {
     /// After every update (SIR, the setting of the PDS-SNMPC paper). Default.
     #[default]
@@ -24,19 +27,32 @@ pub enum ResamplePolicy {
 }
 
 /// Configuration of a [`ParticleFilter`].
+///
+/// With the optional `serde` feature it reads from a settings file; every key is optional
+/// (the defaults below), e.g. in TOML:
+/// ```toml
+/// resampling = "systematic"                    # or "stratified", "multinomial", "residual"
+/// policy = { ess_below = 0.5 }                 # or "every_step" (default), "never"
+/// regularisation = { gaussian_kernel = { bandwidth_factor = 1.0 } }   # or "off" (default)
+/// ```
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(deny_unknown_fields, default))]
 pub struct ParticleFilterOptions {
     /// Resampling scheme (default systematic).
     pub resampling: Resampling,
     /// When to resample (default every step).
     pub policy: ResamplePolicy,
+    /// Kernel jitter after each resampling (default off: plain SIR). See [`Regularisation`].
+    pub regularisation: Regularisation,
 }
 
 impl ParticleFilterOptions {
     /// Checks the options.
     ///
     /// # Errors
-    /// [`Error::InvalidParameter`] for an ESS threshold outside `(0, 1]`.
+    /// [`Error::InvalidParameter`] for an ESS threshold outside `(0, 1]` (named
+    /// `"ESS threshold"`) and the errors of [`Regularisation::validate`].
     ///
     /// ```
     /// use estimators::{ParticleFilterOptions, ResamplePolicy};
@@ -54,7 +70,7 @@ impl ParticleFilterOptions {
                 reason: format!("{fraction} is not a fraction in (0, 1]"),
             });
         }
-        Ok(())
+        self.regularisation.validate()
     }
 }
 
@@ -84,7 +100,9 @@ pub struct UpdateReport {
 ///   normalisation uses log-sum-exp.
 /// * [`predict`](Self::predict) draws one process-noise sample per particle from the model's
 ///   Gaussian noise; [`update`](Self::update) reweights with
-///   [`MeasurementModel::log_likelihood_with`] and resamples per [`ResamplePolicy`].
+///   [`MeasurementModel::log_likelihood_with`] and resamples per [`ResamplePolicy`], then
+///   regularises the resampled particles if [`ParticleFilterOptions::regularisation`] says so
+///   (off by default).
 /// * The RNG is always passed in by the caller: same generator state, same result.
 ///
 /// # Example
@@ -103,11 +121,11 @@ pub struct UpdateReport {
 /// impl MeasurementModel<1> for Direct {
 ///     fn measurement_dim(&self) -> usize { 1 }
 ///     fn measure_into(&self, x: &Vector<1>, out: &mut DVector<f64>) { out[0] = x[0]; }
-///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::Diagonal(DVector::from_element(1, 0.1)) }
+///     fn noise(&self) -> MeasurementNoise { MeasurementNoise::from_std_devs(DVector::from_element(1, 0.1)) }
 /// }
 ///
 /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(42);
-/// let model = AdditiveNoise::new(Drift, Matrix::<1>::new(0.01))?;
+/// let model = AdditiveNoise::from_covariance(Drift, Matrix::<1>::new(0.01))?;
 /// let mut pf = ParticleFilter::from_gaussian(
 ///     Vector::<1>::new(0.0), Matrix::<1>::new(1.0), 2000, ParticleFilterOptions::default(), &mut rng)?;
 /// pf.predict(&model, &1.0, &mut rng)?;
@@ -145,7 +163,9 @@ impl<const N: usize> ParticleFilter<N> {
     /// use rand::SeedableRng;
     ///
     /// let prior = DiracMixture::new(vec![Vector::<1>::new(-1.0), Vector::<1>::new(1.0)], vec![0.25, 0.75])?;
-    /// let options = ParticleFilterOptions { resampling: Resampling::Residual, policy: ResamplePolicy::EssBelow(0.5) };
+    /// let options = ParticleFilterOptions {
+    ///     resampling: Resampling::Residual, policy: ResamplePolicy::EssBelow(0.5), ..Default::default()
+    /// };
     /// let mut pf = ParticleFilter::new(prior, options)?;
     /// assert!((pf.mean()[0] - 0.5).abs() < 1e-15);
     /// assert!((pf.covariance()[(0, 0)] - 0.75).abs() < 1e-15);
@@ -292,8 +312,32 @@ impl<const N: usize> ParticleFilter<N> {
     }
 
     /// Resamples with the configured scheme: particles are replaced by their drawn ancestors
-    /// and all weights become `1/N`.
+    /// and all weights become `1/N`. With [`Regularisation::GaussianKernel`] every resampled
+    /// particle then moves by a draw of the kernel scaled to the weighted covariance of the
+    /// particles before resampling (`N` standard normals per particle, drawn after the
+    /// resampling's own random numbers); with [`Regularisation::Off`] nothing more is drawn.
+    ///
+    /// ```
+    /// use estimators::{DiracMixture, ParticleFilter, ParticleFilterOptions, Regularisation, Vector};
+    /// use rand::SeedableRng;
+    ///
+    /// let points: Vec<Vector<1>> = (0..400).map(|i| Vector::<1>::new((i % 2) as f64)).collect();
+    /// let options = ParticleFilterOptions { regularisation: Regularisation::gaussian(), ..Default::default() };
+    /// let mut pf = ParticleFilter::new(DiracMixture::uniform(points)?, options)?;
+    /// let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(1);
+    /// pf.resample(&mut rng);
+    /// // Copies of 0 and 1 have become distinct points; the variance grew by about h^2.
+    /// let h = Regularisation::gaussian().bandwidth(1, 400);
+    /// assert!(pf.particles().iter().all(|x| x[0] != 0.0 && x[0] != 1.0));
+    /// assert!((pf.covariance()[(0, 0)] / (0.25 * (1.0 + h * h)) - 1.0).abs() < 0.05);
+    /// # Ok::<(), estimators::Error>(())
+    /// ```
     pub fn resample<R: Rng + ?Sized>(&mut self, rng: &mut R) {
+        // Off must not even compute the covariance: plain SIR stays as cheap as before.
+        let kernel = match self.options.regularisation {
+            Regularisation::Off => None,
+            kernel => kernel.kernel_factor(&self.covariance(), self.mixture.len()),
+        };
         let total: f64 = self.mixture.weights().iter().sum();
         self.options.resampling.indices_unchecked(
             self.mixture.weights(),
@@ -309,6 +353,9 @@ impl<const N: usize> ParticleFilter<N> {
         let n = particles.len() as f64;
         self.log_weights.iter_mut().for_each(|l| *l = -n.ln());
         weights.iter_mut().for_each(|w| *w = 1.0 / n);
+        if let Some(factor) = kernel {
+            jitter(particles, &factor, rng);
+        }
     }
 
     /// Effective sample size `1 / sum_i w_i^2`: `N` for uniform weights, 1 for a single

@@ -12,6 +12,8 @@ use crate::{Error, Result};
 
 /// A resampling scheme. The default is [`Resampling::Systematic`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]
+#[cfg_attr(feature = "serde", serde(rename_all = "snake_case"))]
 pub enum Resampling {
     /// One uniform `u ~ U[0, 1/N)`, points `u + j/N`: lowest variance, `floor(N w_i)` or
     /// `ceil(N w_i)` offspring for every particle.

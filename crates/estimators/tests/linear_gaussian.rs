@@ -123,11 +123,15 @@ fn every_resampling_scheme_and_the_ess_policy_track_the_kalman_filter() {
     for (seed, resampling) in
         [(7, Resampling::Stratified), (8, Resampling::Multinomial), (9, Resampling::Residual)]
     {
-        let options = ParticleFilterOptions { resampling, policy: ResamplePolicy::EveryStep };
+        let options =
+            ParticleFilterOptions { resampling, policy: ResamplePolicy::EveryStep, ..Default::default() };
         assert_within_bounds(&format!("{resampling:?}"), pf_errors(options, 5000, 2, seed));
     }
-    let options =
-        ParticleFilterOptions { resampling: Resampling::Systematic, policy: ResamplePolicy::EssBelow(0.5) };
+    let options = ParticleFilterOptions {
+        resampling: Resampling::Systematic,
+        policy: ResamplePolicy::EssBelow(0.5),
+        ..Default::default()
+    };
     assert_within_bounds("ESS below 0.5", pf_errors(options, 5000, 2, 10));
 }
 

@@ -5,8 +5,8 @@
 use estimators::nalgebra::DVector;
 use estimators::{
     AdditiveNoise, DeterministicTransition, DiracMixture, Error, LikelihoodWorkspace, Matrix,
-    MeasurementModel, MeasurementNoise, ParticleFilter, ParticleFilterOptions, ResamplePolicy, Resampling,
-    TransitionModel, Vector,
+    MeasurementModel, MeasurementNoise, ParticleFilter, ParticleFilterOptions, Regularisation,
+    ResamplePolicy, Resampling, TransitionModel, Vector,
 };
 use proptest::prelude::*;
 use rand::SeedableRng;
@@ -143,8 +143,11 @@ fn weights_reset_to_uniform_after_resampling() {
 
 #[test]
 fn ess_policy_resamples_only_below_threshold() {
-    let options =
-        ParticleFilterOptions { resampling: Resampling::Systematic, policy: ResamplePolicy::EssBelow(0.5) };
+    let options = ParticleFilterOptions {
+        resampling: Resampling::Systematic,
+        policy: ResamplePolicy::EssBelow(0.5),
+        ..Default::default()
+    };
     let (mut pf, mut rng) = gaussian_filter(2, options);
     // A weak measurement barely changes the weights: ESS stays high, no resampling.
     let weak = pf.update(&FirstCoordinate { std: 10.0 }, &DVector::from_element(1, 0.0), &mut rng).unwrap();
@@ -365,7 +368,7 @@ proptest! {
             Just(Resampling::Multinomial), Just(Resampling::Residual)
         ],
     ) {
-        let options = ParticleFilterOptions { resampling: scheme, policy: ResamplePolicy::EssBelow(0.3) };
+        let options = ParticleFilterOptions { resampling: scheme, policy: ResamplePolicy::EssBelow(0.3), ..Default::default() };
         let (mut pf, mut rng) = gaussian_filter(seed, options);
         for _ in 0..3 {
             pf.predict(&drift_model(), &0.0, &mut rng).unwrap();
@@ -378,5 +381,171 @@ proptest! {
                 prop_assert!((w - l.exp()).abs() < 1e-15);
             }
         }
+    }
+}
+
+/// FNV-1a over the bits of every particle and log-weight: a fingerprint of the filter state.
+fn fingerprint(pf: &ParticleFilter<2>) -> u64 {
+    let mut h: u64 = 0xCBF2_9CE4_8422_2325;
+    let bits = pf.particles().iter().flat_map(|p| p.iter().copied()).chain(pf.log_weights().iter().copied());
+    for v in bits {
+        for b in v.to_bits().to_le_bytes() {
+            h ^= u64::from(b);
+            h = h.wrapping_mul(0x0000_0100_0000_01B3);
+        }
+    }
+    h
+}
+
+/// Ten predict/update steps of every resampling scheme and policy from seed 17, then the
+/// generator's next output: with regularisation off the filter must draw exactly the numbers
+/// it drew before regularisation existed (the closed-loop records depend on it). The golden
+/// fingerprints were recorded from the filter without the regularisation option.
+#[test]
+fn default_options_draw_the_same_numbers_as_before_regularisation() {
+    use rand::Rng;
+    let mut found = Vec::new();
+    for resampling in
+        [Resampling::Systematic, Resampling::Stratified, Resampling::Multinomial, Resampling::Residual]
+    {
+        for policy in [ResamplePolicy::EveryStep, ResamplePolicy::EssBelow(0.5)] {
+            let options = ParticleFilterOptions { resampling, policy, ..Default::default() };
+            let (mut pf, mut rng) = gaussian_filter(17, options);
+            for k in 0..10 {
+                pf.predict(&drift_model(), &0.1, &mut rng).unwrap();
+                pf.update(&FirstCoordinate { std: 0.3 }, &DVector::from_element(1, 0.1 * k as f64), &mut rng)
+                    .unwrap();
+            }
+            found.push((fingerprint(&pf), rng.next_u64()));
+        }
+    }
+    let golden: [(u64, u64); 8] = [
+        (0x465f728c1b966aeb, 0xb05233aa4f8c001b),
+        (0x15b003586467d4a2, 0xc3576afab2a089ca),
+        (0xd73397258bba7330, 0x393f9ef2fed37ec),
+        (0x2371183125bab1f5, 0x805cd3efcbde59f5),
+        (0xd351d9b922200998, 0xac9c8bf83044e522),
+        (0xa01bb02012c1469c, 0xe6655ad4608ab01d),
+        (0x628e3c358a2a6b7f, 0xb00cdeb4286dae2e),
+        (0x2f962e9dca20c8d6, 0x602e75647cc0bbf8),
+    ];
+    assert_eq!(found, golden, "found {found:x?}");
+    // Spelling the option out gives the same filter as the default.
+    let spelled = ParticleFilterOptions { regularisation: Regularisation::Off, ..Default::default() };
+    assert_eq!(spelled, ParticleFilterOptions::default());
+}
+
+fn regularised(bandwidth_factor: f64) -> ParticleFilterOptions {
+    ParticleFilterOptions {
+        regularisation: Regularisation::GaussianKernel { bandwidth_factor },
+        ..Default::default()
+    }
+}
+
+/// Regularisation moves every resampled particle by a draw of `N(0, h^2 S)` (S: the weighted
+/// covariance before resampling) after the same ancestors as plain resampling: the mean stays,
+/// the covariance becomes that of the kernel density, `(1 + h^2) S`.
+#[test]
+fn regularisation_jitter_is_the_kernel_scaled_to_the_weighted_covariance() {
+    // A weighted cloud: a Gaussian prior reweighted by one measurement, not resampled.
+    let options = ParticleFilterOptions { policy: ResamplePolicy::Never, ..Default::default() };
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(21);
+    let correlated = Matrix::<2>::new(1.0, 0.6, 0.6, 1.0);
+    let mut weighted =
+        ParticleFilter::from_gaussian(Vector::<2>::zeros(), correlated, 400, options, &mut rng).unwrap();
+    weighted.predict(&drift_model(), &0.0, &mut rng).unwrap();
+    weighted.update(&FirstCoordinate { std: 0.5 }, &DVector::from_element(1, 0.4), &mut rng).unwrap();
+    let (s, n) = (weighted.covariance(), weighted.particle_count());
+
+    let mut plain =
+        ParticleFilter::new(weighted.mixture().clone(), ParticleFilterOptions::default()).unwrap();
+    let mut kernel = ParticleFilter::new(weighted.mixture().clone(), regularised(2.0)).unwrap();
+    plain.resample(&mut rng.clone());
+    kernel.resample(&mut rng);
+    let h = Regularisation::GaussianKernel { bandwidth_factor: 2.0 }.bandwidth(2, n);
+    assert!((h - 2.0 * estimators::optimal_gaussian_bandwidth(2, n)).abs() < 1e-15);
+    assert!(kernel.mixture().is_uniform());
+
+    let jitter: Vec<Vector<2>> =
+        kernel.particles().iter().zip(plain.particles()).map(|(a, b)| a - b).collect();
+    assert!(jitter.iter().all(|j| j.norm() > 0.0), "every particle moves");
+    // Sample moments of n draws of N(0, C), C = h^2 S: standard error of C_ij is
+    // sqrt((C_ii C_jj + C_ij^2) / n), of the mean sqrt(C_ii / n). Bounds at 4 standard errors.
+    let expected = s * (h * h);
+    let jitter_cov = jitter.iter().map(|j| j * j.transpose()).sum::<Matrix<2>>() / n as f64;
+    let jitter_mean = jitter.iter().sum::<Vector<2>>() / n as f64;
+    for i in 0..2 {
+        assert!(jitter_mean[i].abs() < 4.0 * (expected[(i, i)] / n as f64).sqrt(), "mean {jitter_mean}");
+        for j in 0..2 {
+            let se = ((expected[(i, i)] * expected[(j, j)] + expected[(i, j)].powi(2)) / n as f64).sqrt();
+            assert!(
+                (jitter_cov[(i, j)] - expected[(i, j)]).abs() < 4.0 * se,
+                "({i},{j}): {jitter_cov} vs {expected}"
+            );
+        }
+    }
+    // The jitter is not a rescaled copy of the identity: S is correlated and so is the jitter.
+    assert!(expected[(0, 1)].abs() > 0.1 * (expected[(0, 0)] * expected[(1, 1)]).sqrt());
+}
+
+/// The regularised filter is as reproducible as the plain one, and differs from it.
+#[test]
+fn regularised_filter_is_reproducible() {
+    let run = |options| {
+        let (mut pf, mut rng) = gaussian_filter(33, options);
+        for k in 0..5 {
+            pf.predict(&drift_model(), &0.1, &mut rng).unwrap();
+            pf.update(&FirstCoordinate { std: 0.3 }, &DVector::from_element(1, 0.1 * k as f64), &mut rng)
+                .unwrap();
+        }
+        pf.particles().to_vec()
+    };
+    assert_eq!(run(regularised(1.0)), run(regularised(1.0)));
+    assert_ne!(run(regularised(1.0)), run(ParticleFilterOptions::default()));
+}
+
+/// A cloud without spread in some direction: no jitter there (the covariance falls back to its
+/// eigen-factor), full jitter along the directions with spread, and nothing non-finite.
+#[test]
+fn regularisation_of_degenerate_clouds() {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    // Every particle the same point: S = 0 up to the rounding of the mean, nothing moves.
+    let point = Vector::<2>::new(1.0, -2.0);
+    let mut pf =
+        ParticleFilter::new(DiracMixture::uniform(vec![point; 50]).unwrap(), regularised(1.0)).unwrap();
+    pf.resample(&mut rng);
+    assert!(pf.particles().iter().all(|x| (x - point).norm() < 1e-14), "{:?}", pf.particles());
+    // Points on the line y = 2x + 1 (rank-one S): jittered points stay on the line.
+    let line: Vec<Vector<2>> =
+        (0..50).map(|i| Vector::<2>::new(i as f64 * 0.1, i as f64 * 0.2 + 1.0)).collect();
+    let mut pf = ParticleFilter::new(DiracMixture::uniform(line.clone()).unwrap(), regularised(1.0)).unwrap();
+    pf.resample(&mut rng);
+    assert!(pf.particles().iter().all(|x| (x[1] - 2.0 * x[0] - 1.0).abs() < 1e-9));
+    assert!(pf.particles().iter().filter(|x| line.contains(x)).count() < 5, "the particles moved");
+    // A single particle.
+    let mut pf =
+        ParticleFilter::new(DiracMixture::uniform(vec![Vector::<2>::zeros()]).unwrap(), regularised(1.0))
+            .unwrap();
+    pf.resample(&mut rng);
+    assert_eq!(pf.particles(), &[Vector::<2>::zeros()]);
+}
+
+#[test]
+fn invalid_bandwidth_factors_are_named_errors() {
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(0);
+    for factor in [0.0, -1.0, f64::NAN, f64::INFINITY] {
+        let result = ParticleFilter::<2>::from_gaussian(
+            Vector::<2>::zeros(),
+            Matrix::<2>::identity(),
+            10,
+            regularised(factor),
+            &mut rng,
+        );
+        assert!(
+            matches!(result, Err(Error::InvalidParameter { name: "regularisation bandwidth factor", .. })),
+            "{factor}"
+        );
+        let prior = DiracMixture::uniform(vec![Vector::<2>::zeros()]).unwrap();
+        assert!(ParticleFilter::new(prior, regularised(factor)).is_err());
     }
 }
