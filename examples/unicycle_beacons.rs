@@ -153,11 +153,13 @@ pub struct Setup {
     pub seed: u64,
     /// Particle-filter size.
     pub particles: usize,
+    /// Particle-filter options (resampling, regularisation).
+    pub filter: ParticleFilterOptions,
 }
 
 impl Default for Setup {
     fn default() -> Self {
-        Setup { runs: 20, steps: 56, seed: 1, particles: 300 }
+        Setup { runs: 20, steps: 56, seed: 1, particles: 300, filter: ParticleFilterOptions::default() }
     }
 }
 
@@ -224,13 +226,11 @@ pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
             // Separate streams: the truth's is the same for both planners (common random
             // numbers), the planner's is the controller's own.
             let mut truth_rng = Xoshiro256PlusPlus::seed_from_u64(setup.seed.wrapping_mul(1_000_003) + run);
-            let particles = setup.particles;
+            let (particles, filter) = (setup.particles, setup.filter);
             let mut controller = Controller::builder(model.clone(), sensor.clone(), value.clone())
                 .inputs(inputs.clone())
                 .planner(planner.clone())
-                .estimator_with(move |rng| {
-                    ParticleFilter::from_gaussian(start, p0, particles, Default::default(), rng)
-                })
+                .estimator_with(move |rng| ParticleFilter::from_gaussian(start, p0, particles, filter, rng))
                 .seed(setup.seed ^ (run << 8) ^ p as u64)
                 .build()?;
             let mut x = start

@@ -7,7 +7,7 @@ mod unicycle;
 
 #[test]
 fn pds_collides_less_than_the_deterministic_planner() -> Result<(), Box<dyn std::error::Error>> {
-    let setup = unicycle::Setup { runs: 12, steps: 40, seed: 3, particles: 200 };
+    let setup = unicycle::Setup { runs: 12, steps: 40, seed: 3, particles: 200, ..Default::default() };
     let summaries = unicycle::compare(&setup)?;
     let (pds, det) = (&summaries[0], &summaries[1]);
     eprint!("{}", unicycle::table(&setup, &summaries));

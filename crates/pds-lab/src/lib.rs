@@ -12,9 +12,13 @@
 //! - `profile_one`: one reduction repeated, for `perf record`.
 //! - `noise_components_study`: the study behind nmpc-tree's `DEFAULT_NOISE_COMPONENTS`.
 //! - `reduction_profile`: reducer calls and time per size in PDS-SNMPC decisions.
+//! - `filter_consistency`: NEES of the particle filter with and without regularisation on the
+//!   walker and the unicycle (the table of `docs/filters.md`).
+//! - `regularised_closed_loop`: closed-loop failures and progress of the unicycle and the walker
+//!   (paper-fig2) with and without regularisation (`docs/filters.md`).
 //!
 //! The commands and the figures they gave are in the project's `docs/benchmarks.md` and
-//! `docs/nmpc-tree.md`.
+//! `docs/nmpc-tree.md`; the filter figures in `docs/filters.md`.
 #![deny(missing_docs)]
 
 #[path = "../../dm-reduce/tests/support/synthetic.rs"]
