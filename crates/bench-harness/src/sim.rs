@@ -12,7 +12,7 @@
 //! samples), seeded per run from (seed, method, run); this module keeps only the truth stream,
 //! and the planner's path tracker follows the *estimate*, never the truth.
 
-use estimators::{Estimator, ExtendedKalmanFilter, ParticleFilter, ParticleFilterOptions};
+use estimators::{Estimator, ExtendedKalmanFilter, MeasurementModel, ParticleFilter, ParticleFilterOptions};
 use nmpc_tree::Controller;
 use rand_xoshiro::Xoshiro256PlusPlus;
 use robot_walker::Scenario;
@@ -25,7 +25,7 @@ use crate::records::{RunRecord, StopReason};
 use crate::replay::ReplayStep;
 use crate::seeds::RunSeeds;
 pub use crate::system::RunError;
-use crate::system::{DecisionObserver, NoDecisionObserver, System, closed_loop};
+use crate::system::{DecisionObserver, closed_loop};
 use crate::systems::walker::{Walker, value_at};
 
 /// How the truth simulation decides that the robot collided (the planners' own rule is the
