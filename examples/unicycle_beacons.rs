@@ -6,7 +6,13 @@
 //! ```text
 //! cargo run --release --example unicycle_beacons            # 20 runs per planner
 //! cargo run --release --example unicycle_beacons -- 50      # 50 runs per planner
+//! cargo run --release --example unicycle_beacons -- 100 --schedule 15,10,6,1,1,1 --tsv
 //! ```
+//!
+//! `--schedule` sets PDS-SNMPC's component schedule (default `15,10,6,1,1,1`); the
+//! deterministic planner then plans over the same horizon (the schedule's length). `--tsv`
+//! prints one tab-separated line per planner instead of the table, with the decision's thread
+//! CPU median and every run's outcome, for `pds-lab`'s `schedule_sweep`.
 //!
 //! Angles: the heading is kept **unwrapped** in the state (it grows past +180 deg as the robot
 //! drives the loop counter-clockwise; the model just adds the turn, so particle clouds never
@@ -173,8 +179,15 @@ pub struct Summary {
     pub mean_value: f64,
     /// Mean progress along the lane per run (m of arc, counter-clockwise).
     pub mean_progress: f64,
-    /// Median decision time.
+    /// Median decision time (wall clock).
     pub median_decision: Duration,
+    /// Median decision time in CPU time of the deciding thread (`None` where the platform has
+    /// no thread clock): unlike the wall clock it does not count time slices lost to other
+    /// processes.
+    pub median_decision_cpu: Option<Duration>,
+    /// Per run, whether it ended in a collision (run `i` of every planner sees the same truth
+    /// stream, so runs pair up across planners).
+    pub collided: Vec<bool>,
     /// Largest heading reached by the truth over all runs (deg, unwrapped): > 180 means the loop
     /// crossed the +-180 deg wrap.
     pub max_heading_deg: f64,
@@ -186,19 +199,33 @@ pub fn world() -> World {
     World { lane_radius: 2.0, discs: vec![([0.0, 2.0], 0.35), ([-1.15, 2.05], 0.3), ([-2.0, -0.2], 0.35)] }
 }
 
-fn planners() -> Result<[(&'static str, PaperPlanner); 2], Error> {
-    let schedule = ComponentSchedule::new(vec![15, 10, 6, 1, 1, 1])?;
+/// PDS-SNMPC's component schedule unless `--schedule` says otherwise.
+pub const DEFAULT_SCHEDULE: [usize; 6] = [15, 10, 6, 1, 1, 1];
+
+fn planners(schedule: &[usize]) -> Result<[(&'static str, PaperPlanner); 2], Error> {
+    let horizon = schedule.len();
+    let schedule = ComponentSchedule::new(schedule.to_vec())?;
     Ok([
         ("PDS-SNMPC", PaperPlanner::Pds(PdsPlanner::new(schedule)?)),
-        ("deterministic", PaperPlanner::Det(DeterministicPlanner::new(6)?)),
+        ("deterministic", PaperPlanner::Det(DeterministicPlanner::new(horizon)?)),
     ])
 }
 
-/// Runs the comparison and returns one summary per planner (PDS first).
+/// Runs the comparison with [`DEFAULT_SCHEDULE`] and returns one summary per planner (PDS
+/// first).
 ///
 /// # Errors
 /// Any controller error.
 pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
+    compare_with(setup, &DEFAULT_SCHEDULE)
+}
+
+/// [`compare`] with PDS-SNMPC on `schedule` and the deterministic planner over the same
+/// horizon (`schedule.len()`).
+///
+/// # Errors
+/// An invalid schedule; any controller error.
+pub fn compare_with(setup: &Setup, schedule: &[usize]) -> Result<Vec<Summary>, Error> {
     let q = Matrix::<3>::from_diagonal(&Vector::<3>::new(
         0.03f64.powi(2),
         0.03f64.powi(2),
@@ -218,9 +245,10 @@ pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
     let measurement_noise = MeasurementNoiseSampler::new(&sensor.noise())?;
 
     let mut summaries = Vec::new();
-    for (p, (name, planner)) in planners()?.into_iter().enumerate() {
+    for (p, (name, planner)) in planners(schedule)?.into_iter().enumerate() {
         let (mut collisions, mut total_value, mut times, mut max_heading) =
             (0, 0.0, Vec::new(), f64::NEG_INFINITY);
+        let (mut cpu_times, mut collided) = (Vec::new(), Vec::new());
         let mut total_progress = 0.0;
         for run in 0..setup.runs {
             // Separate streams: the truth's is the same for both planners (common random
@@ -239,14 +267,21 @@ pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
                 + pds_nmpc::estimators::GaussianSampler::new(Vector::<3>::zeros(), p0)?
                     .sample(&mut truth_rng);
             let mut angle = x[1].atan2(x[0]);
+            let mut hit = false;
             for _ in 0..setup.steps {
                 let mut z = sensor.measure(&x);
                 measurement_noise.add_to(&mut z, &mut truth_rng)?;
-                let decision = controller.step(&z)?;
+                // `step` split up, to put a thread CPU clock around the decision alone.
+                controller.observe(&z)?;
+                let cpu0 = cpu_time::ThreadTime::try_now().ok();
+                let decision = controller.decide()?;
+                cpu_times.extend(cpu0.and_then(|c| c.try_elapsed().ok()));
+                controller.apply(&decision.input)?;
                 times.push(decision.elapsed);
                 let next = model.transition(&x, &decision.input, &truth_noise.sample(&mut truth_rng));
                 if value.world.segment_hits(&x, &next) {
                     collisions += 1;
+                    hit = true;
                     total_value -= 4.0;
                     break;
                 }
@@ -257,14 +292,20 @@ pub fn compare(setup: &Setup) -> Result<Vec<Summary>, Error> {
                 max_heading = max_heading.max(x[2].to_degrees());
                 total_value += value.pose_value(&x);
             }
+            collided.push(hit);
         }
         times.sort();
+        cpu_times.sort();
         summaries.push(Summary {
             name,
             collisions,
             mean_value: total_value / setup.runs as f64,
             mean_progress: total_progress / setup.runs as f64,
             median_decision: times.get(times.len() / 2).copied().unwrap_or_default(),
+            median_decision_cpu: (cpu_times.len() == times.len())
+                .then(|| cpu_times.get(cpu_times.len() / 2).copied())
+                .flatten(),
+            collided,
             max_heading_deg: max_heading,
         });
     }
@@ -294,14 +335,73 @@ pub fn table(setup: &Setup, summaries: &[Summary]) -> String {
     s
 }
 
+/// The summaries as tab-separated lines: `# ` and the set-up, then one line per planner: name,
+/// PDS schedule (`-` for the deterministic planner), horizon, runs, collisions, mean progress
+/// (m), mean value, median decision wall clock (ms), median decision thread CPU (ms, `-` if
+/// unmeasured), and one character per run (`1` = collided).
+pub fn tsv(setup: &Setup, schedule: &[usize], summaries: &[Summary]) -> String {
+    let names: Vec<String> = schedule.iter().map(usize::to_string).collect();
+    let ms = |d: Duration| format!("{:.3}", d.as_secs_f64() * 1e3);
+    let mut s = format!(
+        "# {} runs x {} steps per planner, seed {}, {} particles\n",
+        setup.runs, setup.steps, setup.seed, setup.particles
+    );
+    for r in summaries {
+        let outcomes: String = r.collided.iter().map(|&c| if c { '1' } else { '0' }).collect();
+        s += &format!(
+            "{}\t{}\t{}\t{}\t{}\t{:.4}\t{:.4}\t{}\t{}\t{}\n",
+            r.name,
+            if r.name == "deterministic" { "-".to_string() } else { names.join(",") },
+            schedule.len(),
+            r.collided.len(),
+            r.collisions,
+            r.mean_progress,
+            r.mean_value,
+            ms(r.median_decision),
+            r.median_decision_cpu.map_or_else(|| "-".to_string(), ms),
+            outcomes
+        );
+    }
+    s
+}
+
+const USAGE: &str = "usage: unicycle_beacons [RUNS] [--schedule N,N,..] [--tsv]
+  RUNS                 runs per planner (default 20)
+  --schedule N,N,..    PDS-SNMPC's component schedule (default 15,10,6,1,1,1); the
+                       deterministic planner plans over the same horizon
+  --tsv                one tab-separated line per planner instead of the table";
+
 #[allow(dead_code)] // the integration test includes this file for `compare` only
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let runs = match std::env::args().nth(1) {
-        Some(a) => a.parse().map_err(|_| format!("'{a}' is not a number of runs"))?,
-        None => Setup::default().runs,
-    };
-    let setup = Setup { runs, ..Setup::default() };
-    let summaries = compare(&setup)?;
-    print!("{}", table(&setup, &summaries));
+    let mut setup = Setup::default();
+    let mut schedule = DEFAULT_SCHEDULE.to_vec();
+    let mut tsv_out = false;
+    let mut args = std::env::args().skip(1);
+    while let Some(a) = args.next() {
+        match a.as_str() {
+            "-h" | "--help" => {
+                println!("{USAGE}");
+                return Ok(());
+            }
+            "--tsv" => tsv_out = true,
+            "--schedule" => {
+                let list = args.next().ok_or("--schedule needs a list such as 15,10,6,1,1,1")?;
+                schedule = list
+                    .split(',')
+                    .map(|n| n.trim().parse().map_err(|_| format!("'{n}' in --schedule is not a number")))
+                    .collect::<Result<_, _>>()?;
+            }
+            _ => setup.runs = a.parse().map_err(|_| format!("'{a}' is not a number of runs\n{USAGE}"))?,
+        }
+    }
+    let summaries = compare_with(&setup, &schedule)?;
+    if tsv_out {
+        print!("{}", tsv(&setup, &schedule, &summaries));
+    } else {
+        if schedule != DEFAULT_SCHEDULE {
+            println!("PDS-SNMPC schedule {schedule:?}, deterministic horizon {}", schedule.len());
+        }
+        print!("{}", table(&setup, &summaries));
+    }
     Ok(())
 }

@@ -12,10 +12,14 @@
 //! - `profile_one`: one reduction repeated, for `perf record`.
 //! - `noise_components_study`: the study behind nmpc-tree's `DEFAULT_NOISE_COMPONENTS`.
 //! - `reduction_profile`: reducer calls and time per size in PDS-SNMPC decisions.
+//! - `schedule_sweep`: PDS-SNMPC component schedules on the unicycle example (runs the example
+//!   with `--schedule`), with exact tests ([`exact`]) against the deterministic planner.
 //!
 //! The commands and the figures they gave are in the project's `docs/benchmarks.md` and
 //! `docs/nmpc-tree.md`.
 #![deny(missing_docs)]
+
+pub mod exact;
 
 #[path = "../../dm-reduce/tests/support/synthetic.rs"]
 pub mod synthetic;
