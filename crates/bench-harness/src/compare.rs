@@ -546,7 +546,7 @@ pub fn load_dir(dir: &Path) -> Result<(RunMeta, Vec<RunRecord>)> {
     Ok((meta, records))
 }
 
-/// One acceptance criterion of the issue and whether the data meet it.
+/// One acceptance criterion of the comparison and whether the data meet it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Check {
     /// The criterion.

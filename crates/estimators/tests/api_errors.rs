@@ -1,5 +1,5 @@
 //! Every public constructor and entry point of the crate returns an error, never panics, on
-//! NaN/inf, empty input, mismatched sizes, non-SPD covariances and zero weights (issue 13).
+//! NaN/inf, empty input, mismatched sizes, non-SPD covariances and zero weights.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use estimators::nalgebra::{DMatrix, DVector};

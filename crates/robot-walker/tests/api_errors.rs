@@ -1,5 +1,5 @@
 //! Every public constructor of the crate returns an error, never panics, on NaN/inf, empty
-//! input and non-positive standard deviations (issue 13).
+//! input and non-positive standard deviations.
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use robot_walker::geometry::{Point, Polygon, World};
