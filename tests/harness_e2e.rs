@@ -131,7 +131,7 @@ fn short_compare_produces_all_outputs_and_the_table_parses() {
     }
     let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5);
-    assert!(csv.lines().all(|l| l.split(',').count() == 15), "{csv}");
+    assert!(csv.lines().all(|l| l.split(',').count() == 24), "{csv}");
     let md = std::fs::read_to_string(out.join("table.md")).unwrap();
     assert!(md.contains("| PDS-SNMPC (prop.) | 2 |") && md.contains("| 1345 | 0 | 1.00 |"), "{md}");
     let svg = std::fs::read_to_string(out.join("fig3-all.svg")).unwrap();

@@ -52,6 +52,7 @@ pub mod records;
 pub mod replay;
 pub mod seeds;
 pub mod sim;
+pub mod stats;
 pub mod table;
 
 pub use error::{HarnessError, Result};

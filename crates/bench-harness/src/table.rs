@@ -1,5 +1,7 @@
-//! Table I: per-method summary of the runs, beside the paper's figures.
+//! Table I: per-method summary of the runs, beside the paper's figures, and each method's
+//! difference from the table's first method on the paired runs ([`PairedDifference`]).
 
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -8,6 +10,10 @@ use serde::{Deserialize, Serialize};
 use crate::config::Method;
 use crate::error::{HarnessError, Result};
 use crate::records::RunRecord;
+use crate::stats::{mcnemar_exact_p, paired_mean_interval};
+
+/// Confidence level of the interval of the distance difference.
+pub const CONFIDENCE: f64 = 0.95;
 
 /// The paper's Table I figures for one method.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -78,6 +84,66 @@ pub struct MethodSummary {
     pub relative_time: Option<f64>,
     /// The paper's figures for this method, if it is one of the paper's four.
     pub paper: Option<PaperRow>,
+    /// This method minus the table's first method on the runs both have; `None` in the first
+    /// row (and in tables written before it existed).
+    #[serde(default)]
+    pub vs_first: Option<PairedDifference>,
+}
+
+/// One method against a reference method on paired runs: the runs with the same index (and
+/// truth seed), which met the same true start and the same truth noise. Differences are this
+/// method minus the reference.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairedDifference {
+    /// The method compared with (the table's first).
+    pub reference: Method,
+    /// Run indices present for both methods.
+    pub pairs: usize,
+    /// Collisions of this method minus those of the reference, over the pairs
+    /// (`only_this_collided - only_reference_collided`).
+    pub collision_difference: i64,
+    /// Pairs where the reference collided and this method did not.
+    pub only_reference_collided: usize,
+    /// Pairs where this method collided and the reference did not.
+    pub only_this_collided: usize,
+    /// Two-sided p-value of McNemar's exact test on the discordant pairs
+    /// ([`crate::stats::mcnemar_exact_p`]); 1 without discordant pairs.
+    pub mcnemar_p: f64,
+    /// Mean over the pairs of this method's distance minus the reference's, mm; `None` without
+    /// pairs.
+    pub mean_distance_difference_mm: Option<f64>,
+    /// The paired Student-t interval of that mean at [`CONFIDENCE`]
+    /// ([`crate::stats::paired_mean_interval`]), `[low, high]` mm; `None` for fewer than two
+    /// pairs.
+    pub distance_difference_ci_mm: Option<[f64; 2]>,
+}
+
+/// Pairs `this` with `reference` by run index and compares them. Both sorted by run index;
+/// a run index whose truth seeds differ (runs of another base seed) is not a pair.
+fn paired_difference(
+    reference_method: Method,
+    reference: &[&RunRecord],
+    this: &[&RunRecord],
+) -> PairedDifference {
+    let by_run: BTreeMap<u64, &RunRecord> = reference.iter().map(|r| (r.run, *r)).collect();
+    let pairs: Vec<(&RunRecord, &RunRecord)> = this
+        .iter()
+        .filter_map(|t| by_run.get(&t.run).filter(|r| r.truth_seed == t.truth_seed).map(|r| (*r, *t)))
+        .collect();
+    let only_reference_collided = pairs.iter().filter(|(r, t)| r.collided && !t.collided).count();
+    let only_this_collided = pairs.iter().filter(|(r, t)| !r.collided && t.collided).count();
+    let differences: Vec<f64> = pairs.iter().map(|(r, t)| t.distance_mm - r.distance_mm).collect();
+    let mean = (!differences.is_empty()).then(|| differences.iter().sum::<f64>() / differences.len() as f64);
+    PairedDifference {
+        reference: reference_method,
+        pairs: pairs.len(),
+        collision_difference: only_this_collided as i64 - only_reference_collided as i64,
+        only_reference_collided,
+        only_this_collided,
+        mcnemar_p: mcnemar_exact_p(only_reference_collided as u64, only_this_collided as u64),
+        mean_distance_difference_mm: mean,
+        distance_difference_ci_mm: paired_mean_interval(&differences, CONFIDENCE).map(|ci| [ci.low, ci.high]),
+    }
 }
 
 /// The whole table.
@@ -104,13 +170,22 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
 }
 
 /// Summarises `records` (any order) per method, rows in `methods` order. Sums run in run-index
-/// order, so the table is the same whatever order the runs finished or were merged in.
+/// order, so the table is the same whatever order the runs finished or were merged in. Every row
+/// after the first carries its [`PairedDifference`] from the first.
 pub fn summarise(scenario: &str, seed: u64, methods: &[Method], records: &[RunRecord]) -> Table {
-    let mut rows: Vec<MethodSummary> = methods
+    let by_method: Vec<Vec<&RunRecord>> = methods
         .iter()
         .map(|m| {
             let mut rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == *m).collect();
             rs.sort_by_key(|r| r.run);
+            rs
+        })
+        .collect();
+    let mut rows: Vec<MethodSummary> = methods
+        .iter()
+        .zip(&by_method)
+        .enumerate()
+        .map(|(i, (m, rs))| {
             let n = rs.len();
             let nf = n as f64;
             let mean = |f: &dyn Fn(&RunRecord) -> f64| rs.iter().map(|r| f(r)).sum::<f64>() / nf;
@@ -149,6 +224,7 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[Method], records: &[RunRe
                 decisions: rs.iter().map(|r| r.steps).sum(),
                 relative_time: None,
                 paper: Some(paper_row(*m)),
+                vs_first: (i > 0).then(|| paired_difference(methods[0], &by_method[0], rs)),
             }
         })
         .collect();
@@ -165,20 +241,53 @@ fn opt(v: Option<f64>, prec: usize) -> String {
     v.map_or_else(|| "-".to_string(), |x| format!("{x:.prec$}"))
 }
 
+/// A p-value to three decimals; below 0.001 in scientific notation (`4.3e-19`).
+fn p_value(p: f64) -> String {
+    if p >= 0.001 { format!("{p:.3}") } else { format!("{p:.1e}") }
+}
+
+/// A signed count: `+3`, `0`, `-2`.
+fn signed(v: i64) -> String {
+    if v > 0 { format!("+{v}") } else { v.to_string() }
+}
+
+impl PairedDifference {
+    /// The Markdown cells `pairs | collision difference (p) | distance difference [CI]`.
+    fn markdown_cells(&self) -> String {
+        let distance = match (self.mean_distance_difference_mm, self.distance_difference_ci_mm) {
+            (Some(mean), Some([low, high])) => format!("{mean:+.0} [{low:+.0}, {high:+.0}]"),
+            (Some(mean), None) => format!("{mean:+.0}"),
+            (None, _) => "-".to_string(),
+        };
+        format!(
+            "{} | {} (p = {}) | {}",
+            self.pairs,
+            signed(self.collision_difference),
+            p_value(self.mcnemar_p),
+            distance
+        )
+    }
+}
+
 impl Table {
-    /// Markdown rendering (also printed to the terminal).
+    /// Markdown rendering (also printed to the terminal), with a note on the paired
+    /// differences below the table.
     pub fn to_markdown(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "Scenario `{}`, seed {}.\n", self.scenario, self.seed);
-        s.push_str(
+        let reference = self.rows.first().map(|r| r.method);
+        let vs = reference.map_or_else(String::new, |m| format!(" vs {}", m.name().to_uppercase()));
+        let _ = writeln!(
+            s,
             "| Method | runs | mean distance [mm] | std [mm] | collisions | mean decision [ms] | median decision [ms] \
-             | median decision CPU [ms] | rel. calc. time | paper distance [mm] | paper collisions | paper rel. time |\n",
+             | median decision CPU [ms] | rel. calc. time | paper distance [mm] | paper collisions | paper rel. time \
+             | pairs{vs} | Δ collisions{vs} (McNemar p) | Δ distance{vs} [mm] (95 % CI) |",
         );
-        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
         for r in &self.rows {
             let _ = writeln!(
                 s,
-                "| {} | {} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} |",
+                "| {} | {} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} |",
                 r.method.title(),
                 r.runs,
                 r.mean_distance_mm,
@@ -191,6 +300,17 @@ impl Table {
                 opt(r.paper.map(|p| p.distance_mm), 0),
                 r.paper.map_or_else(|| "-".to_string(), |p| p.collisions.to_string()),
                 opt(r.paper.map(|p| p.relative_time), 2),
+                r.vs_first.as_ref().map_or_else(|| "— | — | —".to_string(), PairedDifference::markdown_cells),
+            );
+        }
+        if let Some(m) = reference.filter(|_| self.rows.len() > 1) {
+            let _ = writeln!(
+                s,
+                "\nΔ: the method minus {} on the runs both have (paired by run index: the same true start and \
+                 truth noise); collisions with the two-sided p-value of McNemar's exact test on the runs where \
+                 only one of the two collided, distance as the mean difference with its paired 95 % Student-t \
+                 interval (docs/cli.md, \"Differences between methods\").",
+                m.title()
             );
         }
         s
@@ -231,13 +351,15 @@ impl Table {
         let mut s = String::from(
             "method,runs,mean_distance_mm,std_distance_mm,collisions,mean_steps,mean_cumulative_value,\
              mean_decision_ms,median_decision_ms,p95_decision_ms,median_decision_cpu_ms,relative_time,paper_distance_mm,\
-             paper_collisions,paper_relative_time\n",
+             paper_collisions,paper_relative_time,vs_method,pairs,collision_difference,only_reference_collided,\
+             only_this_collided,mcnemar_p,mean_distance_difference_mm,distance_difference_ci_low_mm,\
+             distance_difference_ci_high_mm\n",
         );
         let o = |v: Option<f64>| v.map_or_else(String::new, |x| format!("{x}"));
         for r in &self.rows {
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.method,
                 r.runs,
                 r.mean_distance_mm,
@@ -253,6 +375,21 @@ impl Table {
                 o(r.paper.map(|p| p.distance_mm)),
                 r.paper.map_or_else(String::new, |p| p.collisions.to_string()),
                 o(r.paper.map(|p| p.relative_time)),
+                r.vs_first.as_ref().map_or_else(
+                    || ",,,,,,,,".to_string(),
+                    |d| format!(
+                        "{},{},{},{},{},{},{},{},{}",
+                        d.reference,
+                        d.pairs,
+                        d.collision_difference,
+                        d.only_reference_collided,
+                        d.only_this_collided,
+                        d.mcnemar_p,
+                        o(d.mean_distance_difference_mm),
+                        o(d.distance_difference_ci_mm.map(|c| c[0])),
+                        o(d.distance_difference_ci_mm.map(|c| c[1])),
+                    )
+                ),
             );
         }
         s
@@ -368,6 +505,94 @@ mod tests {
         assert!(t.to_markdown().contains("| EKF based NMPC | 1 | 2 |"));
         let back: Table = serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();
         assert_eq!(back, t);
+    }
+
+    #[test]
+    fn paired_differences_by_hand() {
+        // Runs 0-3 of both; run 4 of det only (unpaired). PDS collides on run 1 only, det on
+        // runs 0, 2 and 4: discordant 1 (PDS only) vs 2 (det only, paired).
+        let records = vec![
+            rec("pds", 0, 1000.0, false, &[1.0]),
+            rec("pds", 1, 400.0, true, &[1.0]),
+            rec("pds", 2, 1100.0, false, &[1.0]),
+            rec("pds", 3, 1200.0, false, &[1.0]),
+            rec("det", 3, 1000.0, false, &[1.0]),
+            rec("det", 0, 300.0, true, &[1.0]),
+            rec("det", 1, 900.0, false, &[1.0]),
+            rec("det", 2, 500.0, true, &[1.0]),
+            rec("det", 4, 0.0, true, &[1.0]),
+        ];
+        let t = summarise("s", 1, &[Method::Pds, Method::Det], &records);
+        assert_eq!(t.rows[0].vs_first, None);
+        let d = t.rows[1].vs_first.as_ref().unwrap();
+        assert_eq!(d.reference, Method::Pds);
+        assert_eq!(d.pairs, 4);
+        assert_eq!((d.only_reference_collided, d.only_this_collided, d.collision_difference), (1, 2, 1));
+        // Binomial(3, 1/2): 2 * P(X <= 1) = 2 * 4 / 8 = 1.
+        assert!((d.mcnemar_p - 1.0).abs() < 1e-15);
+        // Differences -700, +500, -600, -200: mean -250, sd sqrt(890000 / 3).
+        let mean = d.mean_distance_difference_mm.unwrap();
+        assert!((mean + 250.0).abs() < 1e-12);
+        let half = 3.182_446_305_3 * (890_000.0f64 / 3.0).sqrt() / 2.0;
+        let [low, high] = d.distance_difference_ci_mm.unwrap();
+        assert!((low - (mean - half)).abs() < 1e-6 && (high - (mean + half)).abs() < 1e-6, "{low} {high}");
+        // Swapping the order swaps the signs.
+        let s = summarise("s", 1, &[Method::Det, Method::Pds], &records);
+        let e = s.rows[1].vs_first.as_ref().unwrap();
+        assert_eq!((e.reference, e.collision_difference, e.pairs), (Method::Det, -1, 4));
+        assert_eq!(e.mcnemar_p.to_bits(), d.mcnemar_p.to_bits());
+        assert!((e.mean_distance_difference_mm.unwrap() - 250.0).abs() < 1e-12);
+        // Runs of another truth seed are not pairs.
+        let mut other = records.clone();
+        for r in other.iter_mut().filter(|r| r.method == Method::Det) {
+            r.truth_seed = 9;
+        }
+        let u = summarise("s", 1, &[Method::Pds, Method::Det], &other);
+        let u = u.rows[1].vs_first.as_ref().unwrap();
+        assert_eq!((u.pairs, u.mean_distance_difference_mm, u.distance_difference_ci_mm), (0, None, None));
+        assert!((u.mcnemar_p - 1.0).abs() < 1e-15);
+    }
+
+    #[test]
+    fn paired_columns_come_last_in_every_rendering() {
+        let mut records = Vec::new();
+        for run in 0..6 {
+            records.push(rec("pds", run, 1000.0 + run as f64, false, &[1.0]));
+            records.push(rec("det", run, 900.0 - run as f64, run > 0, &[1.0]));
+        }
+        let t = summarise("s", 1, &[Method::Pds, Method::Det], &records);
+        let md = t.to_markdown();
+        assert!(md.contains("| paper rel. time | pairs vs PDS | Δ collisions vs PDS (McNemar p) | Δ distance vs PDS [mm] (95 % CI) |"), "{md}");
+        // The first row keeps its old cells and ends in dashes; 0 vs 5 discordant: p = 1/16.
+        assert!(md.contains("| 1345 | 0 | 1.00 | — | — | — |"), "{md}");
+        assert!(md.contains("| 753 | 85 | 0.48 | 6 | +5 (p = 0.062) | -105 [-109, -101] |"), "{md}");
+        let csv = t.to_csv();
+        let lines: Vec<&str> = csv.lines().collect();
+        assert!(lines.iter().all(|l| l.split(',').count() == 24), "{csv}");
+        assert!(lines[0].starts_with(
+            "method,runs,mean_distance_mm,std_distance_mm,collisions,mean_steps,mean_cumulative_value,mean_decision_ms,\
+             median_decision_ms,p95_decision_ms,median_decision_cpu_ms,relative_time,paper_distance_mm,paper_collisions,\
+             paper_relative_time,vs_method,pairs,"
+        ));
+        assert!(lines[1].ends_with(&format!(",1345,0,1{}", ",".repeat(9))), "{}", lines[1]);
+        assert!(
+            lines[2].starts_with("det,") && lines[2].contains(",pds,6,5,0,5,0.0625,-105,"),
+            "{}",
+            lines[2]
+        );
+    }
+
+    #[test]
+    fn tables_written_before_the_paired_columns_still_read() {
+        let records = vec![rec("pds", 0, 1.0, false, &[1.0]), rec("det", 0, 2.0, true, &[2.0])];
+        let t = summarise("s", 0, &[Method::Pds, Method::Det], &records);
+        let mut json: serde_json::Value = serde_json::to_value(&t).unwrap();
+        for row in json["rows"].as_array_mut().unwrap() {
+            row.as_object_mut().unwrap().remove("vs_first");
+        }
+        let old: Table = serde_json::from_value(json).unwrap();
+        assert_eq!(old.rows[1].vs_first, None);
+        assert_eq!(old.rows[1].collisions, 1);
     }
 
     #[test]
