@@ -31,11 +31,10 @@ pub fn mcnemar_less(a_only: u64, b_only: u64) -> f64 {
     binomial_half_cdf(a_only, a_only + b_only)
 }
 
-/// Two-sided exact McNemar test: twice the smaller tail, at most 1.
+/// Two-sided exact McNemar test: twice the smaller tail, at most 1 (the test Table I reports,
+/// `bench_harness::stats::mcnemar_exact_p`).
 pub fn mcnemar_two_sided(a_only: u64, b_only: u64) -> f64 {
-    let n = a_only + b_only;
-    let low = binomial_half_cdf(a_only.min(b_only), n);
-    (2.0 * low).min(1.0)
+    bench_harness::stats::mcnemar_exact_p(a_only, b_only)
 }
 
 /// Discordant pairs of two equally long outcome lists (`true` = failed): (only A, only B).
