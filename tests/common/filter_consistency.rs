@@ -84,7 +84,8 @@ pub fn chi_square_quantile(dof: f64, p: f64) -> f64 {
 }
 
 /// Quantile of the standard normal distribution (Acklam's rational approximation, relative
-/// error below 1.2e-9).
+/// error below 1.2e-9). The coefficients are the published ones, digit for digit.
+#[allow(clippy::excessive_precision)]
 fn standard_normal_quantile(p: f64) -> f64 {
     const A: [f64; 6] = [
         -3.969683028665376e+01,
