@@ -46,6 +46,11 @@
 //! budget = -4.0
 //! max_steps = 40
 //! collision_check = "motion"         # or "pose": the paper's g (see value::CollisionCheck)
+//! terminal = "paper"                 # or "cost_to_go": g plus a detour charge (value::TerminalValue)
+//! cost_to_go_weight = 1.0            # the cost-to-go keys matter only with "cost_to_go"
+//! cost_to_go_lookahead_mm = 1000.0
+//! cost_to_go_margin_mm = 30.0
+//! cost_to_go_cell_mm = 10.0
 //!
 //! [controllers]                      # optional: nmpc_tree::MethodSettings, the paper's values
 //! noise_components = 5               # L_w of the pds/dm predictions
@@ -65,11 +70,12 @@
 //! # max_step = 0.3
 //! ```
 
+use crate::cost_to_go::CostToGo;
 use crate::error::{Error, GeometryError, Problem, Result};
 use crate::geometry::{Point, Polygon, SegmentHit, World};
 use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
 use crate::path::{PathTracker, ReferencePath};
-use crate::value::{State, ValueParams, WalkerValue};
+use crate::value::{State, TerminalValue, ValueParams, WalkerValue};
 use crate::{limits, toml_de};
 use nmpc_tree::MethodSettings;
 use serde::Deserialize;
@@ -364,6 +370,15 @@ impl ScenarioConfig {
 
         let value = self.value;
         value.check().map_err(|(field, problem)| invalid(format!("value.{field}"), problem))?;
+        let cost_to_go = match value.terminal {
+            TerminalValue::Paper => None,
+            TerminalValue::CostToGo => {
+                let step = inputs.iter().map(|u| u.step.abs()).fold(0.0, f64::max);
+                let field = CostToGo::build(&world, &path, &value, step)
+                    .map_err(|(field, problem)| invalid(field.to_string(), problem))?;
+                Some(std::sync::Arc::new(field))
+            }
+        };
 
         let process_noise_std = process_std(&self.noise);
         // The stds and landmarks were checked above, so these constructors accept them; should
@@ -397,6 +412,7 @@ impl ScenarioConfig {
             landmarks,
             inputs,
             value,
+            cost_to_go,
             transition,
             sensor,
             controllers: self.controllers.clone(),
@@ -471,9 +487,19 @@ impl ScenarioConfig {
             ("value.heading_cost", self.value.heading_cost),
             ("value.collision_value", self.value.collision_value),
             ("value.budget", self.value.budget),
+            ("value.cost_to_go_weight", self.value.cost_to_go_weight),
         ] {
             if v.is_finite() {
                 limits::range(v, limits::MAX_VALUE_PARAMETER).map_err(|p| invalid(name.to_string(), p))?;
+            }
+        }
+        for (name, v) in [
+            ("value.cost_to_go_lookahead_mm", self.value.cost_to_go_lookahead),
+            ("value.cost_to_go_margin_mm", self.value.cost_to_go_margin),
+            ("value.cost_to_go_cell_mm", self.value.cost_to_go_cell),
+        ] {
+            if v.is_finite() {
+                limits::range(v, limits::MAX_LENGTH_MM).map_err(|p| invalid(name.to_string(), p))?;
             }
         }
         coord("start.position_mm", &self.start.position_mm)?;
@@ -571,6 +597,8 @@ pub struct Scenario {
     landmarks: Vec<Point>,
     inputs: Vec<WalkerInput>,
     value: ValueParams,
+    /// The geodesic field of the cost-to-go terminal value (`value.terminal = "cost_to_go"`).
+    cost_to_go: Option<std::sync::Arc<CostToGo>>,
     transition: WalkerTransition,
     sensor: RangeSensor,
     controllers: MethodSettings,
@@ -709,12 +737,21 @@ impl Scenario {
     pub fn sensor(&self) -> &RangeSensor {
         &self.sensor
     }
+    /// The cost-to-go field, built when `value.terminal = "cost_to_go"`.
+    pub fn cost_to_go(&self) -> Option<&CostToGo> {
+        self.cost_to_go.as_deref()
+    }
     /// The paper's value function over this scenario's world and path (global path search;
-    /// anchor it with [`WalkerValue::with_search`] in closed loop).
+    /// anchor it with [`WalkerValue::with_search`] in closed loop), with the cost-to-go
+    /// terminal value when the file asks for it (`value.terminal`).
     pub fn value_function(&self) -> WalkerValue<'_> {
         // A deterministic step moves the position by exactly the input's step length.
         let reach = self.inputs.iter().map(|u| u.step.abs()).fold(0.0, f64::max);
-        WalkerValue::new(&self.world, &self.path, self.value).with_reach(reach)
+        let g = WalkerValue::new(&self.world, &self.path, self.value).with_reach(reach);
+        match self.cost_to_go() {
+            Some(field) => g.with_cost_to_go(field),
+            None => g,
+        }
     }
     /// The stage value g of a true state (global path search).
     pub fn stage_value(&self, state: &State) -> f64 {
