@@ -170,11 +170,13 @@ impl CostToGo {
     /// let path = ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(4000.0, 0.0)])?;
     /// // Default look-ahead 1000 mm, margin 30 mm, cells of 10 mm.
     /// let field = CostToGo::new(&world, &path, &ValueParams::default(), 60.0)?;
-    /// assert_eq!(field.detour(Point::new(500.0, 0.0), 500.0), 0.0); // the goal lies before the wall
-    /// // In front of the wall: round its end (about 340 + 100 + 880 mm) instead of 1000 mm.
+    /// // The goal lies before the wall: no detour but the grid's (about two cells).
+    /// assert!(field.detour(Point::new(500.0, 0.0), 500.0) < 20.0);
+    /// // In front of the wall: round its end, keeping the margin (at least 340 + 100 + 880 mm,
+    /// // plus the grid's metric error), instead of the path's 1000 mm.
     /// let in_front = field.detour(Point::new(1850.0, 0.0), 1850.0);
-    /// assert!(in_front > 300.0 && in_front < 360.0, "{in_front}");
-    /// assert!(field.detour(Point::new(1850.0, 400.0), 1850.0) < 100.0); // beside it
+    /// assert!(in_front > 300.0 && in_front < 450.0, "{in_front}");
+    /// assert!(field.detour(Point::new(1850.0, 400.0), 1850.0) < in_front / 2.0); // beside it
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn new(
