@@ -273,12 +273,19 @@ fn noise_free_reach(s: &Scenario, beam: usize) -> f64 {
     best
 }
 
+/// Maps on which the budget, not an obstacle, stops every walk early, and how far the noise-free
+/// walk must still get: going round `u-pocket`'s dead end costs the whole budget (distance cost
+/// 300-370 mm off the path), so the farthest collision-free walk ends beside the pocket or at
+/// its back wall (docs/scenarios.md).
+const SHORT_BY_DESIGN: [(&str, f64); 1] = [("u-pocket", 1150.0)];
+
 #[test]
 fn a_noise_free_walk_gets_far_without_touching_an_obstacle() {
     for s in load_all() {
         let reach = noise_free_reach(&s, 200);
-        // (All maps: 2270..2540 mm; more than 40 x 60 mm where cutting a bend skips path.)
-        assert!(reach >= 2000.0, "{}: a noise-free walk reaches only {reach:.0} mm of the path", s.name());
+        // (All other maps: 2270..2540 mm; more than 40 x 60 mm where cutting a bend skips path.)
+        let floor = SHORT_BY_DESIGN.iter().find(|(m, _)| *m == s.name()).map_or(2000.0, |(_, f)| *f);
+        assert!(reach >= floor, "{}: a noise-free walk reaches only {reach:.0} mm of the path", s.name());
     }
 }
 
