@@ -3,6 +3,8 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 // Bit-for-bit agreement is the point of these tests.
 #![allow(clippy::float_cmp)]
+// `each_planner!` runs one body with planner types that are `Copy` and types that are not.
+#![allow(clippy::clone_on_copy)]
 
 mod common;
 
