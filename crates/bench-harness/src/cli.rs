@@ -74,9 +74,9 @@ fn parse_floats(s: &str) -> std::result::Result<FloatList, String> {
 /// Arguments of `compare`.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// Scenario file (TOML; may carry a [controllers] section). Repeat it, or give a
+    /// Scenario file (TOML; may carry a `[controllers]` section). Repeat it, or give a
     /// directory (its *.toml files), to compare on several maps: each map's outputs then go to
-    /// OUT/<file stem>/ and `--report` writes one page over all of them.
+    /// `OUT/<file stem>/` and `--report` writes one page over all of them.
     #[arg(long, default_value = "scenarios/paper-fig2.toml")]
     pub scenario: Vec<PathBuf>,
     /// Monte-Carlo runs per method.

@@ -427,7 +427,7 @@ where
 
     /// What the search behind `decision` believed and planned: the estimator's belief, the
     /// root mixture, the plan's predicted beliefs per depth and the exact best value of every
-    /// first input ([`explain_plan`](crate::explain_plan)). Call it right after
+    /// first input ([`explain_plan`](crate::explain::explain_plan)). Call it right after
     /// [`decide`](Self::decide), before [`apply`](Self::apply), so the estimator still holds
     /// the belief the decision was made from. It draws nothing from the planner stream and
     /// leaves later decisions unchanged; it costs about one more search.

@@ -273,7 +273,8 @@ fn finite(v: f64, what: &'static str, step: usize) -> Result<f64> {
 ///
 /// ```
 /// use estimators::{AdditiveNoise, DeterministicTransition, Matrix, Vector};
-/// use nmpc_tree::{PointPropagator, SearchOptions, TreeSearch, ValueFunction, explain_plan};
+/// use nmpc_tree::explain::explain_plan;
+/// use nmpc_tree::{PointPropagator, SearchOptions, TreeSearch, ValueFunction};
 /// struct Integrator;
 /// impl DeterministicTransition<1> for Integrator {
 ///     type Input = f64;
