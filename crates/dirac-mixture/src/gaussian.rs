@@ -22,6 +22,16 @@
 //!
 //! Initialisation is deterministic (a Halton sequence through Box-Muller), so every call, thread
 //! and machine gives the same set.
+//!
+//! Two solvers, both L-BFGS: below [`LARGE_SET_MIN`] points three starts with tight
+//! tolerances and the scalar kernel (the planners' sets, 5 to 25 points, are bit for bit what
+//! they always were); from [`LARGE_SET_MIN`] on a vectorised kernel (the pair integral as a
+//! short series, branch-free `ln`/`exp`, AVX2 where present), three starts up to 200 points and
+//! one beyond, and a stop once the distance fell by less than 0.02 % over 200 iterations. Each
+//! iteration costs `O(L^2)`. Long computations can be stopped through
+//! [`standard_normal_set_cancellable`]; counts above [`MAX_SET_COUNT`] are refused up front
+//! ([`Error::CountTooLarge`], with [`estimated_seconds`]). A set computed once can be stored
+//! and given back ([`StandardNormalSet::from_coordinates`], [`cache_set`]).
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
@@ -50,7 +60,7 @@ pub const LARGE_SET_MIN: usize = 65;
 
 /// Most points of a standard-normal set that [`standard_normal_set`] computes; larger
 /// requests fail up front with [`Error::CountTooLarge`] and an estimate of the time.
-pub const MAX_SET_COUNT: usize = 5_000;
+pub const MAX_SET_COUNT: usize = 2_000;
 
 /// L-BFGS memory of the large-set solver.
 const LARGE_MEMORY: usize = 20;
@@ -66,12 +76,14 @@ const STALL_TOLERANCE: f64 = 2e-4;
 /// second there) and keeps the best; beyond it one start.
 const LARGE_SET_THREE_STARTS_MAX: usize = 200;
 
-/// Estimated seconds to compute a `count`-point set in `dim` dimensions on the reference
-/// machine (see the crate's benchmark notes), from a fit of measured times.
+/// Estimated CPU seconds to compute a `count`-point set in `dim` dimensions on one core of the
+/// project's reference machine (a 2.0 GHz Xeon), from a fit of measured first computations:
+/// `c(D) (L / 1000)^2.6` with `c(2) = 10 s`, growing linearly with the cost of a pair,
+/// `(D + 1)`. A rough guide (the iteration count varies with the size by +-50 %), for
+/// refusing requests that would run for hours, not a promise.
 pub fn estimated_seconds(dim: usize, count: usize) -> f64 {
-    let _ = dim;
-    let l = count as f64;
-    1e-8 * l * l * l
+    let c = 10.0 * (dim as f64 + 1.0) / 3.0;
+    c * (count as f64 / 1000.0).powf(2.6)
 }
 
 /// `"about 3 minutes"`-style text for a duration in seconds.
