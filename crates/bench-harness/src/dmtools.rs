@@ -341,9 +341,9 @@ pub fn load_set(path: &Path, dim: usize, count: usize, kind: SampleKind) -> Resu
 /// if given.
 ///
 /// # Errors
-/// [`HarnessError::Usage`] naming `--count`/`--dim` for a count or dimension the library
-/// refuses (with the limit and a time estimate for a count too large); the errors of
-/// [`load_set`] and [`save_set`]; [`HarnessError::Interrupted`].
+/// [`HarnessError::Usage`] naming `--count` for a count beyond the limit (with the limit and a
+/// time estimate); [`HarnessError::Mixture`] for other requests the library refuses; the errors
+/// of [`load_set`] and [`save_set`]; [`HarnessError::Interrupted`].
 pub fn standard_normal_set_with(
     dim: usize,
     count: usize,
@@ -357,18 +357,13 @@ pub fn standard_normal_set_with(
         e @ dirac_mixture::Error::CountTooLarge { .. } => {
             HarnessError::Usage { flag: "--count", reason: e.to_string() }
         }
-        dirac_mixture::Error::InvalidParameter { name: "dimension", reason } => {
-            HarnessError::Usage { flag: "--dim", reason }
-        }
-        dirac_mixture::Error::InvalidParameter { name: "count", reason } => {
-            HarnessError::Usage { flag: "--count", reason }
-        }
+        // Otherwise the library's own message (exit code 3), which the Python package shares.
         other => HarnessError::Mixture(other),
     };
     if let Some(path) = set_file
         && path.exists()
     {
-        // The request itself is checked first, so a bad --count is a usage error, not the file's.
+        // The request itself is checked first, so a bad --count is reported as such, not as the file's.
         dirac_mixture::gaussian::check_request(dim, count, options).map_err(library)?;
         return load_set(path, dim, count, kind);
     }
