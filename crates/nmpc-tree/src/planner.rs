@@ -163,6 +163,29 @@ fn checked_reducer(options: ReducerOptions) -> Result<ReducerOptions> {
     Ok(options)
 }
 
+/// The setters the two Dirac-mixture planners share (`L_w` and the reducer).
+macro_rules! mixture_setters {
+    () => {
+        /// Sets `L_w`, the Diracs of the process-noise mixture.
+        ///
+        /// # Errors
+        /// [`Error::InvalidParameter`] (`noise_components`) for 0.
+        pub fn with_noise_components(mut self, count: usize) -> Result<Self> {
+            self.noise_components = at_least_one("noise_components", count)?;
+            Ok(self)
+        }
+
+        /// Sets the reducer's options.
+        ///
+        /// # Errors
+        /// [`Error::Reduce`] for invalid options.
+        pub fn with_reducer(mut self, options: ReducerOptions) -> Result<Self> {
+            self.reducer = checked_reducer(options)?;
+            Ok(self)
+        }
+    };
+}
+
 /// PDS-SNMPC: the belief as a Dirac mixture whose size shrinks along a [`ComponentSchedule`]
 /// ([`DiracMixturePropagator`]), `L_w` process-noise Diracs, reductions by
 /// [`dm_reduce::Reducer`].
@@ -218,23 +241,7 @@ impl PdsPlanner {
         Ok(self)
     }
 
-    /// Sets `L_w`, the Diracs of the process-noise mixture.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] (`noise_components`) for 0.
-    pub fn with_noise_components(mut self, count: usize) -> Result<Self> {
-        self.noise_components = at_least_one("noise_components", count)?;
-        Ok(self)
-    }
-
-    /// Sets the reducer's options.
-    ///
-    /// # Errors
-    /// [`Error::Reduce`] for invalid options.
-    pub fn with_reducer(mut self, options: ReducerOptions) -> Result<Self> {
-        self.reducer = checked_reducer(options)?;
-        Ok(self)
-    }
+    mixture_setters!();
 
     /// The component schedule.
     pub fn schedule(&self) -> &ComponentSchedule {
@@ -296,23 +303,7 @@ impl ConstantDmPlanner {
         })
     }
 
-    /// Sets `L_w`.
-    ///
-    /// # Errors
-    /// [`Error::InvalidParameter`] (`noise_components`) for 0.
-    pub fn with_noise_components(mut self, count: usize) -> Result<Self> {
-        self.noise_components = at_least_one("noise_components", count)?;
-        Ok(self)
-    }
-
-    /// Sets the reducer's options.
-    ///
-    /// # Errors
-    /// [`Error::Reduce`] for invalid options.
-    pub fn with_reducer(mut self, options: ReducerOptions) -> Result<Self> {
-        self.reducer = checked_reducer(options)?;
-        Ok(self)
-    }
+    mixture_setters!();
 
     /// Diracs at every depth.
     pub fn components(&self) -> usize {
