@@ -1,11 +1,7 @@
 //! Particle-filter consistency (NEES over seeded runs, chi-square band) on the walking robot
-//! and on the unicycle of examples/unicycle_beacons.rs, with and without regularisation after
+//! and on the unicycle (`bench_harness::systems::unicycle`), with and without regularisation after
 //! resampling. The full table, with more runs, is in docs/filters.md (pds-lab's
 //! `filter_consistency`).
-
-#[allow(dead_code, unreachable_pub)]
-#[path = "../examples/unicycle_beacons.rs"]
-mod unicycle;
 
 #[allow(dead_code)]
 #[path = "common/filter_consistency.rs"]

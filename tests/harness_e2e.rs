@@ -53,6 +53,9 @@ mc_samples = 10
 [controllers.dm]
 horizon = 2
 components = 4
+
+[expect.pds]
+max_failures = 2
 "#;
 
 fn temp_dir(name: &str) -> PathBuf {
@@ -85,7 +88,7 @@ fn compare(scenario: &Path, out: &Path, extra: &[&str]) -> i32 {
 fn sorted_records(dir: &Path) -> Vec<RunRecord> {
     let mut r: Vec<RunRecord> =
         load_runs(&dir.join("runs.jsonl")).unwrap().records.iter().map(RunRecord::without_timings).collect();
-    r.sort_by_key(|a| (a.method, a.run));
+    r.sort_by_key(|a| (a.method.clone(), a.run));
     r
 }
 
@@ -111,11 +114,11 @@ fn short_compare_produces_all_outputs_and_the_table_parses() {
         assert!(p.exists() && std::fs::metadata(&p).unwrap().len() > 0, "{f} missing or empty");
     }
     let table = Table::read_json(&out.join("table.json")).unwrap();
-    let methods: Vec<&str> = table.rows.iter().map(|r| r.method.name()).collect();
+    let methods: Vec<&str> = table.rows.iter().map(|r| r.method.as_str()).collect();
     assert_eq!(methods, ["pds", "det", "ekf", "dm"]);
     for row in &table.rows {
         assert_eq!(row.runs, 2);
-        assert!(row.mean_distance_mm.is_finite() && row.mean_decision_ms > 0.0);
+        assert!(row.mean_progress.is_finite() && row.mean_decision_ms > 0.0);
         assert!(row.paper.is_some());
     }
     let pds = &table.rows[0];
@@ -127,7 +130,7 @@ fn short_compare_produces_all_outputs_and_the_table_parses() {
         assert_eq!(r.estimate.len(), r.steps);
         assert_eq!(r.decision_ms.len(), r.steps);
         assert!(r.steps <= 6);
-        assert_eq!(r.collided, r.collision_at.is_some());
+        assert_eq!(r.field::<bool>("collided"), Some(r.field::<[f64; 2]>("collision_at").is_some()));
     }
     let csv = std::fs::read_to_string(out.join("table.csv")).unwrap();
     assert_eq!(csv.lines().count(), 5);
@@ -149,7 +152,7 @@ fn short_compare_produces_all_outputs_and_the_table_parses() {
     ]);
     assert_eq!(code, 0);
     let text = std::fs::read_to_string(&report).unwrap();
-    assert!(text.contains("## Table I") && text.contains("PDS collisions <= 2"));
+    assert!(text.contains("## Table I") && text.contains("| pds collisions <= 2 |"), "{text}");
     assert!(dir.join("docs").join("figures").join("fig3-all.svg").exists());
     assert!(text.contains("](figures/fig3-all.svg)"), "{text}");
 }
@@ -594,10 +597,8 @@ fn an_expansion_budget_cuts_decisions_short_and_counts_in_the_fingerprint() {
     assert_eq!(e.rows[0].incomplete_decisions, 0);
     assert!(b.rows[0].incomplete_decisions > 0, "a budget of one expansion cut nothing short");
     assert!(b.rows[0].median_expansions <= e.rows[0].median_expansions);
-    let (me, mb) = (
-        bench_harness::compare::read_meta(&exact).unwrap(),
-        bench_harness::compare::read_meta(&budget).unwrap(),
-    );
+    let (me, mb) =
+        (bench_harness::meta::read_meta(&exact).unwrap(), bench_harness::meta::read_meta(&budget).unwrap());
     assert_ne!(me.configs, mb.configs);
     assert_eq!(mb.max_expansions, Some(1));
     // The same budget again: the same runs (the expansion budget is deterministic).

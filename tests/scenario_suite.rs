@@ -23,7 +23,8 @@ const SUITE: [&str; 5] = ["open-curve", "cluttered-field", "slalom-gates", "long
 /// the dead-end pocket and leaves it through the pocket's north arm (docs/scenarios.md).
 const PATH_CROSSES_BY_DESIGN: [(&str, &str); 1] = [("paper-fig2", "dead-end pocket")];
 
-fn scenario_files() -> Vec<PathBuf> {
+/// Every scenario file of `scenarios/`, of any system.
+fn all_scenario_files() -> Vec<PathBuf> {
     let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios");
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)
         .unwrap()
@@ -32,6 +33,29 @@ fn scenario_files() -> Vec<PathBuf> {
         .collect();
     files.sort();
     files
+}
+
+/// The walker's maps of `scenarios/` (files without a `system` key other than `walker`).
+fn scenario_files() -> Vec<PathBuf> {
+    all_scenario_files()
+        .into_iter()
+        .filter(|p| {
+            let loaded =
+                pds_nmpc::bench_harness::compare::load_scenario(p, &[]).unwrap_or_else(|e| panic!("{e}"));
+            loaded.tables().system == pds_nmpc::bench_harness::config::SystemName::Walker
+        })
+        .collect()
+}
+
+#[test]
+fn every_file_of_any_system_reads_through_the_harness() {
+    let mut systems = std::collections::BTreeSet::new();
+    for f in all_scenario_files() {
+        let loaded =
+            pds_nmpc::bench_harness::compare::load_scenario(&f, &[]).unwrap_or_else(|e| panic!("{e}"));
+        systems.insert(loaded.tables().system.name());
+    }
+    assert_eq!(systems.into_iter().collect::<Vec<_>>(), ["unicycle", "walker"]);
 }
 
 fn load_all() -> Vec<Scenario> {

@@ -1,42 +1,51 @@
-//! The second system (examples/unicycle_beacons.rs), short: PDS-SNMPC must collide less often
-//! than deterministic NMPC, and the loop must take the heading past +-180 deg.
+//! The second system through the experiment layer, on its shipped map
+//! (`scenarios/unicycle-lane.toml`, the map of `examples/unicycle_beacons.rs`): over 100 paired
+//! runs PDS-SNMPC fails (collides) less often than deterministic NMPC, with p < 0.05 by the
+//! table's own test (McNemar's exact test on the discordant pairs), and gets further along the
+//! lane; the loop takes the heading past +180 deg.
 
-#[allow(dead_code, unreachable_pub)]
-#[path = "../examples/unicycle_beacons.rs"]
-mod unicycle;
+use pds_nmpc::bench_harness::compare::{LoadedScenario, load_scenario};
+use pds_nmpc::bench_harness::config::Method;
+use pds_nmpc::bench_harness::experiment::{Experiment, ScenarioId};
+use pds_nmpc::bench_harness::progress::ProgressMode;
+use pds_nmpc::bench_harness::systems::unicycle::Unicycle;
 
 #[test]
-fn pds_collides_less_than_the_deterministic_planner() -> Result<(), Box<dyn std::error::Error>> {
-    let setup = unicycle::Setup { runs: 12, steps: 40, seed: 3, particles: 200, ..Default::default() };
-    let summaries = unicycle::compare(&setup)?;
-    let (pds, det) = (&summaries[0], &summaries[1]);
-    eprint!("{}", unicycle::table(&setup, &summaries));
-    assert_eq!((pds.name, det.name), ("PDS-SNMPC", "deterministic"));
-    assert!(pds.collisions < det.collisions, "pds {} vs det {} collisions", pds.collisions, det.collisions);
-    // Collisions end runs early: the planner that avoids them gets further along the lane.
-    assert!(
-        pds.mean_progress > det.mean_progress,
-        "pds {} vs det {} m",
-        pds.mean_progress,
-        det.mean_progress
-    );
+fn pds_fails_less_than_the_deterministic_planner_over_100_paired_runs()
+-> Result<(), Box<dyn std::error::Error>> {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/unicycle-lane.toml");
+    let LoadedScenario::Unicycle(file) = load_scenario(&path, &[])? else {
+        return Err("scenarios/unicycle-lane.toml is not a unicycle scenario".into());
+    };
+    let system = Unicycle::new(&file.scenario)?;
+    let id = ScenarioId {
+        name: "unicycle-lane".into(),
+        path: path.display().to_string(),
+        hash: file.text_hash.clone(),
+    };
+    let outcome = Experiment::new(&system, id)
+        .paper_planners(&file.tables.controllers, &[Method::Pds, Method::Det], system.particles())?
+        .runs(100)
+        .seed(1)
+        .progress(ProgressMode::Quiet)
+        .run()?;
+    eprint!("{}", outcome.table.to_markdown());
+    let (pds, det) = (&outcome.table.rows[0], &outcome.table.rows[1]);
+    let d = det.vs_first.as_ref().ok_or("no paired difference")?;
+    assert_eq!((pds.runs, det.runs, d.pairs), (100, 100, 100));
+    assert!(pds.failures < det.failures, "pds {} vs det {} collisions", pds.failures, det.failures);
+    assert!(d.failure_difference > 0 && d.mcnemar_p < 0.05, "McNemar p = {} ({:?})", d.mcnemar_p, d);
+    // Collisions end runs early: the planner that avoids them gets further along the lane,
+    // significantly (the paired interval of det minus pds lies below zero).
+    let ci = d.progress_difference_ci.ok_or("no interval")?;
+    assert!(ci[1] < 0.0, "progress difference interval {ci:?}");
     // The loop is driven through the top of the lane, where the heading passes 180 deg.
-    assert!(pds.max_heading_deg > 185.0, "heading only reached {}", pds.max_heading_deg);
+    let max_heading = outcome
+        .records
+        .iter()
+        .filter(|r| r.method == "pds")
+        .filter_map(|r| r.field::<f64>("max_heading_deg"))
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert!(max_heading > 185.0, "heading only reached {max_heading}");
     Ok(())
-}
-
-#[test]
-fn bearings_wrap_and_residuals_are_wrapped() {
-    use pds_nmpc::estimators::nalgebra::DVector;
-    use pds_nmpc::nmpc_tree::prelude::*;
-    use std::f64::consts::PI;
-    assert!((unicycle::wrap(3.0 * PI / 2.0) + PI / 2.0).abs() < 1e-12);
-    assert!((unicycle::wrap(-PI) - PI).abs() < 1e-12);
-    let sensor = unicycle::Bearings { beacons: vec![[-1.0, 0.0]], std: 0.01 };
-    // Facing +x with the beacon behind: bearing +-pi; an unwrapped heading of 2 pi is the same pose.
-    let z = sensor.measure(&Vector::<3>::new(0.0, 0.0, 2.0 * PI));
-    assert!((z[0].abs() - PI).abs() < 1e-9);
-    let mut r = DVector::zeros(1);
-    sensor.residual_into(&DVector::from_element(1, PI - 0.01), &DVector::from_element(1, -PI + 0.01), &mut r);
-    assert!((r[0] + 0.02).abs() < 1e-12, "residual {}", r[0]);
 }

@@ -5,30 +5,31 @@
 //!
 //! Shared by the root package's test `tests/filter_consistency.rs` and the measurement driver
 //! `crates/pds-lab/src/bin/filter_consistency.rs` (which prints the table of `docs/filters.md`).
-//! Both include this file with `#[path]` and the unicycle model from
-//! `examples/unicycle_beacons.rs` as the crate-root module `unicycle`.
+//! Both include this file with `#[path]`.
 //!
 //! The systems, open loop (the inputs are fixed, so the filter is judged, not a controller):
 //! - the walking robot: `robot_walker`'s motion model and range sensor with the noise, initial
 //!   belief and landmarks of `scenarios/paper-fig2.toml` (500 particles, 40 steps of 60 mm with
 //!   a +-25 deg turn every third step, open space);
-//! - the unicycle of `examples/unicycle_beacons.rs`: bearings to three beacons, 2 deg noise,
-//!   driving its 2 m circle (300 particles, 56 steps of 0.25 m turning 0.125 rad).
+//! - the unicycle of `bench_harness::systems::unicycle` on its shipped map's noise, beacons and
+//!   initial belief (`UnicycleScenario::default()`, `scenarios/unicycle-lane.toml`): bearings to
+//!   three beacons, 2 deg noise, driving its 2 m circle (300 particles, 56 steps of 0.25 m
+//!   turning 0.125 rad).
 
 use std::error::Error;
 use std::path::Path;
 
+use pds_nmpc::bench_harness::system::System as _;
+use pds_nmpc::bench_harness::systems::unicycle::{Unicycle, UnicycleScenario};
 use pds_nmpc::estimators::nalgebra::DVector;
 use pds_nmpc::estimators::rand::SeedableRng;
 use pds_nmpc::estimators::rand_distr::Distribution;
 use pds_nmpc::estimators::{
-    AdditiveNoise, GaussianSampler, Matrix, MeasurementModel, MeasurementNoiseSampler, ParticleFilter,
+    GaussianSampler, Matrix, MeasurementModel, MeasurementNoiseSampler, ParticleFilter,
     ParticleFilterOptions, TransitionModel, Vector, Xoshiro256PlusPlus,
 };
 use pds_nmpc::robot_walker::Scenario;
 use pds_nmpc::robot_walker::model::WalkerInput;
-
-use crate::unicycle::{Bearings, Unicycle};
 
 /// State dimension of both systems.
 pub const DIM: usize = 3;
@@ -221,7 +222,8 @@ pub fn walker(
     measure(&system, runs, seed, options)
 }
 
-/// The unicycle of `examples/unicycle_beacons.rs` with its noise, beacons and initial belief.
+/// The unicycle of `bench_harness::systems::unicycle` with the noise, beacons, initial belief
+/// and particle count of its shipped map.
 ///
 /// # Errors
 /// A filter error.
@@ -230,18 +232,15 @@ pub fn unicycle(
     seed: u64,
     options: ParticleFilterOptions,
 ) -> Result<Consistency, Box<dyn Error>> {
-    let deg = 1f64.to_radians();
+    let unicycle = Unicycle::new(&UnicycleScenario::default())?;
+    let (mean, covariance) = unicycle.initial_belief();
     let system = System {
         name: "unicycle (bearings to 3 beacons)",
-        model: AdditiveNoise::from_std_devs(Unicycle, Vector::<3>::new(0.03, 0.03, 2.0 * deg))?,
-        sensor: Bearings { beacons: vec![[3.0, 3.0], [-3.0, 1.0], [0.5, -3.0]], std: 2.0 * deg },
-        mean: Vector::<3>::new(2.0, 0.0, std::f64::consts::FRAC_PI_2),
-        covariance: Matrix::<3>::from_diagonal(&Vector::<3>::new(
-            0.02f64.powi(2),
-            0.02f64.powi(2),
-            (2.0 * deg).powi(2),
-        )),
-        particles: 300,
+        model: unicycle.model().clone(),
+        sensor: unicycle.sensor().clone(),
+        mean,
+        covariance,
+        particles: unicycle.particles(),
         inputs: vec![[0.25, 0.125]; 56],
     };
     measure(&system, runs, seed, options)

@@ -16,7 +16,6 @@ fn decisions(c: &mut Criterion) {
         controllers: scenario.controllers(),
         particles: scenario.scenario.particles(),
         seed: 1,
-        collision: bench_harness::sim::TruthCollision::Segment,
         max_expansions: None,
         deadline: None,
     };

@@ -6,11 +6,17 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::compare::{CompareOptions, Shard, load_dir, run_compare, run_merge, run_report, write_plots};
-use crate::config::{Method, MethodSettings, ScenarioFile};
+use crate::compare::{CompareOptions, LoadedScenario, load_scenario, run_compare};
+use crate::config::Method;
 use crate::dmtools::{KindArg, MixtureJson, distance_json, sample_json};
 use crate::error::{HarnessError, Result};
+use crate::merge::run_merge;
+use crate::meta::load_dir;
+use crate::overrides::Override;
+use crate::plot::write_plots;
 use crate::progress::ProgressMode;
+use crate::report::run_report;
+use crate::shard::Shard;
 
 /// Stochastic NMPC benchmark harness: reproduces Table I and Fig. 3 of Chlebek, Hekler and
 /// Hanebeck's PDS-SNMPC paper on scenario files, and exposes the Dirac-mixture core as JSON tools.
@@ -71,32 +77,38 @@ fn parse_floats(s: &str) -> std::result::Result<FloatList, String> {
         .map(FloatList)
 }
 
-/// Arguments of `compare`.
+/// Arguments of `compare`. Flags without a value take [`CompareOptions`]' defaults.
 #[derive(Debug, Args)]
 pub struct CompareArgs {
-    /// Scenario file (TOML; may carry a `[controllers]` section). Repeat it, or give a
-    /// directory (its *.toml files), to compare on several maps: each map's outputs then go to
+    /// Scenario file (TOML: a walker map, or `system = "unicycle"`; may carry `[controllers]`
+    /// and `[expect]`) [default: scenarios/paper-fig2.toml]. Repeat it, or give a directory
+    /// (its *.toml files), to compare on several maps: each map's outputs then go to
     /// `OUT/<file stem>/` and `--report` writes one page over all of them.
-    #[arg(long, default_value = "scenarios/paper-fig2.toml")]
+    #[arg(long)]
     pub scenario: Vec<PathBuf>,
-    /// Monte-Carlo runs per method.
-    #[arg(long, default_value_t = 100)]
-    pub runs: u64,
-    /// Methods, comma-separated, in table order: pds, det, ekf, dm.
-    #[arg(long, value_delimiter = ',', default_value = "pds,det,ekf,dm")]
+    /// Monte-Carlo runs per method [default: 100].
+    #[arg(long)]
+    pub runs: Option<u64>,
+    /// Methods, comma-separated, in table order: pds, det, ekf, dm [default: all four].
+    #[arg(long, value_delimiter = ',')]
     pub methods: Vec<Method>,
-    /// Base seed; every run's truth and planner streams derive from it.
-    #[arg(long, default_value_t = 1)]
-    pub seed: u64,
-    /// Worker threads (0: all cores). Results do not depend on it.
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    /// Base seed; every run's truth and planner streams derive from it [default: 1].
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Worker threads (0: all cores) [default: 0]. Results do not depend on it.
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// Set any key of the scenario file: KEY=VALUE with a dotted KEY and a TOML VALUE, e.g.
+    /// `--set controllers.pds.schedule=[25,14,8,4,1,1,1]`, `--set particles=300`; repeat for
+    /// several. Read and checked exactly as the same key in the file (docs/scenarios.md).
+    #[arg(long = "set", value_name = "KEY=VALUE", value_parser = clap::value_parser!(Override))]
+    pub set: Vec<Override>,
     /// Run only shard i of n (1-based): the runs with run % n == i - 1.
     #[arg(long, value_parser = clap::value_parser!(Shard))]
     pub shard: Option<Shard>,
-    /// Output directory.
-    #[arg(long, default_value = "out")]
-    pub out: PathBuf,
+    /// Output directory [default: out].
+    #[arg(long)]
+    pub out: Option<PathBuf>,
     /// Keep the runs already in OUT/runs.jsonl and do only the missing ones.
     #[arg(long)]
     pub resume: bool,
@@ -109,34 +121,34 @@ pub struct CompareArgs {
     /// Also write a results page (like `report --to FILE`; figures go to FILE's directory/figures).
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
-    /// Particle-filter size (default: the scenario's, paper 500).
+    /// Alias of `--set particles=N` (particle-filter size; default: the scenario's, paper 500).
     #[arg(long)]
     pub particles: Option<usize>,
-    /// L_w: Diracs of the process-noise mixture in the pds/dm predictions.
+    /// Alias of `--set controllers.noise_components=N` (L_w: Diracs of the process-noise mixture).
     #[arg(long)]
     pub noise_components: Option<usize>,
-    /// PDS component schedule, comma-separated (its length is the horizon).
+    /// Alias of `--set controllers.pds.schedule=[..]` (comma-separated; its length is the horizon).
     #[arg(long, value_parser = parse_list)]
     pub pds_schedule: Option<CountList>,
-    /// Deterministic NMPC horizon.
+    /// Alias of `--set controllers.det.horizon=N`.
     #[arg(long)]
     pub det_horizon: Option<usize>,
-    /// EKF-NMPC horizon.
+    /// Alias of `--set controllers.ekf.horizon=N`.
     #[arg(long)]
     pub ekf_horizon: Option<usize>,
-    /// EKF-NMPC Monte-Carlo samples per expected value.
+    /// Alias of `--set controllers.ekf.mc_samples=N`.
     #[arg(long)]
     pub ekf_mc_samples: Option<usize>,
-    /// Constant-DM NMPC horizon.
+    /// Alias of `--set controllers.dm.horizon=N`.
     #[arg(long)]
     pub dm_horizon: Option<usize>,
-    /// Constant-DM NMPC Diracs.
+    /// Alias of `--set controllers.dm.components=N`.
     #[arg(long)]
     pub dm_components: Option<usize>,
     /// Collision rule of the truth: `segment` (a step's motion meets an obstacle; default) or
     /// `pose` (the reached pose is inside one, the rule of the paper's g; a diagnostic).
-    #[arg(long, value_enum, default_value_t = crate::sim::TruthCollision::Segment)]
-    pub collision: crate::sim::TruthCollision,
+    #[arg(long, value_enum)]
+    pub collision: Option<crate::systems::walker::TruthCollision>,
     /// Anytime budget: each decision's tree search stops branching after this many node
     /// expansions and applies the best plan found (deterministic; default: the exact search).
     #[arg(long, value_name = "N")]
@@ -152,45 +164,74 @@ pub struct CompareArgs {
 }
 
 impl CompareArgs {
-    /// Whether any flag sets a controller setting.
-    fn sets_controllers(&self) -> bool {
-        self.noise_components.is_some()
-            || self.pds_schedule.is_some()
-            || self.det_horizon.is_some()
-            || self.ekf_horizon.is_some()
-            || self.ekf_mc_samples.is_some()
-            || self.dm_horizon.is_some()
-            || self.dm_components.is_some()
-    }
-
-    /// The flags' controller settings written over `settings` (the scenario file's).
+    /// The overrides of `--set` and of the alias flags, in that order (an alias after `--set`
+    /// of the same key wins), for a scenario file of `system` (the particle count is a
+    /// top-level key of the walker's files, `run.particles` of the unicycle's).
     ///
     /// # Errors
-    /// [`HarnessError::Usage`] for a schedule that is not a valid component schedule.
-    pub fn apply_to(&self, settings: &mut MethodSettings) -> Result<()> {
-        if let Some(v) = self.noise_components {
-            settings.noise_components = v;
+    /// [`HarnessError::Usage`] if an alias's value does not make an override.
+    pub fn overrides(&self, system: crate::config::SystemName) -> Result<Vec<Override>> {
+        let mut all = self.set.clone();
+        let list =
+            |l: &CountList| format!("[{}]", l.0.iter().map(usize::to_string).collect::<Vec<_>>().join(", "));
+        let particles = match system {
+            crate::config::SystemName::Walker => "particles",
+            crate::config::SystemName::Unicycle => "run.particles",
+        };
+        let aliases: [(&'static str, &str, Option<String>); 8] = [
+            ("--particles", particles, self.particles.map(|v| v.to_string())),
+            (
+                "--noise-components",
+                "controllers.noise_components",
+                self.noise_components.map(|v| v.to_string()),
+            ),
+            ("--pds-schedule", "controllers.pds.schedule", self.pds_schedule.as_ref().map(list)),
+            ("--det-horizon", "controllers.det.horizon", self.det_horizon.map(|v| v.to_string())),
+            ("--ekf-horizon", "controllers.ekf.horizon", self.ekf_horizon.map(|v| v.to_string())),
+            ("--ekf-mc-samples", "controllers.ekf.mc_samples", self.ekf_mc_samples.map(|v| v.to_string())),
+            ("--dm-horizon", "controllers.dm.horizon", self.dm_horizon.map(|v| v.to_string())),
+            ("--dm-components", "controllers.dm.components", self.dm_components.map(|v| v.to_string())),
+        ];
+        for (flag, key, value) in aliases {
+            if let Some(v) = value {
+                let o: Override =
+                    format!("{key}={v}").parse().map_err(|reason| HarnessError::Usage { flag, reason })?;
+                all.push(o.from_flag(flag));
+            }
         }
-        if let Some(list) = &self.pds_schedule {
-            settings.pds.schedule = nmpc_tree::ComponentSchedule::new(list.0.clone())
-                .map_err(|e| HarnessError::Usage { flag: "--pds-schedule", reason: e.to_string() })?;
-        }
-        if let Some(v) = self.det_horizon {
-            settings.det.horizon = v;
-        }
-        if let Some(v) = self.ekf_horizon {
-            settings.ekf.horizon = v;
-        }
-        if let Some(v) = self.ekf_mc_samples {
-            settings.ekf.mc_samples = v;
-        }
-        if let Some(v) = self.dm_horizon {
-            settings.dm.horizon = v;
-        }
-        if let Some(v) = self.dm_components {
-            settings.dm.components = v;
-        }
-        Ok(())
+        Ok(all)
+    }
+
+    /// The options of one comparison on `scenario` into `out`, defaults from
+    /// [`CompareOptions::default`].
+    ///
+    /// # Errors
+    /// As [`overrides`](Self::overrides).
+    pub fn options(&self, scenario: &Path, out: &Path) -> Result<CompareOptions> {
+        let d = CompareOptions::default();
+        // Which system the file describes (a file that does not read is reported by `compare`).
+        let system = crate::limits::read_text(scenario, robot_walker::limits::MAX_FILE_BYTES)
+            .ok()
+            .and_then(|text| crate::config::ExperimentTables::read(&text, scenario).ok())
+            .map(|t| t.system)
+            .unwrap_or_default();
+        Ok(CompareOptions {
+            scenario: scenario.to_path_buf(),
+            runs: self.runs.unwrap_or(d.runs),
+            methods: if self.methods.is_empty() { d.methods } else { self.methods.clone() },
+            seed: self.seed.unwrap_or(d.seed),
+            threads: self.threads.unwrap_or(d.threads),
+            shard: self.shard,
+            out: out.to_path_buf(),
+            resume: self.resume,
+            plots: !self.no_plots,
+            progress: if self.quiet { ProgressMode::Quiet } else { d.progress },
+            overrides: self.overrides(system)?,
+            max_expansions: self.max_expansions,
+            deadline_ms: self.deadline_ms,
+            collision: self.collision.unwrap_or(d.collision),
+            record: self.record.clone(),
+        })
     }
 }
 
@@ -200,13 +241,13 @@ pub struct ReplayArgs {
     /// Output directory of a comparison (with replays/ from `compare --record`).
     #[arg(long, default_value = "out")]
     pub dir: PathBuf,
-    /// Methods, comma-separated, drawn side by side with one slider.
+    /// Planners, comma-separated, drawn side by side with one slider.
     #[arg(long, value_delimiter = ',', default_value = "pds")]
-    pub method: Vec<Method>,
+    pub method: Vec<String>,
     /// Run index.
     #[arg(long)]
     pub run: u64,
-    /// Scenario file for the map (default: the one in DIR/meta.json).
+    /// Walker scenario file for the map (default: the map stored in DIR/meta.json).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// HTML file to write.
@@ -234,7 +275,7 @@ pub struct PlotArgs {
     /// Output directory of a comparison (runs.jsonl + meta.json).
     #[arg(long, default_value = "out")]
     pub dir: PathBuf,
-    /// Scenario file to draw (default: the one recorded in meta.json).
+    /// Walker scenario file to draw (default: the map stored in DIR/meta.json).
     #[arg(long)]
     pub scenario: Option<PathBuf>,
     /// Where to write the SVGs (default: DIR).
@@ -371,31 +412,7 @@ fn file_stem(path: &Path) -> Result<String> {
 
 /// `compare` on one scenario file into `out`.
 fn compare_one(a: &CompareArgs, scenario: &Path, out: &Path) -> Result<()> {
-    let settings = if a.sets_controllers() {
-        let mut settings = ScenarioFile::load(scenario)?.controllers().clone();
-        a.apply_to(&mut settings)?;
-        Some(settings)
-    } else {
-        None
-    };
-    let opts = CompareOptions {
-        scenario: scenario.to_path_buf(),
-        runs: a.runs,
-        methods: a.methods.clone(),
-        seed: a.seed,
-        threads: a.threads,
-        shard: a.shard,
-        out: out.to_path_buf(),
-        resume: a.resume,
-        plots: !a.no_plots,
-        progress: if a.quiet { ProgressMode::Quiet } else { ProgressMode::Auto },
-        settings,
-        particles: a.particles,
-        max_expansions: a.max_expansions,
-        deadline_ms: a.deadline_ms,
-        collision: a.collision,
-        record: a.record.clone(),
-    };
+    let opts = a.options(scenario, out)?;
     let outcome = run_compare(&opts)?;
     emit(None, &outcome.table.to_markdown())?;
     eprintln!(
@@ -415,11 +432,15 @@ fn compare_one(a: &CompareArgs, scenario: &Path, out: &Path) -> Result<()> {
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
         Command::Compare(a) => {
-            let scenarios = scenario_files(&a.scenario)?;
+            let defaults = CompareOptions::default();
+            let given =
+                if a.scenario.is_empty() { vec![defaults.scenario.clone()] } else { a.scenario.clone() };
+            let base = a.out.clone().unwrap_or(defaults.out);
+            let scenarios = scenario_files(&given)?;
             let suite = scenarios.len() > 1;
             let mut outs = Vec::new();
             for scenario in &scenarios {
-                let out = if suite { a.out.join(file_stem(scenario)?) } else { a.out.clone() };
+                let out = if suite { base.join(file_stem(scenario)?) } else { base.clone() };
                 if outs.contains(&out) {
                     return Err(HarnessError::Usage {
                         flag: "--scenario",
@@ -434,7 +455,7 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             if let Some(to) = &a.report {
                 let figures = to.parent().unwrap_or(Path::new("")).join("figures");
-                run_report(&a.out, to, &figures)?;
+                run_report(&base, to, &figures)?;
                 eprintln!("results page written to {}", to.display());
             }
             Ok(())
@@ -454,11 +475,16 @@ pub fn run(cli: Cli) -> Result<()> {
         }
         Command::Plot(a) => {
             let (meta, records) = load_dir(&a.dir)?;
-            let scenario_path = a.scenario.unwrap_or_else(|| PathBuf::from(&meta.scenario_path));
-            let file = ScenarioFile::load(&scenario_path)?;
+            let view = match (&a.scenario, &meta.view) {
+                (None, Some(view)) => view.clone(),
+                (given, _) => {
+                    let path = given.clone().unwrap_or_else(|| PathBuf::from(&meta.scenario_path));
+                    crate::systems::walker::map_view(&crate::config::ScenarioFile::load(&path)?.scenario)
+                }
+            };
             let out = a.out.unwrap_or_else(|| a.dir.clone());
             std::fs::create_dir_all(&out).map_err(|e| HarnessError::io(&out, e))?;
-            for p in write_plots(&out, &file.scenario, &meta.methods, &records, a.count)? {
+            for p in write_plots(&out, &view, &meta.schema, &meta.methods, &records, a.count)? {
                 eprintln!("wrote {}", p.display());
             }
             Ok(())
@@ -483,13 +509,16 @@ pub fn run(cli: Cli) -> Result<()> {
             Ok(())
         }
         Command::Scenario(ScenarioCommand::Check { file }) => {
-            let f = ScenarioFile::load(&file)?;
+            let f = load_scenario(&file, &[])?;
             emit(None, &crate::scenario_summary(&f))
         }
         Command::Scenario(ScenarioCommand::Show { file, out }) => {
-            let f = ScenarioFile::load(&file)?;
-            let map = crate::compare::map_view(&f.scenario);
-            crate::plot::draw_map(&out, &map, &[], &format!("scenario {}", f.scenario.name()))?;
+            let f = load_scenario(&file, &[])?;
+            let map = match &f {
+                LoadedScenario::Walker(w) => crate::systems::walker::map_view(&w.scenario),
+                LoadedScenario::Unicycle(u) => u.view(),
+            };
+            crate::plot::draw_map(&out, &map, &[], &format!("scenario {}", f.name()))?;
             eprintln!("wrote {}", out.display());
             Ok(())
         }

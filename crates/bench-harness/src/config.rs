@@ -1,8 +1,11 @@
 //! Controller settings and scenario files.
 //!
-//! The settings are [`MethodSettings`] (the paper's values as defaults); a scenario file's
-//! optional `[controllers]` table reads straight into them (the rest of the file is the
-//! system's: robot-walker's scenario format), and the command line's flags set their fields:
+//! A scenario file is the system's tables plus the experiment's: the top-level `system` key
+//! (`"walker"`, the default: robot-walker's scenario format; `"unicycle"`:
+//! [`crate::systems::unicycle`]'s), the optional `[controllers]` table, which reads straight
+//! into [`MethodSettings`] (the paper's values as defaults), and the optional `[expect]` table
+//! ([`crate::expect`]). Every key can be set from the command line with `--set KEY=VALUE`
+//! ([`crate::overrides`]), through the same reading and checks as the file:
 //!
 //! ```toml
 //! [controllers]            # optional, in the scenario file; every key optional
@@ -90,15 +93,93 @@ fn method_json_without_reducer(
 
 /// The top-level keys of a scenario file that belong to the experiment, not to the system:
 /// read by [`ScenarioFile::load`] into [`ExperimentTables`], while the system reads the rest.
-pub const EXPERIMENT_KEYS: &[&str] = &["controllers"];
+pub const EXPERIMENT_KEYS: &[&str] = &["system", "controllers", "expect"];
+
+/// The built-in systems a scenario file can name (`system = "..."`).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SystemName {
+    /// The paper's walking robot (robot-walker's scenario format).
+    #[default]
+    Walker,
+    /// A unicycle on a circular lane with bearing-only beacons ([`crate::systems::unicycle`]).
+    Unicycle,
+}
+
+impl SystemName {
+    /// Its name in files.
+    pub fn name(self) -> &'static str {
+        match self {
+            SystemName::Walker => "walker",
+            SystemName::Unicycle => "unicycle",
+        }
+    }
+}
 
 /// The experiment's tables of a scenario file (every one optional).
 #[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ExperimentTables {
+    /// Which built-in system the rest of the file describes.
+    #[serde(default)]
+    pub system: SystemName,
     /// The planners' settings (`[controllers]`; the paper's where absent).
     #[serde(default)]
     pub controllers: MethodSettings,
+    /// What the comparison is expected to show (`[expect]`), checked by `report`.
+    #[serde(default)]
+    pub expect: Option<crate::expect::Expectations>,
+}
+
+impl ExperimentTables {
+    /// Reads the experiment's tables of `text` (`source` names it in errors), the limits and
+    /// validity of `[controllers]` checked for an input set of `inputs` inputs.
+    ///
+    /// # Errors
+    /// [`HarnessError::Scenario`] naming the key.
+    pub fn read(text: &str, source: &Path) -> Result<ExperimentTables> {
+        robot_walker::scenario::read_tables(text, source, EXPERIMENT_KEYS).map_err(HarnessError::Scenario)
+    }
+
+    /// Checks `[controllers]` for an input set of `inputs` inputs.
+    ///
+    /// # Errors
+    /// [`HarnessError::Scenario`] naming the field (`controllers.pds.schedule`, ...).
+    pub fn check(&self, inputs: usize, source: &Path) -> Result<()> {
+        check_controllers(&self.controllers, inputs, source)
+    }
+}
+
+/// The fingerprint of a scenario text: FNV-1a of the text without its `[expect]` tables (and
+/// the blank and comment lines right before them), so that expectations, which change no run,
+/// do not orphan the runs made before they were written.
+pub fn scenario_hash(text: &str) -> String {
+    let is_header = |l: &str| l.trim_start().starts_with('[');
+    let is_expect = |l: &str| {
+        let name = l.trim().trim_start_matches('[').trim_end_matches(']').trim();
+        name == "expect" || name.starts_with("expect.")
+    };
+    let lines: Vec<&str> = text.split_inclusive('\n').collect();
+    let mut keep = vec![true; lines.len()];
+    let mut in_expect = false;
+    for (i, l) in lines.iter().enumerate() {
+        if is_header(l) {
+            in_expect = is_expect(l);
+            if in_expect {
+                let mut j = i;
+                while j > 0 && (lines[j - 1].trim().is_empty() || lines[j - 1].trim_start().starts_with('#'))
+                {
+                    j -= 1;
+                    keep[j] = false;
+                }
+            }
+        }
+        if in_expect {
+            keep[i] = false;
+        }
+    }
+    let kept: String = lines.iter().zip(&keep).filter(|(_, k)| **k).map(|(l, _)| *l).collect();
+    format!("{:016x}", crate::seeds::fnv1a64(kept.as_bytes()))
 }
 
 /// A loaded scenario file: the validated scenario, the experiment's tables and the text's
@@ -111,7 +192,7 @@ pub struct ScenarioFile {
     pub scenario: robot_walker::Scenario,
     /// The experiment's tables, validated.
     pub tables: ExperimentTables,
-    /// FNV-1a of the whole file text, hex.
+    /// The text's fingerprint ([`scenario_hash`]: FNV-1a without the `[expect]` tables), hex.
     pub text_hash: String,
 }
 
@@ -131,23 +212,67 @@ impl ScenarioFile {
     /// # Errors
     /// As [`load`](Self::load).
     pub fn from_text(text: &str, path: &Path) -> Result<ScenarioFile> {
+        let tables = ExperimentTables::read(text, path)?;
+        if tables.system != SystemName::Walker {
+            return Err(HarnessError::input(
+                path,
+                format!("describes the {} system, not the walking robot", tables.system.name()),
+            ));
+        }
         let config = robot_walker::ScenarioConfig::from_toml_str_without(text, path, EXPERIMENT_KEYS)
             .map_err(HarnessError::Scenario)?;
-        let tables: ExperimentTables = robot_walker::scenario::read_tables(text, path, EXPERIMENT_KEYS)
-            .map_err(HarnessError::Scenario)?;
         let scenario = config.validate().map_err(HarnessError::Scenario)?;
-        check_controllers(&tables.controllers, scenario.inputs().len(), path)?;
-        Ok(ScenarioFile {
-            path: path.to_path_buf(),
-            scenario,
-            tables,
-            text_hash: format!("{:016x}", crate::seeds::fnv1a64(text.as_bytes())),
-        })
+        tables.check(scenario.inputs().len(), path)?;
+        Ok(ScenarioFile { path: path.to_path_buf(), scenario, tables, text_hash: scenario_hash(text) })
     }
 
     /// The file's controller settings (the paper's where the file has none).
     pub fn controllers(&self) -> &MethodSettings {
         &self.tables.controllers
+    }
+}
+
+/// A loaded scenario file of the unicycle (`system = "unicycle"`).
+#[derive(Debug, Clone)]
+pub struct UnicycleFile {
+    /// Where it came from.
+    pub path: PathBuf,
+    /// The validated scenario.
+    pub scenario: crate::systems::unicycle::UnicycleScenario,
+    /// The experiment's tables, validated.
+    pub tables: ExperimentTables,
+    /// The text's fingerprint ([`scenario_hash`]).
+    pub text_hash: String,
+}
+
+impl UnicycleFile {
+    /// Reads and validates a unicycle scenario text; `path` names it in errors.
+    ///
+    /// # Errors
+    /// [`HarnessError::InvalidInput`] / [`HarnessError::Scenario`] naming the file and the key.
+    pub fn from_text(text: &str, path: &Path) -> Result<UnicycleFile> {
+        use crate::system::System as _;
+        let tables = ExperimentTables::read(text, path)?;
+        if tables.system != SystemName::Unicycle {
+            return Err(HarnessError::input(
+                path,
+                format!("describes the {} system, not the unicycle", tables.system.name()),
+            ));
+        }
+        let scenario =
+            crate::systems::unicycle::UnicycleScenario::from_toml_str(text, path, EXPERIMENT_KEYS)?;
+        let system = crate::systems::unicycle::Unicycle::new(&scenario)?;
+        tables.check(system.inputs().len(), path)?;
+        Ok(UnicycleFile { path: path.to_path_buf(), scenario, tables, text_hash: scenario_hash(text) })
+    }
+
+    /// The map as plots and replays draw it.
+    pub fn view(&self) -> crate::view::MapView {
+        use crate::system::System as _;
+        crate::systems::unicycle::Unicycle::new(&self.scenario)
+            .ok()
+            .and_then(|u| u.view())
+            .unwrap_or_default()
     }
 }
 
@@ -298,6 +423,41 @@ mod tests {
         assert!(err.contains("after entry 1 reached 1"), "{err}");
         let unknown = toml::from_str::<nmpc_tree::SearchOptions>("horizon = 3\nwarmstart = true\n");
         assert!(unknown.is_err());
+    }
+
+    #[test]
+    fn the_expect_tables_do_not_count_in_the_fingerprint() {
+        let base = "name = \"x\"\n[value]\nbudget = -4.0\n";
+        let with = format!(
+            "{base}\n# what to expect\n[expect]\nmax_wall_seconds = 1.0\n[expect.pds]\nmax_failures = 2\n"
+        );
+        assert_eq!(scenario_hash(&with), scenario_hash(base));
+        assert_eq!(scenario_hash(base), format!("{:016x}", crate::seeds::fnv1a64(base.as_bytes())));
+        let between = "[expect]\nmax_wall_seconds = 1.0\n[value]\nbudget = -4.0\n";
+        assert_eq!(scenario_hash(between), scenario_hash("[value]\nbudget = -4.0\n"));
+        assert_ne!(scenario_hash("[value]\nbudget = -3.0\n"), scenario_hash("[value]\nbudget = -4.0\n"));
+    }
+
+    #[test]
+    fn the_expect_table_reads_and_refuses_typos() {
+        let s = scenario_with("[expect]\nmax_wall_seconds = 9.0\n[expect.pds]\nmax_failures = 2\nfewer_failures_than = [\"det\"]\n")
+            .unwrap();
+        let e = s.tables.expect.unwrap();
+        assert_eq!(e.max_wall_seconds, Some(9.0));
+        assert_eq!(e.planners["pds"].fewer_failures_than, ["det"]);
+        let typo = scenario_with("[expect.pds]\nmax_failure = 2\n").unwrap_err().to_string();
+        assert!(typo.contains("max_failure") && typo.contains("max_failures"), "{typo}");
+    }
+
+    #[test]
+    fn a_unicycle_file_is_not_a_walker_scenario() {
+        assert!(scenario_with("").is_ok());
+        let text = "system = \"unicycle\"\nname = \"u\"\n";
+        let err = ScenarioFile::from_text(text, Path::new("u.toml")).unwrap_err().to_string();
+        assert!(err.contains("unicycle"), "{err}");
+        let bad =
+            ScenarioFile::from_text("system = \"boat\"\n", Path::new("b.toml")).unwrap_err().to_string();
+        assert!(bad.contains("walker") && bad.contains("unicycle"), "{bad}");
     }
 
     #[test]

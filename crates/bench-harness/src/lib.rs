@@ -9,7 +9,7 @@
 //! # Quick start
 //! From the command line: `cargo run --release -p bench-harness -- compare` (the paper's scenario,
 //! 100 runs, four methods, outputs in `out/`). The same from Rust, here one run of the
-//! deterministic controller:
+//! deterministic controller with its horizon set to 6 (`--set controllers.det.horizon=6`):
 //! ```
 //! use bench_harness::compare::{run_compare, CompareOptions};
 //! use bench_harness::config::Method;
@@ -20,17 +20,20 @@
 //!     scenario: concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/paper-fig2.toml").into(),
 //!     runs: 1,
 //!     methods: vec![Method::Det],
+//!     overrides: vec!["controllers.det.horizon=6".parse()?],
 //!     out: out.clone(),
 //!     progress: ProgressMode::Quiet,
 //!     plots: false,
-//!     ..CompareOptions::paper_defaults()
+//!     ..CompareOptions::default()
 //! };
 //! let outcome = run_compare(&opts)?;
 //! let row = &outcome.table.rows[0];
-//! assert_eq!((row.method, row.runs), (Method::Det, 1));
+//! assert_eq!((row.method.as_str(), row.runs), ("det", 1));
 //! assert!(out.join("runs.jsonl").exists() && out.join("table.json").exists());
-//! # Ok::<(), bench_harness::HarnessError>(())
+//! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
+//! Any other system goes through [`experiment::Experiment`] once it implements
+//! [`system::System`] (see `examples/unicycle_beacons.rs` and [`systems::unicycle`]).
 //!
 //! # Reproducibility
 //! Every run seeds its truth and planner streams from (seed, method, run index)
@@ -44,49 +47,73 @@ pub mod compare;
 pub mod config;
 pub mod dmtools;
 mod error;
+pub mod expect;
+pub mod experiment;
 pub mod limits;
+pub mod merge;
+pub mod meta;
+pub mod overrides;
 pub mod planners;
 pub mod plot;
 pub mod progress;
 pub mod records;
 pub mod replay;
+pub mod report;
 pub mod seeds;
+pub mod shard;
 pub mod sim;
 pub mod stats;
 pub mod system;
 pub mod systems;
 pub mod table;
+pub mod template;
+pub mod view;
 
 pub use error::{HarnessError, Result};
 
 /// The summary `scenario check` prints.
-pub fn scenario_summary(file: &config::ScenarioFile) -> String {
+pub fn scenario_summary(file: &compare::LoadedScenario) -> String {
     use std::fmt::Write as _;
-    let s = &file.scenario;
     let mut out = String::new();
-    let start = s.start();
-    let _ = writeln!(out, "scenario {} ({}): OK", s.name(), file.path.display());
-    if !s.description().is_empty() {
-        let _ = writeln!(out, "  {}", s.description());
+    let c = file.tables().controllers.clone();
+    match file {
+        compare::LoadedScenario::Walker(file) => {
+            let s = &file.scenario;
+            let start = s.start();
+            let _ = writeln!(out, "scenario {} ({}): OK", s.name(), file.path.display());
+            if !s.description().is_empty() {
+                let _ = writeln!(out, "  {}", s.description());
+            }
+            let _ = writeln!(
+                out,
+                "  start: ({:.1}, {:.1}) mm, heading {:.1} deg",
+                start[0],
+                start[1],
+                start[2].to_degrees()
+            );
+            let _ =
+                writeln!(out, "  path: {} points, {:.0} mm long", s.path_points().len(), s.path().length());
+            let _ = writeln!(
+                out,
+                "  obstacles: {}; landmarks: {}; inputs: {}",
+                s.obstacles().len(),
+                s.landmarks().len(),
+                s.inputs().len()
+            );
+            let p = s.value_params();
+            let _ = writeln!(
+                out,
+                "  budget {} , max steps {}, particles {}",
+                p.budget,
+                p.max_steps,
+                s.particles()
+            );
+        }
+        compare::LoadedScenario::Unicycle(file) => {
+            let _ = writeln!(out, "unicycle scenario {} ({}): OK", file.scenario.name(), file.path.display());
+            let _ = write!(out, "{}", file.scenario.summary());
+        }
     }
-    let _ = writeln!(
-        out,
-        "  start: ({:.1}, {:.1}) mm, heading {:.1} deg",
-        start[0],
-        start[1],
-        start[2].to_degrees()
-    );
-    let _ = writeln!(out, "  path: {} points, {:.0} mm long", s.path_points().len(), s.path().length());
-    let _ = writeln!(
-        out,
-        "  obstacles: {}; landmarks: {}; inputs: {}",
-        s.obstacles().len(),
-        s.landmarks().len(),
-        s.inputs().len()
-    );
-    let p = s.value_params();
-    let _ = writeln!(out, "  budget {} , max steps {}, particles {}", p.budget, p.max_steps, s.particles());
-    let c = file.controllers();
     let _ = writeln!(
         out,
         "  controllers: pds {:?}, det H={}, ekf H={} ({} MC), dm H={} L={}, L_w={}",

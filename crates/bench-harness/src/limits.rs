@@ -46,49 +46,13 @@ pub(crate) fn flag_at_most<T: PartialOrd + std::fmt::Display>(
     Ok(())
 }
 
-/// The flag that sets a controller setting (`det.horizon` -> `--det-horizon`).
-fn settings_flag(field: &str) -> &'static str {
-    match field {
-        "noise_components" => "--noise-components",
-        "pds.schedule" => "--pds-schedule",
-        "det.horizon" => "--det-horizon",
-        "ekf.horizon" => "--ekf-horizon",
-        "ekf.mc_samples" => "--ekf-mc-samples",
-        "dm.horizon" => "--dm-horizon",
-        "dm.components" => "--dm-components",
-        _ => "controller flags",
-    }
-}
-
-/// Checks controller settings that the command line's flags changed (those of the scenario
-/// file were checked when it was loaded): ranges, sizes and the tree size `inputs^H`, as usage
-/// errors naming the flag.
-///
-/// # Errors
-/// [`HarnessError::Usage`] for the first bad setting.
-pub fn check_flag_settings(settings: &crate::config::MethodSettings, inputs: usize) -> Result<()> {
-    if let Err((field, problem)) = crate::planners::check_limits(settings, inputs) {
-        return Err(HarnessError::Usage { flag: settings_flag(field), reason: problem.to_string() });
-    }
-    settings.validate().map_err(|e| match e {
-        nmpc_tree::Error::InvalidParameter { name, reason } => {
-            HarnessError::Usage { flag: settings_flag(name), reason }
-        }
-        other => HarnessError::Usage { flag: "controller flags", reason: other.to_string() },
-    })
-}
-
 /// The size limits of `compare`'s own flags.
 ///
 /// # Errors
 /// [`HarnessError::Usage`] naming the flag.
-pub fn check_compare_flags(runs: u64, threads: usize, particles: Option<usize>) -> Result<()> {
+pub fn check_compare_flags(runs: u64, threads: usize) -> Result<()> {
     flag_at_most("--runs", runs, MAX_RUNS)?;
-    flag_at_most("--threads", threads, MAX_THREADS)?;
-    if let Some(p) = particles {
-        flag_at_most("--particles", p, robot_walker::limits::MAX_PARTICLES)?;
-    }
-    Ok(())
+    flag_at_most("--threads", threads, MAX_THREADS)
 }
 
 /// Reads a whole file of at most `max` bytes as bytes.

@@ -12,29 +12,22 @@ use plotters::prelude::*;
 use crate::config::Method;
 use crate::error::{HarnessError, Result};
 use crate::records::RunRecord;
+use crate::system::RecordSchema;
+use crate::table::planner_title;
 
-/// The map as the plots need it (millimetres).
-#[derive(Debug, Clone, PartialEq, Default)]
-pub struct MapView {
-    /// Scenario name, used in titles.
-    pub name: String,
-    /// Obstacle polygons.
-    pub obstacles: Vec<Vec<[f64; 2]>>,
-    /// Reference path polyline.
-    pub path: Vec<[f64; 2]>,
-    /// Start pose `[x, y, phi]`.
-    pub start: [f64; 3],
-    /// Landmark positions.
-    pub landmarks: Vec<[f64; 2]>,
-}
+pub use crate::view::MapView;
 
-/// Colour of a method's trajectories (red, green, blue).
-pub fn method_colour(method: Method) -> [u8; 3] {
-    match method {
-        Method::Pds => [0, 140, 60],
-        Method::Det => [200, 40, 40],
-        Method::Ekf => [200, 120, 0],
-        Method::Dm => [110, 50, 180],
+/// Colour of a planner's trajectories (red, green, blue): the paper's four fixed, any other
+/// from a palette by a hash of its name.
+pub fn method_colour(method: &str) -> [u8; 3] {
+    const PALETTE: [[u8; 3]; 6] =
+        [[20, 110, 200], [180, 30, 130], [120, 90, 30], [0, 150, 160], [90, 90, 90], [230, 90, 20]];
+    match method.parse::<Method>() {
+        Ok(Method::Pds) => [0, 140, 60],
+        Ok(Method::Det) => [200, 40, 40],
+        Ok(Method::Ekf) => [200, 120, 0],
+        Ok(Method::Dm) => [110, 50, 180],
+        Err(_) => PALETTE[(crate::seeds::fnv1a64(method.as_bytes()) % PALETTE.len() as u64) as usize],
     }
 }
 
@@ -43,15 +36,34 @@ fn rgb([r, g, b]: [u8; 3]) -> RGBColor {
     RGBColor(r, g, b)
 }
 
-/// Trajectories of one method to draw.
+/// One run's true path in the plane.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct RunPath {
+    /// True positions from start to end.
+    pub positions: Vec<[f64; 2]>,
+    /// Where it failed (the walker's collision point), if it did and the system says where.
+    pub failure_at: Option<[f64; 2]>,
+}
+
+impl RunPath {
+    /// The path of `record` by `schema` (failure point: its `collision_at` field, if any).
+    pub fn of(record: &RunRecord, schema: &RecordSchema) -> RunPath {
+        RunPath {
+            positions: record.truth_poses(schema).iter().map(|p| [p[0], p[1]]).collect(),
+            failure_at: record.field("collision_at"),
+        }
+    }
+}
+
+/// Trajectories of one planner to draw.
 #[derive(Debug, Clone)]
-pub struct MethodRuns<'a> {
-    /// The method.
-    pub method: Method,
+pub struct MethodRuns {
+    /// The planner.
+    pub method: String,
     /// The runs (already limited to the ones to draw).
-    pub runs: Vec<&'a RunRecord>,
-    /// Mean distance covered over *all* runs of the method (for the caption), mm.
-    pub mean_distance_mm: Option<f64>,
+    pub runs: Vec<RunPath>,
+    /// The caption after the planner's title (e.g. "mean distance covered 1644 mm").
+    pub caption: Option<String>,
 }
 
 #[cfg(feature = "plots")]
@@ -104,7 +116,7 @@ fn plot_err(path: &Path, e: impl std::fmt::Display) -> HarnessError {
 /// # Errors
 /// [`HarnessError::Plot`] if the file cannot be written.
 #[cfg(feature = "plots")]
-pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &str) -> Result<()> {
+pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns], title: &str) -> Result<()> {
     let (width, height) = (1000u32, 760u32);
     let all_points = map
         .obstacles
@@ -114,7 +126,7 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
         .chain(map.path.iter().copied())
         .chain(map.landmarks.iter().copied())
         .chain(std::iter::once([map.start[0], map.start[1]]))
-        .chain(methods.iter().flat_map(|m| m.runs.iter().flat_map(|r| r.truth.iter().map(|p| [p[0], p[1]]))))
+        .chain(methods.iter().flat_map(|m| m.runs.iter().flat_map(|r| r.positions.iter().copied())))
         .collect::<Vec<_>>();
     let legend_rows = 3 + methods.len();
     let frame = Frame::fit(all_points.into_iter(), width, height, 20.0, 24.0 * legend_rows as f64);
@@ -153,12 +165,12 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
     }
     // Trajectories.
     for m in methods {
-        let colour = rgb(method_colour(m.method));
+        let colour = rgb(method_colour(&m.method));
         for r in &m.runs {
-            let pts: Vec<(i32, i32)> = r.truth.iter().map(|p| frame.px([p[0], p[1]])).collect();
+            let pts: Vec<(i32, i32)> = r.positions.iter().map(|&p| frame.px(p)).collect();
             root.draw(&PathElement::new(pts, colour.mix(0.55).stroke_width(1)))
                 .map_err(|e| plot_err(out, e))?;
-            if let Some(c) = r.collision_at {
+            if let Some(c) = r.failure_at {
                 let (x, y) = frame.px(c);
                 let red = RGBColor(220, 0, 0).stroke_width(2);
                 root.draw(&PathElement::new(vec![(x - 5, y - 5), (x + 5, y + 5)], red))
@@ -199,22 +211,23 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
         .map_err(|e| plot_err(out, e))?;
     for m in methods {
         y += 24;
-        let colour = rgb(method_colour(m.method));
+        let colour = rgb(method_colour(&m.method));
         root.draw(&PathElement::new(vec![(20, y - 3), (44, y - 3)], colour.stroke_width(3)))
             .map_err(|e| plot_err(out, e))?;
-        let caption = match m.mean_distance_mm {
-            Some(d) => {
-                format!("{}: {} runs shown, mean distance covered {d:.0} mm", m.method.title(), m.runs.len())
-            }
-            None => format!("{}: {} runs shown", m.method.title(), m.runs.len()),
+        let title = planner_title(&m.method);
+        let caption = match &m.caption {
+            Some(c) => format!("{title}: {} runs shown, {c}", m.runs.len()),
+            None => format!("{title}: {} runs shown", m.runs.len()),
         };
         root.draw(&Text::new(caption, (52, y - 11), font(14.0))).map_err(|e| plot_err(out, e))?;
     }
-    let bar_px = (100.0 * frame.scale).round() as i32;
+    let bar = scale_bar_length(f64::from(width) / frame.scale);
+    let bar_px = (bar * frame.scale).round() as i32;
     let (bx, by) = (width as i32 - 40 - bar_px, height as i32 - 30);
     root.draw(&PathElement::new(vec![(bx, by), (bx + bar_px, by)], BLACK.stroke_width(2)))
         .map_err(|e| plot_err(out, e))?;
-    root.draw(&Text::new("100 mm", (bx, by - 20), font(14.0))).map_err(|e| plot_err(out, e))?;
+    root.draw(&Text::new(format!("{bar} {}", map.unit), (bx, by - 20), font(14.0)))
+        .map_err(|e| plot_err(out, e))?;
     root.present().map_err(|e| plot_err(out, e))?;
     Ok(())
 }
@@ -224,7 +237,7 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns<'_>], title: &s
 /// # Errors
 /// [`HarnessError::Plot`] always.
 #[cfg(not(feature = "plots"))]
-pub fn draw_map(out: &Path, _: &MapView, _: &[MethodRuns<'_>], _: &str) -> Result<()> {
+pub fn draw_map(out: &Path, _: &MapView, _: &[MethodRuns], _: &str) -> Result<()> {
     Err(HarnessError::Plot {
         path: out.to_path_buf(),
         reason: "bench-harness was built without its `plots` feature (turn plots off, or enable it)".into(),
@@ -240,6 +253,7 @@ mod tests {
     fn map_svg_has_shapes_and_text() {
         let map = MapView {
             name: "t".into(),
+            unit: "mm".into(),
             obstacles: vec![vec![[100.0, 50.0], [200.0, 50.0], [200.0, 150.0], [100.0, 150.0]]],
             path: vec![[0.0, 0.0], [500.0, 0.0], [500.0, 300.0]],
             start: [0.0, 0.0, 0.0],
@@ -254,6 +268,64 @@ mod tests {
         assert!(svg.contains("<polygon"));
         assert!(svg.contains("<text"));
         assert!(svg.contains("reference path"));
-        assert!(svg.contains("100 mm"));
+        // The scale bar: a round length in the map's unit.
+        assert!(["50 mm", "100 mm", "200 mm"].iter().any(|l| svg.contains(l)), "{svg}");
     }
+}
+
+/// A round length (1, 2 or 5 times a power of ten) of about a tenth of `span`, for the scale bar.
+///
+/// ```
+/// assert_eq!(bench_harness::plot::scale_bar_length(2000.0), 200.0);
+/// assert_eq!(bench_harness::plot::scale_bar_length(6.0), 0.5);
+/// ```
+pub fn scale_bar_length(span: f64) -> f64 {
+    let raw = (span / 10.0).max(f64::MIN_POSITIVE);
+    let power = 10f64.powf(raw.log10().floor());
+    let step = [5.0, 2.0, 1.0].into_iter().find(|m| m * power <= raw).unwrap_or(1.0);
+    // Rounded to the power's digits so that 0.5 prints as 0.5, not 0.5000000001.
+    let digits = (-power.log10()).max(0.0) as i32;
+    let scale = 10f64.powi(digits);
+    (step * power * scale).round() / scale
+}
+
+/// Writes `fig3-<planner>.svg` per planner (its first `count` runs by index) and
+/// `fig3-all.svg` of the map `view`.
+///
+/// # Errors
+/// [`HarnessError::Plot`] if a file cannot be written.
+pub fn write_plots<M: AsRef<str>>(
+    dir: &Path,
+    view: &MapView,
+    schema: &RecordSchema,
+    methods: &[M],
+    records: &[RunRecord],
+    count: usize,
+) -> Result<Vec<std::path::PathBuf>> {
+    let mut groups = Vec::new();
+    for m in methods {
+        let m = m.as_ref();
+        let mut all: Vec<&RunRecord> = records.iter().filter(|r| r.method == m).collect();
+        all.sort_by_key(|r| r.run);
+        let caption = (!all.is_empty()).then(|| {
+            let mean = all.iter().map(|r| r.progress(schema)).sum::<f64>() / all.len() as f64;
+            let unit = &schema.progress.unit;
+            let prec = if unit == "mm" { 0 } else { 2 };
+            format!("mean {} {mean:.prec$} {unit}", schema.progress.label)
+        });
+        all.truncate(count);
+        let runs = all.iter().map(|r| RunPath::of(r, schema)).collect();
+        groups.push(MethodRuns { method: m.to_string(), runs, caption });
+    }
+    let mut written = Vec::new();
+    for g in &groups {
+        let p = dir.join(format!("fig3-{}.svg", g.method));
+        let title = format!("{}: {} ({} runs shown)", view.name, planner_title(&g.method), g.runs.len());
+        draw_map(&p, view, std::slice::from_ref(g), &title)?;
+        written.push(p);
+    }
+    let p = dir.join("fig3-all.svg");
+    draw_map(&p, view, &groups, &format!("{}: all planners", view.name))?;
+    written.push(p);
+    Ok(written)
 }

@@ -13,10 +13,10 @@ use std::sync::Mutex;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::Method;
 use crate::error::{HarnessError, Result};
+use crate::system::RecordSchema;
 
-/// Why a run ended.
+/// Why a walker run ended (the walker's values of [`RunRecord::stop`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum StopReason {
@@ -28,12 +28,25 @@ pub enum StopReason {
     MaxSteps,
 }
 
-/// Everything recorded about one finished run.
+impl StopReason {
+    /// Its name in the records.
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::Collision => "collision",
+            StopReason::Budget => "budget",
+            StopReason::MaxSteps => "max_steps",
+        }
+    }
+}
+
+/// Everything recorded about one finished run, of any system: the run's identity, seeds,
+/// timings and trajectories, and the system's own fields ([`RunRecord::fields`]; the walker's
+/// are `distance_mm`, `collided`, `collision_at`, `collision_obstacle`, `collision_motion_end`,
+/// `cumulative_value`), which the output directory's [`RecordSchema`] names.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct RunRecord {
-    /// The method (`pds`, `det`, `ekf`, `dm` in the file).
-    pub method: Method,
+    /// The planner's name (`pds`, `det`, `ekf`, `dm` or a user's).
+    pub method: String,
     /// Run index within the method, `0..runs`.
     pub run: u64,
     /// Base seed of the comparison.
@@ -47,23 +60,9 @@ pub struct RunRecord {
     pub config: String,
     /// Number of control steps applied.
     pub steps: usize,
-    /// Progress along the reference path (arc length of the projection) at the end, minus the
-    /// progress at the start, in mm.
-    pub distance_mm: f64,
-    /// Whether the run ended in a collision.
-    pub collided: bool,
-    /// Where the collision happened (first contact point of the motion segment, mm), if any.
-    pub collision_at: Option<[f64; 2]>,
-    /// Index (in the scenario's obstacle list) of the obstacle hit, if any.
-    pub collision_obstacle: Option<usize>,
-    /// Where the colliding motion would have ended without the obstacle (mm). When this point
-    /// lies outside every obstacle, the step crossed a wall or cut a corner between two free
-    /// poses, which a value function that only checks poses cannot see.
-    pub collision_motion_end: Option<[f64; 2]>,
-    /// Why the run ended.
-    pub stop: StopReason,
-    /// Sum of the true stage values.
-    pub cumulative_value: f64,
+    /// Why the run ended (`max_steps`, or the system's reason: the walker's `collision`,
+    /// `budget`).
+    pub stop: String,
     /// Wall-clock time of each control decision (conversion to the controller's representation
     /// plus tree search), in ms. The only field that is not a deterministic function of the seed.
     pub decision_ms: Vec<f64>,
@@ -78,10 +77,14 @@ pub struct RunRecord {
     /// Decisions an anytime budget cut short (`--max-expansions`, `--deadline-ms`).
     #[serde(default)]
     pub incomplete_decisions: usize,
-    /// True poses `[x mm, y mm, phi rad]`, from the start to the end of the run (`steps + 1`).
-    pub truth: Vec<[f64; 3]>,
-    /// Estimated poses (the estimator's mean) at each decision (`steps` entries).
-    pub estimate: Vec<[f64; 3]>,
+    /// True states from the start to the end of the run (`steps + 1`; the walker's
+    /// `[x mm, y mm, phi rad]`).
+    pub truth: Vec<Vec<f64>>,
+    /// Estimated states (the estimator's mean) at each decision (`steps` entries).
+    pub estimate: Vec<Vec<f64>>,
+    /// The system's fields (progress, failure, extras), flattened into the record's line.
+    #[serde(flatten)]
+    pub fields: serde_json::Map<String, serde_json::Value>,
 }
 
 impl RunRecord {
@@ -89,6 +92,57 @@ impl RunRecord {
     pub fn without_timings(&self) -> RunRecord {
         RunRecord { decision_ms: Vec::new(), decision_cpu_ms: Vec::new(), ..self.clone() }
     }
+
+    /// A number field of the system (`None` if absent or not a number).
+    pub fn number(&self, key: &str) -> Option<f64> {
+        self.fields.get(key).and_then(serde_json::Value::as_f64)
+    }
+
+    /// The progress measure of `schema` (NaN if the record lacks it, which [`check_fields`]
+    /// refuses at loading).
+    pub fn progress(&self, schema: &RecordSchema) -> f64 {
+        self.number(&schema.progress.key).unwrap_or(f64::NAN)
+    }
+
+    /// Whether the run failed by `schema`'s failure field.
+    pub fn failed(&self, schema: &RecordSchema) -> bool {
+        self.fields.get(&schema.failure.key).and_then(serde_json::Value::as_bool).unwrap_or(false)
+    }
+
+    /// A field of the system deserialised as `T` (`None` if absent, null or of another type).
+    pub fn field<T: serde::de::DeserializeOwned>(&self, key: &str) -> Option<T> {
+        self.fields.get(key).and_then(|v| serde_json::from_value(v.clone()).ok())
+    }
+
+    /// The plane poses `[x, y, heading]` of the true trajectory by `schema`.
+    pub fn truth_poses(&self, schema: &RecordSchema) -> Vec<[f64; 3]> {
+        self.truth.iter().filter_map(|x| schema.pose(x)).collect()
+    }
+
+    /// The plane poses of the estimates by `schema`.
+    pub fn estimate_poses(&self, schema: &RecordSchema) -> Vec<[f64; 3]> {
+        self.estimate.iter().filter_map(|x| schema.pose(x)).collect()
+    }
+}
+
+/// Checks that `record` holds `schema`'s progress (a number) and failure (a boolean) fields.
+///
+/// # Errors
+/// What is missing, naming the field.
+pub fn check_fields(record: &RunRecord, schema: &RecordSchema) -> std::result::Result<(), String> {
+    if record.number(&schema.progress.key).is_none() {
+        return Err(format!(
+            "run {} of {} has no number field `{}` (the {} of system {})",
+            record.run, record.method, schema.progress.key, schema.progress.label, schema.system
+        ));
+    }
+    if !record.fields.get(&schema.failure.key).is_some_and(serde_json::Value::is_boolean) {
+        return Err(format!(
+            "run {} of {} has no boolean field `{}` (the {} of system {})",
+            record.run, record.method, schema.failure.key, schema.failure.label, schema.system
+        ));
+    }
+    Ok(())
 }
 
 /// The result of reading a `runs.jsonl`.
@@ -321,10 +375,10 @@ impl RunLog {
 pub fn index_records(
     records: impl IntoIterator<Item = RunRecord>,
     origin: &Path,
-) -> Result<BTreeMap<(Method, u64), RunRecord>> {
-    let mut map: BTreeMap<(Method, u64), RunRecord> = BTreeMap::new();
+) -> Result<BTreeMap<(String, u64), RunRecord>> {
+    let mut map: BTreeMap<(String, u64), RunRecord> = BTreeMap::new();
     for r in records {
-        let key = (r.method, r.run);
+        let key = (r.method.clone(), r.run);
         if let Some(old) = map.get(&key) {
             if old.without_timings() != r.without_timings() {
                 return Err(HarnessError::input(
@@ -349,27 +403,30 @@ mod tests {
     use super::*;
 
     pub(crate) fn sample(method: &str, run: u64) -> RunRecord {
+        let fields = serde_json::json!({
+            "distance_mm": 100.0 + run as f64 + 0.1,
+            "collided": false,
+            "collision_at": null,
+            "collision_obstacle": null,
+            "collision_motion_end": null,
+            "cumulative_value": -4.0,
+        });
         RunRecord {
-            method: method.parse().unwrap(),
+            method: method.into(),
             run,
             seed: 1,
             truth_seed: 2,
             planner_seed: 3,
             config: "abc".into(),
             steps: 2,
-            distance_mm: 100.0 + run as f64 + 0.1,
-            collided: false,
-            collision_at: None,
-            collision_obstacle: None,
-            collision_motion_end: None,
-            stop: StopReason::Budget,
-            cumulative_value: -4.0,
+            stop: "budget".into(),
             decision_ms: vec![1.5, 2.5],
             decision_cpu_ms: vec![1.0, 2.0],
             decision_expansions: vec![10, 12],
             incomplete_decisions: 0,
-            truth: vec![[0.0, 0.0, 0.0], [60.0, 0.0, 0.0], [120.0, 1.0, 0.1]],
-            estimate: vec![[0.0, 0.0, 0.0], [59.0, 0.5, 0.01]],
+            truth: vec![vec![0.0, 0.0, 0.0], vec![60.0, 0.0, 0.0], vec![120.0, 1.0, 0.1]],
+            estimate: vec![vec![0.0, 0.0, 0.0], vec![59.0, 0.5, 0.01]],
+            fields: fields.as_object().unwrap().clone(),
         }
     }
 
@@ -457,8 +514,8 @@ mod tests {
     #[test]
     fn floats_round_trip_exactly() {
         let mut r = sample("pds", 0);
-        r.distance_mm = 1_234.567_890_123_456_7;
-        r.cumulative_value = -3.999_999_999_999_999_6;
+        r.fields.insert("distance_mm".into(), serde_json::json!(1_234.567_890_123_456_7));
+        r.fields.insert("cumulative_value".into(), serde_json::json!(-3.999_999_999_999_999_6));
         let s = serde_json::to_string(&r).unwrap();
         let back: RunRecord = serde_json::from_str(&s).unwrap();
         assert_eq!(back, r);
@@ -472,7 +529,38 @@ mod tests {
         let m = index_records(vec![a.clone(), b], Path::new("x")).unwrap();
         assert_eq!(m.len(), 1);
         let mut c = a.clone();
-        c.distance_mm += 1.0;
+        c.fields.insert("distance_mm".into(), serde_json::json!(1.0));
         assert!(index_records(vec![a, c], Path::new("x")).is_err());
+    }
+}
+
+#[cfg(test)]
+mod schema_tests {
+    #![allow(clippy::unwrap_used)]
+    // The records store exactly these numbers.
+    #![allow(clippy::float_cmp)]
+    use super::tests::sample;
+    use super::*;
+
+    #[test]
+    fn the_walker_record_reads_through_its_schema() {
+        let schema = RecordSchema::walker();
+        let r = sample("pds", 2);
+        assert_eq!(r.progress(&schema), 102.1);
+        assert!(!r.failed(&schema));
+        assert!(check_fields(&r, &schema).is_ok());
+        assert_eq!(r.truth_poses(&schema)[2], [120.0, 1.0, 0.1]);
+        let mut bad = r.clone();
+        bad.fields.remove("collided");
+        assert!(check_fields(&bad, &schema).unwrap_err().contains("`collided`"));
+        bad.fields.insert("collided".into(), serde_json::json!(true));
+        bad.fields.insert("distance_mm".into(), serde_json::json!("far"));
+        assert!(check_fields(&bad, &schema).unwrap_err().contains("`distance_mm`"));
+    }
+
+    #[test]
+    fn system_fields_are_flattened_into_the_line() {
+        let line = serde_json::to_string(&sample("det", 0)).unwrap();
+        assert!(line.contains("\"distance_mm\":100.1") && !line.contains("fields"), "{line}");
     }
 }

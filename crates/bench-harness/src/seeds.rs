@@ -63,9 +63,15 @@ impl RunSeeds {
     /// assert_ne!(a.truth, RunSeeds::derive(1, Method::Pds, 1).truth);
     /// ```
     pub fn derive(seed: u64, method: Method, run: u64) -> Self {
+        RunSeeds::derive_named(seed, method.name(), run)
+    }
+
+    /// Seeds of run `run` of the planner named `planner` (any planner; the paper's by their
+    /// names, so `derive_named(s, "pds", r) == derive(s, Method::Pds, r)`).
+    pub fn derive_named(seed: u64, planner: &str, run: u64) -> Self {
         let run_key = splitmix64(splitmix64(seed) ^ splitmix64(run.wrapping_add(0x5EED)));
         let truth = splitmix64(run_key ^ TRUTH_DOMAIN);
-        let planner = splitmix64(splitmix64(run_key ^ PLANNER_DOMAIN) ^ fnv1a64(method.name().as_bytes()));
+        let planner = splitmix64(splitmix64(run_key ^ PLANNER_DOMAIN) ^ fnv1a64(planner.as_bytes()));
         RunSeeds { truth, planner }
     }
 

@@ -52,6 +52,77 @@ pub enum StepOutcome<const N: usize> {
     },
 }
 
+/// A named figure of a run: the key of its field in the record, how tables label it, its unit.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Measure {
+    /// Field of the record (`distance_mm`, `collided`).
+    pub key: String,
+    /// Label in tables (`distance`, `collisions`).
+    pub label: String,
+    /// Unit (`mm`, `m`; empty for a count).
+    pub unit: String,
+}
+
+impl Measure {
+    /// A measure from its three parts.
+    pub fn new(key: &str, label: &str, unit: &str) -> Measure {
+        Measure { key: key.to_string(), label: label.to_string(), unit: unit.to_string() }
+    }
+
+    /// `label [unit]`, or the label alone for a count.
+    pub fn heading(&self) -> String {
+        if self.unit.is_empty() { self.label.clone() } else { format!("{} [{}]", self.label, self.unit) }
+    }
+}
+
+/// How a system's records read, stored in `meta.json` so that any output directory can be
+/// summarised, merged, plotted and replayed without the system at hand.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct RecordSchema {
+    /// The system's name (`walker`, `unicycle`, a user's).
+    pub system: String,
+    /// The progress measure (a number field of every record; larger is better).
+    pub progress: Measure,
+    /// The failure measure (a boolean field of every record: true when the run failed).
+    pub failure: Measure,
+    /// Where the plane position is in a state vector (`[0, 1]` for `x, y`).
+    pub position: [usize; 2],
+    /// Where the heading (rad) is, if the state has one.
+    pub heading: Option<usize>,
+}
+
+impl RecordSchema {
+    /// The walking robot's: progress `distance_mm` along the path, failure `collided`,
+    /// poses `[x mm, y mm, heading rad]`.
+    pub fn walker() -> RecordSchema {
+        RecordSchema {
+            system: "walker".to_string(),
+            progress: Measure::new("distance_mm", "distance", "mm"),
+            failure: Measure::new("collided", "collisions", ""),
+            position: [0, 1],
+            heading: Some(2),
+        }
+    }
+
+    /// The plane pose `[x, y, heading]` of a state (heading 0 without one); `None` if the state
+    /// is shorter than the schema says.
+    pub fn pose(&self, state: &[f64]) -> Option<[f64; 3]> {
+        let x = *state.get(self.position[0])?;
+        let y = *state.get(self.position[1])?;
+        let h = match self.heading {
+            Some(i) => *state.get(i)?,
+            None => 0.0,
+        };
+        Some([x, y, h])
+    }
+}
+
+impl Default for RecordSchema {
+    fn default() -> Self {
+        RecordSchema::walker()
+    }
+}
+
 /// What a closed-loop experiment needs of a system (see the module documentation).
 pub trait System<const N: usize, const W: usize>: Sync {
     /// The planners' model; the truth moves with it too, with noise from the truth stream.
@@ -106,6 +177,23 @@ pub trait System<const N: usize, const W: usize>: Sync {
         input: &InputOf<Self, N, W>,
         next: &Vector<N>,
     ) -> StepOutcome<N>;
+
+    /// How this system's records read: the progress and failure fields, the pose in a state.
+    fn schema(&self) -> RecordSchema;
+    /// The run's own fields of its record (the experiment adds the generic ones: identity,
+    /// seeds, steps, stop reason, timings, trajectories): at least the schema's progress (a
+    /// finite number) and failure (a boolean) keys, and any extras as JSON.
+    fn record_fields(
+        &self,
+        run: &Self::Run,
+        trajectory: &Trajectory<N>,
+    ) -> serde_json::Map<String, serde_json::Value>;
+    /// An input as numbers, for replays (e.g. `[step, turn]`).
+    fn input_coordinates(&self, input: &InputOf<Self, N, W>) -> Vec<f64>;
+    /// The map in the plane for plots and replays (`None`: no pictures).
+    fn view(&self) -> Option<crate::view::MapView> {
+        None
+    }
 }
 
 /// What the closed loop measured of one run, system-independent; the system's own figures are
@@ -203,7 +291,7 @@ pub fn closed_loop<'s, S, E, O, const N: usize, const W: usize>(
 where
     S: System<N, W>,
     E: Estimator<N>,
-    O: DecisionObserver<InputOf<S, N, W>, N>,
+    O: DecisionObserver<InputOf<S, N, W>, N> + ?Sized,
 {
     let mut x = system.sample_start(truth_rng)?;
     let mut run = system.begin(&x);

@@ -1,5 +1,7 @@
-//! Table I: per-method summary of the runs, beside the paper's figures, and each method's
-//! difference from the table's first method on the paired runs ([`PairedDifference`]).
+//! Table I: per-planner summary of the runs of any system (its progress and failure measures,
+//! from the output directory's [`RecordSchema`]), beside the paper's figures where the runs are
+//! the walker's with the paper's planners, and each planner's difference from the table's first
+//! on the paired runs ([`PairedDifference`]).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -11,8 +13,9 @@ use crate::config::Method;
 use crate::error::{HarnessError, Result};
 use crate::records::RunRecord;
 use crate::stats::{mcnemar_exact_p, paired_mean_interval};
+use crate::system::{Measure, RecordSchema};
 
-/// Confidence level of the interval of the distance difference.
+/// Confidence level of the interval of the progress difference.
 pub const CONFIDENCE: f64 = 0.95;
 
 /// The paper's Table I figures for one method.
@@ -37,23 +40,29 @@ pub fn paper_row(method: Method) -> PaperRow {
     PaperRow { distance_mm, collisions, relative_time }
 }
 
+/// A planner's title in tables: the paper's for its four methods, the name otherwise.
+pub fn planner_title(name: &str) -> String {
+    name.parse::<Method>().map_or_else(|_| name.to_string(), |m| m.title().to_string())
+}
+
 /// One row of the table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MethodSummary {
-    /// The method.
-    pub method: Method,
+    /// The planner's name.
+    pub method: String,
     /// Number of runs summarised.
     pub runs: usize,
-    /// Mean distance covered, mm.
-    pub mean_distance_mm: f64,
-    /// Sample standard deviation of the distance covered (n - 1), mm; 0 for a single run.
-    pub std_distance_mm: f64,
-    /// Number of runs that ended in a collision.
-    pub collisions: usize,
+    /// Mean progress (the table's progress measure).
+    pub mean_progress: f64,
+    /// Sample standard deviation of the progress (n - 1); 0 for a single run.
+    pub std_progress: f64,
+    /// Number of runs that failed (the table's failure measure).
+    pub failures: usize,
     /// Mean number of steps.
     pub mean_steps: f64,
-    /// Mean of the per-run cumulative true value.
-    pub mean_cumulative_value: f64,
+    /// Mean of the per-run `cumulative_value` field, where the system records one.
+    #[serde(default)]
+    pub mean_cumulative_value: Option<f64>,
     /// Mean decision time over all decisions of all runs, ms.
     pub mean_decision_ms: f64,
     /// Median decision time over all decisions of all runs, ms.
@@ -80,70 +89,89 @@ pub struct MethodSummary {
     /// All decisions.
     #[serde(default)]
     pub decisions: usize,
-    /// `mean_decision_ms / mean_decision_ms(pds)`; `None` when PDS is not in the table.
+    /// `mean_decision_ms / mean_decision_ms` of PDS (`pds`), or of the first row without PDS.
     pub relative_time: Option<f64>,
-    /// The paper's figures for this method, if it is one of the paper's four.
+    /// The paper's figures for this method: the walker's runs of one of the paper's four.
     pub paper: Option<PaperRow>,
-    /// This method minus the table's first method on the runs both have; `None` in the first
-    /// row (and in tables written before it existed).
+    /// This planner minus the table's first on the runs both have; `None` in the first row.
     #[serde(default)]
     pub vs_first: Option<PairedDifference>,
 }
 
-/// One method against a reference method on paired runs: the runs with the same index (and
+/// One planner against a reference planner on paired runs: the runs with the same index (and
 /// truth seed), which met the same true start and the same truth noise. Differences are this
-/// method minus the reference.
+/// planner minus the reference.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PairedDifference {
-    /// The method compared with (the table's first).
-    pub reference: Method,
-    /// Run indices present for both methods.
+    /// The planner compared with (the table's first).
+    pub reference: String,
+    /// Run indices present for both.
     pub pairs: usize,
-    /// Collisions of this method minus those of the reference, over the pairs
-    /// (`only_this_collided - only_reference_collided`).
-    pub collision_difference: i64,
-    /// Pairs where the reference collided and this method did not.
-    pub only_reference_collided: usize,
-    /// Pairs where this method collided and the reference did not.
-    pub only_this_collided: usize,
+    /// Failures of this planner minus those of the reference, over the pairs
+    /// (`only_this_failed - only_reference_failed`).
+    pub failure_difference: i64,
+    /// Pairs where the reference failed and this planner did not.
+    pub only_reference_failed: usize,
+    /// Pairs where this planner failed and the reference did not.
+    pub only_this_failed: usize,
     /// Two-sided p-value of McNemar's exact test on the discordant pairs
     /// ([`crate::stats::mcnemar_exact_p`]); 1 without discordant pairs.
     pub mcnemar_p: f64,
-    /// Mean over the pairs of this method's distance minus the reference's, mm; `None` without
+    /// Mean over the pairs of this planner's progress minus the reference's; `None` without
     /// pairs.
-    pub mean_distance_difference_mm: Option<f64>,
+    pub mean_progress_difference: Option<f64>,
     /// The paired Student-t interval of that mean at [`CONFIDENCE`]
-    /// ([`crate::stats::paired_mean_interval`]), `[low, high]` mm; `None` for fewer than two
+    /// ([`crate::stats::paired_mean_interval`]), `[low, high]`; `None` for fewer than two
     /// pairs.
-    pub distance_difference_ci_mm: Option<[f64; 2]>,
+    pub progress_difference_ci: Option<[f64; 2]>,
 }
 
 /// Pairs `this` with `reference` by run index and compares them. Both sorted by run index;
 /// a run index whose truth seeds differ (runs of another base seed) is not a pair.
 fn paired_difference(
-    reference_method: Method,
+    reference_method: &str,
     reference: &[&RunRecord],
     this: &[&RunRecord],
+    schema: &RecordSchema,
 ) -> PairedDifference {
     let by_run: BTreeMap<u64, &RunRecord> = reference.iter().map(|r| (r.run, *r)).collect();
     let pairs: Vec<(&RunRecord, &RunRecord)> = this
         .iter()
         .filter_map(|t| by_run.get(&t.run).filter(|r| r.truth_seed == t.truth_seed).map(|r| (*r, *t)))
         .collect();
-    let only_reference_collided = pairs.iter().filter(|(r, t)| r.collided && !t.collided).count();
-    let only_this_collided = pairs.iter().filter(|(r, t)| !r.collided && t.collided).count();
-    let differences: Vec<f64> = pairs.iter().map(|(r, t)| t.distance_mm - r.distance_mm).collect();
+    let failed = |r: &RunRecord| r.failed(schema);
+    let only_reference_failed = pairs.iter().filter(|(r, t)| failed(r) && !failed(t)).count();
+    let only_this_failed = pairs.iter().filter(|(r, t)| !failed(r) && failed(t)).count();
+    let differences: Vec<f64> = pairs.iter().map(|(r, t)| t.progress(schema) - r.progress(schema)).collect();
     let mean = (!differences.is_empty()).then(|| differences.iter().sum::<f64>() / differences.len() as f64);
     PairedDifference {
-        reference: reference_method,
+        reference: reference_method.to_string(),
         pairs: pairs.len(),
-        collision_difference: only_this_collided as i64 - only_reference_collided as i64,
-        only_reference_collided,
-        only_this_collided,
-        mcnemar_p: mcnemar_exact_p(only_reference_collided as u64, only_this_collided as u64),
-        mean_distance_difference_mm: mean,
-        distance_difference_ci_mm: paired_mean_interval(&differences, CONFIDENCE).map(|ci| [ci.low, ci.high]),
+        failure_difference: only_this_failed as i64 - only_reference_failed as i64,
+        only_reference_failed,
+        only_this_failed,
+        mcnemar_p: mcnemar_exact_p(only_reference_failed as u64, only_this_failed as u64),
+        mean_progress_difference: mean,
+        progress_difference_ci: paired_mean_interval(&differences, CONFIDENCE).map(|ci| [ci.low, ci.high]),
     }
+}
+
+/// `this` minus `reference` on their paired runs among `records` (any order).
+pub fn paired(reference: &str, this: &str, records: &[RunRecord], schema: &RecordSchema) -> PairedDifference {
+    let runs = |m: &str| {
+        let mut rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == m).collect();
+        rs.sort_by_key(|r| r.run);
+        rs
+    };
+    paired_difference(reference, &runs(reference), &runs(this), schema)
+}
+
+fn walker_progress() -> Measure {
+    RecordSchema::walker().progress
+}
+
+fn walker_failure() -> Measure {
+    RecordSchema::walker().failure
 }
 
 /// The whole table.
@@ -153,7 +181,13 @@ pub struct Table {
     pub scenario: String,
     /// Base seed.
     pub seed: u64,
-    /// One row per method, in the requested order.
+    /// What the progress columns measure.
+    #[serde(default = "walker_progress")]
+    pub progress: Measure,
+    /// What the failure columns count.
+    #[serde(default = "walker_failure")]
+    pub failure: Measure,
+    /// One row per planner, in the requested order.
     pub rows: Vec<MethodSummary>,
 }
 
@@ -169,14 +203,68 @@ fn percentile(sorted: &[f64], q: f64) -> f64 {
     sorted[lo] + (sorted[hi] - sorted[lo]) * frac
 }
 
-/// Summarises `records` (any order) per method, rows in `methods` order. Sums run in run-index
-/// order, so the table is the same whatever order the runs finished or were merged in. Every row
-/// after the first carries its [`PairedDifference`] from the first.
-pub fn summarise(scenario: &str, seed: u64, methods: &[Method], records: &[RunRecord]) -> Table {
+fn sorted(values: impl Iterator<Item = f64>) -> Vec<f64> {
+    let mut v: Vec<f64> = values.collect();
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+/// One planner's row over its runs `rs` (sorted by run index).
+fn summary(method: &str, rs: &[&RunRecord], schema: &RecordSchema) -> MethodSummary {
+    let n = rs.len();
+    let nf = n as f64;
+    let mean = |f: &dyn Fn(&RunRecord) -> f64| rs.iter().map(|r| f(r)).sum::<f64>() / nf;
+    let mean_progress = mean(&|r| r.progress(schema));
+    let std_progress = if n > 1 {
+        (rs.iter().map(|r| (r.progress(schema) - mean_progress).powi(2)).sum::<f64>() / (nf - 1.0)).sqrt()
+    } else {
+        0.0
+    };
+    let times = sorted(rs.iter().flat_map(|r| r.decision_ms.iter().copied()));
+    let mean_decision_ms = times.iter().sum::<f64>() / times.len() as f64;
+    let cpu = sorted(rs.iter().flat_map(|r| r.decision_cpu_ms.iter().copied()));
+    let expansions = sorted(rs.iter().flat_map(|r| r.decision_expansions.iter().map(|&e| e as f64)));
+    let has_value = n > 0 && rs.iter().all(|r| r.number("cumulative_value").is_some());
+    let paper = method.parse::<Method>().ok().filter(|_| schema.system == "walker").map(paper_row);
+    MethodSummary {
+        method: method.to_string(),
+        runs: n,
+        mean_progress,
+        std_progress,
+        failures: rs.iter().filter(|r| r.failed(schema)).count(),
+        mean_steps: mean(&|r| r.steps as f64),
+        mean_cumulative_value: has_value.then(|| mean(&|r| r.number("cumulative_value").unwrap_or(0.0))),
+        mean_decision_ms,
+        median_decision_ms: percentile(&times, 0.5),
+        p95_decision_ms: percentile(&times, 0.95),
+        median_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.5)),
+        max_decision_ms: times.last().copied().unwrap_or(f64::NAN),
+        p95_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.95)),
+        max_decision_cpu_ms: cpu.last().copied(),
+        median_expansions: (!expansions.is_empty()).then(|| percentile(&expansions, 0.5)),
+        incomplete_decisions: rs.iter().map(|r| r.incomplete_decisions).sum(),
+        decisions: rs.iter().map(|r| r.steps).sum(),
+        relative_time: None,
+        paper,
+        vs_first: None,
+    }
+}
+
+/// Summarises `records` (any order) per planner, rows in `methods` order, reading progress and
+/// failure by `schema`. Sums run in run-index order, so the table is the same whatever order the
+/// runs finished or were merged in. Every row after the first carries its [`PairedDifference`]
+/// from the first.
+pub fn summarise<S: AsRef<str>>(
+    scenario: &str,
+    seed: u64,
+    methods: &[S],
+    records: &[RunRecord],
+    schema: &RecordSchema,
+) -> Table {
     let by_method: Vec<Vec<&RunRecord>> = methods
         .iter()
         .map(|m| {
-            let mut rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == *m).collect();
+            let mut rs: Vec<&RunRecord> = records.iter().filter(|r| r.method == m.as_ref()).collect();
             rs.sort_by_key(|r| r.run);
             rs
         })
@@ -186,55 +274,26 @@ pub fn summarise(scenario: &str, seed: u64, methods: &[Method], records: &[RunRe
         .zip(&by_method)
         .enumerate()
         .map(|(i, (m, rs))| {
-            let n = rs.len();
-            let nf = n as f64;
-            let mean = |f: &dyn Fn(&RunRecord) -> f64| rs.iter().map(|r| f(r)).sum::<f64>() / nf;
-            let mean_distance_mm = mean(&|r| r.distance_mm);
-            let std_distance_mm = if n > 1 {
-                (rs.iter().map(|r| (r.distance_mm - mean_distance_mm).powi(2)).sum::<f64>() / (nf - 1.0))
-                    .sqrt()
-            } else {
-                0.0
-            };
-            let mut times: Vec<f64> = rs.iter().flat_map(|r| r.decision_ms.iter().copied()).collect();
-            let mean_decision_ms = times.iter().sum::<f64>() / times.len() as f64;
-            times.sort_by(f64::total_cmp);
-            let mut cpu: Vec<f64> = rs.iter().flat_map(|r| r.decision_cpu_ms.iter().copied()).collect();
-            cpu.sort_by(f64::total_cmp);
-            let mut expansions: Vec<f64> =
-                rs.iter().flat_map(|r| r.decision_expansions.iter().map(|&e| e as f64)).collect();
-            expansions.sort_by(f64::total_cmp);
-            MethodSummary {
-                method: *m,
-                runs: n,
-                mean_distance_mm,
-                std_distance_mm,
-                collisions: rs.iter().filter(|r| r.collided).count(),
-                mean_steps: mean(&|r| r.steps as f64),
-                mean_cumulative_value: mean(&|r| r.cumulative_value),
-                mean_decision_ms,
-                median_decision_ms: percentile(&times, 0.5),
-                p95_decision_ms: percentile(&times, 0.95),
-                median_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.5)),
-                max_decision_ms: times.last().copied().unwrap_or(f64::NAN),
-                p95_decision_cpu_ms: (!cpu.is_empty()).then(|| percentile(&cpu, 0.95)),
-                max_decision_cpu_ms: cpu.last().copied(),
-                median_expansions: (!expansions.is_empty()).then(|| percentile(&expansions, 0.5)),
-                incomplete_decisions: rs.iter().map(|r| r.incomplete_decisions).sum(),
-                decisions: rs.iter().map(|r| r.steps).sum(),
-                relative_time: None,
-                paper: Some(paper_row(*m)),
-                vs_first: (i > 0).then(|| paired_difference(methods[0], &by_method[0], rs)),
+            let mut row = summary(m.as_ref(), rs, schema);
+            if i > 0 {
+                row.vs_first = Some(paired_difference(methods[0].as_ref(), &by_method[0], rs, schema));
             }
+            row
         })
         .collect();
-    let pds_time = rows.iter().find(|r| r.method == Method::Pds).map(|r| r.mean_decision_ms);
-    if let Some(t) = pds_time {
+    let reference = rows.iter().find(|r| r.method == Method::Pds.name()).or(rows.first());
+    if let Some(t) = reference.map(|r| r.mean_decision_ms) {
         for r in &mut rows {
             r.relative_time = Some(r.mean_decision_ms / t);
         }
     }
-    Table { scenario: scenario.to_string(), seed, rows }
+    Table {
+        scenario: scenario.to_string(),
+        seed,
+        progress: schema.progress.clone(),
+        failure: schema.failure.clone(),
+        rows,
+    }
 }
 
 fn opt(v: Option<f64>, prec: usize) -> String {
@@ -251,72 +310,113 @@ fn signed(v: i64) -> String {
     if v > 0 { format!("+{v}") } else { v.to_string() }
 }
 
+/// Decimals for a mean of a measure in `unit` (whole millimetres, centimetres of metres).
+fn decimals(unit: &str) -> usize {
+    match unit {
+        "mm" => 0,
+        "m" => 2,
+        _ => 3,
+    }
+}
+
 impl PairedDifference {
-    /// The Markdown cells `pairs | collision difference (p) | distance difference [CI]`.
-    fn markdown_cells(&self) -> String {
-        let distance = match (self.mean_distance_difference_mm, self.distance_difference_ci_mm) {
-            (Some(mean), Some([low, high])) => format!("{mean:+.0} [{low:+.0}, {high:+.0}]"),
-            (Some(mean), None) => format!("{mean:+.0}"),
+    /// The Markdown cells `pairs | failure difference (p) | progress difference [CI]`.
+    fn markdown_cells(&self, prec: usize) -> String {
+        let progress = match (self.mean_progress_difference, self.progress_difference_ci) {
+            (Some(mean), Some([low, high])) => format!("{mean:+.prec$} [{low:+.prec$}, {high:+.prec$}]"),
+            (Some(mean), None) => format!("{mean:+.prec$}"),
             (None, _) => "-".to_string(),
         };
         format!(
             "{} | {} (p = {}) | {}",
             self.pairs,
-            signed(self.collision_difference),
+            signed(self.failure_difference),
             p_value(self.mcnemar_p),
-            distance
+            progress
         )
     }
 }
 
 impl Table {
+    /// Whether any row has the paper's figures (then the paper's columns are shown).
+    fn has_paper(&self) -> bool {
+        self.rows.iter().any(|r| r.paper.is_some())
+    }
+
     /// Markdown rendering (also printed to the terminal), with a note on the paired
     /// differences below the table.
     pub fn to_markdown(&self) -> String {
         let mut s = String::new();
         let _ = writeln!(s, "Scenario `{}`, seed {}.\n", self.scenario, self.seed);
-        let reference = self.rows.first().map(|r| r.method);
-        let vs = reference.map_or_else(String::new, |m| format!(" vs {}", m.name().to_uppercase()));
+        let reference = self.rows.first().map(|r| r.method.clone());
+        let vs = reference.as_deref().map_or_else(String::new, |m| format!(" vs {}", m.to_uppercase()));
+        let (progress, failure) = (&self.progress, &self.failure);
+        let unit = if progress.unit.is_empty() { String::new() } else { format!(" [{}]", progress.unit) };
+        let prec = decimals(&progress.unit);
+        let paper = self.has_paper();
+        let _ = write!(
+            s,
+            "| Method | runs | mean {label}{unit} | std{unit} | {failures} | mean decision [ms] | median decision [ms] \
+             | median decision CPU [ms] | rel. calc. time |",
+            label = progress.label,
+            failures = failure.label,
+        );
+        if paper {
+            let _ =
+                write!(s, " paper {}{unit} | paper {} | paper rel. time |", progress.label, failure.label);
+        }
         let _ = writeln!(
             s,
-            "| Method | runs | mean distance [mm] | std [mm] | collisions | mean decision [ms] | median decision [ms] \
-             | median decision CPU [ms] | rel. calc. time | paper distance [mm] | paper collisions | paper rel. time \
-             | pairs{vs} | Δ collisions{vs} (McNemar p) | Δ distance{vs} [mm] (95 % CI) |",
+            " pairs{vs} | Δ {}{vs} (McNemar p) | Δ {}{vs}{unit} (95 % CI) |",
+            failure.label, progress.label
         );
-        s.push_str("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n");
+        let columns = if paper { 15 } else { 12 };
+        s.push_str("|---|");
+        s.push_str(&"---:|".repeat(columns - 1));
+        s.push('\n');
         for r in &self.rows {
-            let _ = writeln!(
+            let _ = write!(
                 s,
-                "| {} | {} | {:.0} | {:.0} | {} | {:.2} | {:.2} | {} | {} | {} | {} | {} | {} |",
-                r.method.title(),
+                "| {} | {} | {:.prec$} | {:.prec$} | {} | {:.2} | {:.2} | {} | {} |",
+                planner_title(&r.method),
                 r.runs,
-                r.mean_distance_mm,
-                r.std_distance_mm,
-                r.collisions,
+                r.mean_progress,
+                r.std_progress,
+                r.failures,
                 r.mean_decision_ms,
                 r.median_decision_ms,
                 opt(r.median_decision_cpu_ms, 2),
                 opt(r.relative_time, 2),
-                opt(r.paper.map(|p| p.distance_mm), 0),
-                r.paper.map_or_else(|| "-".to_string(), |p| p.collisions.to_string()),
-                opt(r.paper.map(|p| p.relative_time), 2),
-                r.vs_first.as_ref().map_or_else(|| "— | — | —".to_string(), PairedDifference::markdown_cells),
             );
+            if paper {
+                let _ = write!(
+                    s,
+                    " {} | {} | {} |",
+                    opt(r.paper.map(|p| p.distance_mm), 0),
+                    r.paper.map_or_else(|| "-".to_string(), |p| p.collisions.to_string()),
+                    opt(r.paper.map(|p| p.relative_time), 2),
+                );
+            }
+            let paired =
+                r.vs_first.as_ref().map_or_else(|| "— | — | —".to_string(), |d| d.markdown_cells(prec));
+            let _ = writeln!(s, " {paired} |");
         }
         if let Some(m) = reference.filter(|_| self.rows.len() > 1) {
             let _ = writeln!(
                 s,
-                "\nΔ: the method minus {} on the runs both have (paired by run index: the same true start and \
-                 truth noise); collisions with the two-sided p-value of McNemar's exact test on the runs where \
-                 only one of the two collided, distance as the mean difference with its paired 95 % Student-t \
+                "\nΔ: the planner minus {} on the runs both have (paired by run index: the same true start and \
+                 truth noise); {} with the two-sided p-value of McNemar's exact test on the runs where \
+                 only one of the two failed, {} as the mean difference with its paired 95 % Student-t \
                  interval (docs/cli.md, \"Differences between methods\").",
-                m.title()
+                planner_title(&m),
+                failure.label,
+                progress.label
             );
         }
         s
     }
 
-    /// The distribution of decision times per method (CPU of the deciding thread and wall
+    /// The distribution of decision times per planner (CPU of the deciding thread and wall
     /// clock: median, 95th percentile, maximum), the search's cost in node expansions and the
     /// decisions an anytime budget cut short, as a Markdown table.
     pub fn decision_times_markdown(&self) -> String {
@@ -330,7 +430,7 @@ impl Table {
             let _ = writeln!(
                 s,
                 "| {} | {} | {} | {} | {} | {:.2} | {:.2} | {:.2} | {} | {} | {} |",
-                r.method.title(),
+                planner_title(&r.method),
                 r.decisions,
                 opt(r.median_decision_cpu_ms, 2),
                 opt(r.p95_decision_cpu_ms, 2),
@@ -346,14 +446,16 @@ impl Table {
         s
     }
 
-    /// CSV rendering with a header line; numbers at full precision.
+    /// CSV rendering with a header line; numbers at full precision. The progress and failure
+    /// columns are named generically (`mean_progress`, `failures`); the table's `progress` and
+    /// `failure` measures (in `table.json`) say what they are.
     pub fn to_csv(&self) -> String {
         let mut s = String::from(
-            "method,runs,mean_distance_mm,std_distance_mm,collisions,mean_steps,mean_cumulative_value,\
+            "method,runs,mean_progress,std_progress,failures,mean_steps,mean_cumulative_value,\
              mean_decision_ms,median_decision_ms,p95_decision_ms,median_decision_cpu_ms,relative_time,paper_distance_mm,\
-             paper_collisions,paper_relative_time,vs_method,pairs,collision_difference,only_reference_collided,\
-             only_this_collided,mcnemar_p,mean_distance_difference_mm,distance_difference_ci_low_mm,\
-             distance_difference_ci_high_mm\n",
+             paper_collisions,paper_relative_time,vs_method,pairs,failure_difference,only_reference_failed,\
+             only_this_failed,mcnemar_p,mean_progress_difference,progress_difference_ci_low,\
+             progress_difference_ci_high\n",
         );
         let o = |v: Option<f64>| v.map_or_else(String::new, |x| format!("{x}"));
         for r in &self.rows {
@@ -362,11 +464,11 @@ impl Table {
                 "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                 r.method,
                 r.runs,
-                r.mean_distance_mm,
-                r.std_distance_mm,
-                r.collisions,
+                r.mean_progress,
+                r.std_progress,
+                r.failures,
                 r.mean_steps,
-                r.mean_cumulative_value,
+                o(r.mean_cumulative_value),
                 r.mean_decision_ms,
                 r.median_decision_ms,
                 r.p95_decision_ms,
@@ -381,20 +483,19 @@ impl Table {
                         "{},{},{},{},{},{},{},{},{}",
                         d.reference,
                         d.pairs,
-                        d.collision_difference,
-                        d.only_reference_collided,
-                        d.only_this_collided,
+                        d.failure_difference,
+                        d.only_reference_failed,
+                        d.only_this_failed,
                         d.mcnemar_p,
-                        o(d.mean_distance_difference_mm),
-                        o(d.distance_difference_ci_mm.map(|c| c[0])),
-                        o(d.distance_difference_ci_mm.map(|c| c[1])),
+                        o(d.mean_progress_difference),
+                        o(d.progress_difference_ci.map(|c| c[0])),
+                        o(d.progress_difference_ci.map(|c| c[1])),
                     )
                 ),
             );
         }
         s
     }
-
     /// Reads a `table.json` written by [`Table::write_all`].
     ///
     /// # Errors
@@ -443,31 +544,33 @@ impl Table {
 mod tests {
     #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
     use super::*;
-    use crate::records::StopReason;
 
     fn rec(method: &str, run: u64, d: f64, collided: bool, t: &[f64]) -> RunRecord {
+        let fields = serde_json::json!({
+            "distance_mm": d, "collided": collided, "collision_at": null, "collision_obstacle": null,
+            "collision_motion_end": null, "cumulative_value": -4.0,
+        });
         RunRecord {
-            method: method.parse().unwrap(),
+            method: method.into(),
             run,
             seed: 0,
             truth_seed: 0,
             planner_seed: 0,
             config: "c".into(),
             steps: t.len(),
-            distance_mm: d,
-            collided,
-            collision_at: None,
-            collision_obstacle: None,
-            collision_motion_end: None,
-            stop: if collided { StopReason::Collision } else { StopReason::Budget },
-            cumulative_value: -4.0,
+            stop: if collided { "collision" } else { "budget" }.into(),
             decision_ms: t.to_vec(),
             decision_cpu_ms: vec![],
             decision_expansions: vec![],
             incomplete_decisions: 0,
             truth: vec![],
             estimate: vec![],
+            fields: fields.as_object().unwrap().clone(),
         }
+    }
+
+    fn walker() -> RecordSchema {
+        RecordSchema::walker()
     }
 
     #[test]
@@ -478,31 +581,50 @@ mod tests {
             rec("pds", 1, 1200.0, false, &[6.0]),
             rec("det", 0, 100.0, false, &[1.0, 2.0]),
         ];
-        let t = summarise("s", 5, &[Method::Pds, Method::Det], &records);
+        let t = summarise("s", 5, &["pds", "det"], &records, &walker());
         let p = &t.rows[0];
         assert_eq!(p.runs, 2);
-        assert!((p.mean_distance_mm - 1100.0).abs() < 1e-12);
-        assert!((p.std_distance_mm - 200f64.sqrt() * 10.0).abs() < 1e-9); // sqrt(2*100^2/1)
+        assert!((p.mean_progress - 1100.0).abs() < 1e-12);
+        assert!((p.std_progress - 200f64.sqrt() * 10.0).abs() < 1e-9); // sqrt(2*100^2/1)
         assert!((p.mean_decision_ms - 4.0).abs() < 1e-12);
         assert!((p.median_decision_ms - 4.0).abs() < 1e-12);
         assert!((p.relative_time.unwrap() - 1.0).abs() < 1e-12);
         let d = &t.rows[1];
-        assert_eq!(d.collisions, 1);
+        assert_eq!(d.failures, 1);
         assert!((d.mean_decision_ms - 4.0 / 3.0).abs() < 1e-12);
         assert!((d.relative_time.unwrap() - 1.0 / 3.0).abs() < 1e-12);
         assert_eq!(d.paper.unwrap().collisions, 85);
         // Order of records does not matter.
         let mut rev = records.clone();
         rev.reverse();
-        assert_eq!(summarise("s", 5, &[Method::Pds, Method::Det], &rev), t);
+        assert_eq!(summarise("s", 5, &["pds", "det"], &rev, &walker()), t);
     }
 
     #[test]
     fn renderings_have_one_line_per_method() {
         let records = vec![rec("pds", 0, 1.0, false, &[1.0]), rec("ekf", 0, 2.0, true, &[2.0])];
-        let t = summarise("s", 0, &[Method::Pds, Method::Ekf], &records);
+        let t = summarise("s", 0, &["pds", "ekf"], &records, &walker());
         assert_eq!(t.to_csv().lines().count(), 3);
         assert!(t.to_markdown().contains("| EKF based NMPC | 1 | 2 |"));
+        // Another system: its measures head the columns, no paper columns.
+        let schema = RecordSchema {
+            system: "car".into(),
+            progress: Measure::new("distance_mm", "way", "m"),
+            failure: Measure::new("collided", "crashes", ""),
+            position: [0, 1],
+            heading: None,
+        };
+        let c = summarise(
+            "s",
+            0,
+            &["mine", "pds"],
+            &[rec("mine", 0, 1.5, false, &[1.0]), rec("pds", 0, 2.0, true, &[1.0])],
+            &schema,
+        );
+        let md = c.to_markdown();
+        assert!(md.contains("| mean way [m] | std [m] | crashes |") && !md.contains("paper"), "{md}");
+        assert!(md.contains("| mine | 1 | 1.50 | 0.00 | 0 |"), "{md}");
+        assert_eq!(c.rows[1].vs_first.as_ref().unwrap().failure_difference, 1);
         let back: Table = serde_json::from_str(&serde_json::to_string(&t).unwrap()).unwrap();
         assert_eq!(back, t);
     }
@@ -522,34 +644,34 @@ mod tests {
             rec("det", 2, 500.0, true, &[1.0]),
             rec("det", 4, 0.0, true, &[1.0]),
         ];
-        let t = summarise("s", 1, &[Method::Pds, Method::Det], &records);
+        let t = summarise("s", 1, &["pds", "det"], &records, &walker());
         assert_eq!(t.rows[0].vs_first, None);
         let d = t.rows[1].vs_first.as_ref().unwrap();
-        assert_eq!(d.reference, Method::Pds);
+        assert_eq!(d.reference, "pds");
         assert_eq!(d.pairs, 4);
-        assert_eq!((d.only_reference_collided, d.only_this_collided, d.collision_difference), (1, 2, 1));
+        assert_eq!((d.only_reference_failed, d.only_this_failed, d.failure_difference), (1, 2, 1));
         // Binomial(3, 1/2): 2 * P(X <= 1) = 2 * 4 / 8 = 1.
         assert!((d.mcnemar_p - 1.0).abs() < 1e-15);
         // Differences -700, +500, -600, -200: mean -250, sd sqrt(890000 / 3).
-        let mean = d.mean_distance_difference_mm.unwrap();
+        let mean = d.mean_progress_difference.unwrap();
         assert!((mean + 250.0).abs() < 1e-12);
         let half = 3.182_446_305_3 * (890_000.0f64 / 3.0).sqrt() / 2.0;
-        let [low, high] = d.distance_difference_ci_mm.unwrap();
+        let [low, high] = d.progress_difference_ci.unwrap();
         assert!((low - (mean - half)).abs() < 1e-6 && (high - (mean + half)).abs() < 1e-6, "{low} {high}");
         // Swapping the order swaps the signs.
-        let s = summarise("s", 1, &[Method::Det, Method::Pds], &records);
+        let s = summarise("s", 1, &["det", "pds"], &records, &walker());
         let e = s.rows[1].vs_first.as_ref().unwrap();
-        assert_eq!((e.reference, e.collision_difference, e.pairs), (Method::Det, -1, 4));
+        assert_eq!((e.reference.as_str(), e.failure_difference, e.pairs), ("det", -1, 4));
         assert_eq!(e.mcnemar_p.to_bits(), d.mcnemar_p.to_bits());
-        assert!((e.mean_distance_difference_mm.unwrap() - 250.0).abs() < 1e-12);
+        assert!((e.mean_progress_difference.unwrap() - 250.0).abs() < 1e-12);
         // Runs of another truth seed are not pairs.
         let mut other = records.clone();
-        for r in other.iter_mut().filter(|r| r.method == Method::Det) {
+        for r in other.iter_mut().filter(|r| r.method == "det") {
             r.truth_seed = 9;
         }
-        let u = summarise("s", 1, &[Method::Pds, Method::Det], &other);
+        let u = summarise("s", 1, &["pds", "det"], &other, &walker());
         let u = u.rows[1].vs_first.as_ref().unwrap();
-        assert_eq!((u.pairs, u.mean_distance_difference_mm, u.distance_difference_ci_mm), (0, None, None));
+        assert_eq!((u.pairs, u.mean_progress_difference, u.progress_difference_ci), (0, None, None));
         assert!((u.mcnemar_p - 1.0).abs() < 1e-15);
     }
 
@@ -560,7 +682,7 @@ mod tests {
             records.push(rec("pds", run, 1000.0 + run as f64, false, &[1.0]));
             records.push(rec("det", run, 900.0 - run as f64, run > 0, &[1.0]));
         }
-        let t = summarise("s", 1, &[Method::Pds, Method::Det], &records);
+        let t = summarise("s", 1, &["pds", "det"], &records, &walker());
         let md = t.to_markdown();
         assert!(md.contains("| paper rel. time | pairs vs PDS | Δ collisions vs PDS (McNemar p) | Δ distance vs PDS [mm] (95 % CI) |"), "{md}");
         // The first row keeps its old cells and ends in dashes; 0 vs 5 discordant: p = 1/16.
@@ -570,7 +692,7 @@ mod tests {
         let lines: Vec<&str> = csv.lines().collect();
         assert!(lines.iter().all(|l| l.split(',').count() == 24), "{csv}");
         assert!(lines[0].starts_with(
-            "method,runs,mean_distance_mm,std_distance_mm,collisions,mean_steps,mean_cumulative_value,mean_decision_ms,\
+            "method,runs,mean_progress,std_progress,failures,mean_steps,mean_cumulative_value,mean_decision_ms,\
              median_decision_ms,p95_decision_ms,median_decision_cpu_ms,relative_time,paper_distance_mm,paper_collisions,\
              paper_relative_time,vs_method,pairs,"
         ));
@@ -585,14 +707,14 @@ mod tests {
     #[test]
     fn tables_written_before_the_paired_columns_still_read() {
         let records = vec![rec("pds", 0, 1.0, false, &[1.0]), rec("det", 0, 2.0, true, &[2.0])];
-        let t = summarise("s", 0, &[Method::Pds, Method::Det], &records);
+        let t = summarise("s", 0, &["pds", "det"], &records, &walker());
         let mut json: serde_json::Value = serde_json::to_value(&t).unwrap();
         for row in json["rows"].as_array_mut().unwrap() {
             row.as_object_mut().unwrap().remove("vs_first");
         }
         let old: Table = serde_json::from_value(json).unwrap();
         assert_eq!(old.rows[1].vs_first, None);
-        assert_eq!(old.rows[1].collisions, 1);
+        assert_eq!(old.rows[1].failures, 1);
     }
 
     #[test]

@@ -49,7 +49,7 @@ fn records(dir: &Path) -> Vec<RunRecord> {
     let loaded = load_runs(&dir.join("runs.jsonl")).unwrap();
     assert!(!loaded.dropped_partial_line);
     let mut r: Vec<RunRecord> = loaded.records.iter().map(RunRecord::without_timings).collect();
-    r.sort_by_key(|a| (a.method, a.run));
+    r.sort_by_key(|a| (a.method.clone(), a.run));
     r
 }
 

@@ -10,8 +10,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::mpsc;
 use std::time::Duration;
 
-use bench_harness::compare::{load_dir, read_meta};
 use bench_harness::dmtools::{MixtureJson, distance_json, reduce_json};
+use bench_harness::meta::{load_dir, read_meta};
 use bench_harness::records::{RunLog, load_runs, load_shard_runs};
 use proptest::prelude::*;
 

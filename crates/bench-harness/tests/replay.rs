@@ -7,10 +7,10 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use bench_harness::cli::main_with_args;
-use bench_harness::config::Method;
 use bench_harness::plot::MapView;
-use bench_harness::records::{RunRecord, StopReason, load_runs};
+use bench_harness::records::{RunRecord, load_runs};
 use bench_harness::replay::{Cloud, Replay, ReplayDepth, ReplayStep, replay_html};
+use bench_harness::system::RecordSchema;
 
 /// A small map with small controllers, so a debug-build run takes milliseconds.
 const SCENARIO: &str = r#"
@@ -94,7 +94,7 @@ fn page_data(html: &str) -> serde_json::Value {
 
 fn records(out: &Path) -> Vec<RunRecord> {
     let mut r = load_runs(&out.join("runs.jsonl")).unwrap().records;
-    r.sort_by_key(|r| (r.method, r.run));
+    r.sort_by_key(|r| (r.method.clone(), r.run));
     r
 }
 
@@ -130,7 +130,7 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
     assert_eq!(panels.len(), 4);
     for (panel, method) in panels.iter().zip(["pds", "det", "ekf", "dm"]) {
         assert_eq!(panel["method"], method);
-        let record = b.iter().find(|r| r.method.name() == method && r.run == 0).unwrap();
+        let record = b.iter().find(|r| r.method == method && r.run == 0).unwrap();
         let steps = panel["steps"].as_array().unwrap();
         assert_eq!(steps.len(), record.steps, "{method}: every decision recorded");
         assert_eq!(html.matches(&format!(r#"<section class="panel" data-method="{method}""#)).count(), 1);
@@ -151,7 +151,7 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
                 if method == "pds" || method == "det" { 3 } else { 2 }
             );
             // The estimator's belief at step k has the record's estimate as its mean.
-            let est = record.estimate[k];
+            let est = &record.estimate[k];
             if method == "ekf" {
                 let g = &step["gaussian"]["mean"];
                 assert!(close(&g[0], est[0], 0.006) && close(&g[1], est[1], 0.006));
@@ -285,42 +285,44 @@ fn a_40_step_500_particle_replay_is_under_2_mb() {
         .collect();
     let replay = Replay {
         version: 1,
-        method: Method::Pds,
+        method: "pds".into(),
         run: 0,
         config: "0123456789abcdef".into(),
-        inputs: vec![[60.0, 0.0], [60.0, 0.436_332], [60.0, -0.436_332]],
+        inputs: vec![vec![60.0, 0.0], vec![60.0, 0.436_332], vec![60.0, -0.436_332]],
         steps,
     };
     let record = RunRecord {
-        method: Method::Pds,
+        method: "pds".into(),
         run: 0,
         seed: 1,
         truth_seed: 2,
         planner_seed: 3,
         config: replay.config.clone(),
         steps: 40,
-        distance_mm: 2400.0,
-        collided: false,
-        collision_at: None,
-        collision_obstacle: None,
-        collision_motion_end: None,
-        stop: StopReason::Budget,
-        cumulative_value: -4.0,
+        stop: "budget".into(),
         decision_ms: vec![12.0; 40],
         decision_cpu_ms: vec![12.0; 40],
         decision_expansions: vec![120; 40],
         incomplete_decisions: 0,
-        truth: (0..=40).map(|k| [1000.0 + 60.123_456 * k as f64, 1_000.123_456, 0.123_456_789]).collect(),
-        estimate: (0..40).map(|k| [1000.0 + 60.1 * k as f64, 1000.1, 0.12]).collect(),
+        truth: (0..=40).map(|k| vec![1000.0 + 60.123_456 * k as f64, 1_000.123_456, 0.123_456_789]).collect(),
+        estimate: (0..40).map(|k| vec![1000.0 + 60.1 * k as f64, 1000.1, 0.12]).collect(),
+        fields: serde_json::json!({
+            "distance_mm": 2400.0, "collided": false, "collision_at": null, "collision_obstacle": null,
+            "collision_motion_end": null, "cumulative_value": -4.0,
+        })
+        .as_object()
+        .unwrap()
+        .clone(),
     };
     let map = MapView {
         name: "synthetic".into(),
+        unit: "mm".into(),
         obstacles: vec![vec![[2000.0, 1200.0], [2400.0, 1200.0], [2400.0, 1600.0], [2000.0, 1600.0]]; 6],
         path: (0..50).map(|i| [1000.0 + 60.0 * i as f64, 1000.0]).collect(),
         start: [1000.0, 1000.0, 0.0],
         landmarks: vec![[1000.0, 3000.0], [4000.0, 1000.0]],
     };
-    let html = replay_html(&map, &[(&record, &replay)]).unwrap();
+    let html = replay_html(&map, &RecordSchema::walker(), &[(&record, &replay)]).unwrap();
     let recording = serde_json::to_string(&replay).unwrap();
     eprintln!("40 steps x 500 particles: recording {} bytes, page {} bytes", recording.len(), html.len());
     assert!(html.len() < 2_000_000, "{} bytes", html.len());

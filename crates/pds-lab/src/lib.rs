@@ -16,14 +16,16 @@
 //!   walker and the unicycle (the table of `docs/filters.md`).
 //! - `regularised_closed_loop`: closed-loop failures and progress of the unicycle and the walker
 //!   (paper-fig2) with and without regularisation (`docs/filters.md`).
-//! - `schedule_sweep`: PDS-SNMPC component schedules on the unicycle example (runs the example
-//!   with `--schedule`), with exact tests ([`exact`]) against the deterministic planner.
+//! - `schedule_sweep`: PDS-SNMPC component schedules on the unicycle
+//!   (`bench_harness::systems::unicycle`, closed loops of [`unicycle`]), with exact tests
+//!   ([`exact`]) against the deterministic planner.
 //!
 //! The commands and the figures they gave are in the project's `docs/benchmarks.md` and
 //! `docs/nmpc-tree.md`; the filter figures in `docs/filters.md`.
 #![deny(missing_docs)]
 
 pub mod exact;
+pub mod unicycle;
 
 #[path = "../../dm-reduce/tests/support/synthetic.rs"]
 pub mod synthetic;

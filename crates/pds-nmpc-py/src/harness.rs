@@ -37,6 +37,8 @@ pub struct CompareArgs {
     pub resume: bool,
     /// Progress lines on standard error.
     pub progress: bool,
+    /// `KEY=VALUE` overrides of the scenario's settings (as `pds-bench compare --set`).
+    pub overrides: Vec<String>,
 }
 
 /// Runs the comparison; returns the scenario path used.
@@ -76,6 +78,11 @@ pub fn compare(args: &CompareArgs) -> Result<PathBuf, String> {
             path
         }
     };
+    let overrides = args
+        .overrides
+        .iter()
+        .map(|o| o.parse().map_err(|e: String| format!("invalid setting: {e}")))
+        .collect::<Result<Vec<_>, _>>()?;
     let opts = CompareOptions {
         scenario: scenario.clone(),
         runs: args.runs,
@@ -86,7 +93,8 @@ pub fn compare(args: &CompareArgs) -> Result<PathBuf, String> {
         resume: args.resume,
         plots: args.plots,
         progress: if args.progress { ProgressMode::Lines } else { ProgressMode::Quiet },
-        ..CompareOptions::paper_defaults()
+        overrides,
+        ..CompareOptions::default()
     };
     run_compare(&opts).map_err(|e| e.to_string())?;
     Ok(scenario)

@@ -277,7 +277,7 @@ fn distance<'py>(
 /// used. Called by ``pds_nmpc.compare``, which reads the outputs.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (scenario, runs, methods, seed, threads, out, plots, resume, progress))]
+#[pyo3(signature = (scenario, runs, methods, seed, threads, out, plots, resume, progress, overrides))]
 fn _compare<'py>(
     py: Python<'py>,
     scenario: Option<PathBuf>,
@@ -289,6 +289,7 @@ fn _compare<'py>(
     plots: bool,
     resume: bool,
     progress: bool,
+    overrides: Vec<String>,
 ) -> PyResult<String> {
     let args = harness::CompareArgs {
         scenario,
@@ -300,6 +301,7 @@ fn _compare<'py>(
         plots,
         resume,
         progress,
+        overrides,
     };
     let used = compute(py, move || harness::compare(&args))?;
     Ok(used.display().to_string())

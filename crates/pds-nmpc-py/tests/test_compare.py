@@ -33,8 +33,8 @@ def test_rows_and_runs_are_the_written_table_and_records(result):
     assert [(r["method"], r["run"]) for r in result["runs"]] == [(m, i) for m in METHODS for i in range(RUNS)]
     for row in result["rows"]:
         mine = [r for r in result["runs"] if r["method"] == row["method"]]
-        assert row["mean_distance_mm"] == pytest.approx(sum(r["distance_mm"] for r in mine) / RUNS, rel=1e-12)
-        assert row["collisions"] == sum(r["collided"] for r in mine)
+        assert row["mean_progress"] == pytest.approx(sum(r["distance_mm"] for r in mine) / RUNS, rel=1e-12)
+        assert row["failures"] == sum(r["collided"] for r in mine)
     assert result["meta"]["seed"] == result["seed"] == 3
     assert (Path(out) / "fig3-all.svg").exists()
     # The default map was written beside the outputs, as the scenario the metadata names.
@@ -102,3 +102,10 @@ def test_an_edited_default_scenario_in_out_is_not_overwritten(tmp_path):
     with pytest.raises(ValueError, match=r"paper-fig2\.toml exists and is not the default scenario"):
         pds_nmpc.compare(runs=1, methods=["det"], out=tmp_path)
     assert (tmp_path / "paper-fig2.toml").read_text() == edited
+
+
+def test_settings_are_the_scenario_keys_of_the_command_line(tmp_path):
+    result = pds_nmpc.compare(runs=1, methods=["det"], out=tmp_path / "a", settings={"controllers.det.horizon": 2})
+    assert result["meta"]["settings"]["controllers"]["det"]["horizon"] == 2
+    with pytest.raises(ValueError, match="horizn"):
+        pds_nmpc.compare(runs=1, methods=["det"], out=tmp_path / "b", settings={"controllers.det.horizn": 2})

@@ -47,9 +47,10 @@
 //! max_steps = 40
 //! collision_check = "motion"         # or "pose": the paper's g (see value::CollisionCheck)
 //!
-//! # Other tables of the same file belong to the layers above: `pds-bench` reads `[controllers]`
-//! (the planners it compares) with `read_tables`, and the scenario with
-//! `ScenarioConfig::from_toml_str_without`.
+//! # Other tables of the same file belong to the layers above: `pds-bench` reads `system`,
+//! `[controllers]` (the planners it compares) and `[expect]` with `read_tables`, and the
+//! scenario with `ScenarioConfig::from_toml_str_without`. `from_toml_str` and `from_file` skip
+//! those keys (`LAYER_KEYS`), so a shipped map reads with this crate alone.
 //! ```
 
 use crate::error::{Error, GeometryError, Problem, Result};
@@ -230,7 +231,7 @@ impl ScenarioConfig {
     /// # Ok::<(), robot_walker::Error>(())
     /// ```
     pub fn from_toml_str(text: &str, source: impl Into<PathBuf>) -> Result<Self> {
-        Self::from_toml_str_without(text, source, &[])
+        Self::from_toml_str_without(text, source, LAYER_KEYS)
     }
 
     /// [`from_toml_str`](Self::from_toml_str) of a file whose top-level keys `other_keys`
@@ -545,6 +546,11 @@ pub fn read_tables<T: serde::de::DeserializeOwned>(
     toml_de::from_str_filtered::<T>(text, |key| keys.contains(&key))
         .map_err(|error| classify_toml_error(error, text, source))
 }
+
+/// The top-level keys a scenario file may hold for the layers above this crate (the experiment
+/// harness): `system`, `controllers`, `expect`. [`ScenarioConfig::from_toml_str`] and
+/// [`Scenario::from_file`] skip them; their readers check them.
+pub const LAYER_KEYS: &[&str] = &["system", "controllers", "expect"];
 
 /// Maps a parse failure to the crate's error from its structure (see [`crate::toml_de`] for
 /// why not from `toml::de::Error`'s message).

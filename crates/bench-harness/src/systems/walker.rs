@@ -13,8 +13,24 @@ use robot_walker::model::{RangeSensor, WalkerInput, WalkerTransition};
 use robot_walker::path::PathTracker;
 use robot_walker::value::{PathSearch, State, WalkerValue};
 
-use crate::sim::TruthCollision;
-use crate::system::{StepOutcome, System};
+use crate::system::{RecordSchema, StepOutcome, System, Trajectory};
+use crate::view::MapView;
+
+/// How the truth simulation decides that the robot collided (the planners' own rule is the
+/// scenario's `value.collision_check`, robot-walker's `CollisionCheck`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "snake_case")]
+pub enum TruthCollision {
+    /// The motion segment of a step meets an obstacle (no tunnelling, no corner cutting): the
+    /// issue's definition and the default.
+    #[default]
+    Segment,
+    /// The pose reached by a step lies inside an obstacle: the rule of the paper's value
+    /// function g, the one the planners see. A diagnostic: the difference to `segment` counts
+    /// the collisions that no pose-based planner can anticipate.
+    Pose,
+}
 
 /// The walking robot on a scenario, with the truth's collision rule.
 #[derive(Debug, Clone)]
@@ -65,6 +81,23 @@ impl WalkerRun {
     /// Progress along the reference path since the start (mm).
     pub fn distance_mm(&self) -> f64 {
         self.truth_tracker.progress() - self.start_progress
+    }
+}
+
+/// The map of a scenario as plots and replays draw it (mm).
+pub fn map_view(scenario: &Scenario) -> MapView {
+    let start = scenario.start();
+    MapView {
+        name: scenario.name().to_string(),
+        unit: "mm".to_string(),
+        obstacles: scenario
+            .obstacles()
+            .iter()
+            .map(|p| p.vertices().iter().map(|v| [v.x, v.y]).collect())
+            .collect(),
+        path: scenario.path_points().iter().map(|p| [p.x, p.y]).collect(),
+        start: [start[0], start[1], start[2]],
+        landmarks: scenario.landmarks().iter().map(|p| [p.x, p.y]).collect(),
     }
 }
 
@@ -186,5 +219,38 @@ impl<'a> System<3, 3> for Walker<'a> {
             return StepOutcome::End { reason: "budget", failed: false, state: *next };
         }
         StepOutcome::Continue
+    }
+
+    fn schema(&self) -> RecordSchema {
+        RecordSchema::walker()
+    }
+
+    /// `distance_mm`, `collided`, where and what it hit, and the accumulated true value.
+    fn record_fields(
+        &self,
+        run: &WalkerRun,
+        _: &Trajectory<3>,
+    ) -> serde_json::Map<String, serde_json::Value> {
+        use serde_json::json;
+        [
+            ("distance_mm", json!(run.distance_mm())),
+            ("collided", json!(run.collision_at.is_some())),
+            ("collision_at", json!(run.collision_at)),
+            ("collision_obstacle", json!(run.collision_obstacle)),
+            ("collision_motion_end", json!(run.collision_motion_end)),
+            ("cumulative_value", json!(run.cumulative_value)),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect()
+    }
+
+    /// `[step mm, turn rad]`.
+    fn input_coordinates(&self, input: &WalkerInput) -> Vec<f64> {
+        vec![input.step, input.turn]
+    }
+
+    fn view(&self) -> Option<MapView> {
+        Some(map_view(self.scenario))
     }
 }

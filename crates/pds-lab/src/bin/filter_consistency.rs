@@ -1,14 +1,11 @@
 //! The particle filter's consistency (ANEES over seeded open-loop runs against the chi-square
 //! band, per-component error-to-variance ratios) on the walker (paper-fig2 landmarks) and the
-//! unicycle (examples/unicycle_beacons.rs), with and without regularisation after resampling.
+//! unicycle (`bench_harness::systems::unicycle`, its shipped map's noise and beacons), with and
+//! without regularisation after resampling.
 //!
 //! Run from the workspace root: `cargo run --release -p pds-lab --bin filter_consistency [RUNS] [SEED]`
 //! (defaults 100 runs, seed 1). Prints the Markdown table of `docs/filters.md`.
 #![allow(missing_docs)]
-
-#[allow(dead_code, unreachable_pub)]
-#[path = "../../../../examples/unicycle_beacons.rs"]
-mod unicycle;
 
 #[allow(dead_code)]
 #[path = "../../../../tests/common/filter_consistency.rs"]

@@ -1,28 +1,26 @@
-//! Closed loop with and without regularisation after resampling: the unicycle of
-//! examples/unicycle_beacons.rs (PDS-SNMPC and deterministic NMPC on a particle filter) and the
-//! walker on paper-fig2 (the paper's PF-based planners: PDS, det, DM).
+//! Closed loop with and without regularisation after resampling: the unicycle on its shipped map
+//! `scenarios/unicycle-lane.toml` (`bench_harness::systems::unicycle`; PDS-SNMPC
+//! `[15, 10, 6, 1, 1, 1]` and deterministic NMPC over the same horizon, on a particle filter) and
+//! the walker on paper-fig2 (the paper's PF-based planners: PDS, det, DM).
 //!
 //! Run from the workspace root:
 //! `cargo run --release -p pds-lab --bin regularised_closed_loop [RUNS] [SEED] [unicycle|walker|both]`
 //! (defaults 100 runs, seed 1, both).
 //!
-//! The walker runs through the experiment layer's closed loop (`bench_harness::system`, the
+//! Both run through the experiment layer's closed loop (`bench_harness::system`, the
 //! same loop, seeds and stopping rules as `pds-bench compare`) with the particle filter's
 //! options given here; with regularisation off it reproduces the harness's records (the SIR
 //! rows equal `pds-bench compare` on paper-fig2, seed 1).
 #![allow(missing_docs)]
 
-#[allow(dead_code, unreachable_pub)]
-#[path = "../../../../examples/unicycle_beacons.rs"]
-mod unicycle;
-
 use bench_harness::planners::{Method, MethodSettings};
 use bench_harness::seeds::RunSeeds;
-use bench_harness::sim::TruthCollision;
 use bench_harness::system::{NoDecisionObserver, System, closed_loop};
+use bench_harness::systems::walker::TruthCollision;
 use bench_harness::systems::walker::Walker;
 use estimators::{ParticleFilter, ParticleFilterOptions, Regularisation};
 use nmpc_tree::Controller;
+use pds_lab::unicycle::{LanePlanner, lane_runs};
 use robot_walker::Scenario;
 
 type BoxError = Box<dyn std::error::Error>;
@@ -66,16 +64,25 @@ fn main() -> Result<(), BoxError> {
     let seed: u64 = args.next().map(|a| a.parse()).transpose()?.unwrap_or(1);
     let which = args.next().unwrap_or_else(|| "both".into());
     if which == "unicycle" || which == "both" {
-        println!("unicycle_beacons: {runs} runs x 56 steps per planner, seed {seed}, 300 particles\n");
+        let system = pds_lab::unicycle::load(None).map_err(|e| e.to_string())?;
+        println!(
+            "{}: {runs} runs x {} steps per planner, seed {seed}, {} particles\n",
+            system.name(),
+            system.max_steps(),
+            system.particles()
+        );
         println!(
             "| planner | filter | collisions | mean progress [m] | mean value |\n|---|---|---:|---:|---:|"
         );
         for (label, filter) in filters() {
-            let setup = unicycle::Setup { runs, seed, filter, ..Default::default() };
-            for s in unicycle::compare(&setup)? {
+            for planner in [LanePlanner::Pds(vec![15, 10, 6, 1, 1, 1]), LanePlanner::Det(6)] {
+                let r = lane_runs(&system, &planner, runs, seed, filter, 1).map_err(|e| e.to_string())?;
                 println!(
                     "| {} | {label} | {} of {runs} | {:.2} | {:.2} |",
-                    s.name, s.collisions, s.mean_progress, s.mean_value
+                    planner.name(),
+                    r.collisions(),
+                    r.mean_progress(),
+                    r.mean_value()
                 );
             }
         }

@@ -9,17 +9,26 @@
 //! `cargo run --release -p pds-lab --bin schedule_sweep -- [--runs N] [--jobs J] [SCHEDULE ..]`
 //! with schedules written `15,10,6,1,1,1`; `--example-bin PATH` runs a built example instead of
 //! `cargo run`.
+//! PDS-SNMPC component schedules on the unicycle (`bench_harness::systems::unicycle`, the
+//! shipped map `scenarios/unicycle-lane.toml` unless `--scenario` says otherwise): for each
+//! schedule, seeded closed-loop runs seeded as `pds-bench` seeds them (`pds_lab::unicycle`),
+//! against the deterministic planner over the same horizon on the same truth streams. Prints a
+//! Markdown table: collisions with exact one-sided p-values against the deterministic planner
+//! (Fisher on the counts, McNemar on the paired runs, with the discordant pairs) and two-sided
+//! against the first schedule, mean progress, and the decision's median thread CPU and wall
+//! clock.
+//!
+//! Run from the workspace root:
+//! `cargo run --release -p pds-lab --bin schedule_sweep -- [--runs N] [--jobs J] [--seed S]
+//! [--scenario FILE] [SCHEDULE ..]` with schedules written `15,10,6,1,1,1`; `--jobs` runs that
+//! many closed loops at a time (the figures do not depend on it, but for the timings).
 #![allow(missing_docs)]
 
 use std::collections::BTreeMap;
-use std::process::Command;
-use std::sync::Mutex;
 
+use estimators::ParticleFilterOptions;
 use pds_lab::exact::{discordant, fisher_less, mcnemar_less, mcnemar_two_sided};
-
-type Error = Box<dyn std::error::Error + Send + Sync>;
-/// What one invocation of the example gave: its set-up line and its rows.
-type Outcome = (String, Vec<Row>);
+use pds_lab::unicycle::{Error, LanePlanner, LaneRuns, lane_runs, load};
 
 const DEFAULT_SCHEDULES: &[&str] = &[
     "15,10,6,1,1,1",
@@ -34,71 +43,10 @@ const DEFAULT_SCHEDULES: &[&str] = &[
     "15,10,6,1,1,1,1,1",
 ];
 
-/// One planner's line of the example's `--tsv` output.
-#[derive(Debug, Clone)]
-struct Row {
-    name: String,
-    schedule: String,
-    horizon: usize,
-    collisions: u64,
-    progress: f64,
-    wall_ms: f64,
-    cpu_ms: Option<f64>,
-    collided: Vec<bool>,
-}
-
-fn parse(out: &str) -> Result<Outcome, Error> {
-    let mut setup = String::new();
-    let mut rows = Vec::new();
-    for line in out.lines() {
-        if let Some(s) = line.strip_prefix("# ") {
-            setup = s.to_string();
-            continue;
-        }
-        let f: Vec<&str> = line.split('\t').collect();
-        if f.len() != 10 {
-            return Err(format!("unexpected line from the example: {line}").into());
-        }
-        rows.push(Row {
-            name: f[0].to_string(),
-            schedule: f[1].to_string(),
-            horizon: f[2].parse()?,
-            collisions: f[4].parse()?,
-            progress: f[5].parse()?,
-            wall_ms: f[7].parse()?,
-            cpu_ms: f[8].parse().ok(),
-            collided: f[9].chars().map(|c| c == '1').collect(),
-        });
-    }
-    Ok((setup, rows))
-}
-
-fn run(schedule: &str, runs: u64, example_bin: Option<&str>) -> Result<Outcome, Error> {
-    let args = [runs.to_string(), "--schedule".into(), schedule.into(), "--tsv".into()];
-    let output = match example_bin {
-        Some(bin) => Command::new(bin).args(args).output()?,
-        None => {
-            let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".into());
-            let manifest = concat!(env!("CARGO_MANIFEST_DIR"), "/../../Cargo.toml");
-            Command::new(cargo)
-                .args([
-                    "run",
-                    "--release",
-                    "--quiet",
-                    "--manifest-path",
-                    manifest,
-                    "--example",
-                    "unicycle_beacons",
-                    "--",
-                ])
-                .args(args)
-                .output()?
-        }
-    };
-    if !output.status.success() {
-        return Err(format!("schedule {schedule}: {}", String::from_utf8_lossy(&output.stderr)).into());
-    }
-    parse(&String::from_utf8(output.stdout)?)
+fn parse_schedule(text: &str) -> Result<Vec<usize>, Error> {
+    text.split(',')
+        .map(|n| n.trim().parse().map_err(|_| format!("'{n}' in schedule '{text}' is not a number").into()))
+        .collect()
 }
 
 fn machine() -> String {
@@ -127,123 +75,102 @@ fn p(v: f64) -> String {
 fn main() -> Result<(), Error> {
     let mut runs = 100;
     let mut jobs = 1usize;
-    let mut example_bin = None;
+    let mut seed = 1u64;
+    let mut scenario = None;
     let mut schedules = Vec::new();
     let mut args = std::env::args().skip(1);
     while let Some(a) = args.next() {
         match a.as_str() {
             "--runs" => runs = args.next().ok_or("--runs needs a number")?.parse()?,
             "--jobs" => jobs = args.next().ok_or("--jobs needs a number")?.parse::<usize>()?.max(1),
-            "--example-bin" => example_bin = Some(args.next().ok_or("--example-bin needs a path")?),
+            "--seed" => seed = args.next().ok_or("--seed needs a number")?.parse()?,
+            "--scenario" => {
+                scenario = Some(std::path::PathBuf::from(args.next().ok_or("--scenario needs a file")?))
+            }
             _ if a.starts_with('-') => return Err(format!("unknown option {a}").into()),
-            _ => schedules.push(a),
+            _ => schedules.push(parse_schedule(&a)?),
         }
     }
     if schedules.is_empty() {
-        schedules = DEFAULT_SCHEDULES.iter().map(|s| s.to_string()).collect();
+        schedules = DEFAULT_SCHEDULES.iter().map(|s| parse_schedule(s)).collect::<Result<_, _>>()?;
+    }
+    let system = load(scenario.as_deref())?;
+    let filter = ParticleFilterOptions::default();
+
+    let mut pds: Vec<LaneRuns> = Vec::new();
+    let mut det: BTreeMap<usize, LaneRuns> = BTreeMap::new();
+    for schedule in &schedules {
+        let horizon = schedule.len();
+        pds.push(lane_runs(&system, &LanePlanner::Pds(schedule.clone()), runs, seed, filter, jobs)?);
+        if let std::collections::btree_map::Entry::Vacant(e) = det.entry(horizon) {
+            // The deterministic planner's runs do not depend on the PDS schedule.
+            e.insert(lane_runs(&system, &LanePlanner::Det(horizon), runs, seed, filter, jobs)?);
+        }
+        eprintln!("done: {schedule:?}");
     }
 
-    // Schedules are independent programs; `jobs` of them at a time.
-    let results: Mutex<Vec<Option<Result<Outcome, String>>>> = Mutex::new(vec![None; schedules.len()]);
-    let next = Mutex::new(0usize);
-    std::thread::scope(|scope| {
-        for _ in 0..jobs.min(schedules.len()) {
-            scope.spawn(|| {
-                loop {
-                    let i = {
-                        let Ok(mut n) = next.lock() else { return };
-                        let i = *n;
-                        *n += 1;
-                        i
-                    };
-                    let Some(schedule) = schedules.get(i) else { return };
-                    let result = run(schedule, runs, example_bin.as_deref()).map_err(|e| e.to_string());
-                    eprintln!("done: {schedule}");
-                    if let Ok(mut r) = results.lock() {
-                        r[i] = Some(result);
-                    }
-                }
-            });
-        }
-    });
-
-    let mut setup = String::new();
-    let mut pds = Vec::new();
-    let mut det: BTreeMap<usize, Row> = BTreeMap::new();
-    for result in results.into_inner().map_err(|_| "a worker panicked")? {
-        let (s, rows) = result.ok_or("a schedule was not run")??;
-        setup = s;
-        for row in rows {
-            if row.name == "deterministic" {
-                // The deterministic planner's runs do not depend on the PDS schedule.
-                if let Some(seen) = det.get(&row.horizon)
-                    && seen.collided != row.collided
-                {
-                    return Err(
-                        format!("deterministic H = {} differs between invocations", row.horizon).into()
-                    );
-                }
-                det.insert(row.horizon, row);
-            } else {
-                pds.push(row);
-            }
-        }
-    }
-
-    println!("Unicycle schedule sweep: {setup}");
+    println!(
+        "Unicycle schedule sweep: {runs} runs x {} steps per planner, seed {seed}, {} particles, scenario {}",
+        system.scenario().run.max_steps,
+        system.particles(),
+        system.name()
+    );
     println!("machine: {}", machine());
     let shown: Vec<String> = std::env::args().skip(1).collect();
     println!("command: schedule_sweep {} (pds-lab)\n", shown.join(" "));
     println!(
-        "| planner | schedule | H | mixture steps | collisions | p vs det., Fisher | p vs det., McNemar | p vs first, McNemar 2-sided | mean progress [m] | median decision CPU [ms] | median decision wall [ms] |"
+        "| planner | schedule | H | mixture steps | collisions | discordant (only PDS, only det.) | p vs det., Fisher | p vs det., McNemar | p vs first, McNemar 2-sided | mean progress [m] | median decision CPU [ms] | median decision wall [ms] |"
     );
-    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
-    let cpu = |r: &Row| r.cpu_ms.map_or_else(|| "-".to_string(), |c| format!("{c:.2}"));
+    println!("|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
+    let cpu = |r: &LaneRuns| r.median_cpu_ms().map_or_else(|| "-".to_string(), |c| format!("{c:.2}"));
+    let names = |s: &[usize]| s.iter().map(usize::to_string).collect::<Vec<_>>().join(",");
     let first = pds.first().cloned();
-    for r in &pds {
+    for (r, schedule) in pds.iter().zip(&schedules) {
         let n = r.collided.len() as u64;
-        let mixture_steps = r.schedule.split(',').filter(|c| c.trim() != "1").count();
-        let (fisher, mcnemar) = match det.get(&r.horizon) {
+        let mixture_steps = schedule.iter().filter(|&&c| c != 1).count();
+        let (pairs, fisher, mcnemar) = match det.get(&schedule.len()) {
             Some(d) => {
                 let (only_pds, only_det) = discordant(&r.collided, &d.collided);
                 (
-                    p(fisher_less(r.collisions, n, d.collisions, d.collided.len() as u64)),
+                    format!("{only_pds}, {only_det}"),
+                    p(fisher_less(r.collisions(), n, d.collisions(), d.collided.len() as u64)),
                     p(mcnemar_less(only_pds, only_det)),
                 )
             }
-            None => ("-".into(), "-".into()),
+            None => ("-".into(), "-".into(), "-".into()),
         };
         let vs_first = match &first {
-            Some(f) if f.schedule != r.schedule => {
+            Some(f) if f.planner != r.planner => {
                 let (a, b) = discordant(&r.collided, &f.collided);
                 p(mcnemar_two_sided(a, b))
             }
             _ => "-".into(),
         };
         println!(
-            "| PDS-SNMPC | [{}] | {} | {} | {} of {} | {} | {} | {} | {:.2} | {} | {:.2} |",
-            r.schedule,
-            r.horizon,
+            "| PDS-SNMPC | [{}] | {} | {} | {} of {} | {} | {} | {} | {} | {:.2} | {} | {:.2} |",
+            names(schedule),
+            schedule.len(),
             mixture_steps,
-            r.collisions,
+            r.collisions(),
             n,
+            pairs,
             fisher,
             mcnemar,
             vs_first,
-            r.progress,
+            r.mean_progress(),
             cpu(r),
-            r.wall_ms
+            r.median_wall_ms()
         );
     }
     for (h, d) in &det {
         println!(
-            "| deterministic | - | {} | 0 | {} of {} | - | - | - | {:.2} | {} | {:.2} |",
+            "| deterministic | - | {} | 0 | {} of {} | - | - | - | - | {:.2} | {} | {:.2} |",
             h,
-            d.collisions,
+            d.collisions(),
             d.collided.len(),
-            d.progress,
+            d.mean_progress(),
             cpu(d),
-            d.wall_ms
+            d.median_wall_ms()
         );
     }
     Ok(())

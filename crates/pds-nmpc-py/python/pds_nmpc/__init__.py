@@ -25,7 +25,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Union
 
 from ._native import (
     DEFAULT_SCENARIO_TOML,
@@ -89,6 +89,7 @@ def compare(
     plots: bool = False,
     resume: bool = False,
     progress: bool = False,
+    settings: Optional[Mapping[str, Any]] = None,
 ) -> Dict[str, Any]:
     """Runs the paper's Table I comparison: closed-loop Monte-Carlo runs of the controllers.
 
@@ -120,12 +121,18 @@ def compare(
         Keep and skip the runs already in ``out/runs.jsonl`` (same scenario, seed and settings).
     progress : bool
         Print progress lines on standard error.
+    settings : mapping, optional
+        Any key of the scenario file by its dotted name, e.g.
+        ``{"controllers.pds.schedule": [25, 14, 8, 4, 1, 1, 1], "particles": 300}``: the same
+        keys as ``pds-bench compare --set KEY=VALUE``, read and checked exactly as in the file
+        (docs/scenarios.md). An unknown key raises ``ValueError`` listing the valid ones.
 
     Returns
     -------
     dict
         ``rows``: the rows of ``table.json`` (one dict per method: ``method``, ``runs``,
-        ``mean_distance_mm``, ``collisions``, ``median_decision_ms``, ``relative_time``, ...);
+        ``mean_progress`` (the walker's distance in mm), ``failures`` (its collisions),
+        ``median_decision_ms``, ``relative_time``, ...);
         ``runs``: the per-run records of ``runs.jsonl`` (dicts); ``scenario``, ``seed``;
         ``meta``: ``meta.json``; ``out``: the output directory (``None`` for a temporary one).
 
@@ -150,9 +157,10 @@ def compare(
     if not all(isinstance(m, str) for m in methods):
         raise TypeError("methods must be strings such as 'pds', 'det', 'ekf', 'dm'")
     scenario_arg = None if scenario is None else os.fspath(scenario)
+    overrides = [f"{key}={json.dumps(value)}" for key, value in (settings or {}).items()]
 
     def run(directory: Path) -> Dict[str, Any]:
-        _compare(scenario_arg, runs, methods, seed, threads, str(directory), plots, resume, progress)
+        _compare(scenario_arg, runs, methods, seed, threads, str(directory), plots, resume, progress, overrides)
         return _read_outputs(directory)
 
     if out is None:

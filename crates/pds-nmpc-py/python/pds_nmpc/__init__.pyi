@@ -63,4 +63,5 @@ def compare(
     plots: bool = False,
     resume: bool = False,
     progress: bool = False,
+    settings: Optional[Mapping[str, Any]] = None,
 ) -> Dict[str, Any]: ...

@@ -13,6 +13,8 @@
   var NS = "http://www.w3.org/2000/svg";
   var data = JSON.parse(document.getElementById("replay-data").textContent);
   var F = data.frame;
+  var UNIT = data.unit || "mm";
+  var LEN = UNIT === "mm" ? 0 : 2; // decimals of a step length
   var slider = document.getElementById("step");
   var stepno = document.getElementById("stepno");
   var info = document.getElementById("info");
@@ -83,7 +85,7 @@
       transform: "rotate(" + fmt(-angle, 2) + " " + fmt(px(gauss.mean[0]), 1) + " " + fmt(py(gauss.mean[1]), 1) + ")",
       "data-x": gauss.mean[0], "data-y": gauss.mean[1], "data-w": 1, "data-what": "EKF mean (2-sigma ellipse)" }, g);
   }
-  function inputLabel(u) { return fmt(u[0], 0) + " mm, " + fmt(u[1] * 180 / Math.PI, 1) + "\u00b0"; }
+  function inputLabel(u) { return fmt(u[0], LEN) + " " + UNIT + ", " + fmt(u[1] * 180 / Math.PI, 1) + "\u00b0"; }
 
   function drawPanel(panel, k) {
     var p = panel.data;
@@ -125,7 +127,7 @@
       fmt(s.value, 4) + (s.complete ? "" : " (search cut short by a budget)") + "\ndecision " + fmt(s.ms, 2) + " ms; nodes expanded " +
       st[0] + ", pruned " + st[1] + ", leaves " + st[2] + ", propagations " + st[3] + ", reductions " + st[4] +
       "\n" + (s.particles ? s.particles.xy.length / 2 + " distinct particles, " : "") + s.root.xy.length / 2 +
-      " root Diracs; truth (" + fmt(t[0], 1) + ", " + fmt(t[1], 1) + ") mm";
+      " root Diracs; truth (" + fmt(t[0], LEN + 1) + ", " + fmt(t[1], LEN + 1) + ") " + UNIT;
     // Values of the first inputs.
     var lo = Math.min.apply(null, s.input_values), hi = Math.max.apply(null, s.input_values);
     var rows = ["<table><tr><th>first input</th><th>best value below it (exact)</th><th></th></tr>"];
@@ -170,8 +172,8 @@
   document.addEventListener("mouseover", function (e) {
     var t = e.target;
     if (t && t.getAttribute && t.getAttribute("data-x") !== null) {
-      info.textContent = t.getAttribute("data-what") + ": x = " + fmt(t.getAttribute("data-x"), 2) + " mm, y = " +
-        fmt(t.getAttribute("data-y"), 2) + " mm, weight " + Number(t.getAttribute("data-w")).toPrecision(4);
+      info.textContent = t.getAttribute("data-what") + ": x = " + fmt(t.getAttribute("data-x"), LEN + 2) + " " + UNIT + ", y = " +
+        fmt(t.getAttribute("data-y"), LEN + 2) + " " + UNIT + ", weight " + Number(t.getAttribute("data-w")).toPrecision(4);
     }
   });
 

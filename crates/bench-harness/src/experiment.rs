@@ -1,0 +1,672 @@
+//! The closed-loop Monte-Carlo experiment over any [`System`]: seeded, resumable, sharded runs
+//! of several planners, written as `pds-bench compare` writes them and returned in memory.
+//!
+//! ```text
+//! Experiment::new(&system, scenario id)
+//!   .paper_planners(settings, methods, particles) | .planner(name, planner, estimation)
+//!   .runs(100).seed(1).threads(0).shard(..).out(dir).resume(..).record(spec)
+//!   .run()  --> runs.jsonl (one record per run, appended as it finishes), meta.json,
+//!               table.md/csv/json, fig3-*.svg (systems with a view), replays/ (recorded runs)
+//! ```
+//!
+//! # Reproducibility and common random numbers
+//! Run `r` of planner `p` draws its truth from the truth stream of (seed, r) and its planner
+//! stream (filter resampling, Monte-Carlo samples) from (seed, p, r) ([`RunSeeds`]). Hence the
+//! results do not depend on the thread count or the shard, and on the same run index every
+//! planner meets **the same true start and the same truth noise sequence**: the measurement
+//! noise and the process noise of step `k` are the `k`-th draws of their kind (a system draws a
+//! fixed number per step, [`System::measure`], [`System::process_noise`]), for as long as both
+//! runs last. Only the planner stream differs between planners. That pairing is what the
+//! table's McNemar test and paired interval use.
+
+use std::collections::{BTreeMap, BTreeSet};
+use std::fmt;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use estimators::{ExtendedKalmanFilter, ParticleFilter, ParticleFilterOptions};
+use nmpc_tree::{Controller, Planner};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::error::{HarnessError, Result};
+use crate::meta::{META_FILE, RUNS_FILE, RunMeta, write_json};
+use crate::planners::{Method, MethodSettings};
+use crate::progress::{Progress, ProgressMode};
+use crate::records::{RunLog, RunRecord, check_fields, index_records, load_runs};
+use crate::replay::{Plane, RecordSpec, Replay, ReplayStep};
+use crate::seeds::{RunSeeds, fnv1a64};
+use crate::shard::Shard;
+use crate::system::{DecisionObserver, InputOf, RunError, System, Trajectory, closed_loop};
+use crate::table::{Table, summarise};
+
+/// The estimator a planner's controller filters with, started at the system's initial belief.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Estimation {
+    /// A particle filter of `count` particles drawn from the initial Gaussian (planner stream).
+    Particles {
+        /// Particle count.
+        count: usize,
+        /// Resampling and regularisation.
+        options: ParticleFilterOptions,
+    },
+    /// The extended Kalman filter at the initial Gaussian.
+    Ekf,
+}
+
+impl Estimation {
+    /// A particle filter of `count` particles with the default options.
+    pub fn particles(count: usize) -> Estimation {
+        Estimation::Particles { count, options: ParticleFilterOptions::default() }
+    }
+}
+
+/// What identifies the configuration of the system under test in the fingerprints and
+/// `meta.json`: a name, where it came from, and a hash of everything that defines it (e.g. the
+/// scenario file's text).
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct ScenarioId {
+    /// Name (titles, tables).
+    pub name: String,
+    /// The file it was read from, as given (empty for a system built in code).
+    pub path: String,
+    /// A hash of its definition (16 hex digits).
+    pub hash: String,
+}
+
+impl ScenarioId {
+    /// An id for a system built in code: `name`, hashed with `definition` (anything that
+    /// changes when the system does, e.g. its settings as JSON or `format!("{:?}")`).
+    pub fn of(name: &str, definition: &str) -> ScenarioId {
+        ScenarioId {
+            name: name.to_string(),
+            path: String::new(),
+            hash: format!("{:016x}", fnv1a64(definition.as_bytes())),
+        }
+    }
+}
+
+/// The run-level options of an experiment; the defaults are `pds-bench compare`'s.
+#[derive(Debug, Clone)]
+pub struct ExperimentOptions {
+    /// Runs per planner.
+    pub runs: u64,
+    /// Base seed.
+    pub seed: u64,
+    /// Worker threads (0: all cores).
+    pub threads: usize,
+    /// Only the runs of this shard.
+    pub shard: Option<Shard>,
+    /// Output directory (`None`: results in memory only).
+    pub out: Option<PathBuf>,
+    /// Keep and skip the runs already in `runs.jsonl` (same fingerprints).
+    pub resume: bool,
+    /// Runs whose every decision is recorded for replay.
+    pub record: Option<RecordSpec>,
+    /// Draw the trajectory SVGs (systems with a view; feature `plots`).
+    pub plots: bool,
+    /// Progress display.
+    pub progress: ProgressMode,
+    /// Anytime budget of every decision in node expansions (`None`: the exact search).
+    pub max_expansions: Option<u64>,
+    /// Anytime budget of every decision in wall-clock ms (`None`: none).
+    pub deadline_ms: Option<f64>,
+}
+
+impl Default for ExperimentOptions {
+    fn default() -> Self {
+        ExperimentOptions {
+            runs: 100,
+            seed: 1,
+            threads: 0,
+            shard: None,
+            out: None,
+            resume: false,
+            record: None,
+            plots: true,
+            progress: ProgressMode::Auto,
+            max_expansions: None,
+            deadline_ms: None,
+        }
+    }
+}
+
+/// Runs one closed loop of one planner: (system, budgets, seeds, observer).
+type RunFn<'s, S, const N: usize, const W: usize> = dyn Fn(
+        &'s S,
+        &SearchBudget,
+        RunSeeds,
+        &mut dyn DecisionObserver<InputOf<S, N, W>, N>,
+    ) -> std::result::Result<(Trajectory<N>, <S as System<N, W>>::Run), RunError>
+    + Send
+    + Sync
+    + 's;
+
+/// The anytime budgets of every decision.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SearchBudget {
+    /// Node expansions.
+    pub max_expansions: Option<u64>,
+    /// Wall clock.
+    pub deadline: Option<Duration>,
+}
+
+struct PlannerEntry<'s, S: System<N, W>, const N: usize, const W: usize> {
+    name: String,
+    /// What the fingerprint knows of its settings.
+    settings: serde_json::Value,
+    run: Box<RunFn<'s, S, N, W>>,
+}
+
+/// A closed-loop Monte-Carlo experiment over `system` (see the module documentation).
+pub struct Experiment<'s, S: System<N, W>, const N: usize, const W: usize> {
+    system: &'s S,
+    scenario: ScenarioId,
+    planners: Vec<PlannerEntry<'s, S, N, W>>,
+    options: ExperimentOptions,
+    fingerprint_extras: serde_json::Map<String, serde_json::Value>,
+    settings: serde_json::Value,
+}
+
+impl<S: System<N, W>, const N: usize, const W: usize> fmt::Debug for Experiment<'_, S, N, W> {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("Experiment")
+            .field("scenario", &self.scenario)
+            .field("planners", &self.planners.iter().map(|p| p.name.as_str()).collect::<Vec<_>>())
+            .field("options", &self.options)
+            .finish_non_exhaustive()
+    }
+}
+
+/// What an experiment produced.
+#[derive(Debug, Clone)]
+pub struct ExperimentOutcome {
+    /// The table over every run of this configuration (in the output directory, resumed runs
+    /// included).
+    pub table: Table,
+    /// The metadata (written as `meta.json` when there is an output directory).
+    pub meta: RunMeta,
+    /// The records summarised, by planner then run index.
+    pub records: Vec<RunRecord>,
+}
+
+/// Whether `name` may name a planner: letters, digits and `_` (it is part of file names such as
+/// `replays/<name>-<run>.json`).
+fn check_planner_name(name: &str) -> Result<()> {
+    if name.is_empty() || !name.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+        return Err(HarnessError::Usage {
+            flag: "planner",
+            reason: format!(
+                "{name:?} is not a planner name: use letters, digits and '_' (e.g. pds, my_planner)"
+            ),
+        });
+    }
+    Ok(())
+}
+
+impl<'s, S, const N: usize, const W: usize> Experiment<'s, S, N, W>
+where
+    S: System<N, W>,
+{
+    /// An experiment on `system`, identified by `scenario`, with no planners yet and the
+    /// default [`ExperimentOptions`].
+    pub fn new(system: &'s S, scenario: ScenarioId) -> Self {
+        Experiment {
+            system,
+            scenario,
+            planners: Vec::new(),
+            options: ExperimentOptions::default(),
+            fingerprint_extras: serde_json::Map::new(),
+            settings: serde_json::Value::Null,
+        }
+    }
+
+    /// Adds the planner `planner` under `name`, its controller estimating with `estimation`.
+    /// Its fingerprint holds `format!("{planner:?}")` and the estimation, so resume and merge
+    /// refuse runs of other settings.
+    pub fn planner<P>(self, name: &str, planner: P, estimation: Estimation) -> Self
+    where
+        P: Planner<S::Model, S::Value<'s>, N, W> + Clone + fmt::Debug + Send + Sync + 's,
+    {
+        let settings = serde_json::json!({
+            "planner": format!("{planner:?}"),
+            "estimator": format!("{estimation:?}"),
+        });
+        self.planner_with_fingerprint(name, planner, estimation, settings)
+    }
+
+    /// [`planner`](Self::planner) with the settings the fingerprint holds given explicitly.
+    pub fn planner_with_fingerprint<P>(
+        mut self,
+        name: &str,
+        planner: P,
+        estimation: Estimation,
+        settings: serde_json::Value,
+    ) -> Self
+    where
+        P: Planner<S::Model, S::Value<'s>, N, W> + Clone + Send + Sync + 's,
+    {
+        let run = move |system: &'s S,
+                        budget: &SearchBudget,
+                        seeds: RunSeeds,
+                        observer: &mut dyn DecisionObserver<InputOf<S, N, W>, N>| {
+            let (mean, covariance) = system.initial_belief();
+            let builder =
+                Controller::builder(system.model().clone(), system.sensor().clone(), system.value())
+                    .inputs(system.inputs().to_vec())
+                    .planner(planner.clone())
+                    .rng(seeds.planner_rng())
+                    .max_expansions(budget.max_expansions)
+                    .deadline(budget.deadline);
+            let mut truth = seeds.truth_rng();
+            match estimation {
+                Estimation::Particles { count, options } => {
+                    let mut c = builder
+                        .estimator_with(move |rng| {
+                            ParticleFilter::from_gaussian(mean, covariance, count, options, rng)
+                        })
+                        .build()?;
+                    closed_loop(system, &mut c, &mut truth, observer)
+                }
+                Estimation::Ekf => {
+                    let mut c = builder
+                        .estimator_with(move |_| ExtendedKalmanFilter::new(mean, covariance))
+                        .build()?;
+                    closed_loop(system, &mut c, &mut truth, observer)
+                }
+            }
+        };
+        self.planners.push(PlannerEntry { name: name.to_string(), settings, run: Box::new(run) });
+        self
+    }
+
+    /// The paper's planners `methods` with `settings` (names `pds`, `det`, `ekf`, `dm`): the
+    /// EKF planner on the EKF, the others on a particle filter of `particles` particles.
+    ///
+    /// # Errors
+    /// Invalid settings for a method.
+    pub fn paper_planners(
+        mut self,
+        settings: &MethodSettings,
+        methods: &[Method],
+        particles: usize,
+    ) -> Result<Self> {
+        for &m in methods {
+            let planner = settings
+                .planner(m)
+                .map_err(|e| HarnessError::Usage { flag: "controllers", reason: format!("{m}: {e}") })?;
+            let estimation =
+                if m == Method::Ekf { Estimation::Ekf } else { Estimation::particles(particles) };
+            let fingerprint = crate::config::method_json(settings, m, particles);
+            self = self.planner_with_fingerprint(m.name(), planner, estimation, fingerprint);
+        }
+        Ok(self)
+    }
+
+    /// All run-level options at once.
+    pub fn options(mut self, options: ExperimentOptions) -> Self {
+        self.options = options;
+        self
+    }
+
+    /// Runs per planner.
+    pub fn runs(mut self, runs: u64) -> Self {
+        self.options.runs = runs;
+        self
+    }
+
+    /// Base seed.
+    pub fn seed(mut self, seed: u64) -> Self {
+        self.options.seed = seed;
+        self
+    }
+
+    /// Worker threads (0: all cores).
+    pub fn threads(mut self, threads: usize) -> Self {
+        self.options.threads = threads;
+        self
+    }
+
+    /// Only the runs of `shard`.
+    pub fn shard(mut self, shard: Option<Shard>) -> Self {
+        self.options.shard = shard;
+        self
+    }
+
+    /// Writes every output into `dir`.
+    pub fn out(mut self, dir: impl Into<PathBuf>) -> Self {
+        self.options.out = Some(dir.into());
+        self
+    }
+
+    /// Keeps and skips the runs already in the output directory.
+    pub fn resume(mut self, resume: bool) -> Self {
+        self.options.resume = resume;
+        self
+    }
+
+    /// Records every decision of these runs for replay.
+    pub fn record(mut self, spec: Option<RecordSpec>) -> Self {
+        self.options.record = spec;
+        self
+    }
+
+    /// Progress display.
+    pub fn progress(mut self, mode: ProgressMode) -> Self {
+        self.options.progress = mode;
+        self
+    }
+
+    /// A key added to every planner's fingerprint (e.g. a truth rule of the system that its
+    /// [`ScenarioId`] does not cover).
+    pub fn fingerprint_extra(mut self, key: &str, value: serde_json::Value) -> Self {
+        self.fingerprint_extras.insert(key.to_string(), value);
+        self
+    }
+
+    /// Settings recorded in `meta.json` for reports (e.g. the controllers and particle count).
+    pub fn settings(mut self, settings: serde_json::Value) -> Self {
+        self.settings = settings;
+        self
+    }
+
+    fn check(&self) -> Result<()> {
+        let o = &self.options;
+        if o.runs == 0 {
+            return Err(HarnessError::Usage { flag: "--runs", reason: "must be at least 1".into() });
+        }
+        crate::limits::check_compare_flags(o.runs, o.threads)?;
+        if self.planners.is_empty() {
+            return Err(HarnessError::Usage {
+                flag: "--methods",
+                reason: "give at least one planner".into(),
+            });
+        }
+        let mut names = BTreeSet::new();
+        for p in &self.planners {
+            check_planner_name(&p.name)?;
+            if !names.insert(p.name.as_str()) {
+                return Err(HarnessError::Usage {
+                    flag: "--methods",
+                    reason: format!("planner {} is given twice", p.name),
+                });
+            }
+        }
+        if let Some(spec) = &o.record
+            && let Some(unknown) = spec.planners().find(|n| !names.contains(n))
+        {
+            let known: Vec<&str> = self.planners.iter().map(|p| p.name.as_str()).collect();
+            return Err(HarnessError::Usage {
+                flag: "--record",
+                reason: format!("{unknown} is not among the planners ({})", known.join(", ")),
+            });
+        }
+        if let Some(ms) = o.deadline_ms
+            && !(ms.is_finite() && ms > 0.0 && ms < 1e9)
+        {
+            return Err(HarnessError::Usage {
+                flag: "--deadline-ms",
+                reason: format!("{ms} is not a duration in ms (> 0)"),
+            });
+        }
+        Ok(())
+    }
+
+    /// The fingerprint of each planner's runs.
+    fn fingerprints(&self) -> BTreeMap<String, String> {
+        self.planners
+            .iter()
+            .map(|p| {
+                let mut key = serde_json::json!({
+                    "scenario": self.scenario.hash, "seed": self.options.seed, "method": p.name,
+                    "settings": p.settings,
+                });
+                for (k, v) in &self.fingerprint_extras {
+                    key[k] = v.clone();
+                }
+                // The anytime budgets only when set, so fingerprints without them stay valid.
+                if let Some(n) = self.options.max_expansions {
+                    key["max_expansions"] = serde_json::json!(n);
+                }
+                if let Some(ms) = self.options.deadline_ms {
+                    key["deadline_ms"] = serde_json::json!(ms);
+                }
+                (p.name.clone(), format!("{:016x}", fnv1a64(key.to_string().as_bytes())))
+            })
+            .collect()
+    }
+
+    /// One run of planner `entry` into its record (and its replay steps when `record`).
+    fn simulate(
+        &self,
+        entry: &PlannerEntry<'s, S, N, W>,
+        run: u64,
+        config: &str,
+        budget: &SearchBudget,
+        record: bool,
+    ) -> std::result::Result<(RunRecord, Option<Vec<ReplayStep>>), RunError> {
+        let seeds = RunSeeds::derive_named(self.options.seed, &entry.name, run);
+        let schema = self.system.schema();
+        let unit = self.system.view().map_or_else(|| "mm".to_string(), |v| v.unit);
+        let plane = Plane::new(&schema, &unit);
+        let mut recorder = Recorder { steps: record.then(Vec::new), plane };
+        let (trajectory, state) = (entry.run)(self.system, budget, seeds, &mut recorder)?;
+        let fields = self.system.record_fields(&state, &trajectory);
+        let record = RunRecord {
+            method: entry.name.clone(),
+            run,
+            seed: self.options.seed,
+            truth_seed: seeds.truth,
+            planner_seed: seeds.planner,
+            config: config.to_string(),
+            steps: trajectory.steps(),
+            stop: trajectory.stop.to_string(),
+            decision_ms: trajectory.decision_ms,
+            decision_cpu_ms: trajectory.decision_cpu_ms,
+            decision_expansions: trajectory.decision_expansions,
+            incomplete_decisions: trajectory.incomplete_decisions,
+            truth: trajectory.truth.iter().map(|x| x.to_vec()).collect(),
+            estimate: trajectory.estimate.iter().map(|x| x.to_vec()).collect(),
+            fields,
+        };
+        Ok((record, recorder.steps))
+    }
+
+    /// Runs (or resumes) the experiment; writes its outputs when it has an output directory.
+    ///
+    /// # Errors
+    /// Usage errors for inconsistent options or planner names; a record of another
+    /// configuration in the directory on resume; I/O errors; a failed run (naming planner
+    /// and run); a system whose records lack its schema's fields.
+    pub fn run(&self) -> Result<ExperimentOutcome> {
+        let started = Instant::now();
+        self.check()?;
+        let o = &self.options;
+        let schema = self.system.schema();
+        let configs = self.fingerprints();
+        let names: Vec<String> = self.planners.iter().map(|p| p.name.clone()).collect();
+        let in_scope = |r: &RunRecord| {
+            names.contains(&r.method) && r.run < o.runs && o.shard.is_none_or(|s| s.contains(r.run))
+        };
+        let runs_path = o.out.as_ref().map(|d| d.join(RUNS_FILE));
+        let (log, existing) = match (&o.out, &runs_path) {
+            (Some(dir), Some(path)) => {
+                std::fs::create_dir_all(dir).map_err(|e| HarnessError::io(dir, e))?;
+                let (log, existing) = RunLog::open(path, o.resume)?;
+                (Some(log), existing)
+            }
+            _ => (None, Vec::new()),
+        };
+        let mut done = BTreeSet::new();
+        for r in existing.iter().filter(|r| in_scope(r)) {
+            if configs.get(&r.method) != Some(&r.config) {
+                return Err(HarnessError::input(
+                    runs_path.as_deref().unwrap_or(Path::new(RUNS_FILE)),
+                    format!(
+                        "holds run {} of method {} made with another scenario, seed or setting (config {}, now {}); \
+                         use a fresh --out or run without --resume",
+                        r.run,
+                        r.method,
+                        r.config,
+                        configs.get(&r.method).map_or("?", String::as_str)
+                    ),
+                ));
+            }
+            done.insert((r.method.clone(), r.run));
+        }
+        // Run-major order, so every planner progresses evenly and the ETA is representative.
+        let tasks: Vec<(usize, u64)> = (0..o.runs)
+            .filter(|&r| o.shard.is_none_or(|s| s.contains(r)))
+            .flat_map(|r| (0..self.planners.len()).map(move |p| (p, r)))
+            .filter(|&(p, r)| !done.contains(&(self.planners[p].name.clone(), r)))
+            .collect();
+        let threads = if o.threads == 0 {
+            std::thread::available_parallelism().map_or(1, usize::from)
+        } else {
+            o.threads
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| HarnessError::Usage { flag: "--threads", reason: e.to_string() })?;
+        let label = format!("{} x {} runs", self.scenario.name, self.planners.len());
+        let progress = Progress::new(o.progress, tasks.len() as u64, &label);
+        let budget = SearchBudget {
+            max_expansions: o.max_expansions,
+            deadline: o.deadline_ms.map(|ms| Duration::from_secs_f64(ms / 1e3)),
+        };
+        let fresh = std::sync::Mutex::new(Vec::new());
+        let result: Result<()> = pool.install(|| {
+            tasks.par_iter().try_for_each(|&(p, run)| {
+                let entry = &self.planners[p];
+                let config = configs.get(&entry.name).map_or("", String::as_str);
+                let recorded = o.record.as_ref().is_some_and(|r| r.contains(&entry.name, run));
+                let (record, steps) = self.simulate(entry, run, config, &budget, recorded).map_err(|e| {
+                    HarnessError::RunFailed { method: entry.name.clone(), run, reason: e.to_string() }
+                })?;
+                check_fields(&record, &schema).map_err(|reason| HarnessError::RunFailed {
+                    method: entry.name.clone(),
+                    run,
+                    reason,
+                })?;
+                if let (Some(steps), Some(dir)) = (steps, &o.out) {
+                    let inputs =
+                        self.system.inputs().iter().map(|u| self.system.input_coordinates(u)).collect();
+                    Replay {
+                        version: 1,
+                        method: entry.name.clone(),
+                        run,
+                        config: config.to_string(),
+                        inputs,
+                        steps,
+                    }
+                    .write(dir)?;
+                }
+                match &log {
+                    Some(log) => log.append(&record)?,
+                    None => fresh.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(record),
+                }
+                progress.inc();
+                Ok(())
+            })
+        });
+        progress.finish();
+        drop(log);
+        result?;
+
+        let meta = RunMeta {
+            version: env!("CARGO_PKG_VERSION").to_string(),
+            system: schema.system.clone(),
+            scenario_path: self.scenario.path.clone(),
+            scenario_name: self.scenario.name.clone(),
+            scenario_hash: self.scenario.hash.clone(),
+            seed: o.seed,
+            runs: o.runs,
+            methods: names.clone(),
+            shard: o.shard,
+            settings: self.settings.clone(),
+            configs: configs.clone(),
+            threads,
+            wall_seconds: started.elapsed().as_secs_f64(),
+            runs_simulated: tasks.len(),
+            max_expansions: o.max_expansions,
+            deadline_ms: o.deadline_ms,
+            schema,
+            view: self.system.view(),
+        };
+        let records = match (&o.out, &runs_path) {
+            (Some(dir), Some(path)) => {
+                write_json(&dir.join(META_FILE), &meta)?;
+                let records: Vec<RunRecord> = load_runs(path)?
+                    .records
+                    .into_iter()
+                    .filter(|r| in_scope(r) && meta.configs.get(&r.method) == Some(&r.config))
+                    .collect();
+                index_records(records, path)?.into_values().collect()
+            }
+            _ => index_records(fresh.into_inner().unwrap_or_default(), Path::new("memory"))?
+                .into_values()
+                .collect(),
+        };
+        let records = order_records(records, &names);
+        let table = match &o.out {
+            Some(dir) => write_outputs(dir, &meta, &records, o.plots)?,
+            None => summarise(&meta.scenario_name, meta.seed, &meta.methods, &records, &meta.schema),
+        };
+        Ok(ExperimentOutcome { table, meta, records })
+    }
+}
+
+/// `records` by planner (in `names` order) then run index.
+fn order_records(mut records: Vec<RunRecord>, names: &[String]) -> Vec<RunRecord> {
+    let rank = |m: &str| names.iter().position(|n| n == m).unwrap_or(names.len());
+    records.sort_by_key(|a| (rank(&a.method), a.run));
+    records
+}
+
+/// Collects the replay steps of a recorded run.
+struct Recorder {
+    steps: Option<Vec<ReplayStep>>,
+    plane: Plane,
+}
+
+impl<I, const N: usize> DecisionObserver<I, N> for Recorder {
+    fn decided(
+        &mut self,
+        decision: &nmpc_tree::Decision<I>,
+        decision_ms: f64,
+        explain: &mut dyn FnMut() -> nmpc_tree::Result<nmpc_tree::Explanation<N>>,
+    ) -> nmpc_tree::Result<()> {
+        if let Some(steps) = self.steps.as_mut() {
+            let explanation = explain()?;
+            steps.push(ReplayStep::new(steps.len(), decision, &explanation, decision_ms, &self.plane));
+        }
+        Ok(())
+    }
+}
+
+/// Writes the table files of `records`, and, when the directory's system has a map view, the
+/// trajectory SVGs (if `plots`) and the replay pages of the recorded runs into `dir`.
+///
+/// # Errors
+/// I/O and plot errors.
+pub fn write_outputs(dir: &Path, meta: &RunMeta, records: &[RunRecord], plots: bool) -> Result<Table> {
+    let table = summarise(&meta.scenario_name, meta.seed, &meta.methods, records, &meta.schema);
+    table.write_all(dir)?;
+    if plots && let Some(view) = &meta.view {
+        crate::plot::write_plots(dir, view, &meta.schema, &meta.methods, records, 25)?;
+    }
+    if meta.has_map() {
+        crate::replay::write_recorded_replays(dir, &dir.join(crate::replay::REPLAYS_DIR), "")?;
+    }
+    Ok(table)
+}
+
+/// Settings of the walker's comparison recorded in `meta.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PaperSettings {
+    /// Particle count.
+    pub particles: usize,
+    /// Controller settings used.
+    pub controllers: MethodSettings,
+}

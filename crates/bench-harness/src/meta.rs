@@ -1,0 +1,132 @@
+//! An output directory's metadata (`meta.json`) and loading the records that belong to it.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{HarnessError, Result};
+use crate::records::{RunRecord, index_records, load_runs};
+use crate::shard::Shard;
+use crate::system::RecordSchema;
+use crate::view::MapView;
+
+/// File names inside an output directory.
+pub const RUNS_FILE: &str = "runs.jsonl";
+/// Metadata of the comparison that produced a directory.
+pub const META_FILE: &str = "meta.json";
+
+/// What produced an output directory (`meta.json`): enough to summarise, merge, plot and
+/// replay it without the system at hand.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RunMeta {
+    /// Harness version.
+    pub version: String,
+    /// The system's name (`walker`, `unicycle`, a user's).
+    #[serde(default = "walker")]
+    pub system: String,
+    /// Scenario file as given (empty for a system built in code).
+    pub scenario_path: String,
+    /// Scenario name.
+    pub scenario_name: String,
+    /// Hash of the scenario's definition (FNV-1a of the file text).
+    pub scenario_hash: String,
+    /// Base seed.
+    pub seed: u64,
+    /// Runs per planner requested.
+    pub runs: u64,
+    /// Planners, in table order.
+    pub methods: Vec<String>,
+    /// Shard, if any.
+    pub shard: Option<Shard>,
+    /// Settings of the experiment for reports (the walker's: particles, controllers, truth
+    /// collision rule).
+    #[serde(default)]
+    pub settings: serde_json::Value,
+    /// Fingerprint per planner.
+    pub configs: BTreeMap<String, String>,
+    /// Worker threads used by the last invocation.
+    pub threads: usize,
+    /// Wall-clock seconds of the last invocation.
+    pub wall_seconds: f64,
+    /// Runs simulated by the last invocation (fewer than the total after a resume).
+    pub runs_simulated: usize,
+    /// Anytime budget of every decision in node expansions (`None`: the exact search).
+    #[serde(default)]
+    pub max_expansions: Option<u64>,
+    /// Anytime budget of every decision in ms (`None`: none).
+    #[serde(default)]
+    pub deadline_ms: Option<f64>,
+    /// How the records read.
+    #[serde(default)]
+    pub schema: RecordSchema,
+    /// The map, for plots and replays.
+    #[serde(default)]
+    pub view: Option<MapView>,
+}
+
+impl RunMeta {
+    /// Whether the directory has a map to draw on: its stored view, or (directories written
+    /// before views were stored) the walker scenario it names.
+    pub fn has_map(&self) -> bool {
+        self.view.is_some() || self.system == "walker"
+    }
+}
+
+fn walker() -> String {
+    "walker".to_string()
+}
+
+/// Writes `value` as pretty JSON to `path` (atomically).
+///
+/// # Errors
+/// [`HarnessError::Io`].
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<()> {
+    let text =
+        serde_json::to_string_pretty(value).map_err(|e| HarnessError::io(path, std::io::Error::other(e)))?;
+    crate::limits::write_atomic(path, (text + "\n").as_bytes())
+}
+
+/// Reads `meta.json` of an output directory.
+///
+/// # Errors
+/// [`HarnessError::Io`] if missing; [`HarnessError::InvalidInput`] if unparsable.
+pub fn read_meta(dir: &Path) -> Result<RunMeta> {
+    let p = dir.join(META_FILE);
+    let text = crate::limits::read_text(&p, crate::limits::MAX_META_FILE_BYTES)?;
+    serde_json::from_str(&text).map_err(|e| {
+        HarnessError::input(
+            &p,
+            format!(
+                "line {}, column {}: {}; expected the meta.json that `pds-bench compare` writes",
+                e.line(),
+                e.column(),
+                crate::limits::json_message(&e)
+            ),
+        )
+    })
+}
+
+/// Loads the records of an output directory that match its `meta.json`, checked against its
+/// schema.
+///
+/// # Errors
+/// As [`read_meta`] and [`load_runs`]; a record without the schema's fields.
+pub fn load_dir(dir: &Path) -> Result<(RunMeta, Vec<RunRecord>)> {
+    let meta = read_meta(dir)?;
+    let runs_path = dir.join(RUNS_FILE);
+    let records = load_runs(&runs_path)?
+        .records
+        .into_iter()
+        .filter(|r| {
+            meta.configs.get(&r.method) == Some(&r.config)
+                && meta.methods.contains(&r.method)
+                && r.run < meta.runs
+        })
+        .collect::<Vec<_>>();
+    for r in &records {
+        crate::records::check_fields(r, &meta.schema).map_err(|e| HarnessError::input(&runs_path, e))?;
+    }
+    let records = index_records(records, &runs_path)?.into_values().collect();
+    Ok((meta, records))
+}

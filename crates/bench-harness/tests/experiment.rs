@@ -1,0 +1,277 @@
+//! The experiment layer over a system of the test's own (a point on a line, driven towards a
+//! target, failing when it overshoots): user planners by name, common random numbers (the same
+//! true start and truth noise for every planner on a run index), results independent of the
+//! thread count, outputs as `compare` writes them, resume, and refused bad input.
+#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+use std::path::PathBuf;
+
+use bench_harness::experiment::{Estimation, Experiment, ScenarioId};
+use bench_harness::progress::ProgressMode;
+use bench_harness::records::{RunRecord, load_runs};
+use bench_harness::system::{Measure, RecordSchema, StepOutcome, System, Trajectory};
+use estimators::nalgebra::DVector;
+use estimators::{
+    AdditiveNoise, DeterministicTransition, GaussianSampler, MeasurementModel, MeasurementNoise,
+};
+use nmpc_tree::{DeterministicPlanner, Matrix, PdsPlanner, ValueFunction, Vector, Xoshiro256PlusPlus};
+use rand_distr::{Distribution, StandardNormal};
+
+/// x' = x + u.
+#[derive(Debug, Clone, Copy)]
+struct Shift;
+
+impl DeterministicTransition<1> for Shift {
+    type Input = f64;
+    fn apply(&self, x: &Vector<1>, u: &f64) -> Vector<1> {
+        Vector::<1>::new(x[0] + u)
+    }
+}
+
+/// z = x + v, v ~ N(0, 0.2^2).
+#[derive(Debug, Clone, Copy)]
+struct Position;
+
+impl MeasurementModel<1> for Position {
+    fn measurement_dim(&self) -> usize {
+        1
+    }
+    fn measure_into(&self, x: &Vector<1>, out: &mut DVector<f64>) {
+        out[0] = x[0];
+    }
+    fn noise(&self) -> MeasurementNoise {
+        MeasurementNoise::Diagonal(DVector::from_element(1, 0.2))
+    }
+}
+
+/// Close to the target 5, never past the wall at 6.
+#[derive(Debug, Clone, Copy)]
+struct Target;
+
+impl ValueFunction<1> for Target {
+    type Input = f64;
+    fn stage_value(&self, _: usize, x: &Vector<1>, _: &f64) -> f64 {
+        if x[0] > 6.0 { -10.0 } else { -(x[0] - 5.0).abs() }
+    }
+    fn stage_upper_bound(&self, _: usize) -> f64 {
+        0.0
+    }
+    fn terminal_value(&self, x: &Vector<1>) -> f64 {
+        self.stage_value(0, x, &0.0)
+    }
+    fn terminal_upper_bound(&self) -> f64 {
+        0.0
+    }
+}
+
+struct Line {
+    model: AdditiveNoise<Shift, 1>,
+    inputs: Vec<f64>,
+    noise: GaussianSampler<1>,
+}
+
+impl Line {
+    fn new() -> Line {
+        let q = Matrix::<1>::new(0.3f64.powi(2));
+        Line {
+            model: AdditiveNoise::new(Shift, q).unwrap(),
+            inputs: vec![-1.0, 0.0, 1.0],
+            noise: GaussianSampler::new(Vector::<1>::zeros(), q).unwrap(),
+        }
+    }
+}
+
+/// The process noise each step saw (recovered from the motion), and the last position.
+#[derive(Debug, Default)]
+struct LineRun {
+    noise: Vec<f64>,
+    x: f64,
+}
+
+impl System<1, 1> for Line {
+    type Model = AdditiveNoise<Shift, 1>;
+    type Sensor = Position;
+    type Value<'a> = Target;
+    type Run = LineRun;
+
+    fn model(&self) -> &Self::Model {
+        &self.model
+    }
+    fn sensor(&self) -> &Position {
+        &Position
+    }
+    fn inputs(&self) -> &[f64] {
+        &self.inputs
+    }
+    fn initial_belief(&self) -> (Vector<1>, Matrix<1>) {
+        (Vector::<1>::zeros(), Matrix::<1>::new(0.25))
+    }
+    fn max_steps(&self) -> usize {
+        12
+    }
+    fn value(&self) -> Target {
+        Target
+    }
+    fn sample_start(&self, rng: &mut Xoshiro256PlusPlus) -> estimators::Result<Vector<1>> {
+        let v: f64 = StandardNormal.sample(rng);
+        Ok(Vector::<1>::new(0.5 * v))
+    }
+    fn measure(&self, x: &Vector<1>, rng: &mut Xoshiro256PlusPlus) -> DVector<f64> {
+        let v: f64 = StandardNormal.sample(rng);
+        DVector::from_element(1, x[0] + 0.2 * v)
+    }
+    fn process_noise(&self, rng: &mut Xoshiro256PlusPlus) -> Vector<1> {
+        self.noise.sample(rng)
+    }
+    fn begin(&self, x0: &Vector<1>) -> LineRun {
+        LineRun { noise: Vec::new(), x: x0[0] }
+    }
+    fn decision_value(&self, _: &mut LineRun, _: &Vector<1>, _: usize) -> Target {
+        Target
+    }
+    fn step(&self, run: &mut LineRun, x: &Vector<1>, u: &f64, next: &Vector<1>) -> StepOutcome<1> {
+        run.noise.push(next[0] - (x[0] + u));
+        run.x = next[0];
+        if next[0] > 6.0 {
+            return StepOutcome::End { reason: "overshoot", failed: true, state: *next };
+        }
+        StepOutcome::Continue
+    }
+    fn schema(&self) -> RecordSchema {
+        RecordSchema {
+            system: "line".into(),
+            progress: Measure::new("position", "position", "m"),
+            failure: Measure::new("overshot", "overshoots", ""),
+            position: [0, 0],
+            heading: None,
+        }
+    }
+    fn record_fields(&self, run: &LineRun, t: &Trajectory<1>) -> serde_json::Map<String, serde_json::Value> {
+        let fields = serde_json::json!({ "position": run.x, "overshot": t.failed, "noise": run.noise });
+        fields.as_object().unwrap().clone()
+    }
+    fn input_coordinates(&self, u: &f64) -> Vec<f64> {
+        vec![*u]
+    }
+}
+
+fn temp_dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("bench-harness-experiment-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn experiment(system: &Line) -> Experiment<'_, Line, 1, 1> {
+    Experiment::new(system, ScenarioId::of("line", "x' = x + u + w, target 5, wall 6"))
+        .planner("mine", DeterministicPlanner::new(3).unwrap(), Estimation::particles(100))
+        .planner(
+            "pds_small",
+            PdsPlanner::new(nmpc_tree::ComponentSchedule::new(vec![5, 1, 1]).unwrap()).unwrap(),
+            Estimation::particles(100),
+        )
+        .planner("ekf", DeterministicPlanner::new(2).unwrap(), Estimation::Ekf)
+        .runs(8)
+        .seed(4)
+        .progress(ProgressMode::Quiet)
+}
+
+fn without_timings(mut r: Vec<RunRecord>) -> Vec<RunRecord> {
+    r.sort_by(|a, b| (&a.method, a.run).cmp(&(&b.method, b.run)));
+    r.iter().map(RunRecord::without_timings).collect()
+}
+
+#[test]
+fn every_planner_meets_the_same_start_and_truth_noise_on_a_run_index() {
+    let system = Line::new();
+    let outcome = experiment(&system).threads(2).run().unwrap();
+    assert_eq!(outcome.records.len(), 24);
+    assert_eq!(
+        outcome.table.rows.iter().map(|r| r.method.as_str()).collect::<Vec<_>>(),
+        ["mine", "pds_small", "ekf"]
+    );
+    for run in 0..8 {
+        let of = |m: &str| outcome.records.iter().find(|r| r.method == m && r.run == run).unwrap();
+        let (a, b, c) = (of("mine"), of("pds_small"), of("ekf"));
+        // The same true start, bit for bit.
+        assert_eq!(a.truth[0], b.truth[0]);
+        assert_eq!(a.truth[0], c.truth[0]);
+        assert_eq!((a.truth_seed, a.truth_seed), (b.truth_seed, c.truth_seed));
+        // The same process noise at every step both runs have (the measurement noise is drawn
+        // from the same stream between them, a fixed number of draws per step, so it is shared
+        // too); the planner streams differ.
+        let noise = |r: &RunRecord| r.field::<Vec<f64>>("noise").unwrap();
+        for other in [b, c] {
+            let (na, nb) = (noise(a), noise(other));
+            let common = na.len().min(nb.len());
+            assert!(common > 0);
+            for k in 0..common {
+                assert!((na[k] - nb[k]).abs() < 1e-12, "run {run} step {k}: {} vs {}", na[k], nb[k]);
+            }
+            assert_ne!(a.planner_seed, other.planner_seed);
+        }
+    }
+    // The paired difference is there, with its test.
+    let d = outcome.table.rows[1].vs_first.as_ref().unwrap();
+    assert_eq!((d.reference.as_str(), d.pairs), ("mine", 8));
+    assert!((0.0..=1.0).contains(&d.mcnemar_p));
+    assert_eq!(outcome.table.progress.label, "position");
+}
+
+#[test]
+fn results_do_not_depend_on_threads_and_outputs_are_written_and_resumable() {
+    let system = Line::new();
+    let one = experiment(&system).threads(1).run().unwrap();
+    let dir = temp_dir("out");
+    let two = experiment(&system).threads(2).out(&dir).record(Some("mine:0".parse().unwrap())).run().unwrap();
+    assert_eq!(without_timings(one.records.clone()), without_timings(two.records.clone()));
+    for f in ["runs.jsonl", "meta.json", "table.md", "table.csv", "table.json", "replays/mine-0.json"] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    // No map view: no pictures.
+    assert!(!dir.join("fig3-all.svg").exists());
+    let meta = bench_harness::meta::read_meta(&dir).unwrap();
+    assert_eq!((meta.system.as_str(), meta.methods.len()), ("line", 3));
+    // report works on the directory without the system at hand.
+    let page = dir.join("page.md");
+    bench_harness::report::run_report(&dir, &page, &dir.join("figures")).unwrap();
+    let text = std::fs::read_to_string(&page).unwrap();
+    assert!(text.contains("mean position [m]") && text.contains("overshoots"), "{text}");
+    // Resuming a complete directory simulates nothing; growing it runs the new runs only.
+    let again = experiment(&system).out(&dir).resume(true).run().unwrap();
+    assert_eq!(again.meta.runs_simulated, 0);
+    let grown = experiment(&system).runs(10).out(&dir).resume(true).run().unwrap();
+    assert_eq!(grown.meta.runs_simulated, 6);
+    assert_eq!(load_runs(&dir.join("runs.jsonl")).unwrap().records.len(), 30);
+    // Another planner setting under the same name is refused on resume.
+    let other = Experiment::new(&system, ScenarioId::of("line", "x' = x + u + w, target 5, wall 6"))
+        .planner("mine", DeterministicPlanner::new(2).unwrap(), Estimation::particles(100))
+        .runs(8)
+        .seed(4)
+        .out(&dir)
+        .resume(true)
+        .progress(ProgressMode::Quiet)
+        .run()
+        .unwrap_err();
+    assert!(other.to_string().contains("another scenario, seed or setting"), "{other}");
+}
+
+#[test]
+fn bad_planner_names_and_record_specs_are_refused() {
+    let system = Line::new();
+    let e = experiment(&system)
+        .planner("mine", DeterministicPlanner::new(1).unwrap(), Estimation::Ekf)
+        .run()
+        .unwrap_err();
+    assert!(e.to_string().contains("given twice"), "{e}");
+    let e = Experiment::new(&system, ScenarioId::of("line", ""))
+        .planner("my planner", DeterministicPlanner::new(1).unwrap(), Estimation::Ekf)
+        .run()
+        .unwrap_err();
+    assert!(e.to_string().contains("not a planner name"), "{e}");
+    let e = experiment(&system).record(Some("theirs:0".parse().unwrap())).run().unwrap_err();
+    assert!(e.to_string().contains("theirs is not among the planners (mine, pds_small, ekf)"), "{e}");
+    let e = Experiment::new(&system, ScenarioId::of("line", "")).run().unwrap_err();
+    assert!(e.to_string().contains("at least one planner"), "{e}");
+    let e = experiment(&system).runs(0).run().unwrap_err();
+    assert!(e.to_string().contains("--runs"), "{e}");
+}
