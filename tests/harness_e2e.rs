@@ -614,3 +614,81 @@ fn an_expansion_budget_cuts_decisions_short_and_counts_in_the_fingerprint() {
     assert_eq!(sorted_records(&again), sorted_records(&budget));
     assert_eq!(compare(&scenario, &dir.join("bad"), &["--runs", "1", "--deadline-ms", "0"]), 2);
 }
+
+/// The unicycle's shipped map, shortened through `--set` (8 steps, 60 particles, a short
+/// schedule), so a debug-build run takes milliseconds.
+fn unicycle_compare(out: &Path, extra: &[&str]) -> i32 {
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/unicycle-lane.toml");
+    let mut args = vec![
+        "--methods",
+        "pds,det",
+        "--set",
+        "run.max_steps=8",
+        "--particles",
+        "60",
+        "--set",
+        "controllers.pds.schedule=[6,3,1]",
+        "--set",
+        "controllers.det.horizon=3",
+    ];
+    args.extend_from_slice(extra);
+    compare(&scenario, out, &args)
+}
+
+#[test]
+fn the_unicycle_runs_through_compare_report_replay_merge_resume_and_shards() {
+    let dir = temp_dir("unicycle");
+    let whole = dir.join("whole");
+    assert_eq!(unicycle_compare(&whole, &["--runs", "4", "--record", "pds:0,det:0"]), 0);
+    for f in ["runs.jsonl", "meta.json", "table.md", "table.json", "fig3-all.svg", "replays/replay-0.html"] {
+        assert!(whole.join(f).exists(), "{f} missing");
+    }
+    let table = Table::read_json(&whole.join("table.json")).unwrap();
+    assert_eq!((table.progress.key.as_str(), table.progress.unit.as_str()), ("progress_m", "m"));
+    assert!(table.rows.iter().all(|r| r.paper.is_none() && r.runs == 4));
+    let records = sorted_records(&whole);
+    assert!(records.iter().all(|r| r.steps <= 8 && r.field::<f64>("progress_m").is_some()));
+    let meta = bench_harness::meta::read_meta(&whole).unwrap();
+    assert_eq!(meta.system, "unicycle");
+    assert_eq!(meta.settings["particles"], 60);
+    assert_eq!(meta.view.as_ref().map(|v| v.unit.as_str()), Some("m"));
+
+    // Shards merge into the whole; a cut-off directory resumes to the whole.
+    let (s1, s2, merged) = (dir.join("s1"), dir.join("s2"), dir.join("merged"));
+    assert_eq!(unicycle_compare(&s1, &["--runs", "4", "--shard", "1/2"]), 0);
+    assert_eq!(unicycle_compare(&s2, &["--runs", "4", "--shard", "2/2"]), 0);
+    let m =
+        ["pds-bench", "merge", s1.to_str().unwrap(), s2.to_str().unwrap(), "--out", merged.to_str().unwrap()];
+    assert_eq!(main_with_args(m), 0);
+    assert_eq!(sorted_records(&merged), records);
+    assert_eq!(unicycle_compare(&s1, &["--runs", "4", "--resume"]), 0);
+    assert_eq!(sorted_records(&s1), records);
+
+    // The report and the replay read the directory alone.
+    let page = dir.join("page.md");
+    let report = ["pds-bench", "report", "--dir", whole.to_str().unwrap(), "--to", page.to_str().unwrap()];
+    assert_eq!(main_with_args(report), 0);
+    let text = std::fs::read_to_string(&page).unwrap();
+    assert!(text.contains("mean progress [m]") && text.contains("System: `unicycle`"), "{text}");
+    assert!(text.contains("fewer collisions than det"), "the shipped [expect] is checked:\n{text}");
+    let html = dir.join("run0.html");
+    let replay = [
+        "pds-bench",
+        "replay",
+        "--dir",
+        whole.to_str().unwrap(),
+        "--method",
+        "pds,det",
+        "--run",
+        "0",
+        "-o",
+        html.to_str().unwrap(),
+    ];
+    assert_eq!(main_with_args(replay), 0);
+    let html = std::fs::read_to_string(&html).unwrap();
+    assert!(html.contains("\"unit\":\"m\"") && html.contains("data-method=\"det\""));
+
+    // A bad override is a usage error naming the key; the walker's collision rule is refused.
+    assert_eq!(unicycle_compare(&dir.join("bad"), &["--runs", "1", "--set", "run.max_step=8"]), 2);
+    assert_eq!(unicycle_compare(&dir.join("bad"), &["--runs", "1", "--collision", "pose"]), 2);
+}

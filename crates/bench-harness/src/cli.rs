@@ -425,41 +425,61 @@ fn compare_one(a: &CompareArgs, scenario: &Path, out: &Path) -> Result<()> {
     Ok(())
 }
 
+/// `compare` over every scenario file given (a suite when more than one), then the report.
+fn compare(a: &CompareArgs) -> Result<()> {
+    let defaults = CompareOptions::default();
+    let given = if a.scenario.is_empty() { vec![defaults.scenario.clone()] } else { a.scenario.clone() };
+    let base = a.out.clone().unwrap_or(defaults.out);
+    let scenarios = scenario_files(&given)?;
+    let suite = scenarios.len() > 1;
+    let mut outs = Vec::new();
+    for scenario in &scenarios {
+        let out = if suite { base.join(file_stem(scenario)?) } else { base.clone() };
+        if outs.contains(&out) {
+            return Err(HarnessError::Usage {
+                flag: "--scenario",
+                reason: format!(
+                    "two scenario files would write to {}; give files with distinct names",
+                    out.display()
+                ),
+            });
+        }
+        compare_one(&a, scenario, &out)?;
+        outs.push(out);
+    }
+    if let Some(to) = &a.report {
+        let figures = to.parent().unwrap_or(Path::new("")).join("figures");
+        run_report(&base, to, &figures)?;
+        eprintln!("results page written to {}", to.display());
+    }
+    Ok(())
+}
+
+/// `plot`: the SVGs of an output directory, on its stored map or a given walker scenario.
+fn plot(a: PlotArgs) -> Result<()> {
+    let (meta, records) = load_dir(&a.dir)?;
+    let view = match (&a.scenario, &meta.view) {
+        (None, Some(view)) => view.clone(),
+        (given, _) => {
+            let path = given.clone().unwrap_or_else(|| PathBuf::from(&meta.scenario_path));
+            crate::systems::walker::map_view(&crate::config::ScenarioFile::load(&path)?.scenario)
+        }
+    };
+    let out = a.out.unwrap_or_else(|| a.dir.clone());
+    std::fs::create_dir_all(&out).map_err(|e| HarnessError::io(&out, e))?;
+    for p in write_plots(&out, &view, &meta.schema, &meta.methods, &records, a.count)? {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
 /// Runs a parsed command line.
 ///
 /// # Errors
 /// Whatever the command fails with; [`HarnessError::exit_code`] gives the process exit code.
 pub fn run(cli: Cli) -> Result<()> {
     match cli.command {
-        Command::Compare(a) => {
-            let defaults = CompareOptions::default();
-            let given =
-                if a.scenario.is_empty() { vec![defaults.scenario.clone()] } else { a.scenario.clone() };
-            let base = a.out.clone().unwrap_or(defaults.out);
-            let scenarios = scenario_files(&given)?;
-            let suite = scenarios.len() > 1;
-            let mut outs = Vec::new();
-            for scenario in &scenarios {
-                let out = if suite { base.join(file_stem(scenario)?) } else { base.clone() };
-                if outs.contains(&out) {
-                    return Err(HarnessError::Usage {
-                        flag: "--scenario",
-                        reason: format!(
-                            "two scenario files would write to {}; give files with distinct names",
-                            out.display()
-                        ),
-                    });
-                }
-                compare_one(&a, scenario, &out)?;
-                outs.push(out);
-            }
-            if let Some(to) = &a.report {
-                let figures = to.parent().unwrap_or(Path::new("")).join("figures");
-                run_report(&base, to, &figures)?;
-                eprintln!("results page written to {}", to.display());
-            }
-            Ok(())
-        }
+        Command::Compare(a) => compare(&a),
         Command::Merge(a) => {
             let (table, missing) = run_merge(&a.dirs, &a.out, !a.no_plots)?;
             emit(None, &table.to_markdown())?;
@@ -473,22 +493,7 @@ pub fn run(cli: Cli) -> Result<()> {
             }
             Ok(())
         }
-        Command::Plot(a) => {
-            let (meta, records) = load_dir(&a.dir)?;
-            let view = match (&a.scenario, &meta.view) {
-                (None, Some(view)) => view.clone(),
-                (given, _) => {
-                    let path = given.clone().unwrap_or_else(|| PathBuf::from(&meta.scenario_path));
-                    crate::systems::walker::map_view(&crate::config::ScenarioFile::load(&path)?.scenario)
-                }
-            };
-            let out = a.out.unwrap_or_else(|| a.dir.clone());
-            std::fs::create_dir_all(&out).map_err(|e| HarnessError::io(&out, e))?;
-            for p in write_plots(&out, &view, &meta.schema, &meta.methods, &records, a.count)? {
-                eprintln!("wrote {}", p.display());
-            }
-            Ok(())
-        }
+        Command::Plot(a) => plot(a),
         Command::Report(a) => {
             let figures = a.figures.unwrap_or_else(|| a.to.parent().unwrap_or(Path::new("")).join("figures"));
             let checks = run_report(&a.dir, &a.to, &figures)?;

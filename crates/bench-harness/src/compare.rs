@@ -5,10 +5,11 @@
 use std::path::{Path, PathBuf};
 
 use crate::config::UnicycleFile;
-use crate::config::{Method, ScenarioFile, SystemName};
+use crate::config::{ScenarioFile, SystemName};
 use crate::error::{HarnessError, Result};
 use crate::experiment::{Experiment, ExperimentOptions, ExperimentOutcome, ScenarioId};
 use crate::overrides::Override;
+use crate::planners::Method;
 use crate::progress::ProgressMode;
 use crate::replay::RecordSpec;
 use crate::shard::Shard;
@@ -200,6 +201,8 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
         hash: loaded.text_hash().to_string(),
     };
     let controllers = &loaded.tables().controllers;
+    // Recorded for `report`, which re-reads the file with them (`KEY=VALUE`, in order).
+    let overrides: Vec<&str> = opts.overrides.iter().map(|o| o.text.as_str()).collect();
     match &loaded {
         LoadedScenario::Walker(file) => {
             let particles = file.scenario.particles();
@@ -210,6 +213,7 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
                 .options(opts.experiment_options())
                 .settings(serde_json::json!({
                     "particles": particles, "controllers": controllers, "collision": opts.collision,
+                    "overrides": overrides,
                 }));
             // The default rule is left out of the key, so fingerprints of earlier outputs stay valid.
             if opts.collision != TruthCollision::Segment {
@@ -229,7 +233,9 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
             Experiment::new(&system, id)
                 .paper_planners(controllers, &methods, particles)?
                 .options(opts.experiment_options())
-                .settings(serde_json::json!({ "particles": particles, "controllers": controllers }))
+                .settings(serde_json::json!({
+                    "particles": particles, "controllers": controllers, "overrides": overrides,
+                }))
                 .run()
         }
     }

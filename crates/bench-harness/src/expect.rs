@@ -70,86 +70,12 @@ pub struct Check {
 
 impl Expectations {
     /// Checks every expectation against `table` (and the paired `records`, for the tests
-    /// between two planners), in the file's order by planner name.
+    /// between two planners), by planner name, then the whole comparison's time.
     pub fn check(&self, table: &Table, records: &[RunRecord], meta: &RunMeta) -> Vec<Check> {
-        let row = |m: &str| table.rows.iter().find(|r| r.method == m);
-        let (progress, failure) = (&table.progress, &table.failure);
-        let prec = if progress.unit == "mm" { 0 } else { 2 };
-        let show =
-            |r: Option<&MethodSummary>, f: &dyn Fn(&MethodSummary) -> String| r.map_or("-".to_string(), f);
         let mut checks = Vec::new();
         for (name, e) in &self.planners {
-            let r = row(name);
-            if let Some(max) = e.max_failures {
-                checks.push(Check {
-                    criterion: format!("{name} {} <= {max}", failure.label),
-                    measured: show(r, &|r| format!("{} of {}", r.failures, r.runs)),
-                    pass: r.map(|r| r.failures <= max),
-                });
-            }
-            if let Some(min) = e.min_failures {
-                checks.push(Check {
-                    criterion: format!("{name} {} >= {min}", failure.label),
-                    measured: show(r, &|r| format!("{} of {}", r.failures, r.runs)),
-                    pass: r.map(|r| r.failures >= min),
-                });
-            }
-            if let Some(ms) = e.max_median_decision_ms {
-                checks.push(Check {
-                    criterion: format!("{name} median decision time < {ms} ms (per-run figures)"),
-                    measured: show(r, &|r| {
-                        let cpu = r.median_decision_cpu_ms.map_or(String::new(), |c| {
-                            format!(" wall clock ({c:.2} ms CPU of the deciding thread)")
-                        });
-                        format!("{:.2} ms{cpu}", r.median_decision_ms)
-                    }),
-                    pass: r.map(|r| r.median_decision_ms < ms),
-                });
-            }
-            if let Some(min) = e.min_mean_progress {
-                checks.push(Check {
-                    criterion: format!("{name} mean {} >= {min} {}", progress.label, progress.unit),
-                    measured: show(r, &|r| format!("{:.prec$} {}", r.mean_progress, progress.unit)),
-                    pass: r.map(|r| r.mean_progress >= min),
-                });
-            }
-            for other in &e.more_progress_than {
-                let o = row(other);
-                checks.push(Check {
-                    criterion: format!("{other} covers less {} than {name}", progress.label),
-                    measured: match (o, r) {
-                        (Some(o), Some(r)) => format!(
-                            "{:.prec$} {u} vs {:.prec$} {u}",
-                            o.mean_progress,
-                            r.mean_progress,
-                            u = progress.unit
-                        ),
-                        _ => "-".into(),
-                    },
-                    pass: o.zip(r).map(|(o, r)| o.mean_progress < r.mean_progress),
-                });
-            }
-            for other in &e.fewer_failures_than {
-                let d =
-                    (r.is_some() && row(other).is_some()).then(|| paired(other, name, records, &meta.schema));
-                let p_text = e.max_p.map_or(String::new(), |p| format!(", McNemar p < {p}"));
-                checks.push(Check {
-                    criterion: format!("{name} fewer {} than {other} on paired runs{p_text}", failure.label),
-                    measured: d.as_ref().map_or("-".into(), |d| {
-                        format!(
-                            "{} vs {} {} over {} pairs (only {name}: {}, only {other}: {}; p = {:.2e})",
-                            r.map_or(0, |r| r.failures),
-                            row(other).map_or(0, |o| o.failures),
-                            failure.label,
-                            d.pairs,
-                            d.only_this_failed,
-                            d.only_reference_failed,
-                            d.mcnemar_p
-                        )
-                    }),
-                    pass: d.map(|d| d.failure_difference < 0 && e.max_p.is_none_or(|p| d.mcnemar_p < p)),
-                });
-            }
+            checks.extend(e.check_counts(name, table));
+            checks.extend(e.check_comparisons(name, table, records, meta));
         }
         if let Some(max) = self.max_wall_seconds {
             let complete =
@@ -164,6 +90,110 @@ impl Expectations {
                     if complete { "" } else { " (not a single complete invocation)" }
                 ),
                 pass: complete.then_some(meta.wall_seconds < max),
+            });
+        }
+        checks
+    }
+}
+
+fn row<'t>(table: &'t Table, name: &str) -> Option<&'t MethodSummary> {
+    table.rows.iter().find(|r| r.method == name)
+}
+
+fn show(r: Option<&MethodSummary>, f: &dyn Fn(&MethodSummary) -> String) -> String {
+    r.map_or("-".to_string(), f)
+}
+
+impl PlannerExpectation {
+    /// The planner's own figures: failure counts, decision time, progress.
+    fn check_counts(&self, name: &str, table: &Table) -> Vec<Check> {
+        let r = row(table, name);
+        let (progress, failure) = (&table.progress, &table.failure);
+        let prec = if progress.unit == "mm" { 0 } else { 2 };
+        let mut checks = Vec::new();
+        if let Some(max) = self.max_failures {
+            checks.push(Check {
+                criterion: format!("{name} {} <= {max}", failure.label),
+                measured: show(r, &|r| format!("{} of {}", r.failures, r.runs)),
+                pass: r.map(|r| r.failures <= max),
+            });
+        }
+        if let Some(min) = self.min_failures {
+            checks.push(Check {
+                criterion: format!("{name} {} >= {min}", failure.label),
+                measured: show(r, &|r| format!("{} of {}", r.failures, r.runs)),
+                pass: r.map(|r| r.failures >= min),
+            });
+        }
+        if let Some(ms) = self.max_median_decision_ms {
+            checks.push(Check {
+                criterion: format!("{name} median decision time < {ms} ms (per-run figures)"),
+                measured: show(r, &|r| {
+                    let cpu = r.median_decision_cpu_ms.map_or(String::new(), |c| {
+                        format!(" wall clock ({c:.2} ms CPU of the deciding thread)")
+                    });
+                    format!("{:.2} ms{cpu}", r.median_decision_ms)
+                }),
+                pass: r.map(|r| r.median_decision_ms < ms),
+            });
+        }
+        if let Some(min) = self.min_mean_progress {
+            checks.push(Check {
+                criterion: format!("{name} mean {} >= {min} {}", progress.label, progress.unit),
+                measured: show(r, &|r| format!("{:.prec$} {}", r.mean_progress, progress.unit)),
+                pass: r.map(|r| r.mean_progress >= min),
+            });
+        }
+        checks
+    }
+
+    /// The planner against others: more progress, fewer failures on the paired runs.
+    fn check_comparisons(
+        &self,
+        name: &str,
+        table: &Table,
+        records: &[RunRecord],
+        meta: &RunMeta,
+    ) -> Vec<Check> {
+        let r = row(table, name);
+        let (progress, failure) = (&table.progress, &table.failure);
+        let prec = if progress.unit == "mm" { 0 } else { 2 };
+        let mut checks = Vec::new();
+        for other in &self.more_progress_than {
+            let o = row(table, other);
+            checks.push(Check {
+                criterion: format!("{other} covers less {} than {name}", progress.label),
+                measured: match (o, r) {
+                    (Some(o), Some(r)) => format!(
+                        "{:.prec$} {u} vs {:.prec$} {u}",
+                        o.mean_progress,
+                        r.mean_progress,
+                        u = progress.unit
+                    ),
+                    _ => "-".into(),
+                },
+                pass: o.zip(r).map(|(o, r)| o.mean_progress < r.mean_progress),
+            });
+        }
+        for other in &self.fewer_failures_than {
+            let o = row(table, other);
+            let d = (r.is_some() && o.is_some()).then(|| paired(other, name, records, &meta.schema));
+            let p_text = self.max_p.map_or(String::new(), |p| format!(", McNemar p < {p}"));
+            checks.push(Check {
+                criterion: format!("{name} fewer {} than {other} on paired runs{p_text}", failure.label),
+                measured: d.as_ref().map_or("-".into(), |d| {
+                    format!(
+                        "{} vs {} {} over {} pairs (only {name}: {}, only {other}: {}; p = {:.2e})",
+                        r.map_or(0, |r| r.failures),
+                        o.map_or(0, |o| o.failures),
+                        failure.label,
+                        d.pairs,
+                        d.only_this_failed,
+                        d.only_reference_failed,
+                        d.mcnemar_p
+                    )
+                }),
+                pass: d.map(|d| d.failure_difference < 0 && self.max_p.is_none_or(|p| d.mcnemar_p < p)),
             });
         }
         checks

@@ -472,36 +472,29 @@ where
         Ok((record, recorder.steps))
     }
 
-    /// Runs (or resumes) the experiment; writes its outputs when it has an output directory.
-    ///
-    /// # Errors
-    /// Usage errors for inconsistent options or planner names; a record of another
-    /// configuration in the directory on resume; I/O errors; a failed run (naming planner
-    /// and run); a system whose records lack its schema's fields.
-    pub fn run(&self) -> Result<ExperimentOutcome> {
-        let started = Instant::now();
-        self.check()?;
+    fn in_scope(&self, r: &RunRecord) -> bool {
         let o = &self.options;
-        let schema = self.system.schema();
-        let configs = self.fingerprints();
-        let names: Vec<String> = self.planners.iter().map(|p| p.name.clone()).collect();
-        let in_scope = |r: &RunRecord| {
-            names.contains(&r.method) && r.run < o.runs && o.shard.is_none_or(|s| s.contains(r.run))
-        };
-        let runs_path = o.out.as_ref().map(|d| d.join(RUNS_FILE));
-        let (log, existing) = match (&o.out, &runs_path) {
-            (Some(dir), Some(path)) => {
-                std::fs::create_dir_all(dir).map_err(|e| HarnessError::io(dir, e))?;
-                let (log, existing) = RunLog::open(path, o.resume)?;
-                (Some(log), existing)
-            }
-            _ => (None, Vec::new()),
-        };
+        self.planners.iter().any(|p| p.name == r.method)
+            && r.run < o.runs
+            && o.shard.is_none_or(|s| s.contains(r.run))
+    }
+
+    /// The run log of the output directory (if any) and the (planner, run) pairs it already
+    /// holds with today's fingerprints.
+    fn open_log(
+        &self,
+        configs: &BTreeMap<String, String>,
+    ) -> Result<(Option<RunLog>, BTreeSet<(String, u64)>)> {
+        let o = &self.options;
+        let Some(dir) = &o.out else { return Ok((None, BTreeSet::new())) };
+        std::fs::create_dir_all(dir).map_err(|e| HarnessError::io(dir, e))?;
+        let path = dir.join(RUNS_FILE);
+        let (log, existing) = RunLog::open(&path, o.resume)?;
         let mut done = BTreeSet::new();
-        for r in existing.iter().filter(|r| in_scope(r)) {
+        for r in existing.iter().filter(|r| self.in_scope(r)) {
             if configs.get(&r.method) != Some(&r.config) {
                 return Err(HarnessError::input(
-                    runs_path.as_deref().unwrap_or(Path::new(RUNS_FILE)),
+                    &path,
                     format!(
                         "holds run {} of method {} made with another scenario, seed or setting (config {}, now {}); \
                          use a fresh --out or run without --resume",
@@ -514,6 +507,51 @@ where
             }
             done.insert((r.method.clone(), r.run));
         }
+        Ok((Some(log), done))
+    }
+
+    /// One task: simulate, check, write its replay and its record.
+    fn run_task(
+        &self,
+        (p, run): (usize, u64),
+        configs: &BTreeMap<String, String>,
+        budget: &SearchBudget,
+        sink: &RecordSink,
+    ) -> Result<()> {
+        let o = &self.options;
+        let entry = &self.planners[p];
+        let config = configs.get(&entry.name).map_or("", String::as_str);
+        let failed = |reason: String| HarnessError::RunFailed { method: entry.name.clone(), run, reason };
+        let recorded = o.record.as_ref().is_some_and(|r| r.contains(&entry.name, run));
+        let (record, steps) =
+            self.simulate(entry, run, config, budget, recorded).map_err(|e| failed(e.to_string()))?;
+        check_fields(&record, &self.system.schema()).map_err(failed)?;
+        if let (Some(steps), Some(dir)) = (steps, &o.out) {
+            let inputs = self.system.inputs().iter().map(|u| self.system.input_coordinates(u)).collect();
+            Replay { version: 1, method: entry.name.clone(), run, config: config.to_string(), inputs, steps }
+                .write(dir)?;
+        }
+        match sink {
+            RecordSink::Log(log) => log.append(&record),
+            RecordSink::Memory(records) => {
+                records.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(record);
+                Ok(())
+            }
+        }
+    }
+
+    /// Runs (or resumes) the experiment; writes its outputs when it has an output directory.
+    ///
+    /// # Errors
+    /// Usage errors for inconsistent options or planner names; a record of another
+    /// configuration in the directory on resume; I/O errors; a failed run (naming planner
+    /// and run); a system whose records lack its schema's fields.
+    pub fn run(&self) -> Result<ExperimentOutcome> {
+        let started = Instant::now();
+        self.check()?;
+        let o = &self.options;
+        let configs = self.fingerprints();
+        let (log, done) = self.open_log(&configs)?;
         // Run-major order, so every planner progresses evenly and the ETA is representative.
         let tasks: Vec<(usize, u64)> = (0..o.runs)
             .filter(|&r| o.shard.is_none_or(|s| s.contains(r)))
@@ -529,52 +567,52 @@ where
             .num_threads(threads)
             .build()
             .map_err(|e| HarnessError::Usage { flag: "--threads", reason: e.to_string() })?;
-        let label = format!("{} x {} runs", self.scenario.name, self.planners.len());
-        let progress = Progress::new(o.progress, tasks.len() as u64, &label);
+        let progress = Progress::new(
+            o.progress,
+            tasks.len() as u64,
+            &format!("{} x {} runs", self.scenario.name, self.planners.len()),
+        );
         let budget = SearchBudget {
             max_expansions: o.max_expansions,
             deadline: o.deadline_ms.map(|ms| Duration::from_secs_f64(ms / 1e3)),
         };
-        let fresh = std::sync::Mutex::new(Vec::new());
+        let sink = match log {
+            Some(log) => RecordSink::Log(log),
+            None => RecordSink::Memory(std::sync::Mutex::new(Vec::new())),
+        };
         let result: Result<()> = pool.install(|| {
-            tasks.par_iter().try_for_each(|&(p, run)| {
-                let entry = &self.planners[p];
-                let config = configs.get(&entry.name).map_or("", String::as_str);
-                let recorded = o.record.as_ref().is_some_and(|r| r.contains(&entry.name, run));
-                let (record, steps) = self.simulate(entry, run, config, &budget, recorded).map_err(|e| {
-                    HarnessError::RunFailed { method: entry.name.clone(), run, reason: e.to_string() }
-                })?;
-                check_fields(&record, &schema).map_err(|reason| HarnessError::RunFailed {
-                    method: entry.name.clone(),
-                    run,
-                    reason,
-                })?;
-                if let (Some(steps), Some(dir)) = (steps, &o.out) {
-                    let inputs =
-                        self.system.inputs().iter().map(|u| self.system.input_coordinates(u)).collect();
-                    Replay {
-                        version: 1,
-                        method: entry.name.clone(),
-                        run,
-                        config: config.to_string(),
-                        inputs,
-                        steps,
-                    }
-                    .write(dir)?;
-                }
-                match &log {
-                    Some(log) => log.append(&record)?,
-                    None => fresh.lock().unwrap_or_else(std::sync::PoisonError::into_inner).push(record),
-                }
+            tasks.par_iter().try_for_each(|&task| {
+                self.run_task(task, &configs, &budget, &sink)?;
                 progress.inc();
                 Ok(())
             })
         });
         progress.finish();
-        drop(log);
+        let fresh = match sink {
+            // Closes the log (and releases its lock) before the directory is read back.
+            RecordSink::Log(log) => {
+                drop(log);
+                Vec::new()
+            }
+            RecordSink::Memory(records) => {
+                records.into_inner().unwrap_or_else(std::sync::PoisonError::into_inner)
+            }
+        };
         result?;
+        let meta = self.meta(configs, threads, started.elapsed().as_secs_f64(), tasks.len());
+        self.finish(meta, fresh)
+    }
 
-        let meta = RunMeta {
+    fn meta(
+        &self,
+        configs: BTreeMap<String, String>,
+        threads: usize,
+        wall_seconds: f64,
+        simulated: usize,
+    ) -> RunMeta {
+        let o = &self.options;
+        let schema = self.system.schema();
+        RunMeta {
             version: env!("CARGO_PKG_VERSION").to_string(),
             system: schema.system.clone(),
             scenario_path: self.scenario.path.clone(),
@@ -582,39 +620,49 @@ where
             scenario_hash: self.scenario.hash.clone(),
             seed: o.seed,
             runs: o.runs,
-            methods: names.clone(),
+            methods: self.planners.iter().map(|p| p.name.clone()).collect(),
             shard: o.shard,
             settings: self.settings.clone(),
-            configs: configs.clone(),
+            configs,
             threads,
-            wall_seconds: started.elapsed().as_secs_f64(),
-            runs_simulated: tasks.len(),
+            wall_seconds,
+            runs_simulated: simulated,
             max_expansions: o.max_expansions,
             deadline_ms: o.deadline_ms,
             schema,
             view: self.system.view(),
-        };
-        let records = match (&o.out, &runs_path) {
-            (Some(dir), Some(path)) => {
+        }
+    }
+
+    /// Writes `meta.json` and the outputs over every record of this configuration (the fresh
+    /// ones in memory, or all of the directory's), and returns them.
+    fn finish(&self, meta: RunMeta, fresh: Vec<RunRecord>) -> Result<ExperimentOutcome> {
+        let records: Vec<RunRecord> = match &self.options.out {
+            Some(dir) => {
                 write_json(&dir.join(META_FILE), &meta)?;
-                let records: Vec<RunRecord> = load_runs(path)?
+                let path = dir.join(RUNS_FILE);
+                let records: Vec<RunRecord> = load_runs(&path)?
                     .records
                     .into_iter()
-                    .filter(|r| in_scope(r) && meta.configs.get(&r.method) == Some(&r.config))
+                    .filter(|r| self.in_scope(r) && meta.configs.get(&r.method) == Some(&r.config))
                     .collect();
-                index_records(records, path)?.into_values().collect()
+                index_records(records, &path)?.into_values().collect()
             }
-            _ => index_records(fresh.into_inner().unwrap_or_default(), Path::new("memory"))?
-                .into_values()
-                .collect(),
+            None => index_records(fresh, Path::new("memory"))?.into_values().collect(),
         };
-        let records = order_records(records, &names);
-        let table = match &o.out {
-            Some(dir) => write_outputs(dir, &meta, &records, o.plots)?,
+        let records = order_records(records, &meta.methods);
+        let table = match &self.options.out {
+            Some(dir) => write_outputs(dir, &meta, &records, self.options.plots)?,
             None => summarise(&meta.scenario_name, meta.seed, &meta.methods, &records, &meta.schema),
         };
         Ok(ExperimentOutcome { table, meta, records })
     }
+}
+
+/// Where finished records go: the output directory's log, or memory.
+enum RecordSink {
+    Log(RunLog),
+    Memory(std::sync::Mutex<Vec<RunRecord>>),
 }
 
 /// `records` by planner (in `names` order) then run index.

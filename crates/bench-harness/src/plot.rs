@@ -9,8 +9,8 @@ use std::path::Path;
 #[cfg(feature = "plots")]
 use plotters::prelude::*;
 
-use crate::config::Method;
 use crate::error::{HarnessError, Result};
+use crate::planners::Method;
 use crate::records::RunRecord;
 use crate::system::RecordSchema;
 use crate::table::planner_title;
@@ -132,7 +132,6 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns], title: &str) 
     let frame = Frame::fit(all_points.into_iter(), width, height, 20.0, 24.0 * legend_rows as f64);
     let root = SVGBackend::new(out, (width, height)).into_drawing_area();
     root.fill(&WHITE).map_err(|e| plot_err(out, e))?;
-    let font = |size: f64| ("sans-serif", size).into_font();
 
     // Light-grey obstacles with black outline, as in the paper's figure.
     for poly in &map.obstacles {
@@ -188,7 +187,24 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns], title: &str) 
     root.draw(&PathElement::new(vec![(sx, sy), tip], RGBColor(220, 0, 0).stroke_width(3)))
         .map_err(|e| plot_err(out, e))?;
 
-    // Legend (top left) and scale bar (bottom right).
+    draw_legend(&root, out, &frame, map, methods, title, (width, height))?;
+    root.present().map_err(|e| plot_err(out, e))?;
+    Ok(())
+}
+
+/// The legend (top left: title, symbols, one line per planner) and the scale bar (bottom right).
+#[cfg(feature = "plots")]
+fn draw_legend<DB: DrawingBackend>(
+    root: &DrawingArea<DB, plotters::coord::Shift>,
+    out: &Path,
+    frame: &Frame,
+    map: &MapView,
+    methods: &[MethodRuns],
+    title: &str,
+    (width, height): (u32, u32),
+) -> Result<()> {
+    let font = |size: f64| ("sans-serif", size).into_font();
+    let blue = RGBColor(30, 80, 220);
     let mut y = 22;
     root.draw(&Text::new(title.to_string(), (20, y), font(18.0))).map_err(|e| plot_err(out, e))?;
     y += 24;
@@ -228,7 +244,6 @@ pub fn draw_map(out: &Path, map: &MapView, methods: &[MethodRuns], title: &str) 
         .map_err(|e| plot_err(out, e))?;
     root.draw(&Text::new(format!("{bar} {}", map.unit), (bx, by - 20), font(14.0)))
         .map_err(|e| plot_err(out, e))?;
-    root.present().map_err(|e| plot_err(out, e))?;
     Ok(())
 }
 

@@ -20,9 +20,22 @@ const WALKER_ENDINGS: &str = include_str!("assets/report-walker-endings.md");
 const REPLAYS: &str = include_str!("assets/report-replays.md");
 const SUITE: &str = include_str!("assets/suite-report.md");
 
-/// The scenario file of `meta`, if it still reads and is the one the runs were made with.
+/// The `--set` overrides the directory's runs were made with.
+fn overrides_of(meta: &RunMeta) -> Vec<String> {
+    meta.settings
+        .get("overrides")
+        .and_then(|o| serde_json::from_value::<Vec<String>>(o.clone()).ok())
+        .unwrap_or_default()
+}
+
+/// The scenario file of `meta` with its overrides, if it still reads and is the one the runs
+/// were made with.
 fn scenario_of(meta: &RunMeta) -> Option<LoadedScenario> {
-    load_scenario(Path::new(&meta.scenario_path), &[]).ok().filter(|f| f.text_hash() == meta.scenario_hash)
+    let overrides: Vec<crate::overrides::Override> =
+        overrides_of(meta).iter().map(|o| o.parse()).collect::<std::result::Result<_, _>>().ok()?;
+    load_scenario(Path::new(&meta.scenario_path), &overrides)
+        .ok()
+        .filter(|f| f.text_hash() == meta.scenario_hash)
 }
 
 /// The expectations of the directory's scenario file (`[expect]`), checked.
@@ -35,8 +48,12 @@ fn expectations(meta: &RunMeta, table: &Table, records: &[RunRecord]) -> Vec<Che
 /// The command that made the directory.
 fn command(meta: &RunMeta) -> String {
     let collision = meta.settings.get("collision").and_then(|c| c.as_str()).filter(|c| *c != "segment");
+    let sets: String = overrides_of(meta)
+        .iter()
+        .map(|o| if o.contains(' ') { format!(" --set '{o}'") } else { format!(" --set {o}") })
+        .collect();
     format!(
-        "pds-bench compare --scenario {} --runs {} --seed {} --methods {}{}{}{}",
+        "pds-bench compare --scenario {} --runs {} --seed {} --methods {}{sets}{}{}{}",
         meta.scenario_path,
         meta.runs,
         meta.seed,

@@ -17,7 +17,7 @@
 use rand::SeedableRng;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use crate::config::Method;
+use crate::planners::Method;
 
 /// The SplitMix64 finaliser: a bijective 64-bit mixer (Steele, Lea, Flood 2014).
 #[inline]

@@ -9,7 +9,7 @@ use robot_walker::geometry::Point;
 use robot_walker::model::{RangeSensor, WalkerTransition};
 use robot_walker::value::WalkerValue;
 
-use crate::config::{Method, MethodSettings};
+use crate::planners::{Method, MethodSettings};
 use crate::seeds::RunSeeds;
 use crate::system::RunError;
 use crate::systems::walker::value_at;

@@ -9,8 +9,8 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::config::Method;
 use crate::error::{HarnessError, Result};
+use crate::planners::Method;
 use crate::records::RunRecord;
 use crate::stats::{mcnemar_exact_p, paired_mean_interval};
 use crate::system::{Measure, RecordSchema};

@@ -271,115 +271,28 @@ impl ScenarioConfig {
     /// # Errors
     /// [`Error::Invalid`] naming the file, the field and the [`Problem`].
     pub fn validate(&self) -> Result<Scenario> {
-        let invalid =
-            |field: String, problem: Problem| Error::Invalid { file: self.source.clone(), field, problem };
-        let finite = |field: &str, values: &[f64]| -> Result<()> {
-            match values.iter().find(|v| !v.is_finite()) {
-                Some(&value) => Err(invalid(field.to_string(), Problem::NonFinite { value })),
-                None => Ok(()),
-            }
-        };
-        let positive_std = |field: &str, values: &[f64]| -> Result<()> {
-            match values.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
-                Some(&value) => Err(invalid(field.to_string(), Problem::NonPositiveStd { value })),
-                None => Ok(()),
-            }
-        };
-        let point = |p: &[f64; 2]| Point::new(p[0], p[1]);
-
         if self.particles == 0 {
-            return Err(invalid("particles".into(), Problem::ZeroCount { value: 0 }));
+            return Err(self.invalid("particles", Problem::ZeroCount { value: 0 }));
         }
         self.check_limits()?;
-        finite("start.position_mm", &self.start.position_mm)?;
-        finite("start.heading_deg", &[self.start.heading_deg])?;
-        let start = State::new(
-            self.start.position_mm[0],
-            self.start.position_mm[1],
-            self.start.heading_deg.to_radians(),
-        );
-
-        let (initial_mean, initial_std) = match &self.initial_belief {
-            None => (start, process_std(&self.noise)),
-            Some(belief) => {
-                let position = belief.position_mm.unwrap_or(self.start.position_mm);
-                let heading = belief.heading_deg.unwrap_or(self.start.heading_deg);
-                finite("initial_belief.position_mm", &position)?;
-                finite("initial_belief.heading_deg", &[heading])?;
-                positive_std("initial_belief.position_std_mm", &belief.position_std_mm)?;
-                positive_std("initial_belief.heading_std_deg", &[belief.heading_std_deg])?;
-                (
-                    State::new(position[0], position[1], heading.to_radians()),
-                    State::new(
-                        belief.position_std_mm[0],
-                        belief.position_std_mm[1],
-                        belief.heading_std_deg.to_radians(),
-                    ),
-                )
-            }
-        };
-
-        let path = ReferencePath::new(self.path.points_mm.iter().map(point).collect())
-            .map_err(|e| invalid("path.points_mm".into(), Problem::Geometry(e)))?;
-
-        let mut polygons = Vec::with_capacity(self.obstacles.len());
-        for (i, obstacle) in self.obstacles.iter().enumerate() {
-            let polygon = Polygon::new(obstacle.vertices_mm.iter().map(point).collect())
-                .map_err(|e| invalid(format!("obstacles[{i}].vertices_mm"), Problem::Geometry(e)))?;
-            polygons.push(polygon);
-        }
-        let world = World::new(polygons).map_err(|e| invalid("obstacles".into(), Problem::Geometry(e)))?;
-        if let Some(obstacle) = world.obstacle_at(Point::new(start.x, start.y)) {
-            return Err(invalid(
-                "start.position_mm".into(),
-                Problem::StartInsideObstacle { obstacle, x: start.x, y: start.y },
-            ));
-        }
-
-        if self.landmarks_mm.is_empty() {
-            return Err(invalid("landmarks_mm".into(), Problem::NoLandmarks));
-        }
-        for (i, l) in self.landmarks_mm.iter().enumerate() {
-            if let Some(index) = l.iter().position(|v| !v.is_finite()) {
-                return Err(invalid(
-                    format!("landmarks_mm[{i}]"),
-                    Problem::Geometry(GeometryError::NonFinite { index }),
-                ));
-            }
-        }
-        let landmarks: Vec<Point> = self.landmarks_mm.iter().map(point).collect();
-
-        positive_std("noise.process_position_std_mm", &self.noise.process_position_std_mm)?;
-        positive_std("noise.process_heading_std_deg", &[self.noise.process_heading_std_deg])?;
-        positive_std("noise.measurement_std_mm", &[self.noise.measurement_std_mm])?;
-
-        let inputs = match &self.inputs {
-            None => paper_inputs(),
-            Some(list) if list.is_empty() => return Err(invalid("inputs".into(), Problem::EmptyInputSet)),
-            Some(list) => {
-                let mut inputs = Vec::with_capacity(list.len());
-                for (i, input) in list.iter().enumerate() {
-                    limits::positive(input.step_mm, limits::MAX_LENGTH_MM)
-                        .map_err(|p| invalid(format!("inputs[{i}].step_mm"), p))?;
-                    limits::range(input.turn_deg, limits::MAX_ANGLE_DEG)
-                        .map_err(|p| invalid(format!("inputs[{i}].turn_deg"), p))?;
-                    inputs.push(WalkerInput::new(input.step_mm, input.turn_deg.to_radians()));
-                }
-                inputs
-            }
-        };
-
+        let (start, initial_mean, initial_std) = self.start_and_belief()?;
+        let (path, world) = self.path_and_world(start)?;
+        let landmarks = self.landmarks()?;
+        self.positive_std("noise.process_position_std_mm", &self.noise.process_position_std_mm)?;
+        self.positive_std("noise.process_heading_std_deg", &[self.noise.process_heading_std_deg])?;
+        self.positive_std("noise.measurement_std_mm", &[self.noise.measurement_std_mm])?;
+        let inputs = self.input_set()?;
         let value = self.value;
-        value.check().map_err(|(field, problem)| invalid(format!("value.{field}"), problem))?;
+        value.check().map_err(|(field, problem)| self.invalid(&format!("value.{field}"), problem))?;
 
         let process_noise_std = process_std(&self.noise);
         // The stds and landmarks were checked above, so these constructors accept them; should
         // one still refuse, its own reason is reported (never a guessed `Problem`).
         let transition = WalkerTransition::new(process_noise_std).map_err(|e| {
-            invalid("noise.process_position_std_mm".into(), Problem::Setting { reason: e.to_string() })
+            self.invalid("noise.process_position_std_mm", Problem::Setting { reason: e.to_string() })
         })?;
         let sensor = RangeSensor::new(landmarks.clone(), self.noise.measurement_std_mm).map_err(|e| {
-            invalid("noise.measurement_std_mm".into(), Problem::Setting { reason: e.to_string() })
+            self.invalid("noise.measurement_std_mm", Problem::Setting { reason: e.to_string() })
         })?;
         Ok(Scenario {
             name: self.name.clone(),
@@ -398,6 +311,107 @@ impl ScenarioConfig {
             transition,
             sensor,
         })
+    }
+
+    fn invalid(&self, field: &str, problem: Problem) -> Error {
+        Error::Invalid { file: self.source.clone(), field: field.to_string(), problem }
+    }
+
+    fn finite(&self, field: &str, values: &[f64]) -> Result<()> {
+        match values.iter().find(|v| !v.is_finite()) {
+            Some(&value) => Err(self.invalid(field, Problem::NonFinite { value })),
+            None => Ok(()),
+        }
+    }
+
+    fn positive_std(&self, field: &str, values: &[f64]) -> Result<()> {
+        match values.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+            Some(&value) => Err(self.invalid(field, Problem::NonPositiveStd { value })),
+            None => Ok(()),
+        }
+    }
+
+    /// The start pose and the initial belief's mean and standard deviations.
+    fn start_and_belief(&self) -> Result<(State, State, State)> {
+        self.finite("start.position_mm", &self.start.position_mm)?;
+        self.finite("start.heading_deg", &[self.start.heading_deg])?;
+        let start = State::new(
+            self.start.position_mm[0],
+            self.start.position_mm[1],
+            self.start.heading_deg.to_radians(),
+        );
+        let Some(belief) = &self.initial_belief else {
+            return Ok((start, start, process_std(&self.noise)));
+        };
+        let position = belief.position_mm.unwrap_or(self.start.position_mm);
+        let heading = belief.heading_deg.unwrap_or(self.start.heading_deg);
+        self.finite("initial_belief.position_mm", &position)?;
+        self.finite("initial_belief.heading_deg", &[heading])?;
+        self.positive_std("initial_belief.position_std_mm", &belief.position_std_mm)?;
+        self.positive_std("initial_belief.heading_std_deg", &[belief.heading_std_deg])?;
+        let mean = State::new(position[0], position[1], heading.to_radians());
+        let std = State::new(
+            belief.position_std_mm[0],
+            belief.position_std_mm[1],
+            belief.heading_std_deg.to_radians(),
+        );
+        Ok((start, mean, std))
+    }
+
+    /// The reference path and the obstacles, with the start outside every obstacle.
+    fn path_and_world(&self, start: State) -> Result<(ReferencePath, World)> {
+        let point = |p: &[f64; 2]| Point::new(p[0], p[1]);
+        let path = ReferencePath::new(self.path.points_mm.iter().map(point).collect())
+            .map_err(|e| self.invalid("path.points_mm", Problem::Geometry(e)))?;
+        let mut polygons = Vec::with_capacity(self.obstacles.len());
+        for (i, obstacle) in self.obstacles.iter().enumerate() {
+            let polygon = Polygon::new(obstacle.vertices_mm.iter().map(point).collect())
+                .map_err(|e| self.invalid(&format!("obstacles[{i}].vertices_mm"), Problem::Geometry(e)))?;
+            polygons.push(polygon);
+        }
+        let world = World::new(polygons).map_err(|e| self.invalid("obstacles", Problem::Geometry(e)))?;
+        if let Some(obstacle) = world.obstacle_at(Point::new(start.x, start.y)) {
+            return Err(self.invalid(
+                "start.position_mm",
+                Problem::StartInsideObstacle { obstacle, x: start.x, y: start.y },
+            ));
+        }
+        Ok((path, world))
+    }
+
+    /// The landmarks (at least one, finite).
+    fn landmarks(&self) -> Result<Vec<Point>> {
+        if self.landmarks_mm.is_empty() {
+            return Err(self.invalid("landmarks_mm", Problem::NoLandmarks));
+        }
+        for (i, l) in self.landmarks_mm.iter().enumerate() {
+            if let Some(index) = l.iter().position(|v| !v.is_finite()) {
+                return Err(self.invalid(
+                    &format!("landmarks_mm[{i}]"),
+                    Problem::Geometry(GeometryError::NonFinite { index }),
+                ));
+            }
+        }
+        Ok(self.landmarks_mm.iter().map(|p| Point::new(p[0], p[1])).collect())
+    }
+
+    /// The input set (the paper's without `[[inputs]]`).
+    fn input_set(&self) -> Result<Vec<WalkerInput>> {
+        match &self.inputs {
+            None => Ok(paper_inputs()),
+            Some(list) if list.is_empty() => Err(self.invalid("inputs", Problem::EmptyInputSet)),
+            Some(list) => list
+                .iter()
+                .enumerate()
+                .map(|(i, input)| {
+                    limits::positive(input.step_mm, limits::MAX_LENGTH_MM)
+                        .map_err(|p| self.invalid(&format!("inputs[{i}].step_mm"), p))?;
+                    limits::range(input.turn_deg, limits::MAX_ANGLE_DEG)
+                        .map_err(|p| self.invalid(&format!("inputs[{i}].turn_deg"), p))?;
+                    Ok(WalkerInput::new(input.step_mm, input.turn_deg.to_radians()))
+                })
+                .collect(),
+        }
     }
 }
 

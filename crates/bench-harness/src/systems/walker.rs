@@ -23,7 +23,7 @@ use crate::view::MapView;
 #[serde(rename_all = "snake_case")]
 pub enum TruthCollision {
     /// The motion segment of a step meets an obstacle (no tunnelling, no corner cutting): the
-    /// issue's definition and the default.
+    /// harness's definition and the default.
     #[default]
     Segment,
     /// The pose reached by a step lies inside an obstacle: the rule of the paper's value
