@@ -444,7 +444,7 @@ fn compare(a: &CompareArgs) -> Result<()> {
                 ),
             });
         }
-        compare_one(&a, scenario, &out)?;
+        compare_one(a, scenario, &out)?;
         outs.push(out);
     }
     if let Some(to) = &a.report {

@@ -481,10 +481,7 @@ where
 
     /// The run log of the output directory (if any) and the (planner, run) pairs it already
     /// holds with today's fingerprints.
-    fn open_log(
-        &self,
-        configs: &BTreeMap<String, String>,
-    ) -> Result<(Option<RunLog>, BTreeSet<(String, u64)>)> {
+    fn open_log(&self, configs: &BTreeMap<String, String>) -> Result<(Option<RunLog>, Done)> {
         let o = &self.options;
         let Some(dir) = &o.out else { return Ok((None, BTreeSet::new())) };
         std::fs::create_dir_all(dir).map_err(|e| HarnessError::io(dir, e))?;
@@ -658,6 +655,9 @@ where
         Ok(ExperimentOutcome { table, meta, records })
     }
 }
+
+/// The (planner, run) pairs an output directory already holds.
+type Done = BTreeSet<(String, u64)>;
 
 /// Where finished records go: the output directory's log, or memory.
 enum RecordSink {
