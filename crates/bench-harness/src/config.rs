@@ -5,25 +5,8 @@
 //! [`crate::systems::unicycle`]'s), the optional `[controllers]` table, which reads straight
 //! into [`MethodSettings`] (the paper's values as defaults), and the optional `[expect]` table
 //! ([`crate::expect`]). Every key can be set from the command line with `--set KEY=VALUE`
-//! ([`crate::overrides`]), through the same reading and checks as the file:
-//!
-//! ```toml
-//! [controllers]            # optional, in the scenario file; every key optional
-//! noise_components = 5     # L_w: Diracs of the process-noise DM used by the pds/dm predictions
-//! [controllers.pds]
-//! schedule = [25, 20, 14, 8, 1, 1, 1]   # horizon = schedule length
-//! [controllers.det]
-//! horizon = 8
-//! [controllers.ekf]
-//! horizon = 4
-//! mc_samples = 100
-//! [controllers.dm]
-//! horizon = 4
-//! components = 20
-//! [controllers.reducer]    # the Dirac-mixture reducer of pds and dm (dm_reduce::ReducerSettings)
-//! thorough = false         # true: ReducerOptions::thorough() (three-start race, ~3x the time)
-//! max_step = 0.3           # trust-region step limit per point (whitened units); absent: none
-//! ```
+//! ([`crate::overrides`]), through the same reading and checks as the file. The keys are
+//! documented once, in the project's `docs/scenarios.md` ("Scenario file reference").
 
 use std::path::{Path, PathBuf};
 
