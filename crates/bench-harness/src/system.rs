@@ -219,6 +219,20 @@ pub struct Trajectory<const N: usize> {
 }
 
 impl<const N: usize> Trajectory<N> {
+    /// A trajectory at its true start `x0`, before any decision (stop reason `max_steps`).
+    pub fn start(x0: [f64; N]) -> Trajectory<N> {
+        Trajectory {
+            truth: vec![x0],
+            estimate: Vec::new(),
+            stop: "max_steps",
+            failed: false,
+            decision_ms: Vec::new(),
+            decision_cpu_ms: Vec::new(),
+            decision_expansions: Vec::new(),
+            incomplete_decisions: 0,
+        }
+    }
+
     /// Number of control steps applied.
     pub fn steps(&self) -> usize {
         self.decision_ms.len()
@@ -295,16 +309,7 @@ where
 {
     let mut x = system.sample_start(truth_rng)?;
     let mut run = system.begin(&x);
-    let mut t = Trajectory {
-        truth: vec![array(&x)],
-        estimate: Vec::new(),
-        stop: "max_steps",
-        failed: false,
-        decision_ms: Vec::new(),
-        decision_cpu_ms: Vec::new(),
-        decision_expansions: Vec::new(),
-        incomplete_decisions: 0,
-    };
+    let mut t = Trajectory::start(array(&x));
     let mut cpu_clock_works = true;
     for _ in 0..system.max_steps() {
         let z = system.measure(&x, truth_rng);

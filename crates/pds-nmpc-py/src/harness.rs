@@ -21,14 +21,14 @@ pub const PAPER_FIG2_FILE: &str = "paper-fig2.toml";
 pub struct CompareArgs {
     /// Scenario file; `None`: [`PAPER_FIG2`], written into `out`.
     pub scenario: Option<PathBuf>,
-    /// Runs per method.
-    pub runs: u64,
-    /// Method names (`pds`, `det`, `ekf`, `dm`).
-    pub methods: Vec<String>,
-    /// Base seed.
-    pub seed: u64,
-    /// Worker threads (0: all cores).
-    pub threads: usize,
+    /// Runs per method (`None`: [`CompareOptions::default`]'s).
+    pub runs: Option<u64>,
+    /// Method names (`pds`, `det`, `ekf`, `dm`; `None`: all four).
+    pub methods: Option<Vec<String>>,
+    /// Base seed (`None`: the default's).
+    pub seed: Option<u64>,
+    /// Worker threads (0: all cores; `None`: the default's).
+    pub threads: Option<usize>,
     /// Output directory.
     pub out: PathBuf,
     /// Draw the Fig. 3 SVGs.
@@ -47,16 +47,19 @@ pub struct CompareArgs {
 /// An unknown method name, failure to write the default scenario, and every error of
 /// `run_compare`, as its text.
 pub fn compare(args: &CompareArgs) -> Result<PathBuf, String> {
-    let methods = args
-        .methods
-        .iter()
-        .map(|name| {
-            name.parse::<Method>().map_err(|_| {
-                let known: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
-                format!("unknown method {name:?}; methods are {}", known.join(", "))
+    let defaults = CompareOptions::default();
+    let methods = match &args.methods {
+        None => defaults.methods.clone(),
+        Some(names) => names
+            .iter()
+            .map(|name| {
+                name.parse::<Method>().map_err(|_| {
+                    let known: Vec<&str> = Method::ALL.iter().map(|m| m.name()).collect();
+                    format!("unknown method {name:?}; methods are {}", known.join(", "))
+                })
             })
-        })
-        .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, _>>()?,
+    };
     let scenario = match &args.scenario {
         Some(path) => path.clone(),
         None => {
@@ -85,16 +88,16 @@ pub fn compare(args: &CompareArgs) -> Result<PathBuf, String> {
         .collect::<Result<Vec<_>, _>>()?;
     let opts = CompareOptions {
         scenario: scenario.clone(),
-        runs: args.runs,
+        runs: args.runs.unwrap_or(defaults.runs),
         methods,
-        seed: args.seed,
-        threads: args.threads,
+        seed: args.seed.unwrap_or(defaults.seed),
+        threads: args.threads.unwrap_or(defaults.threads),
         out: args.out.clone(),
         resume: args.resume,
         plots: args.plots,
         progress: if args.progress { ProgressMode::Lines } else { ProgressMode::Quiet },
         overrides,
-        ..CompareOptions::default()
+        ..defaults
     };
     run_compare(&opts).map_err(|e| e.to_string())?;
     Ok(scenario)

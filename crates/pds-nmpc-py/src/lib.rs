@@ -281,10 +281,10 @@ fn distance<'py>(
 fn _compare<'py>(
     py: Python<'py>,
     scenario: Option<PathBuf>,
-    runs: &Bound<'py, PyAny>,
-    methods: Vec<String>,
-    seed: &Bound<'py, PyAny>,
-    threads: &Bound<'py, PyAny>,
+    runs: Option<&Bound<'py, PyAny>>,
+    methods: Option<Vec<String>>,
+    seed: Option<&Bound<'py, PyAny>>,
+    threads: Option<&Bound<'py, PyAny>>,
     out: PathBuf,
     plots: bool,
     resume: bool,
@@ -293,10 +293,10 @@ fn _compare<'py>(
 ) -> PyResult<String> {
     let args = harness::CompareArgs {
         scenario,
-        runs: convert::count(runs, "runs")? as u64,
+        runs: runs.map(|r| convert::count(r, "runs")).transpose()?.map(|r| r as u64),
         methods,
-        seed: convert::count(seed, "seed")? as u64,
-        threads: convert::count(threads, "threads")?,
+        seed: seed.map(|s| convert::count(s, "seed")).transpose()?.map(|s| s as u64),
+        threads: threads.map(|t| convert::count(t, "threads")).transpose()?,
         out,
         plots,
         resume,

@@ -244,9 +244,9 @@ impl ScenarioConfig {
     /// ```
     /// use robot_walker::ScenarioConfig;
     /// let text = "name = \"x\"\nlandmarks_mm = [[0.0, 500.0]]\n[start]\nposition_mm = [0.0, 0.0]\n\
-    ///             [path]\npoints_mm = [[0.0, 0.0], [1000.0, 0.0]]\n[controllers]\nhorizon = 3\n";
+    ///             [path]\npoints_mm = [[0.0, 0.0], [1000.0, 0.0]]\n[planner]\nhorizon = 3\n";
     /// assert!(ScenarioConfig::from_toml_str(text, "s.toml").is_err()); // not the scenario's key
-    /// let config = ScenarioConfig::from_toml_str_without(text, "s.toml", &["controllers"])?;
+    /// let config = ScenarioConfig::from_toml_str_without(text, "s.toml", &["planner"])?;
     /// assert_eq!(config.name, "x");
     /// # Ok::<(), robot_walker::Error>(())
     /// ```

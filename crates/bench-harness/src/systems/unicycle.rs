@@ -998,7 +998,9 @@ mod tests {
         assert_eq!(turns, [-0.5, -0.25, 0.0, 0.25, 0.5]);
         assert_eq!(parsed.start_pose(), Vector::<3>::new(2.0, 0.0, PI / 2.0));
         // Without the harness's keys, its `system` key is not the scenario's.
-        let e = UnicycleScenario::from_toml_str(&text, &path, &["controllers"]).unwrap_err().to_string();
+        let e = UnicycleScenario::from_toml_str(&text, &path, &["controllers", "expect"])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("unknown key `system`"), "{e}");
     }
 
@@ -1172,16 +1174,7 @@ mod tests {
         assert_eq!(schema.pose(&[1.0, 2.0, 3.0]), Some([1.0, 2.0, 3.0]));
         let x0 = u.initial_belief().0;
         let run = u.begin(&x0);
-        let trajectory = Trajectory {
-            truth: vec![[x0[0], x0[1], x0[2]]],
-            estimate: Vec::new(),
-            stop: "max_steps",
-            failed: false,
-            decision_ms: Vec::new(),
-            decision_cpu_ms: Vec::new(),
-            decision_expansions: Vec::new(),
-            incomplete_decisions: 0,
-        };
+        let trajectory = Trajectory::start([x0[0], x0[1], x0[2]]);
         let fields = u.record_fields(&run, &trajectory);
         assert!(fields[&schema.progress.key].as_f64().is_some_and(f64::is_finite));
         assert_eq!(fields[&schema.failure.key].as_bool(), Some(false));

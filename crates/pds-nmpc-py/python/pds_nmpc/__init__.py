@@ -80,10 +80,10 @@ def _read_outputs(out: Path) -> Dict[str, Any]:
 
 def compare(
     scenario: Union[str, os.PathLike, None] = None,
-    runs: int = 100,
-    methods: Union[str, Iterable[str]] = METHODS,
-    seed: int = 1,
-    threads: int = 0,
+    runs: Optional[int] = None,
+    methods: Union[str, Iterable[str], None] = None,
+    seed: Optional[int] = None,
+    threads: Optional[int] = None,
     out: Union[str, os.PathLike, None] = None,
     *,
     plots: bool = False,
@@ -104,14 +104,16 @@ def compare(
         Scenario TOML file; ``None``: the default map ``scenarios/paper-fig2.toml`` (compiled
         into the package and written into ``out`` as ``paper-fig2.toml``; a different file of
         that name there raises ``ValueError`` instead of being overwritten).
-    runs : int
-        Runs per method.
-    methods : str or iterable of str
-        Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order.
-    seed : int
-        Base seed.
-    threads : int
-        Worker threads; 0: all cores.
+    runs : int, optional
+        Runs per method; ``None``: the command line's default (100).
+    methods : str or iterable of str, optional
+        Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order; ``None``: all four.
+    seed : int, optional
+        Base seed; ``None``: 1.
+    threads : int, optional
+        Worker threads, 0 for all cores; ``None``: 0. The defaults are those of
+        ``pds-bench compare`` (``bench_harness::compare::CompareOptions::default()``), taken
+        from there, not repeated here.
     out : path, optional
         Output directory (``table.json/md/csv``, ``runs.jsonl``, ``meta.json``, SVGs with
         ``plots``); ``None``: a temporary directory, removed before returning.
@@ -153,9 +155,10 @@ def compare(
     """
     if isinstance(methods, str):
         methods = [methods]
-    methods = list(methods)
-    if not all(isinstance(m, str) for m in methods):
-        raise TypeError("methods must be strings such as 'pds', 'det', 'ekf', 'dm'")
+    if methods is not None:
+        methods = list(methods)
+        if not all(isinstance(m, str) for m in methods):
+            raise TypeError("methods must be strings such as 'pds', 'det', 'ekf', 'dm'")
     scenario_arg = None if scenario is None else os.fspath(scenario)
     overrides = [f"{key}={json.dumps(value)}" for key, value in (settings or {}).items()]
 

@@ -54,10 +54,10 @@ def distance(
 ) -> float: ...
 def compare(
     scenario: Union[str, os.PathLike[str], None] = None,
-    runs: int = 100,
-    methods: Union[str, Iterable[str]] = ("pds", "det", "ekf", "dm"),
-    seed: int = 1,
-    threads: int = 0,
+    runs: Optional[int] = None,
+    methods: Union[str, Iterable[str], None] = None,
+    seed: Optional[int] = None,
+    threads: Optional[int] = None,
     out: Union[str, os.PathLike[str], None] = None,
     *,
     plots: bool = False,
