@@ -81,19 +81,30 @@ fn setup(meta: &RunMeta, dir: &Path) -> String {
         .and_then(|c| serde_json::from_value::<MethodSettings>(c.clone()).ok());
     let particles = meta.settings.get("particles").and_then(serde_json::Value::as_u64);
     if let (Some(c), Some(particles)) = (controllers, particles) {
+        let has = |m: &str| meta.methods.iter().any(|n| n == m);
+        let mut parts = Vec::new();
+        if has("pds") {
+            let counts = c.pds.schedule.counts();
+            parts.push(format!("pds schedule {counts:?} (H = {})", counts.len()));
+        }
+        if has("det") {
+            parts.push(format!("det H = {}", c.det.horizon));
+        }
+        if has("ekf") {
+            parts.push(format!("ekf H = {} with {} Monte-Carlo samples", c.ekf.horizon, c.ekf.mc_samples));
+        }
+        if has("dm") {
+            parts.push(format!("dm H = {} with {} Diracs", c.dm.horizon, c.dm.components));
+        }
+        let noise = if has("pds") || has("dm") {
+            format!("; noise DM L_w = {}", c.noise_components)
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             s,
-            "- Methods: pds schedule {:?} (H = {}), det H = {}, ekf H = {} with {} Monte-Carlo samples, dm H = {} with {} \
-             Diracs; noise DM L_w = {}; particle filter {} particles (SIR).",
-            c.pds.schedule.counts(),
-            c.pds.schedule.counts().len(),
-            c.det.horizon,
-            c.ekf.horizon,
-            c.ekf.mc_samples,
-            c.dm.horizon,
-            c.dm.components,
-            c.noise_components,
-            particles
+            "- Methods: {}{noise}; particle filter {particles} particles (SIR).",
+            parts.join(", ")
         );
     }
     if let Some(rule) = meta.settings.get("collision").and_then(|c| c.as_str()) {
