@@ -688,6 +688,36 @@ fn the_unicycle_runs_through_compare_report_replay_merge_resume_and_shards() {
     let html = std::fs::read_to_string(&html).unwrap();
     assert!(html.contains("\"unit\":\"m\"") && html.contains("data-method=\"det\""));
 
+    // A suite may mix systems: one page over a walker map and the unicycle's.
+    let suite = dir.join("suite");
+    let walker_map = scenario_file(&dir);
+    let unicycle_map = Path::new(env!("CARGO_MANIFEST_DIR")).join("scenarios/unicycle-lane.toml");
+    let page = dir.join("suite.md");
+    let args = [
+        "pds-bench",
+        "compare",
+        "--scenario",
+        walker_map.to_str().unwrap(),
+        "--scenario",
+        unicycle_map.to_str().unwrap(),
+        "--out",
+        suite.to_str().unwrap(),
+        "--quiet",
+        "--no-plots",
+        "--runs",
+        "1",
+        "--methods",
+        "det",
+        "--report",
+        page.to_str().unwrap(),
+    ];
+    assert_eq!(main_with_args(args), 0);
+    let text = std::fs::read_to_string(&page).unwrap();
+    assert!(
+        text.contains("| `e2e-small` | walker |") && text.contains("| `unicycle-lane` | unicycle |"),
+        "{text}"
+    );
+
     // A bad override is a usage error naming the key; the walker's collision rule is refused.
     assert_eq!(unicycle_compare(&dir.join("bad"), &["--runs", "1", "--set", "run.max_step=8"]), 2);
     assert_eq!(unicycle_compare(&dir.join("bad"), &["--runs", "1", "--collision", "pose"]), 2);
