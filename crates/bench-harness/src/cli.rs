@@ -8,7 +8,7 @@ use clap::{Args, Parser, Subcommand};
 
 use crate::compare::{CompareOptions, LoadedScenario, load_scenario, run_compare};
 use crate::config::Method;
-use crate::dmtools::{KindArg, MixtureJson, distance_json, sample_json};
+use crate::dmtools::{KindArg, MixtureJson, distance_json};
 use crate::error::{HarnessError, Result};
 use crate::merge::run_merge;
 use crate::meta::load_dir;
@@ -338,6 +338,10 @@ pub enum DmCommand {
         /// Covariance: DIM variances or DIM*DIM row-major entries, comma-separated (default I).
         #[arg(long, value_parser = parse_floats, allow_hyphen_values = true)]
         cov: Option<FloatList>,
+        /// Standard-normal set file: read the set from it if it exists (checked against --dim,
+        /// --count, --kind), else compute the set and write it there.
+        #[arg(long)]
+        set_file: Option<PathBuf>,
         /// Output file (default: standard output).
         #[arg(short, long)]
         out: Option<PathBuf>,
@@ -527,13 +531,16 @@ pub fn run(cli: Cli) -> Result<()> {
             eprintln!("wrote {}", out.display());
             Ok(())
         }
-        Command::Dm(DmCommand::Sample { dim, count, kind, mean, cov, out }) => {
-            let m = sample_json(
+        Command::Dm(DmCommand::Sample { dim, count, kind, mean, cov, set_file, out }) => {
+            let interrupted = sigint_flag();
+            let m = crate::dmtools::sample_json_with(
                 dim,
                 count,
                 kind,
                 mean.as_ref().map(|l| l.0.as_slice()),
                 cov.as_ref().map(|l| l.0.as_slice()),
+                set_file.as_deref(),
+                &|| interrupted.load(std::sync::atomic::Ordering::Relaxed),
             )?;
             emit(out.as_deref(), &m.to_json())
         }
@@ -549,6 +556,18 @@ pub fn run(cli: Cli) -> Result<()> {
             emit(None, &text)
         }
     }
+}
+
+/// A flag set by SIGINT (Ctrl-C), with the handler installed on first use. Commands that poll it
+/// stop with [`HarnessError::Interrupted`] (exit code 130); if a handler cannot be installed
+/// (another one exists in this process) the flag stays false and SIGINT keeps its usual effect.
+fn sigint_flag() -> &'static std::sync::atomic::AtomicBool {
+    static FLAG: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+    static INSTALLED: std::sync::Once = std::sync::Once::new();
+    INSTALLED.call_once(|| {
+        let _ = ctrlc::set_handler(|| FLAG.store(true, std::sync::atomic::Ordering::Relaxed));
+    });
+    &FLAG
 }
 
 /// Parses `args` (the first is the program name), runs the command, prints errors to standard

@@ -4,11 +4,20 @@
 //! `weights` is optional (uniform when absent) and is normalised on input. The dimension is the
 //! length of the points, read at run time and dispatched to the const-generic core for
 //! `1 <= D <= 6` ([`MAX_DIM`]).
+//!
+//! A standard-normal set file (`dm sample --set-file`, `pds_nmpc`'s `set_file=`) is the same
+//! schema with a `"standard_normal_set"` header recording what the points are
+//! ([`SetHeader`]); it is checked on reading against the requested dimension, count and kind,
+//! and the points against the header (see [`load_set`]).
 
 use std::path::Path;
 
+use std::sync::Arc;
+
 use dirac_mixture::distance::{Form, distance};
-use dirac_mixture::gaussian::{SampleKind, SetOptions, sample_with};
+use dirac_mixture::gaussian::{
+    SampleKind, SetOptions, StandardNormalSet, cache_set, sample_from_set, standard_normal_set_cancellable,
+};
 use dirac_mixture::{DiracMixture, Matrix, Vector};
 use serde::{Deserialize, Serialize};
 
@@ -26,6 +35,27 @@ pub struct MixtureJson {
     /// Weights (optional on input: uniform when absent).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub weights: Option<Vec<f64>>,
+    /// Present in standard-normal set files only: what the points are.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub standard_normal_set: Option<SetHeader>,
+}
+
+/// The header of a standard-normal set file: what [`load_set`] checks before using the points.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SetHeader {
+    /// Dimension.
+    pub dim: usize,
+    /// Number of points.
+    pub count: usize,
+    /// `moment-matched` or `optimal`.
+    pub kind: String,
+    /// Point-symmetric set.
+    pub symmetric: bool,
+    /// The `b_max` of the distance the set minimises.
+    pub b_max: f64,
+    /// The set's distance to `N(0, I)` at that `b_max`.
+    pub distance: f64,
 }
 
 impl MixtureJson {
@@ -167,6 +197,7 @@ impl MixtureJson {
         MixtureJson {
             points: dm.points().iter().map(|p| p.iter().copied().collect()).collect(),
             weights: (!dm.is_uniform()).then(|| dm.weights().to_vec()),
+            standard_normal_set: None,
         }
     }
 
@@ -200,6 +231,150 @@ pub enum KindArg {
     Optimal,
 }
 
+impl KindArg {
+    /// The library's kind.
+    pub fn sample_kind(self) -> SampleKind {
+        match self {
+            KindArg::MomentMatched => SampleKind::MomentMatched,
+            KindArg::Optimal => SampleKind::Optimal,
+        }
+    }
+
+    /// The name used on the command line and in set files.
+    pub fn name(self) -> &'static str {
+        match self {
+            KindArg::MomentMatched => "moment-matched",
+            KindArg::Optimal => "optimal",
+        }
+    }
+}
+
+fn kind_name(kind: SampleKind) -> &'static str {
+    match kind {
+        SampleKind::MomentMatched => KindArg::MomentMatched.name(),
+        SampleKind::Optimal => KindArg::Optimal.name(),
+    }
+}
+
+/// A standard-normal set in the set-file schema (points and header).
+pub fn set_to_json(set: &StandardNormalSet) -> MixtureJson {
+    let options = set.options();
+    MixtureJson {
+        points: set.coordinates().chunks_exact(set.dim()).map(<[f64]>::to_vec).collect(),
+        weights: None,
+        standard_normal_set: Some(SetHeader {
+            dim: set.dim(),
+            count: set.count(),
+            kind: kind_name(options.kind).to_string(),
+            symmetric: options.symmetric,
+            b_max: dirac_mixture::gaussian::SET_B_MAX,
+            distance: set.distance(),
+        }),
+    }
+}
+
+/// Writes a standard-normal set file (atomically: a reader never sees half a file).
+///
+/// # Errors
+/// [`HarnessError::Io`].
+pub fn save_set(path: &Path, set: &StandardNormalSet) -> Result<()> {
+    crate::limits::write_atomic(path, set_to_json(set).to_json().as_bytes())
+}
+
+/// Reads a standard-normal set file and checks it: the header must say `dim`, `count` and
+/// `kind` (not symmetric, `b_max` = [`dirac_mixture::gaussian::SET_B_MAX`]), the points must
+/// match the header (count, dimension, no weights), be a standard-normal set of that kind (mean
+/// 0, covariance `I` for moment-matched) and have the distance the header records (relative
+/// `1e-9`). The set is then put into the process's cache.
+///
+/// # Errors
+/// [`HarnessError::InvalidInput`] naming the file and what is wrong; [`HarnessError::Io`].
+pub fn load_set(path: &Path, dim: usize, count: usize, kind: SampleKind) -> Result<Arc<StandardNormalSet>> {
+    let m = MixtureJson::read(path)?;
+    let bad = |reason: String| HarnessError::input(path, reason);
+    let Some(h) = &m.standard_normal_set else {
+        return Err(bad("not a standard-normal set file: no \"standard_normal_set\" header".into()));
+    };
+    let want = kind_name(kind);
+    if (h.dim, h.count, h.kind.as_str(), h.symmetric) != (dim, count, want, false) {
+        return Err(bad(format!(
+            "holds a {}{}-point {} set in {} dimensions; requested {count} points, {want}, in {dim} dimensions",
+            if h.symmetric { "symmetric " } else { "" },
+            h.count,
+            h.kind,
+            h.dim
+        )));
+    }
+    #[allow(clippy::float_cmp)] // the header records the constant itself
+    if h.b_max != dirac_mixture::gaussian::SET_B_MAX {
+        return Err(bad(format!(
+            "b_max is {}; sets are computed with b_max = {}",
+            h.b_max,
+            dirac_mixture::gaussian::SET_B_MAX
+        )));
+    }
+    if m.weights.is_some() {
+        return Err(bad("has weights; a standard-normal set is equally weighted".into()));
+    }
+    if m.points.len() != count || m.dim()? != dim {
+        return Err(bad(format!(
+            "has {} points of dimension {}; its header says {count} of dimension {dim}",
+            m.points.len(),
+            m.dim()?
+        )));
+    }
+    let options = SetOptions { kind, symmetric: false };
+    let set = StandardNormalSet::from_coordinates(dim, m.points.concat(), options)
+        .map_err(|e| bad(format!("the points are not a {want} standard-normal set: {e}")))?;
+    if (set.distance() - h.distance).abs() > 1e-9 * h.distance.abs() {
+        return Err(bad(format!(
+            "the points have distance {:e} to N(0, I), the header records {:e}: the file was changed",
+            set.distance(),
+            h.distance
+        )));
+    }
+    Ok(cache_set(set))
+}
+
+/// The standard-normal set of `(dim, count, kind)`: from `set_file` if given and present
+/// (checked by [`load_set`]), else from the process's cache or computed (stopping with
+/// [`HarnessError::Interrupted`] when `cancel` returns `true`) and then written to `set_file`
+/// if given.
+///
+/// # Errors
+/// [`HarnessError::Usage`] naming `--count` for a count beyond the limit (with the limit and a
+/// time estimate); [`HarnessError::Mixture`] for other requests the library refuses; the errors
+/// of [`load_set`] and [`save_set`]; [`HarnessError::Interrupted`].
+pub fn standard_normal_set_with(
+    dim: usize,
+    count: usize,
+    kind: SampleKind,
+    set_file: Option<&Path>,
+    cancel: &dyn Fn() -> bool,
+) -> Result<Arc<StandardNormalSet>> {
+    let options = SetOptions { kind, symmetric: false };
+    let library = |e: dirac_mixture::Error| match e {
+        dirac_mixture::Error::Cancelled => HarnessError::Interrupted { what: "the standard-normal set" },
+        e @ dirac_mixture::Error::CountTooLarge { .. } => {
+            HarnessError::Usage { flag: "--count", reason: e.to_string() }
+        }
+        // Otherwise the library's own message (exit code 3), which the Python package shares.
+        other => HarnessError::Mixture(other),
+    };
+    if let Some(path) = set_file
+        && path.exists()
+    {
+        // The request itself is checked first, so a bad --count is reported as such, not as the file's.
+        dirac_mixture::gaussian::check_request(dim, count, options).map_err(library)?;
+        return load_set(path, dim, count, kind);
+    }
+    let set = standard_normal_set_cancellable(dim, count, options, cancel).map_err(library)?;
+    if let Some(path) = set_file {
+        save_set(path, &set)?;
+    }
+    Ok(set)
+}
+
 /// `dm sample`: `count` deterministic LCD samples of `N(mean, cov)` in dimension `dim`.
 /// `mean` defaults to 0; `cov` is `dim` variances (diagonal) or `dim * dim` entries (row-major,
 /// symmetric positive definite), default identity.
@@ -223,10 +398,26 @@ pub fn sample_json(
     mean: Option<&[f64]>,
     cov: Option<&[f64]>,
 ) -> Result<MixtureJson> {
+    sample_json_with(dim, count, kind, mean, cov, None, &|| false)
+}
+
+/// [`sample_json`] with a standard-normal set file (see [`standard_normal_set_with`]) and a
+/// cancellation hook (the CLI's Ctrl-C).
+///
+/// # Errors
+/// As [`sample_json`] and [`standard_normal_set_with`].
+pub fn sample_json_with(
+    dim: usize,
+    count: usize,
+    kind: KindArg,
+    mean: Option<&[f64]>,
+    cov: Option<&[f64]>,
+    set_file: Option<&Path>,
+    cancel: &dyn Fn() -> bool,
+) -> Result<MixtureJson> {
     if count == 0 {
         return Err(HarnessError::Usage { flag: "--count", reason: "must be at least 1".into() });
     }
-    crate::limits::flag_at_most("--count", count, crate::limits::MAX_DM_COUNT)?;
     for (flag, values) in [("--mean", mean), ("--cov", cov)] {
         if let Some(v) =
             values.and_then(|v| v.iter().find(|v| !(v.is_finite() && v.abs() <= crate::limits::MAX_DM_VALUE)))
@@ -268,11 +459,15 @@ pub fn sample_json(
                 })
             }
         };
-        let kind = match kind {
-            KindArg::MomentMatched => SampleKind::MomentMatched,
-            KindArg::Optimal => SampleKind::Optimal,
-        };
-        let dm = sample_with(&mean_v, &cov_m, count, SetOptions { kind, ..SetOptions::default() }).map_err(|e| match e {
+        // The covariance is checked before the (possibly long) set computation.
+        if nalgebra::Cholesky::new(cov_m).is_none() {
+            return Err(HarnessError::Usage {
+                flag: "--cov",
+                reason: "the covariance is not symmetric positive definite; expected variances > 0 or an SPD matrix".into(),
+            });
+        }
+        let set = standard_normal_set_with(D, count, kind.sample_kind(), set_file, cancel)?;
+        let dm = sample_from_set(&mean_v, &cov_m, &set).map_err(|e| match e {
             // The covariance comes from the command line: a usage error naming the flag.
             dirac_mixture::Error::NotPositiveDefinite => HarnessError::Usage {
                 flag: "--cov",
@@ -414,7 +609,11 @@ mod tests {
         assert_eq!(e.exit_code(), 3);
         assert!(e.to_string().starts_with("f.json: weight 1 is -1"), "{e}");
         // A mixture built in code is still checked on conversion.
-        let m = MixtureJson { points: vec![vec![1.0], vec![2.0]], weights: Some(vec![1.0, -1.0]) };
+        let m = MixtureJson {
+            points: vec![vec![1.0], vec![2.0]],
+            weights: Some(vec![1.0, -1.0]),
+            standard_normal_set: None,
+        };
         assert_eq!(m.to_mixture::<1>().unwrap_err().exit_code(), 3);
     }
 
@@ -450,8 +649,12 @@ mod tests {
 
     #[test]
     fn distance_matches_core_and_guards_means() {
-        let a = MixtureJson { points: vec![vec![0.0, 0.0], vec![2.0, 0.0]], weights: None };
-        let b = MixtureJson { points: vec![vec![1.0, 0.0]], weights: None };
+        let a = MixtureJson {
+            points: vec![vec![0.0, 0.0], vec![2.0, 0.0]],
+            weights: None,
+            standard_normal_set: None,
+        };
+        let b = MixtureJson { points: vec![vec![1.0, 0.0]], weights: None, standard_normal_set: None };
         let d = distance_json(&a, &b, Some(5.0)).unwrap();
         let core = distance(
             &a.to_mixture::<2>().unwrap(),
@@ -460,16 +663,20 @@ mod tests {
         )
         .unwrap();
         assert_eq!(d.distance.to_bits(), core.to_bits());
-        let c = MixtureJson { points: vec![vec![5.0, 0.0]], weights: None };
+        let c = MixtureJson { points: vec![vec![5.0, 0.0]], weights: None, standard_normal_set: None };
         assert!(distance_json(&a, &c, None).unwrap_err().to_string().contains("--b-max"));
         assert!(distance_json(&a, &c, Some(-1.0)).is_err());
-        let e = MixtureJson { points: vec![vec![5.0]], weights: None };
+        let e = MixtureJson { points: vec![vec![5.0]], weights: None, standard_normal_set: None };
         assert!(distance_json(&a, &e, Some(1.0)).is_err());
     }
 
     #[test]
     fn json_round_trip() {
-        let m = MixtureJson { points: vec![vec![0.5], vec![1.5]], weights: Some(vec![0.25, 0.75]) };
+        let m = MixtureJson {
+            points: vec![vec![0.5], vec![1.5]],
+            weights: Some(vec![0.25, 0.75]),
+            standard_normal_set: None,
+        };
         let back = MixtureJson::parse(&m.to_json(), "x").unwrap();
         assert_eq!(back, m);
         let u = MixtureJson::from_mixture(&back.to_mixture::<1>().unwrap());

@@ -48,6 +48,13 @@ pub enum HarnessError {
         /// The underlying error.
         reason: String,
     },
+    /// The command was interrupted (Ctrl-C / SIGINT) before it finished (exit code 130, the
+    /// shell's code for a process ended by SIGINT).
+    #[error("interrupted before {what} finished")]
+    Interrupted {
+        /// What was running.
+        what: &'static str,
+    },
     /// Drawing a plot failed (exit code 4: the backend only fails on I/O).
     #[error("plot {}: {reason}", path.display())]
     Plot {
@@ -59,7 +66,8 @@ pub enum HarnessError {
 }
 
 impl HarnessError {
-    /// The process exit code for this error: 2 usage, 3 invalid input, 4 I/O, 5 run failure.
+    /// The process exit code for this error: 2 usage, 3 invalid input, 4 I/O, 5 run failure,
+    /// 130 interrupted.
     ///
     /// ```
     /// use bench_harness::HarnessError;
@@ -73,6 +81,7 @@ impl HarnessError {
             HarnessError::InvalidInput { .. } | HarnessError::Mixture(_) | HarnessError::Scenario(_) => 3,
             HarnessError::Io { .. } | HarnessError::Plot { .. } => 4,
             HarnessError::RunFailed { .. } => 5,
+            HarnessError::Interrupted { .. } => 130,
         }
     }
 

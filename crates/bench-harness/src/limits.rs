@@ -16,9 +16,9 @@ use crate::error::{HarnessError, Result};
 pub const MAX_RUNS: u64 = 1_000_000;
 /// Most worker threads (`--threads`).
 pub const MAX_THREADS: usize = 1024;
-/// Most Diracs `dm sample` and `dm reduce` produce (`--count`). Computing a set costs about
-/// `count^2.5` (debug build on one core: 100 Diracs 1.6 s, 300 Diracs 24 s), so this also
-/// bounds the time, to minutes; the paper's sets have at most 25.
+/// Most Diracs `dm reduce` produces (`--count`); the paper's sets have at most 25. (`dm sample`
+/// is bounded by the library's `dirac_mixture::gaussian::MAX_SET_COUNT`, whose error gives a
+/// time estimate.)
 pub const MAX_DM_COUNT: usize = 1_000;
 /// Most points of a Dirac-mixture JSON file (`dm distance` is quadratic in it).
 pub const MAX_DM_POINTS: usize = 100_000;

@@ -52,11 +52,22 @@ fn bench_sets(c: &mut Criterion) {
                         3,
                         25,
                         SetOptions { kind, symmetric: false },
-                    );
+                    )
+                    .unwrap();
                     total += t.elapsed();
                     black_box(set);
                 }
                 total
+            })
+        });
+    }
+    // The large-set solver (from LARGE_SET_MIN points on).
+    for (dim, count) in [(3usize, 100usize), (2, 250)] {
+        group.bench_function(format!("first computation D={dim} L={count} MomentMatched"), |b| {
+            b.iter(|| {
+                black_box(
+                    dirac_mixture::gaussian::compute_uncached(dim, count, SetOptions::default()).unwrap(),
+                )
             })
         });
     }

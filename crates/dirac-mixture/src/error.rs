@@ -50,6 +50,24 @@ pub enum Error {
         /// Why it is invalid.
         reason: String,
     },
+    /// A long computation was stopped by its cancellation hook before it finished.
+    #[error("cancelled before the computation finished")]
+    Cancelled,
+    /// A standard-normal set larger than can be computed in reasonable time was requested.
+    #[error(
+        "a {count}-point set in {dim} dimensions is beyond the limit of {limit} points \
+         (it would take an estimated {estimate})"
+    )]
+    CountTooLarge {
+        /// Points requested.
+        count: usize,
+        /// Dimension.
+        dim: usize,
+        /// Largest count accepted.
+        limit: usize,
+        /// Human-readable estimate of the computing time, e.g. `"about 3 hours"`.
+        estimate: String,
+    },
 }
 
 /// Result alias of this crate.

@@ -22,15 +22,28 @@
 //!
 //! Initialisation is deterministic (a Halton sequence through Box-Muller), so every call, thread
 //! and machine gives the same set.
+//!
+//! Two solvers, both L-BFGS: below [`LARGE_SET_MIN`] points three starts with tight
+//! tolerances and the scalar kernel (the planners' sets, 5 to 25 points, are bit for bit what
+//! they always were); from [`LARGE_SET_MIN`] on a vectorised kernel (the pair integral as a
+//! short series, branch-free `ln`/`exp`, AVX2 where present), three starts up to 200 points and
+//! one beyond, and a stop once the distance fell by less than 0.02 % over 200 iterations. Each
+//! iteration costs `O(L^2)`. Long computations can be stopped through
+//! [`standard_normal_set_cancellable`]; counts above [`MAX_SET_COUNT`] are refused up front
+//! ([`Error::CountTooLarge`], with [`estimated_seconds`]). A set computed once can be stored
+//! and given back ([`StandardNormalSet::from_coordinates`], [`cache_set`]).
 
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
+
+mod kernel;
 
 use crate::distance::{pair_integral_reduced, pi_factor};
 use crate::lbfgs::{Lbfgs, LbfgsOptions};
 use crate::quadrature::gauss_legendre;
 use crate::special::expint_e1;
 use crate::{DiracMixture, Error, Matrix, Result, Vector};
+use kernel::SetKernel;
 
 /// The `b_max` used to compute the cached sets.
 pub const SET_B_MAX: f64 = 100.0;
@@ -39,6 +52,56 @@ pub const SET_B_MAX: f64 = 100.0;
 /// match or beat KIT's sets at every size we compared: D = 3 with L = 5, 10, 20, 25 and D = 2
 /// with L = 12, each measured with our exact distance at `b_max = 100`).
 const STARTS: usize = 3;
+
+/// Sets of at least this many points are computed by the large-set solver (one start, a
+/// vectorised kernel, a stop on stalled progress); smaller ones by the original three-start
+/// solver, whose results the planners' sets (5 to 25 points) keep bit for bit.
+pub const LARGE_SET_MIN: usize = 65;
+
+/// Most points of a standard-normal set that [`standard_normal_set`] computes; larger
+/// requests fail up front with [`Error::CountTooLarge`] and an estimate of the time.
+pub const MAX_SET_COUNT: usize = 2_000;
+
+/// L-BFGS memory of the large-set solver.
+const LARGE_MEMORY: usize = 20;
+/// Iteration cap of the large-set solver (a safety net: the stall rule ends it long before).
+const LARGE_MAX_ITERATIONS: usize = 20_000;
+/// The large-set solver stops when the distance fell by at most `STALL_TOLERANCE` (relative)
+/// over the last `STALL_WINDOW` iterations. Measured on 250 and 500 points in 2-D and 3-D, this
+/// stops within 0.01-0.4 % of the value reached by running on until no step decreases it, at a
+/// quarter to a half of the iterations (the last 0.4 % in 3-D takes thousands of iterations).
+const STALL_WINDOW: usize = 200;
+const STALL_TOLERANCE: f64 = 2e-4;
+/// Up to this count the large-set solver still runs the three starts (each costs well under a
+/// second there) and keeps the best; beyond it one start.
+const LARGE_SET_THREE_STARTS_MAX: usize = 200;
+
+/// Estimated CPU seconds to compute a `count`-point set in `dim` dimensions on one core of the
+/// project's reference machine (a 2.0 GHz Xeon), from a fit of measured first computations:
+/// `c(D) (L / 1000)^2.6` with `c(2) = 10 s`, growing linearly with the cost of a pair,
+/// `(D + 1)`. A rough guide (the iteration count varies with the size by +-50 %), for
+/// refusing requests that would run for hours, not a promise.
+pub fn estimated_seconds(dim: usize, count: usize) -> f64 {
+    let c = 10.0 * (dim as f64 + 1.0) / 3.0;
+    c * (count as f64 / 1000.0).powf(2.6)
+}
+
+/// `"about 3 minutes"`-style text for a duration in seconds.
+fn describe_seconds(s: f64) -> String {
+    if s < 1.0 {
+        "under a second".into()
+    } else if s < 120.0 {
+        format!("about {s:.0} seconds")
+    } else if s < 7200.0 {
+        format!("about {:.0} minutes", s / 60.0)
+    } else if s < 2.0 * 86_400.0 {
+        format!("about {:.0} hours", s / 3600.0)
+    } else if s < 730.0 * 86_400.0 {
+        format!("about {:.0} days", s / 86_400.0)
+    } else {
+        format!("about {:.1e} years", s / (365.25 * 86_400.0))
+    }
+}
 
 /// Which standard-normal set to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
@@ -107,13 +170,143 @@ impl StandardNormalSet {
         let points = self.points.chunks_exact(D).map(Vector::<D>::from_column_slice).collect();
         DiracMixture::uniform(points)
     }
+
+    /// A set from given coordinates (point-major), e.g. read back from a file: checked to be
+    /// one that [`standard_normal_set`] could have returned for `options` — finite, mean 0, and
+    /// for [`SampleKind::MomentMatched`] covariance `I` (both to `1e-9`), point-symmetric if
+    /// `options.symmetric` — and its distance recomputed.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] naming what is wrong (`dimension`, `count`, `coordinates`,
+    /// `mean`, `covariance`, `symmetry`).
+    ///
+    /// ```
+    /// use dirac_mixture::gaussian::{standard_normal_set, SetOptions, StandardNormalSet};
+    /// let set = standard_normal_set(2, 7, SetOptions::default())?;
+    /// let back = StandardNormalSet::from_coordinates(2, set.coordinates().to_vec(), SetOptions::default())?;
+    /// assert_eq!(back, *set);
+    /// let mut shifted = set.coordinates().to_vec();
+    /// shifted[0] += 0.1;
+    /// assert!(StandardNormalSet::from_coordinates(2, shifted, SetOptions::default()).is_err());
+    /// # Ok::<(), dirac_mixture::Error>(())
+    /// ```
+    pub fn from_coordinates(dim: usize, coordinates: Vec<f64>, options: SetOptions) -> Result<Self> {
+        let invalid = |name: &'static str, reason: String| Err(Error::InvalidParameter { name, reason });
+        if dim == 0 {
+            return invalid("dimension", "must be at least 1".into());
+        }
+        if coordinates.is_empty() || !coordinates.len().is_multiple_of(dim) {
+            return invalid(
+                "count",
+                format!(
+                    "{} coordinates are not a positive multiple of the dimension {dim}",
+                    coordinates.len()
+                ),
+            );
+        }
+        if let Some(i) = coordinates.iter().position(|v| !v.is_finite()) {
+            return invalid(
+                "coordinates",
+                format!("point {}, coordinate {} is {}", i / dim, i % dim, coordinates[i]),
+            );
+        }
+        let count = coordinates.len() / dim;
+        let lf = count as f64;
+        let mean: Vec<f64> =
+            (0..dim).map(|k| (0..count).map(|j| coordinates[j * dim + k]).sum::<f64>() / lf).collect();
+        let worst_mean = mean.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        if worst_mean > MOMENT_TOLERANCE {
+            return invalid(
+                "mean",
+                format!("largest mean coordinate is {worst_mean:e}; a standard-normal set has mean 0"),
+            );
+        }
+        if options.kind == SampleKind::MomentMatched && count > 1 {
+            let mut worst = 0.0f64;
+            for a in 0..dim {
+                for b in 0..dim {
+                    let c =
+                        (0..count).map(|j| coordinates[j * dim + a] * coordinates[j * dim + b]).sum::<f64>()
+                            / lf
+                            - mean[a] * mean[b];
+                    worst = worst.max((c - if a == b { 1.0 } else { 0.0 }).abs());
+                }
+            }
+            if worst > MOMENT_TOLERANCE {
+                return invalid(
+                    "covariance",
+                    format!(
+                        "differs from the identity by up to {worst:e}; a moment-matched set has covariance I"
+                    ),
+                );
+            }
+        }
+        if options.symmetric {
+            let half = count / 2;
+            let broken = (0..half * dim)
+                .find(|&i| (coordinates[i] + coordinates[i + half * dim]).abs() > 1e-12)
+                .or_else(|| {
+                    (count % 2 == 1)
+                        .then(|| (2 * half * dim..count * dim).find(|&i| coordinates[i] != 0.0))
+                        .flatten()
+                });
+            if let Some(i) = broken {
+                return invalid(
+                    "symmetry",
+                    format!(
+                        "point {} is not the mirror image its position in a symmetric set requires",
+                        i / dim
+                    ),
+                );
+            }
+        }
+        let quad = BQuadrature::new(dim, SET_B_MAX);
+        let distance = if count >= LARGE_SET_MIN {
+            let mut kernel = SetKernel::new(dim, count);
+            let mut g = vec![0.0; coordinates.len()];
+            kernel.distance(&quad, &coordinates, &mut g)
+        } else {
+            quad.distance(&coordinates, &vec![1.0 / lf; count], None)
+        };
+        Ok(Self { dim, points: coordinates, distance, options })
+    }
+}
+
+/// Tolerance on the mean and covariance of a set given to [`StandardNormalSet::from_coordinates`]
+/// (computed sets meet theirs to about `1e-15`).
+const MOMENT_TOLERANCE: f64 = 1e-9;
+
+/// Puts a set (e.g. one read back with [`StandardNormalSet::from_coordinates`]) into the cache
+/// under its dimension, count and options, so [`standard_normal_set`] and [`sample`] use it
+/// instead of computing one. If the cache already holds a set for that key, that one stays and
+/// is returned.
+///
+/// ```
+/// use dirac_mixture::gaussian::{cache_set, standard_normal_set, SetOptions, StandardNormalSet};
+/// let coordinates = vec![-1.0, 1.0]; // two points in 1-D: mean 0, variance 1
+/// let set = StandardNormalSet::from_coordinates(1, coordinates, SetOptions::default())?;
+/// let cached = cache_set(set);
+/// assert_eq!(standard_normal_set(1, 2, SetOptions::default())?.coordinates(), cached.coordinates());
+/// # Ok::<(), dirac_mixture::Error>(())
+/// ```
+pub fn cache_set(set: StandardNormalSet) -> Arc<StandardNormalSet> {
+    let slot = cache_slot((set.dim, set.count(), set.options));
+    let mut entry = slot.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    Arc::clone(entry.get_or_insert_with(|| Arc::new(set)))
 }
 
 type CacheKey = (usize, usize, SetOptions);
+/// One cache entry: locked while its set is computed, so concurrent first requests of a key
+/// compute it once, while requests of other keys go on.
+type Slot = Arc<Mutex<Option<Arc<StandardNormalSet>>>>;
 
-fn cache() -> &'static Mutex<HashMap<CacheKey, Arc<StandardNormalSet>>> {
-    static CACHE: OnceLock<Mutex<HashMap<CacheKey, Arc<StandardNormalSet>>>> = OnceLock::new();
-    CACHE.get_or_init(|| Mutex::new(HashMap::new()))
+fn cache_slot(key: CacheKey) -> Slot {
+    static CACHE: OnceLock<Mutex<HashMap<CacheKey, Slot>>> = OnceLock::new();
+    let mut map = CACHE
+        .get_or_init(|| Mutex::new(HashMap::new()))
+        .lock()
+        .unwrap_or_else(|poisoned| poisoned.into_inner());
+    Arc::clone(map.entry(key).or_default())
 }
 
 /// The LCD-optimal `count`-point set for `N(0, I_dim)`, computed on first use and cached
@@ -134,6 +327,48 @@ fn cache() -> &'static Mutex<HashMap<CacheKey, Arc<StandardNormalSet>>> {
 /// # Ok::<(), dirac_mixture::Error>(())
 /// ```
 pub fn standard_normal_set(dim: usize, count: usize, options: SetOptions) -> Result<Arc<StandardNormalSet>> {
+    standard_normal_set_cancellable(dim, count, options, &|| false)
+}
+
+/// [`standard_normal_set`] with a cancellation hook: `cancel` is called between solver
+/// iterations (at least every few milliseconds up to [`MAX_SET_COUNT`] points; the sets up to
+/// [`LARGE_SET_MIN`]` - 1` points, which take well under a second, between their starts) and
+/// the computation ends with [`Error::Cancelled`] as soon as it returns `true`. Nothing is
+/// cached then; a later request computes the set afresh.
+///
+/// # Errors
+/// As [`standard_normal_set`], and [`Error::Cancelled`].
+///
+/// ```
+/// use dirac_mixture::{Error, gaussian::{standard_normal_set_cancellable, SetOptions}};
+/// use std::sync::atomic::{AtomicBool, Ordering};
+/// let stop = AtomicBool::new(true); // e.g. set by a Ctrl-C handler
+/// let r = standard_normal_set_cancellable(3, 400, SetOptions::default(), &|| stop.load(Ordering::Relaxed));
+/// assert_eq!(r.unwrap_err(), Error::Cancelled);
+/// ```
+pub fn standard_normal_set_cancellable(
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    cancel: &dyn Fn() -> bool,
+) -> Result<Arc<StandardNormalSet>> {
+    check_request(dim, count, options)?;
+    let slot = cache_slot((dim, count, options));
+    let mut entry = slot.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+    if let Some(set) = entry.as_ref() {
+        return Ok(Arc::clone(set));
+    }
+    let set = Arc::new(compute_set(dim, count, options, cancel)?);
+    *entry = Some(Arc::clone(&set));
+    Ok(set)
+}
+
+/// Checks a request of [`standard_normal_set`] without computing anything: the dimension, the
+/// count, the covariance requirement of moment-matched sets and the size limit.
+///
+/// # Errors
+/// As [`standard_normal_set`] (except [`Error::Cancelled`]).
+pub fn check_request(dim: usize, count: usize, options: SetOptions) -> Result<()> {
     if dim == 0 {
         return Err(Error::InvalidParameter { name: "dimension", reason: "must be at least 1".into() });
     }
@@ -152,21 +387,54 @@ pub fn standard_normal_set(dim: usize, count: usize, options: SetOptions) -> Res
             ),
         });
     }
-    // Holding the lock while computing makes concurrent first requests wait for one result
-    // instead of computing it twice; sets are small and computed once per process.
-    let mut map = cache().lock().unwrap_or_else(|poisoned| poisoned.into_inner());
-    if let Some(set) = map.get(&(dim, count, options)) {
-        return Ok(Arc::clone(set));
+    if count > MAX_SET_COUNT {
+        return Err(Error::CountTooLarge {
+            count,
+            dim,
+            limit: MAX_SET_COUNT,
+            estimate: describe_seconds(estimated_seconds(dim, count)),
+        });
     }
-    let set = Arc::new(compute_set(dim, count, options));
-    map.insert((dim, count, options), Arc::clone(&set));
-    Ok(set)
+    Ok(())
 }
 
 /// Computes a set without the cache (for benchmarks of the first computation).
+///
+/// # Errors
+/// As [`standard_normal_set`].
 #[doc(hidden)]
-pub fn compute_uncached(dim: usize, count: usize, options: SetOptions) -> StandardNormalSet {
-    compute_set(dim, count, options)
+pub fn compute_uncached(dim: usize, count: usize, options: SetOptions) -> Result<StandardNormalSet> {
+    check_request(dim, count, options)?;
+    compute_set(dim, count, options, &|| false)
+}
+
+/// The two solvers of [`compute_uncached_with`].
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SetSolver {
+    /// Three starts, tight tolerances, scalar kernel (the one below [`LARGE_SET_MIN`]).
+    ThreeStarts,
+    /// One start, vectorised kernel, stall rule (the one from [`LARGE_SET_MIN`] on).
+    Large,
+}
+
+/// Computes a set without the cache with the given solver, whatever the count (for the
+/// comparisons of the two solvers and the tests pinning the small sets' results).
+///
+/// # Errors
+/// As [`standard_normal_set`].
+#[doc(hidden)]
+pub fn compute_uncached_with(
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    solver: SetSolver,
+) -> Result<StandardNormalSet> {
+    check_request(dim, count, options)?;
+    match solver {
+        SetSolver::ThreeStarts => compute_set_small(dim, count, options, &|| false),
+        SetSolver::Large => compute_set_large(dim, count, options, &|| false),
+    }
 }
 
 /// The standard-normal set as a mixture of static dimension `D`.
@@ -210,8 +478,46 @@ pub fn sample_with<const D: usize>(
         return Err(Error::NonFiniteArgument { what: "mean or covariance" });
     }
     let chol = nalgebra::Cholesky::new(*cov).ok_or(Error::NotPositiveDefinite)?;
-    let l = chol.l();
     let set = standard_normal_set(D, count, options)?;
+    map_set(mean, &chol.l(), &set)
+}
+
+/// Samples of `N(mean, cov)` from a given standard-normal set (e.g. one read from a file):
+/// the set mapped through the Cholesky factor of `cov`, as [`sample_with`] does.
+///
+/// # Errors
+/// [`Error::InvalidParameter`] if the set's dimension is not `D`; otherwise as [`sample`].
+///
+/// ```
+/// use dirac_mixture::{gaussian::{sample_from_set, standard_normal_set, SetOptions}, Matrix, Vector};
+/// let set = standard_normal_set(2, 6, SetOptions::default())?;
+/// let dm = sample_from_set(&Vector::<2>::new(1.0, 2.0), &Matrix::<2>::identity(), &set)?;
+/// assert!((dm.mean() - Vector::<2>::new(1.0, 2.0)).norm() < 1e-12);
+/// # Ok::<(), dirac_mixture::Error>(())
+/// ```
+pub fn sample_from_set<const D: usize>(
+    mean: &Vector<D>,
+    cov: &Matrix<D>,
+    set: &StandardNormalSet,
+) -> Result<DiracMixture<D>> {
+    if mean.iter().chain(cov.iter()).any(|v| !v.is_finite()) {
+        return Err(Error::NonFiniteArgument { what: "mean or covariance" });
+    }
+    if set.dim != D {
+        return Err(Error::InvalidParameter {
+            name: "dimension",
+            reason: format!("set has dimension {}, the Gaussian {D}", set.dim),
+        });
+    }
+    let chol = nalgebra::Cholesky::new(*cov).ok_or(Error::NotPositiveDefinite)?;
+    map_set(mean, &chol.l(), set)
+}
+
+fn map_set<const D: usize>(
+    mean: &Vector<D>,
+    l: &Matrix<D>,
+    set: &StandardNormalSet,
+) -> Result<DiracMixture<D>> {
     let points =
         set.coordinates().chunks_exact(D).map(|z| mean + l * Vector::<D>::from_column_slice(z)).collect();
     DiracMixture::uniform(points)
@@ -505,6 +811,8 @@ struct SetProblem {
     matched: Vec<f64>,
     g_full: Vec<f64>,
     g_matched: Vec<f64>,
+    /// The vectorised kernel of the large-set solver (`None`: the scalar `BQuadrature::distance`).
+    kernel: Option<SetKernel>,
 }
 
 impl SetProblem {
@@ -520,6 +828,7 @@ impl SetProblem {
             matched: vec![0.0; n],
             g_full: vec![0.0; n],
             g_matched: vec![0.0; n],
+            kernel: None,
         }
     }
 
@@ -554,7 +863,10 @@ impl SetProblem {
             SampleKind::Optimal => {
                 // Mean 0: symmetric sets have it by construction; otherwise the gradient is
                 // projected onto sum_j dy_j = 0 and the start is centred.
-                let v = self.quad.distance(&self.full, &self.weights, Some(&mut self.g_full));
+                let v = match self.kernel.as_mut() {
+                    None => self.quad.distance(&self.full, &self.weights, Some(&mut self.g_full)),
+                    Some(kernel) => kernel.distance(&self.quad, &self.full, &mut self.g_full),
+                };
                 if !sym {
                     center(&mut self.g_full, dim);
                 }
@@ -566,7 +878,10 @@ impl SetProblem {
                     return f64::INFINITY;
                 };
                 mm.apply(&self.full, dim, &mut self.matched);
-                let v = self.quad.distance(&self.matched, &self.weights, Some(&mut self.g_matched));
+                let v = match self.kernel.as_mut() {
+                    None => self.quad.distance(&self.matched, &self.weights, Some(&mut self.g_matched)),
+                    Some(kernel) => kernel.distance(&self.quad, &self.matched, &mut self.g_matched),
+                };
                 mm.pull_back(&self.full, &self.g_matched, dim, count, &mut self.g_full);
                 v
             }
@@ -584,7 +899,26 @@ fn center(p: &mut [f64], dim: usize) {
     }
 }
 
-fn compute_set(dim: usize, count: usize, options: SetOptions) -> StandardNormalSet {
+fn compute_set(
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    cancel: &dyn Fn() -> bool,
+) -> Result<StandardNormalSet> {
+    if count >= LARGE_SET_MIN {
+        return compute_set_large(dim, count, options, cancel);
+    }
+    compute_set_small(dim, count, options, cancel)
+}
+
+/// The solver of sets below [`LARGE_SET_MIN`] points: three starts, tight tolerances, the scalar
+/// kernel. (The sets the planners use; their results must not change.)
+fn compute_set_small(
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    cancel: &dyn Fn() -> bool,
+) -> Result<StandardNormalSet> {
     let mut problem = SetProblem::new(dim, count, options);
     let n = problem.n_params();
     let finish = |problem: &mut SetProblem, points: Vec<f64>| {
@@ -594,7 +928,7 @@ fn compute_set(dim: usize, count: usize, options: SetOptions) -> StandardNormalS
     };
     if count == 1 {
         // A single point: the mean (every kind; the covariance requirement is waived).
-        return finish(&mut problem, vec![0.0; dim]);
+        return Ok(finish(&mut problem, vec![0.0; dim]));
     }
     let opts = LbfgsOptions {
         memory: 12,
@@ -606,6 +940,9 @@ fn compute_set(dim: usize, count: usize, options: SetOptions) -> StandardNormalS
     let mut best: Option<(f64, Vec<f64>)> = None;
     // A few deterministic starts; the problem is non-convex and sets are computed once.
     for start in 0..STARTS {
+        if cancel() {
+            return Err(Error::Cancelled);
+        }
         let full = halton_start(dim, count, start * 7919);
         let mut params: Vec<f64> = if options.symmetric {
             full[..n].to_vec()
@@ -622,7 +959,67 @@ fn compute_set(dim: usize, count: usize, options: SetOptions) -> StandardNormalS
     }
     let params = best.map(|(_, p)| p).unwrap_or_else(|| vec![0.0; n]);
     let points = problem.points(&params).unwrap_or_else(|| vec![0.0; dim * count]);
-    finish(&mut problem, points)
+    Ok(finish(&mut problem, points))
+}
+
+/// The solver of sets from [`LARGE_SET_MIN`] points on: one start, the vectorised kernel, and a
+/// stop once the distance has stopped improving measurably.
+fn compute_set_large(
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    cancel: &dyn Fn() -> bool,
+) -> Result<StandardNormalSet> {
+    let mut problem = SetProblem::new(dim, count, options);
+    problem.kernel = Some(SetKernel::new(dim, count));
+    let n = problem.n_params();
+    let opts = LbfgsOptions {
+        memory: LARGE_MEMORY,
+        max_iterations: LARGE_MAX_ITERATIONS,
+        gradient_tolerance: 1e-11,
+        // Progress is judged over a window instead (single steps can be tiny on plateaus).
+        relative_tolerance: 0.0,
+    };
+    let mut ws = Lbfgs::new(n, opts.memory);
+    let mut history: Vec<f64> = Vec::new();
+    let mut best: Option<(f64, Vec<f64>)> = None;
+    let starts = if count <= LARGE_SET_THREE_STARTS_MAX { STARTS } else { 1 };
+    for start in 0..starts {
+        let full = halton_start(dim, count, start * 7919);
+        let mut params: Vec<f64> = if options.symmetric {
+            full[..n].to_vec()
+        } else {
+            let mut p = full;
+            center(&mut p, dim);
+            p
+        };
+        history.clear();
+        let mut cancelled = false;
+        let report = ws.minimize_with(
+            &mut params,
+            opts,
+            |x, g| problem.eval(x, g),
+            |iterations, value| {
+                if cancel() {
+                    cancelled = true;
+                    return true;
+                }
+                history.push(value);
+                iterations >= STALL_WINDOW
+                    && history[iterations - STALL_WINDOW] - value <= STALL_TOLERANCE * value
+            },
+        );
+        if cancelled {
+            return Err(Error::Cancelled);
+        }
+        if best.as_ref().is_none_or(|(v, _)| report.value < *v) {
+            best = Some((report.value, params));
+        }
+    }
+    let params = best.map(|(_, p)| p).unwrap_or_else(|| vec![0.0; n]);
+    let points = problem.points(&params).unwrap_or_else(|| vec![0.0; dim * count]);
+    let distance = problem.quad.distance(&points, &problem.weights, None);
+    Ok(StandardNormalSet { dim, points, distance, options })
 }
 
 #[cfg(test)]

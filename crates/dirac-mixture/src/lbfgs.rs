@@ -44,12 +44,15 @@ pub enum Termination {
     MaxIterations,
     /// The objective returned a non-finite value at the start.
     NonFiniteStart,
+    /// The caller's `stop` callback of [`Lbfgs::minimize_with`] asked to stop.
+    Stopped,
 }
 
 impl Termination {
-    /// Whether this counts as convergence (everything but the iteration limit and a bad start).
+    /// Whether this counts as convergence (everything but the iteration limit, a bad start and
+    /// a stop by the caller).
     pub fn converged(self) -> bool {
-        !matches!(self, Termination::MaxIterations | Termination::NonFiniteStart)
+        !matches!(self, Termination::MaxIterations | Termination::NonFiniteStart | Termination::Stopped)
     }
 }
 
@@ -126,7 +129,31 @@ impl Lbfgs {
         &mut self,
         x: &mut [f64],
         opts: LbfgsOptions,
+        f: impl FnMut(&[f64], &mut [f64]) -> f64,
+    ) -> LbfgsReport {
+        self.minimize_with(x, opts, f, |_, _| false)
+    }
+
+    /// [`Lbfgs::minimize`] with a callback `stop(iterations, value)`, called before every
+    /// iteration with the iterations done so far and the current objective value; returning
+    /// `true` ends the solve with [`Termination::Stopped`] (`x` holds the current iterate). For
+    /// cancellation from another thread and for the caller's own stopping rules.
+    ///
+    /// ```
+    /// use dirac_mixture::lbfgs::{Lbfgs, LbfgsOptions, Termination};
+    /// let mut x = vec![3.0];
+    /// let r = Lbfgs::new(1, 5).minimize_with(&mut x, LbfgsOptions::default(), |x, g| {
+    ///     g[0] = 2.0 * x[0];
+    ///     x[0] * x[0]
+    /// }, |iterations, _| iterations >= 1);
+    /// assert_eq!((r.termination, r.iterations), (Termination::Stopped, 1));
+    /// ```
+    pub fn minimize_with(
+        &mut self,
+        x: &mut [f64],
+        opts: LbfgsOptions,
         mut f: impl FnMut(&[f64], &mut [f64]) -> f64,
+        mut stop: impl FnMut(usize, f64) -> bool,
     ) -> LbfgsReport {
         if x.len() != self.n || self.s.len() != opts.memory.max(1) {
             *self = Self::new(x.len(), opts.memory);
@@ -151,6 +178,9 @@ impl Lbfgs {
             }
             if iterations >= opts.max_iterations {
                 break Termination::MaxIterations;
+            }
+            if stop(iterations, fx) {
+                break Termination::Stopped;
             }
             iterations += 1;
             // Two-loop recursion: d = -H g.

@@ -27,6 +27,7 @@
 
 pub mod distance;
 mod error;
+pub mod fastmath;
 pub mod gaussian;
 pub mod lbfgs;
 mod mixture;

@@ -3,10 +3,12 @@
 #![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 use dirac_mixture::gaussian::{
-    SampleKind, SetOptions, distance_to_standard_normal, sample, sample_with, standard_normal,
-    standard_normal_set,
+    LARGE_SET_MIN, MAX_SET_COUNT, SampleKind, SetOptions, SetSolver, compute_uncached_with,
+    distance_to_standard_normal, sample, sample_with, standard_normal, standard_normal_set,
+    standard_normal_set_cancellable,
 };
 use dirac_mixture::{DiracMixture, Error, Matrix, Vector};
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 mod common;
 use common::quad;
@@ -205,4 +207,127 @@ fn degenerate_sizes() {
     assert!(standard_normal::<3>(6, sym).is_ok());
     let two = standard_normal::<3>(2, SetOptions { kind: SampleKind::Optimal, symmetric: false }).unwrap();
     assert!(two.mean().amax() < 1e-12);
+}
+
+/// FNV-1a over the bits of every coordinate.
+fn fingerprint(coordinates: &[f64]) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for v in coordinates {
+        for byte in v.to_bits().to_le_bytes() {
+            h ^= u64::from(byte);
+            h = h.wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Fingerprints of sets computed before the large-set solver existed (the three-start solver,
+/// unchanged since): the planners' sizes (5 to 25 points) and the largest count below
+/// `LARGE_SET_MIN`. A change here changes every closed-loop record.
+const GOLDEN: [(usize, usize, SampleKind, bool, u64); 33] = [
+    (3, 5, SampleKind::MomentMatched, false, 0x0123fd50ac6f1e22),
+    (3, 5, SampleKind::Optimal, false, 0x3bd85d6f4ae4bede),
+    (3, 5, SampleKind::Optimal, true, 0x1d5bd501c9e5470d),
+    (3, 8, SampleKind::MomentMatched, false, 0x2eb9de676eb92624),
+    (3, 8, SampleKind::Optimal, false, 0x24a669f1237fafcc),
+    (3, 8, SampleKind::MomentMatched, true, 0x8a568521e5c3e4cc),
+    (3, 8, SampleKind::Optimal, true, 0x2a0f3638797f40e5),
+    (3, 14, SampleKind::MomentMatched, false, 0x17fb8828e5a5fee8),
+    (3, 14, SampleKind::Optimal, false, 0xc634a81daa2c0eee),
+    (3, 14, SampleKind::MomentMatched, true, 0xd6313452fce1b33e),
+    (3, 14, SampleKind::Optimal, true, 0x1c430354426c8bd1),
+    (3, 20, SampleKind::MomentMatched, false, 0xe95765e680fc762d),
+    (3, 20, SampleKind::Optimal, false, 0xe0beeb036b9a8171),
+    (3, 20, SampleKind::MomentMatched, true, 0xd9d6dad5b8ed3427),
+    (3, 20, SampleKind::Optimal, true, 0x4f188de1ea9fda7d),
+    (3, 25, SampleKind::MomentMatched, false, 0x6f7ec3e91b4fe7a4),
+    (3, 25, SampleKind::Optimal, false, 0x5ac68b7b13770d21),
+    (3, 25, SampleKind::MomentMatched, true, 0x779131b91f4884a9),
+    (3, 25, SampleKind::Optimal, true, 0xcc9af2fb4c31fb05),
+    (2, 12, SampleKind::MomentMatched, false, 0x769461d1d75089cd),
+    (2, 12, SampleKind::Optimal, false, 0xafeb86be37123b21),
+    (2, 12, SampleKind::MomentMatched, true, 0xc8c8a73a38c2a32f),
+    (2, 12, SampleKind::Optimal, true, 0x887dbb08d84c6835),
+    (2, 25, SampleKind::MomentMatched, false, 0x3164ee95ca1f5ac6),
+    (2, 25, SampleKind::Optimal, false, 0x4725f77f6b2ade7a),
+    (2, 25, SampleKind::MomentMatched, true, 0xe51691c23daa32bc),
+    (2, 25, SampleKind::Optimal, true, 0xb8381ee8ae2336e1),
+    (3, 64, SampleKind::MomentMatched, false, 0x3e3e6b0c58879005),
+    (3, 64, SampleKind::Optimal, false, 0x5d3f017a62f0856e),
+    (6, 25, SampleKind::MomentMatched, false, 0xd012e7a2c7a88686),
+    (6, 25, SampleKind::Optimal, false, 0x8ab4ed0eb847a644),
+    (6, 25, SampleKind::MomentMatched, true, 0x1a91ba36b8fe94fb),
+    (6, 25, SampleKind::Optimal, true, 0x893201c54686f081),
+];
+
+#[test]
+fn sets_below_the_large_solver_threshold_are_bit_identical_to_the_three_start_solver() {
+    assert!(GOLDEN.iter().all(|g| g.1 < LARGE_SET_MIN));
+    for (dim, count, kind, symmetric, expected) in GOLDEN {
+        let set = standard_normal_set(dim, count, SetOptions { kind, symmetric }).unwrap();
+        assert_eq!(
+            fingerprint(set.coordinates()),
+            expected,
+            "D={dim} L={count} {kind:?} symmetric={symmetric} changed"
+        );
+    }
+}
+
+#[test]
+fn large_solver_sets_match_quadrature_and_the_three_start_solver() {
+    // Just above the threshold, so the three-start solver still finishes quickly in a test.
+    let (dim, count) = (2, LARGE_SET_MIN + 5);
+    let opts = SetOptions::default();
+    let large = compute_uncached_with(dim, count, opts, SetSolver::Large).unwrap();
+    let small = compute_uncached_with(dim, count, opts, SetSolver::ThreeStarts).unwrap();
+    assert!(
+        large.distance() <= small.distance() * 1.005,
+        "large solver {} vs three-start solver {}",
+        large.distance(),
+        small.distance()
+    );
+    let dm = large.to_mixture::<2>().unwrap();
+    let (m, c) = (dm.mean().amax(), (dm.covariance() - Matrix::<2>::identity()).amax());
+    assert!(m < 1e-12 && c < 1e-12, "mean {m}, cov error {c}");
+    let q = distance_by_quadrature(&dm, 100.0);
+    assert!((large.distance() - q).abs() <= 1e-8 * q, "{} vs quadrature {q}", large.distance());
+    // The cached entry point takes the large solver from the threshold on.
+    let cached = standard_normal_set(dim, count, opts).unwrap();
+    assert_eq!(cached.coordinates(), large.coordinates());
+}
+
+#[test]
+fn cancellation_stops_the_computation_and_caches_nothing() {
+    let calls = AtomicUsize::new(0);
+    let cancel = || calls.fetch_add(1, Ordering::Relaxed) >= 5;
+    let opts = SetOptions { kind: SampleKind::Optimal, symmetric: true };
+    let r = standard_normal_set_cancellable(3, 300, opts, &cancel);
+    assert_eq!(r.unwrap_err(), Error::Cancelled);
+    assert_eq!(calls.load(Ordering::Relaxed), 6, "the hook is polled once per iteration");
+    // Small sets poll between their starts.
+    let r = standard_normal_set_cancellable(2, 9, opts, &|| true);
+    assert_eq!(r.unwrap_err(), Error::Cancelled);
+    // Nothing was cached: the same request without cancellation computes the set.
+    assert_eq!(standard_normal_set(2, 9, opts).unwrap().count(), 9);
+}
+
+#[test]
+fn counts_beyond_the_limit_are_refused_up_front_with_an_estimate() {
+    let t = std::time::Instant::now();
+    let e = standard_normal_set(3, 10_000_000, SetOptions::default()).unwrap_err();
+    assert!(t.elapsed().as_secs_f64() < 1.0);
+    match &e {
+        Error::CountTooLarge { count, dim, limit, estimate } => {
+            assert_eq!((*count, *dim, *limit), (10_000_000, 3, MAX_SET_COUNT));
+            assert!(estimate.starts_with("about") && estimate.contains("year"), "{estimate}");
+        }
+        other => panic!("expected CountTooLarge, got {other:?}"),
+    }
+    let text = e.to_string();
+    assert!(text.contains(&MAX_SET_COUNT.to_string()) && text.contains("estimated"), "{text}");
+    assert!(standard_normal_set(3, MAX_SET_COUNT + 1, SetOptions::default()).is_err());
+    assert!(matches!(
+        sample(&Vector::<2>::zeros(), &Matrix::<2>::identity(), MAX_SET_COUNT + 1),
+        Err(Error::CountTooLarge { .. })
+    ));
 }

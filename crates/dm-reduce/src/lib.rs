@@ -69,7 +69,6 @@
 #![deny(missing_docs)]
 
 mod error;
-mod fastmath;
 mod init;
 mod newton;
 pub mod objective;

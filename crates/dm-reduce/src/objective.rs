@@ -18,7 +18,7 @@
 //! The gradient returned is the plain (unconstrained) gradient of `D`; the reducer projects
 //! it onto the fixed-mean subspace.
 
-use crate::fastmath::ln_positive;
+use dirac_mixture::fastmath::ln_positive;
 use dirac_mixture::{DiracMixture, Vector};
 
 /// Number of pairs processed together in the cross-term kernel.

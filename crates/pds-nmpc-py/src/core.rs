@@ -9,10 +9,15 @@
 use std::any::Any;
 use std::cell::RefCell;
 use std::collections::HashMap;
+use std::path::Path;
+use std::sync::Arc;
 use std::time::Instant;
 
 use dirac_mixture::distance::{Form, distance as mixture_distance};
-use dirac_mixture::gaussian::{SampleKind, SetOptions, sample_with, standard_normal_set as normal_set};
+use dirac_mixture::gaussian::{
+    SampleKind, SetOptions, StandardNormalSet, check_request, sample_from_set,
+    standard_normal_set_cancellable,
+};
 use dirac_mixture::{DiracMixture, Matrix, Vector};
 use dm_reduce::{Reduce, Reducer, ReducerOptions};
 
@@ -76,12 +81,50 @@ pub enum Covariance {
     Full(Vec<f64>),
 }
 
-/// `count` deterministic samples of `N(mean, cov)`: `dm sample` with `--mean` and `--cov`.
+/// The standard-normal set of `(dim, count, kind)`, as `dm sample --set-file` gets it: from
+/// `set_file` if given and present (checked by `bench_harness::dmtools::load_set`), else from
+/// the cache or computed (`cancel` polled every iteration) and then written to `set_file` if
+/// given.
+///
+/// # Errors
+/// The library's errors (count limit with estimate, cancellation, ...) and those of reading or
+/// writing the file, as text.
+fn normal_set(
+    dim: usize,
+    count: usize,
+    kind: SampleKind,
+    set_file: Option<&Path>,
+    cancel: &dyn Fn() -> bool,
+) -> Result<Arc<StandardNormalSet>> {
+    let options = SetOptions { kind, ..SetOptions::default() };
+    if let Some(path) = set_file
+        && path.exists()
+    {
+        check_request(dim, count, options).map_err(|e| e.to_string())?;
+        return bench_harness::dmtools::load_set(path, dim, count, kind).map_err(|e| e.to_string());
+    }
+    let set = standard_normal_set_cancellable(dim, count, options, cancel).map_err(|e| e.to_string())?;
+    if let Some(path) = set_file {
+        bench_harness::dmtools::save_set(path, &set).map_err(|e| e.to_string())?;
+    }
+    Ok(set)
+}
+
+/// `count` deterministic samples of `N(mean, cov)`: `dm sample` with `--mean` and `--cov` (and
+/// `--set-file`).
 ///
 /// # Errors
 /// A dimension outside `1..=6`, a covariance of the wrong size or not symmetric, and the errors
-/// of `dirac_mixture::gaussian::sample_with` (not positive definite, non-finite, count 0, ...).
-pub fn sample_gaussian(mean: &[f64], cov: &Covariance, count: usize, kind: SampleKind) -> Result<Points> {
+/// of `dirac_mixture::gaussian::sample_with` (not positive definite, non-finite, count 0, count
+/// beyond the limit, cancelled, ...) and of the set file.
+pub fn sample_gaussian(
+    mean: &[f64],
+    cov: &Covariance,
+    count: usize,
+    kind: SampleKind,
+    set_file: Option<&Path>,
+    cancel: &dyn Fn() -> bool,
+) -> Result<Points> {
     let dim = check_dim("mean and cov", mean.len())?;
     with_dim!(dim, D => {
         let mean_v = Vector::<D>::from_column_slice(mean);
@@ -99,8 +142,15 @@ pub fn sample_gaussian(mean: &[f64], cov: &Covariance, count: usize, kind: Sampl
                 return Err(format!("cov has {} entries: give {D} variances or a {D} x {D} matrix", c.len()));
             }
         };
-        let dm = sample_with(&mean_v, &cov_m, count, SetOptions { kind, ..SetOptions::default() })
-            .map_err(|e| e.to_string())?;
+        if mean.iter().chain(cov_m.iter()).any(|v| !v.is_finite()) {
+            return Err(dirac_mixture::Error::NonFiniteArgument { what: "mean or covariance" }.to_string());
+        }
+        // Checked before the (possibly long) set computation, as `sample_with` does.
+        if nalgebra::Cholesky::new(cov_m).is_none() {
+            return Err(dirac_mixture::Error::NotPositiveDefinite.to_string());
+        }
+        let set = normal_set(D, count, kind, set_file, cancel)?;
+        let dm = sample_from_set(&mean_v, &cov_m, &set).map_err(|e| e.to_string())?;
         Ok(Points::of(&dm))
     })
 }
@@ -109,13 +159,19 @@ pub fn sample_gaussian(mean: &[f64], cov: &Covariance, count: usize, kind: Sampl
 /// the identity).
 ///
 /// # Errors
-/// A dimension outside `1..=6`; the errors of `dirac_mixture::gaussian::standard_normal_set`.
-pub fn standard_normal_set(dim: usize, count: usize, kind: SampleKind) -> Result<Points> {
+/// A dimension outside `1..=6`; the errors of `dirac_mixture::gaussian::standard_normal_set`
+/// and of the set file.
+pub fn standard_normal_set(
+    dim: usize,
+    count: usize,
+    kind: SampleKind,
+    set_file: Option<&Path>,
+    cancel: &dyn Fn() -> bool,
+) -> Result<Points> {
     if !(1..=MAX_DIM).contains(&dim) {
         return Err(format!("dimension {dim} is not supported; supported dimensions are 1..={MAX_DIM}"));
     }
-    let set =
-        normal_set(dim, count, SetOptions { kind, ..SetOptions::default() }).map_err(|e| e.to_string())?;
+    let set = normal_set(dim, count, kind, set_file, cancel)?;
     Ok(Points { data: set.coordinates().to_vec(), count: set.count(), dim })
 }
 

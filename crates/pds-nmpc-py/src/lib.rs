@@ -38,6 +38,45 @@ fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) 
     }
 }
 
+/// [`compute`] for a computation that polls a cancellation hook: the hook re-acquires the GIL
+/// at most every 50 ms to run `Python::check_signals`, so Ctrl-C (or any signal handler that
+/// raises) stops the computation within a fraction of a second and its exception
+/// (`KeyboardInterrupt`) is raised instead of the library's "cancelled" error.
+fn compute_interruptible<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce(&dyn Fn() -> bool) -> core::Result<T> + Send,
+) -> PyResult<T> {
+    use std::sync::Mutex;
+    use std::time::{Duration, Instant};
+    let raised: Mutex<Option<PyErr>> = Mutex::new(None);
+    let last_check = Mutex::new(Instant::now());
+    let cancel = || {
+        let mut raised = raised.lock().unwrap_or_else(|p| p.into_inner());
+        if raised.is_some() {
+            return true;
+        }
+        let mut last = last_check.lock().unwrap_or_else(|p| p.into_inner());
+        if last.elapsed() < Duration::from_millis(50) {
+            return false;
+        }
+        *last = Instant::now();
+        if let Err(e) = Python::attach(|py| py.check_signals()) {
+            *raised = Some(e);
+            return true;
+        }
+        false
+    };
+    let result = compute(py, || f(&cancel));
+    if let Some(e) = raised.into_inner().unwrap_or_else(|p| p.into_inner()) {
+        return Err(e);
+    }
+    result
+}
+
+fn set_file_path(set_file: Option<&Bound<'_, PyAny>>) -> PyResult<Option<PathBuf>> {
+    set_file.filter(|f| !f.is_none()).map(|f| f.extract::<PathBuf>()).transpose()
+}
+
 fn sample_kind(kind: &str) -> PyResult<SampleKind> {
     match kind {
         "moment-matched" | "moment_matched" => Ok(SampleKind::MomentMatched),
@@ -66,6 +105,10 @@ fn sample_kind(kind: &str) -> PyResult<SampleKind> {
 ///     ``"moment-matched"``: the sample mean and covariance equal ``mean`` and ``cov`` (needs
 ///     ``count > dim`` unless ``count == 1``). ``"optimal"``: the distance-optimal set (its
 ///     covariance slightly below ``cov``).
+/// set_file : str or os.PathLike, optional
+///     Standard-normal set file (the format of ``pds-bench dm sample --set-file``): the set is
+///     read from it if it exists (checked against ``dim``, ``count``, ``kind``), else computed
+///     and written there, so a large set is computed once per machine.
 ///
 /// Returns
 /// -------
@@ -75,7 +118,10 @@ fn sample_kind(kind: &str) -> PyResult<SampleKind> {
 /// ------
 /// ValueError
 ///     Dimension outside 1..=6, wrong shapes, NaN, a covariance that is not symmetric positive
-///     definite, ``count == 0``, too few points for ``"moment-matched"``.
+///     definite, ``count == 0``, too few points for ``"moment-matched"``, a count beyond the
+///     limit (the message gives the limit and a time estimate), a set file that does not match.
+/// KeyboardInterrupt
+///     Ctrl-C during a long first computation (it stops within a fraction of a second).
 ///
 /// Examples
 /// --------
@@ -88,26 +134,31 @@ fn sample_kind(kind: &str) -> PyResult<SampleKind> {
 /// >>> bool(np.allclose(np.cov(x.T, bias=True), [[4.0, 1.0], [1.0, 2.0]]))
 /// True
 #[pyfunction]
-#[pyo3(signature = (mean, cov, count, kind = "moment-matched"))]
+#[pyo3(signature = (mean, cov, count, kind = "moment-matched", set_file = None))]
 fn sample_gaussian<'py>(
     py: Python<'py>,
     mean: &Bound<'py, PyAny>,
     cov: &Bound<'py, PyAny>,
     count: &Bound<'py, PyAny>,
     kind: &str,
+    set_file: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let kind = sample_kind(kind)?;
     let count = convert::count(count, "count")?;
     let mean = convert::vector(mean, "mean")?;
     let cov = convert::covariance(cov, mean.len())?;
-    let points = compute(py, move || core::sample_gaussian(&mean, &cov, count, kind))?;
+    let set_file = set_file_path(set_file)?;
+    let points = compute_interruptible(py, move |cancel| {
+        core::sample_gaussian(&mean, &cov, count, kind, set_file.as_deref(), cancel)
+    })?;
     convert::to_array2(py, points)
 }
 
 /// The cached ``count``-point Dirac set of the standard normal ``N(0, I_dim)``.
 ///
-/// Computed on first use (milliseconds) and cached for the process; ``sample_gaussian`` maps
-/// it. Equal to ``pds-bench dm sample --dim DIM --count COUNT``.
+/// Computed on first use and cached for the process; ``sample_gaussian`` maps it. Equal to
+/// ``pds-bench dm sample --dim DIM --count COUNT``. The first computation takes from
+/// milliseconds (25 points) to about a minute (1000 points in 3-D); see docs/python.md.
 ///
 /// Parameters
 /// ----------
@@ -116,6 +167,8 @@ fn sample_gaussian<'py>(
 /// count : int
 ///     Number of points, >= 1.
 /// kind : {"moment-matched", "optimal"}
+///     As for ``sample_gaussian``.
+/// set_file : str or os.PathLike, optional
 ///     As for ``sample_gaussian``.
 ///
 /// Returns
@@ -131,17 +184,21 @@ fn sample_gaussian<'py>(
 /// >>> bool(np.allclose(z.mean(axis=0), 0.0) and np.allclose(z.T @ z / 25, np.eye(3)))
 /// True
 #[pyfunction]
-#[pyo3(signature = (dim, count, kind = "moment-matched"))]
+#[pyo3(signature = (dim, count, kind = "moment-matched", set_file = None))]
 fn standard_normal_set<'py>(
     py: Python<'py>,
     dim: &Bound<'py, PyAny>,
     count: &Bound<'py, PyAny>,
     kind: &str,
+    set_file: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let kind = sample_kind(kind)?;
     let dim = convert::count(dim, "dim")?;
     let count = convert::count(count, "count")?;
-    let points = compute(py, move || core::standard_normal_set(dim, count, kind))?;
+    let set_file = set_file_path(set_file)?;
+    let points = compute_interruptible(py, move |cancel| {
+        core::standard_normal_set(dim, count, kind, set_file.as_deref(), cancel)
+    })?;
     convert::to_array2(py, points)
 }
 

@@ -25,8 +25,12 @@ class ReduceReport(TypedDict):
     count: int
     weights: _Array
 
-def sample_gaussian(mean: _ArrayLike, cov: _ArrayLike, count: int, kind: _Kind = "moment-matched") -> _Array: ...
-def standard_normal_set(dim: int, count: int, kind: _Kind = "moment-matched") -> _Array: ...
+def sample_gaussian(
+    mean: _ArrayLike, cov: _ArrayLike, count: int, kind: _Kind = "moment-matched", set_file: str | os.PathLike[str] | None = None
+) -> _Array: ...
+def standard_normal_set(
+    dim: int, count: int, kind: _Kind = "moment-matched", set_file: str | os.PathLike[str] | None = None
+) -> _Array: ...
 @overload
 def reduce(
     points: _ArrayLike,

@@ -1,0 +1,66 @@
+"""Large standard-normal sets from Python: Ctrl-C stops a long first computation within a
+second with KeyboardInterrupt, counts beyond the limit are refused up front with an estimate,
+and set files are shared with the CLI."""
+
+import json
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import pds_nmpc
+
+CHILD = r"""
+import sys, pds_nmpc
+print("computing", flush=True)
+try:
+    pds_nmpc.standard_normal_set(3, 1500)
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", flush=True)
+    sys.exit(130)
+print("finished", flush=True)
+"""
+
+
+def test_sigint_raises_keyboard_interrupt_within_a_second():
+    child = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "computing"
+    time.sleep(1.0)  # well into the computation, which takes minutes at this size
+    assert child.poll() is None, "finished before the signal: the test proves nothing"
+    sent = time.monotonic()
+    child.send_signal(signal.SIGINT)
+    try:
+        out, err = child.communicate(timeout=30)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        raise
+    took = time.monotonic() - sent
+    assert "KeyboardInterrupt" in out, (out, err)
+    assert child.returncode == 130, (out, err)
+    assert took < 1.0, f"took {took:.2f} s after SIGINT"
+
+
+def test_counts_beyond_the_limit_are_refused_with_the_limit_and_an_estimate():
+    t = time.monotonic()
+    with pytest.raises(ValueError, match=r"beyond the limit of \d+ points .*estimated about"):
+        pds_nmpc.sample_gaussian([0.0, 0.0, 0.0], np.eye(3), 10**7)
+    assert time.monotonic() - t < 1.0
+
+
+def test_set_files_round_trip_and_are_shared_with_the_cli(tmp_path, cli):
+    path = tmp_path / "set.json"
+    a = pds_nmpc.sample_gaussian([1.0, 2.0], [4.0, 1.0], 70, set_file=path)
+    header = json.loads(path.read_text())["standard_normal_set"]
+    assert (header["dim"], header["count"], header["kind"]) == (2, 70, "moment-matched")
+    # The CLI reads the file Python wrote and gives the same samples.
+    out = cli.run("dm", "sample", "--dim", "2", "--count", "70", "--mean", "1,2", "--cov", "4,1", "--set-file", path).stdout
+    assert np.array_equal(np.array(json.loads(out)["points"]), a)
+    with pytest.raises(ValueError, match=r"set\.json: holds a 70-point moment-matched set .* requested 70 points, optimal"):
+        pds_nmpc.standard_normal_set(2, 70, kind="optimal", set_file=path)
+    text = path.read_text()
+    path.write_text(text.replace('"distance": ', '"distance": 1', 1))  # a changed file
+    with pytest.raises(ValueError, match=r"set\.json: the points have distance .* the header records"):
+        pds_nmpc.standard_normal_set(2, 70, set_file=path)
