@@ -14,7 +14,10 @@ import pytest
 import pds_nmpc
 
 CHILD = r"""
-import sys, pds_nmpc
+import signal, sys, pds_nmpc
+# A process started in the background of a non-interactive shell inherits SIGINT ignored, and
+# Python then installs no handler: restore the interactive default, which is what is tested.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 print("computing", flush=True)
 try:
     pds_nmpc.standard_normal_set(3, 1500)
