@@ -17,11 +17,13 @@ use robot_walker::model::nominal_step;
 use robot_walker::value::{State, wrap_angle};
 
 /// The suite (docs/scenarios.md, "The scenario suite"): these must all be there.
-const SUITE: [&str; 5] = ["open-curve", "cluttered-field", "slalom-gates", "long-corridor", "switchback"];
+const SUITE: [&str; 6] =
+    ["open-curve", "cluttered-field", "slalom-gates", "long-corridor", "switchback", "u-pocket"];
 
 /// Maps whose path deliberately crosses an obstacle, and which one: `paper-fig2`'s path runs into
-/// the dead-end pocket and leaves it through the pocket's north arm (docs/scenarios.md).
-const PATH_CROSSES_BY_DESIGN: [(&str, &str); 1] = [("paper-fig2", "dead-end pocket")];
+/// the dead-end pocket and leaves it through the pocket's north arm, `u-pocket`'s runs straight
+/// through the back wall of its pocket (docs/scenarios.md).
+const PATH_CROSSES_BY_DESIGN: [(&str, &str); 2] = [("paper-fig2", "dead-end pocket"), ("u-pocket", "pocket")];
 
 /// Every scenario file of `scenarios/`, of any system.
 fn all_scenario_files() -> Vec<PathBuf> {
@@ -295,12 +297,19 @@ fn noise_free_reach(s: &Scenario, beam: usize) -> f64 {
     best
 }
 
+/// Maps on which the budget, not an obstacle, stops every walk early, and how far the noise-free
+/// walk must still get: going round `u-pocket`'s dead end costs the whole budget (distance cost
+/// 300-370 mm off the path), so the farthest collision-free walk ends beside the pocket or at
+/// its back wall (docs/scenarios.md).
+const SHORT_BY_DESIGN: [(&str, f64); 1] = [("u-pocket", 1150.0)];
+
 #[test]
 fn a_noise_free_walk_gets_far_without_touching_an_obstacle() {
     for s in load_all() {
         let reach = noise_free_reach(&s, 200);
-        // (All maps: 2270..2540 mm; more than 40 x 60 mm where cutting a bend skips path.)
-        assert!(reach >= 2000.0, "{}: a noise-free walk reaches only {reach:.0} mm of the path", s.name());
+        // (All other maps: 2270..2540 mm; more than 40 x 60 mm where cutting a bend skips path.)
+        let floor = SHORT_BY_DESIGN.iter().find(|(m, _)| *m == s.name()).map_or(2000.0, |(_, f)| *f);
+        assert!(reach >= floor, "{}: a noise-free walk reaches only {reach:.0} mm of the path", s.name());
     }
 }
 
@@ -308,12 +317,13 @@ fn a_noise_free_walk_gets_far_without_touching_an_obstacle() {
 /// smallest clearance between the path and an obstacle (mm), within a millimetre.
 #[test]
 fn the_suite_matches_its_documented_geometry() {
-    let expected: [(&str, usize, f64); 5] = [
+    let expected: [(&str, usize, f64); 6] = [
         ("open-curve", 4, 12.0),
         ("cluttered-field", 87, 10.0),
         ("slalom-gates", 12, 23.0),
         ("long-corridor", 2, 22.0),
         ("switchback", 4, 29.1),
+        ("u-pocket", 1, 0.0),
     ];
     for (name, obstacles, clearance) in expected {
         let s = suite_map(name);
@@ -358,4 +368,34 @@ fn the_switchback_comes_back_beside_itself() {
     let first = (pts[1] - pts[0]).normalize();
     let last = (pts[pts.len() - 1] - pts[pts.len() - 2]).normalize();
     assert!(first.dot(&last) < -0.999);
+}
+
+#[test]
+fn the_u_pocket_is_a_dead_end_deeper_than_the_horizon() {
+    let s = suite_map("u-pocket");
+    let pocket = &s.obstacles()[0];
+    // Inner 400 x 400 mm; walls thicker than a step.
+    assert!(pocket.contains(Point::new(1235.0, 0.0)) && !pocket.contains(Point::new(1195.0, 0.0)));
+    assert!(!pocket.contains(Point::new(805.0, 195.0)) && pocket.contains(Point::new(805.0, 235.0)));
+    // From the path at the point where the back wall (inner face x = 1200) enters a 7-step
+    // look-ahead (x = 780) and from the mouth on, no noise-free sequence of 8 steps of the
+    // input set ends outside the pocket without a motion touching it: the way round must
+    // start before the horizon sees the wall.
+    for x0 in [780.0, 800.0, 850.0, 900.0] {
+        let mut frontier = vec![State::new(x0, 0.0, 0.0)];
+        for _ in 0..8 {
+            let mut next = Vec::new();
+            for x in &frontier {
+                for u in s.inputs() {
+                    let y = nominal_step(x, u);
+                    if s.motion_hit(x, &y).is_none() {
+                        next.push(y);
+                    }
+                }
+            }
+            frontier = next;
+        }
+        let escaped = frontier.iter().filter(|x| x[0] < 800.0 || x[1].abs() > 270.0).count();
+        assert_eq!(escaped, 0, "from x = {x0}: {escaped} of {} sequences get out", frontier.len());
+    }
 }

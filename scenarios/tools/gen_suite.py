@@ -5,7 +5,7 @@ Not part of any crate: a deterministic, standard-library-only script kept beside
 writes, so that the coordinates (dozens of posts in `cluttered-field.toml`, sampled curves) can
 be regenerated and audited. Run from the repository root:
 
-    python3 scenarios/tools/gen_suite.py            # rewrites the five suite files
+    python3 scenarios/tools/gen_suite.py            # rewrites the six suite files
     python3 scenarios/tools/gen_suite.py --report   # only prints the geometry report
 
 The design reasoning is in docs/scenarios.md ("The scenario suite"); the report printed here
@@ -324,7 +324,38 @@ def switchback(r=100.0, div_clear=35.0, end_clear=30.0, outer_clear=35.0, lane=8
     )
 
 
-MAPS = [open_curve, cluttered_field, slalom_gates, long_corridor, switchback]
+def u_pocket(mouth=800.0, width=400.0, depth=400.0, wall=70.0):
+    """A U-shaped pocket open towards the robot, its back wall across the straight path."""
+    half = width / 2.0
+    x_back = mouth + depth
+    pocket = [
+        (mouth, half), (x_back, half), (x_back, -half), (mouth, -half),
+        (mouth, -half - wall), (x_back + wall, -half - wall), (x_back + wall, half + wall), (mouth, half + wall),
+    ]
+    path = [(0.0, 0.0), (3000.0, 0.0)]
+    landmarks = [(0.0, 600.0), (0.0, -600.0), (700.0, 550.0), (700.0, -550.0), (1400.0, 600.0),
+                 (1400.0, -600.0), (2100.0, 550.0), (2100.0, -550.0), (2900.0, 600.0), (2900.0, -600.0)]
+    return dict(
+        name="u-pocket",
+        description=f"A dead end deeper than the horizon: a U-shaped pocket ({width:.0f} mm wide, {depth:.0f} mm deep, walls {wall:.0f} mm) open towards the robot, its mouth {mouth:.0f} mm ahead and its back wall across the straight 3.0 m path.",
+        header=[
+            f"A dead end across the path: a U-shaped pocket {width:.0f} mm wide and {depth:.0f} mm deep (inner",
+            f"size; walls {wall:.0f} mm, thicker than a step), open towards the robot, its mouth {mouth:.0f} mm",
+            "ahead; the straight path runs into it and through its back wall. The input set's",
+            "tightest U-turn needs 277 mm plus the noise, so once the back wall is within a",
+            "7-step look-ahead (420 mm) the robot, centred in the pocket, cannot get out: the way",
+            f"round (outside an arm, {half + wall:.0f} mm off the path) must start before the horizon",
+            "sees why. Stresses what lies beyond the horizon: the paper's terminal value (the same",
+            "g as every stage) cannot see it; the cost-to-go terminal value (value.terminal) can.",
+        ],
+        start=((0.0, 0.0), 0.0),
+        path=path,
+        obstacles=[("pocket", pocket)],
+        landmarks=landmarks,
+    )
+
+
+MAPS = [open_curve, cluttered_field, slalom_gates, long_corridor, switchback, u_pocket]
 
 # ----------------------------------------------------------------------------- output
 

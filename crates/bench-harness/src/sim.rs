@@ -95,6 +95,8 @@ pub struct StartDecision<'a> {
     scenario: &'a Scenario,
     controller: AnyController<'a>,
     progress: f64,
+    /// The estimate's position.
+    at: Point,
 }
 
 impl<'a> StartDecision<'a> {
@@ -124,8 +126,9 @@ impl<'a> StartDecision<'a> {
                 (AnyController::Particles(c), est)
             }
         };
-        let progress = scenario.path_tracker().update(scenario.path(), Point::new(est[0], est[1])).progress;
-        Ok(StartDecision { scenario, controller, progress })
+        let at = Point::new(est[0], est[1]);
+        let progress = scenario.path_tracker().update(scenario.path(), at).progress;
+        Ok(StartDecision { scenario, controller, progress, at })
     }
 
     /// The particle-filter posterior (None for the EKF method), e.g. to time the PF -> DM
@@ -147,15 +150,15 @@ impl<'a> StartDecision<'a> {
         fn one<'a, E: Estimator<3>>(
             c: &mut WalkerController<'a, E>,
             scenario: &'a Scenario,
-            progress: f64,
+            (at, progress): (Point, f64),
         ) -> Result<usize, RunError> {
             c.reseed(7);
-            let value = value_at(scenario, progress, c.horizon());
+            let value = value_at(scenario, at, progress, c.horizon());
             Ok(c.decide_with(&value)?.index)
         }
         match &mut self.controller {
-            AnyController::Particles(c) => one(c, self.scenario, self.progress),
-            AnyController::Gaussian(c) => one(c, self.scenario, self.progress),
+            AnyController::Particles(c) => one(c, self.scenario, (self.at, self.progress)),
+            AnyController::Gaussian(c) => one(c, self.scenario, (self.at, self.progress)),
         }
     }
 }

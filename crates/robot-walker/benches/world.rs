@@ -89,5 +89,29 @@ fn bench_value(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, bench_world, bench_value);
+/// One decision's detour lattice on `u-pocket` with the cost-to-go (w = 3): in front of the
+/// pocket (every sample charged, the whole lattice and its filters) and on the free path before
+/// it (the early exit), against the cost of one terminal value.
+fn bench_lattice(c: &mut Criterion) {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../../scenarios/u-pocket.toml");
+    let text =
+        std::fs::read_to_string(path).unwrap() + "terminal = \"cost_to_go\"\ncost_to_go_weight = 3.0\n";
+    let config =
+        robot_walker::ScenarioConfig::from_toml_str_without(&text, path, robot_walker::scenario::LAYER_KEYS)
+            .unwrap();
+    let scenario = config.validate().unwrap();
+    let radius = scenario.prediction_radius(7);
+    let g = scenario.value_function();
+    let mut group = c.benchmark_group("cost_to_go");
+    for (name, x) in [("lattice_in_front_of_pocket", 700.0), ("lattice_free_path", 200.0)] {
+        group.bench_function(name, |b| {
+            b.iter(|| g.clone().with_cost_to_go_lattice(black_box(Point::new(x, 0.0)), radius))
+        });
+    }
+    let state = State::new(700.0, 30.0, 0.1);
+    group.bench_function("terminal_value", |b| b.iter(|| g.terminal_value(black_box(&state))));
+    group.finish();
+}
+
+criterion_group!(benches, bench_world, bench_value, bench_lattice);
 criterion_main!(benches);

@@ -419,6 +419,20 @@ impl World {
         grid.lower_bound(p)
     }
 
+    /// The exact distance from the finite point `p` to the nearest obstacle (0 inside one,
+    /// infinite without obstacles); the clearance grid answers points far from every obstacle
+    /// with its lower bound when that already exceeds `enough`.
+    pub(crate) fn obstacle_distance_at_least(&self, p: Point, enough: f64) -> f64 {
+        if self.mesh.is_none() {
+            return f64::INFINITY;
+        }
+        let lower = self.clearance_at(p);
+        if lower > enough {
+            return lower;
+        }
+        if self.is_in_obstacle(p) { 0.0 } else { boundary_distance(&self.obstacles, &self.boxes, p) }
+    }
+
     /// The obstacles, as given (counter-clockwise).
     pub fn obstacles(&self) -> &[Polygon] {
         &self.obstacles

@@ -6,7 +6,9 @@
 //!   into a parry2d mesh with a BVH), motion-segment collision checks that cannot tunnel through
 //!   thin walls, and the reference path's distance, direction and progress.
 //! * [`value`]: the paper's value function g with its admissible upper bound, implementing
-//!   [`nmpc_tree::ValueFunction`].
+//!   [`nmpc_tree::ValueFunction`], and an optional cost-to-go terminal value.
+//! * [`cost_to_go`]: geodesic distances over the free space to points of the path, for the
+//!   cost-to-go terminal value (dead ends deeper than the horizon).
 //! * [`scenario`]: TOML scenario files, parsed into a [`ScenarioConfig`] and validated into a
 //!   [`Scenario`], with errors that name the file, the field and (for syntax) line and column.
 //!
@@ -50,6 +52,7 @@
 //! numbers: every result is a deterministic function of its inputs.
 #![deny(missing_docs)]
 
+pub mod cost_to_go;
 mod error;
 pub mod geometry;
 pub mod limits;

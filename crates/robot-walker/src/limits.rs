@@ -36,6 +36,16 @@ pub const MAX_ANGLE_DEG: f64 = 3600.0;
 /// Largest absolute value-function parameter (costs, budget, distance scale).
 pub const MAX_VALUE_PARAMETER: f64 = 1e9;
 
+/// Most cells of the cost-to-go grid (`value.cost_to_go_cell_mm`; paper-fig2 at 10 mm:
+/// 35 000).
+pub const MAX_COST_TO_GO_CELLS: usize = 4_000_000;
+/// Most values of the cost-to-go field, goals times cells (stored as `f32`: 64 MiB;
+/// paper-fig2 at 10 mm: 0.7 million).
+pub const MAX_COST_TO_GO_VALUES: usize = 16_000_000;
+/// Most cells times obstacle vertices when classifying the cost-to-go grid (cells far from
+/// every obstacle are answered by the clearance grid, so the real work is far smaller).
+pub const MAX_COST_TO_GO_BUILD_WORK: f64 = 2e9;
+
 /// `Err` with [`Problem::TooLarge`] if `value > max`.
 pub(crate) fn count(value: usize, max: usize, what: &'static str) -> Result<(), Problem> {
     if value > max { Err(Problem::TooLarge { value: value as u128, max: max as u128, what }) } else { Ok(()) }

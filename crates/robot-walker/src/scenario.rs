@@ -46,6 +46,11 @@
 //! budget = -4.0
 //! max_steps = 40
 //! collision_check = "motion"         # or "pose": the paper's g (see value::CollisionCheck)
+//! terminal = "paper"                 # or "cost_to_go": g plus a detour charge (value::TerminalValue)
+//! cost_to_go_weight = 1.0            # the cost-to-go keys matter only with "cost_to_go"
+//! cost_to_go_lookahead_mm = 1000.0
+//! cost_to_go_margin_mm = 30.0
+//! cost_to_go_cell_mm = 10.0
 //!
 //! # Other tables of the same file belong to the layers above: `pds-bench` reads `system`,
 //! `[controllers]` (the planners it compares) and `[expect]` with `read_tables`, and the
@@ -53,11 +58,12 @@
 //! those keys (`LAYER_KEYS`), so a shipped map reads with this crate alone.
 //! ```
 
+use crate::cost_to_go::CostToGo;
 use crate::error::{Error, GeometryError, Problem, Result};
 use crate::geometry::{Point, Polygon, SegmentHit, World};
 use crate::model::{RangeSensor, WalkerInput, WalkerTransition};
 use crate::path::{PathTracker, ReferencePath};
-use crate::value::{State, ValueParams, WalkerValue};
+use crate::value::{State, TerminalValue, ValueParams, WalkerValue};
 use crate::{limits, toml_de};
 use serde::Deserialize;
 use std::path::{Path, PathBuf};
@@ -284,6 +290,7 @@ impl ScenarioConfig {
         let inputs = self.input_set()?;
         let value = self.value;
         value.check().map_err(|(field, problem)| self.invalid(&format!("value.{field}"), problem))?;
+        let cost_to_go = self.cost_to_go(&world, &path, &value, &inputs)?;
 
         let process_noise_std = process_std(&self.noise);
         // The stds and landmarks were checked above, so these constructors accept them; should
@@ -308,9 +315,29 @@ impl ScenarioConfig {
             landmarks,
             inputs,
             value,
+            cost_to_go,
             transition,
             sensor,
         })
+    }
+
+    /// The geodesic field of `value.terminal = "cost_to_go"` (none for the paper's terminal value).
+    fn cost_to_go(
+        &self,
+        world: &World,
+        path: &ReferencePath,
+        value: &ValueParams,
+        inputs: &[WalkerInput],
+    ) -> Result<Option<std::sync::Arc<CostToGo>>> {
+        match value.terminal {
+            TerminalValue::Paper => Ok(None),
+            TerminalValue::CostToGo => {
+                let step = inputs.iter().map(|u| u.step.abs()).fold(0.0, f64::max);
+                let field = CostToGo::build(world, path, value, step)
+                    .map_err(|(field, problem)| self.invalid(field, problem))?;
+                Ok(Some(std::sync::Arc::new(field)))
+            }
+        }
     }
 
     fn invalid(&self, field: &str, problem: Problem) -> Error {
@@ -482,9 +509,19 @@ impl ScenarioConfig {
             ("value.heading_cost", self.value.heading_cost),
             ("value.collision_value", self.value.collision_value),
             ("value.budget", self.value.budget),
+            ("value.cost_to_go_weight", self.value.cost_to_go_weight),
         ] {
             if v.is_finite() {
                 limits::range(v, limits::MAX_VALUE_PARAMETER).map_err(|p| invalid(name.to_string(), p))?;
+            }
+        }
+        for (name, v) in [
+            ("value.cost_to_go_lookahead_mm", self.value.cost_to_go_lookahead),
+            ("value.cost_to_go_margin_mm", self.value.cost_to_go_margin),
+            ("value.cost_to_go_cell_mm", self.value.cost_to_go_cell),
+        ] {
+            if v.is_finite() {
+                limits::range(v, limits::MAX_LENGTH_MM).map_err(|p| invalid(name.to_string(), p))?;
             }
         }
         coord("start.position_mm", &self.start.position_mm)?;
@@ -618,6 +655,8 @@ pub struct Scenario {
     landmarks: Vec<Point>,
     inputs: Vec<WalkerInput>,
     value: ValueParams,
+    /// The geodesic field of the cost-to-go terminal value (`value.terminal = "cost_to_go"`).
+    cost_to_go: Option<std::sync::Arc<CostToGo>>,
     transition: WalkerTransition,
     sensor: RangeSensor,
 }
@@ -751,12 +790,44 @@ impl Scenario {
     pub fn sensor(&self) -> &RangeSensor {
         &self.sensor
     }
+    /// The cost-to-go field, built when `value.terminal = "cost_to_go"`.
+    pub fn cost_to_go(&self) -> Option<&CostToGo> {
+        self.cost_to_go.as_deref()
+    }
     /// The paper's value function over this scenario's world and path (global path search;
-    /// anchor it with [`WalkerValue::with_search`] in closed loop).
+    /// anchor it with [`WalkerValue::with_search`] in closed loop), with the cost-to-go
+    /// terminal value when the file asks for it (`value.terminal`).
     pub fn value_function(&self) -> WalkerValue<'_> {
         // A deterministic step moves the position by exactly the input's step length.
         let reach = self.inputs.iter().map(|u| u.step.abs()).fold(0.0, f64::max);
-        WalkerValue::new(&self.world, &self.path, self.value).with_reach(reach)
+        let g = WalkerValue::new(&self.world, &self.path, self.value).with_reach(reach);
+        match self.cost_to_go() {
+            Some(field) => g.with_cost_to_go(field),
+            None => g,
+        }
+    }
+    /// How far (mm) the positions of a prediction over `horizon` steps may lie from the
+    /// estimate's: `horizon` longest steps plus four standard deviations of the open-loop
+    /// lateral spread, `sigma_n^2 = n s_p^2 + (step s_h)^2 (n-1) n (2n-1) / 6` for `n =
+    /// horizon` (process position std `s_p`, heading std `s_h`), plus four `s_p` for the
+    /// estimate's own spread. The disc of [`WalkerValue::with_cost_to_go_lattice`] in closed loop.
+    ///
+    /// ```
+    /// let text = "name = \"x\"\nlandmarks_mm = [[0.0, 500.0]]\n[start]\nposition_mm = [0.0, 0.0]\n\
+    ///             [path]\npoints_mm = [[0.0, 0.0], [1000.0, 0.0]]\n\
+    ///             [noise]\nprocess_position_std_mm = [3.5, 3.5]\nprocess_heading_std_deg = 1.0\n";
+    /// let s = robot_walker::ScenarioConfig::from_toml_str(text, "s.toml")?.validate()?;
+    /// // 7 steps of 60 mm, sigma_7 = 13.62 mm (docs/scenarios.md's table), s_p = 3.5 mm.
+    /// assert!((s.prediction_radius(7) - (420.0 + 4.0 * 13.62 + 14.0)).abs() < 0.05);
+    /// # Ok::<(), robot_walker::Error>(())
+    /// ```
+    pub fn prediction_radius(&self, horizon: usize) -> f64 {
+        let step = self.inputs.iter().map(|u| u.step.abs()).fold(0.0, f64::max);
+        let std = self.transition.noise_std();
+        let (s_p, s_h) = (std[0].max(std[1]), std[2]);
+        let n = horizon as f64;
+        let lateral = n * s_p * s_p + (step * s_h).powi(2) * (n - 1.0) * n * (2.0 * n - 1.0) / 6.0;
+        n * step + 4.0 * lateral.max(0.0).sqrt() + 4.0 * s_p
     }
     /// The stage value g of a true state (global path search).
     pub fn stage_value(&self, state: &State) -> f64 {

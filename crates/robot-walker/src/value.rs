@@ -5,7 +5,20 @@
 //! C_d = `distance_cost` * dist / `distance_scale` (-0.1 * dist / 200 mm) and
 //! C_alpha = `heading_cost` * alpha^2 / pi (-0.1 * alpha^2 / pi), alpha the heading error to the
 //! path direction at the closest path point, wrapped to [-pi, pi].
-//! The input does not enter the paper's g, so the terminal value g_{k+H} is the same function.
+//! The input does not enter the paper's g, so the terminal value g_{k+H} is the same function
+//! ([`TerminalValue::Paper`], the default).
+//!
+//! Terminal value with a cost-to-go ([`TerminalValue::CostToGo`]): the paper's g of the last
+//! predicted state plus a charge for the detour that state commits the robot to beyond the
+//! horizon, read from a geodesic distance field ([`crate::cost_to_go`]):
+//!
+//! ```text
+//! V_H(x) = g(x) + max(C_m * w * detour(x) / step, collision_value)     (g(x) if x collides)
+//! ```
+//!
+//! with `w` = `cost_to_go_weight` and `step` the longest step of the input set: with `w = 1`
+//! a detour is charged at the motion cost of walking it, and a dead end is never charged more
+//! than a collision. The charge is `<= 0`, so every bound of the paper's g still holds.
 //!
 //! Collision check ([`CollisionCheck`]): the paper's g looks at poses only. Our closed loop ends a
 //! run when a true *motion segment* touches an obstacle (no tunnelling, no corner cutting), so by
@@ -15,10 +28,12 @@
 //! that crosses a wall or cuts a corner between two collision-free poses (the project's
 //! docs/results.md in the repository counts such collisions per controller).
 
+use crate::cost_to_go::{CostToGo, DetourLattice};
 use crate::error::Problem;
 use crate::geometry::{Point, World};
 use crate::path::{PathProjection, ReferencePath};
 use std::f64::consts::PI;
+use std::sync::Arc;
 
 /// The robot state `[x (mm), y (mm), phi (rad)]`.
 pub type State = nalgebra::Vector3<f64>;
@@ -33,6 +48,21 @@ pub enum CollisionCheck {
     /// ends a closed-loop run (default).
     #[default]
     Motion,
+}
+
+/// Which terminal value g_{k+H} the planner uses (`value.terminal` of a scenario file).
+///
+/// [`WalkerValue`] uses the cost-to-go when a field is attached to it
+/// ([`WalkerValue::with_cost_to_go`]); a [`Scenario`](crate::Scenario) builds and attaches the
+/// field when this is [`TerminalValue::CostToGo`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Deserialize, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum TerminalValue {
+    /// The paper's: the same g as every stage (default).
+    #[default]
+    Paper,
+    /// The paper's g plus the charge for the detour beyond the horizon (see the module docs).
+    CostToGo,
 }
 
 /// Parameters of the value function and of a run's stopping rule (defaults: the paper's, plus
@@ -58,6 +88,21 @@ pub struct ValueParams {
     pub max_steps: usize,
     /// Which collisions the planner's stage value sees.
     pub collision_check: CollisionCheck,
+    /// The terminal value (default: the paper's).
+    pub terminal: TerminalValue,
+    /// `w` of the cost-to-go terminal value (>= 0; 1: a detour costs the motion cost of
+    /// walking it).
+    pub cost_to_go_weight: f64,
+    /// How far along the path (mm) the cost-to-go's goal lies ahead of a state's progress.
+    #[serde(rename = "cost_to_go_lookahead_mm")]
+    pub cost_to_go_lookahead: f64,
+    /// Margin (mm) around the obstacles that the cost-to-go field's ways keep where they can
+    /// (cells closer are entered at `cost_to_go::BAND_COST` times the length).
+    #[serde(rename = "cost_to_go_margin_mm")]
+    pub cost_to_go_margin: f64,
+    /// Cell size (mm) of the cost-to-go grid.
+    #[serde(rename = "cost_to_go_cell_mm")]
+    pub cost_to_go_cell: f64,
 }
 
 impl Default for ValueParams {
@@ -71,6 +116,11 @@ impl Default for ValueParams {
             budget: -4.0,
             max_steps: 40,
             collision_check: CollisionCheck::Motion,
+            terminal: TerminalValue::Paper,
+            cost_to_go_weight: 1.0,
+            cost_to_go_lookahead: 1000.0,
+            cost_to_go_margin: 30.0,
+            cost_to_go_cell: 10.0,
         }
     }
 }
@@ -86,6 +136,10 @@ impl ValueParams {
             ("heading_cost", self.heading_cost),
             ("collision_value", self.collision_value),
             ("budget", self.budget),
+            ("cost_to_go_weight", self.cost_to_go_weight),
+            ("cost_to_go_lookahead_mm", self.cost_to_go_lookahead),
+            ("cost_to_go_margin_mm", self.cost_to_go_margin),
+            ("cost_to_go_cell_mm", self.cost_to_go_cell),
         ];
         for (name, value) in finite {
             if !value.is_finite() {
@@ -116,6 +170,22 @@ impl ValueParams {
                 Problem::WrongSign { value: self.collision_value, expected: "<= motion_cost" },
             ));
         }
+        for (name, value, expected) in [
+            ("cost_to_go_weight", self.cost_to_go_weight, ">= 0"),
+            ("cost_to_go_margin_mm", self.cost_to_go_margin, ">= 0"),
+        ] {
+            if value < 0.0 {
+                return Err((name, Problem::WrongSign { value, expected }));
+            }
+        }
+        for (name, value) in [
+            ("cost_to_go_lookahead_mm", self.cost_to_go_lookahead),
+            ("cost_to_go_cell_mm", self.cost_to_go_cell),
+        ] {
+            if value <= 0.0 {
+                return Err((name, Problem::WrongSign { value, expected: "positive" }));
+            }
+        }
         if self.max_steps == 0 {
             return Err(("max_steps", Problem::ZeroCount { value: 0 }));
         }
@@ -126,6 +196,25 @@ impl ValueParams {
     /// since the distance and heading costs are <= 0 and the collision value is <= C_m.
     pub fn stage_upper_bound(&self) -> f64 {
         self.motion_cost
+    }
+
+    /// The cost-to-go charge (`<= 0`) of a detour of `detour_mm` beyond the horizon, counted
+    /// in steps of `step_mm`: `max(C_m * w * detour / step, collision_value)`, 0 without a
+    /// detour or with `w = 0` (an unreachable goal, `detour = inf`, is charged as a collision).
+    ///
+    /// ```
+    /// use robot_walker::value::ValueParams;
+    /// let p = ValueParams::default(); // w = 1, C_m = -0.1, collision -4
+    /// assert!((p.cost_to_go_charge(120.0, 60.0) + 0.2).abs() < 1e-15);
+    /// assert_eq!(p.cost_to_go_charge(f64::INFINITY, 60.0), -4.0);
+    /// assert_eq!(p.cost_to_go_charge(0.0, 60.0), 0.0);
+    /// ```
+    pub fn cost_to_go_charge(&self, detour_mm: f64, step_mm: f64) -> f64 {
+        if detour_mm.is_nan() || detour_mm <= 0.0 || self.cost_to_go_weight == 0.0 {
+            return 0.0;
+        }
+        let charge = self.motion_cost * self.cost_to_go_weight * detour_mm / step_mm;
+        if charge.is_nan() { self.collision_value } else { charge.max(self.collision_value) }
     }
 
     /// The stage value given whether the position collides and its path projection.
@@ -185,7 +274,7 @@ pub struct StageBreakdown {
 }
 
 /// The paper's value function over a world and a reference path.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub struct WalkerValue<'a> {
     world: &'a World,
     path: &'a ReferencePath,
@@ -194,6 +283,11 @@ pub struct WalkerValue<'a> {
     /// The farthest a deterministic step moves the position (mm), for the state-dependent
     /// bound; `None`: no such bound.
     reach: Option<f64>,
+    /// The geodesic field of the cost-to-go terminal value; `None`: the paper's terminal value.
+    cost_to_go: Option<&'a CostToGo>,
+    /// One decision's lattice of detours (the terminal charge's cap and its state-dependent
+    /// bound), see [`WalkerValue::with_cost_to_go_lattice`].
+    lattice: Option<Arc<DetourLattice>>,
 }
 
 impl<'a> WalkerValue<'a> {
@@ -209,7 +303,7 @@ impl<'a> WalkerValue<'a> {
     /// # Ok::<(), robot_walker::GeometryError>(())
     /// ```
     pub fn new(world: &'a World, path: &'a ReferencePath, params: ValueParams) -> Self {
-        Self { world, path, params, search: PathSearch::Global, reach: None }
+        Self { world, path, params, search: PathSearch::Global, reach: None, cost_to_go: None, lattice: None }
     }
 
     /// The same value function with a state-dependent bound for branch and bound
@@ -236,6 +330,87 @@ impl<'a> WalkerValue<'a> {
     pub fn with_reach(mut self, step_mm: f64) -> Self {
         self.reach = (step_mm.is_finite() && step_mm >= 0.0).then_some(step_mm);
         self
+    }
+
+    /// The same value function with the cost-to-go terminal value of `field` (built for the
+    /// same world and path): see the module documentation. Its weight is the parameters'
+    /// `cost_to_go_weight`. The bounds stay those of the paper's g (the charge is `<= 0`).
+    ///
+    /// ```
+    /// use robot_walker::{cost_to_go::CostToGo, geometry::{Point, Polygon, World}, path::ReferencePath};
+    /// use robot_walker::value::{State, ValueParams, WalkerValue};
+    /// // A U-shaped pocket open to the west, the path straight through its back wall.
+    /// let pocket = Polygon::new([(800.0, 200.0), (1200.0, 200.0), (1200.0, -200.0), (800.0, -200.0),
+    ///     (800.0, -270.0), (1270.0, -270.0), (1270.0, 270.0), (800.0, 270.0)]
+    ///     .iter().map(|&(x, y)| Point::new(x, y)).collect())?;
+    /// let world = World::new(vec![pocket])?;
+    /// let path = ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(3000.0, 0.0)])?;
+    /// let params = ValueParams::default();
+    /// let field = CostToGo::new(&world, &path, &params, 60.0)?;
+    /// let paper = WalkerValue::new(&world, &path, params);
+    /// let ahead = paper.with_cost_to_go(&field);
+    /// let inside = State::new(1000.0, 0.0, 0.0); // on the path, inside the pocket
+    /// let beside = State::new(1000.0, 330.0, 0.0); // outside its arm
+    /// // The paper's terminal value prefers the path; the cost-to-go sees the dead end.
+    /// assert!(paper.terminal_value(&inside) > paper.terminal_value(&beside));
+    /// assert!(ahead.terminal_value(&inside) < ahead.terminal_value(&beside));
+    /// assert_eq!(ahead.stage_value(&inside), paper.stage_value(&inside)); // stages unchanged
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn with_cost_to_go(mut self, field: &'a CostToGo) -> Self {
+        self.cost_to_go = Some(field);
+        self
+    }
+
+    /// The same value function prepared for one decision with the cost-to-go terminal value:
+    /// a [`DetourLattice`] of the detours around `center` (the estimate's position) over the
+    /// disc of `radius` mm that the predictions can reach.
+    /// It gives branch and bound a state-dependent bound of the terminal charge: below a node
+    /// whose prediction is deterministic, every terminal state lies within `(horizon - depth)`
+    /// steps of the node's state, and in front of a dead end every such state is charged (the
+    /// paper's bounds would only know that the charge is `<= 0`, and prune almost nothing
+    /// there). The terminal value credits a state with at most the charge of its lattice
+    /// neighbourhood's best detour (see [`DetourLattice`]; it changes no value unless a
+    /// state's detour undercuts all four lattice points around it by the margin), so that
+    /// bound is admissible by construction. Call it after [`with_reach`](Self::with_reach)
+    /// and [`with_search`](Self::with_search) (the lattice's detours use this path search).
+    /// Without a field, or for a disc too large for a lattice
+    /// ([`MAX_LATTICE_SIDE`](crate::cost_to_go::MAX_LATTICE_SIDE)): unchanged.
+    ///
+    /// ```
+    /// use nmpc_tree::ValueFunction;
+    /// use robot_walker::{cost_to_go::CostToGo, geometry::{Point, Polygon, World}, path::ReferencePath};
+    /// use robot_walker::value::{State, ValueParams, WalkerValue};
+    /// let pocket = Polygon::new([(800.0, 200.0), (1200.0, 200.0), (1200.0, -200.0), (800.0, -200.0),
+    ///     (800.0, -270.0), (1270.0, -270.0), (1270.0, 270.0), (800.0, 270.0)]
+    ///     .iter().map(|&(x, y)| Point::new(x, y)).collect())?;
+    /// let world = World::new(vec![pocket])?;
+    /// let path = ReferencePath::new(vec![Point::new(0.0, 0.0), Point::new(3000.0, 0.0)])?;
+    /// let field = CostToGo::new(&world, &path, &ValueParams::default(), 60.0)?;
+    /// let g = WalkerValue::new(&world, &path, ValueParams::default()).with_reach(60.0).with_cost_to_go(&field);
+    /// let decision = g.clone().with_cost_to_go_lattice(Point::new(700.0, 0.0), 500.0);
+    /// // In the pocket, two steps from the end of the horizon: every reachable state is charged.
+    /// let x = State::new(1000.0, 0.0, 0.0);
+    /// let (paper, tighter) = (g.point_value_to_go_bound(5, 7, &x), decision.point_value_to_go_bound(5, 7, &x));
+    /// assert!(tighter.ok_or("no bound")? < paper.ok_or("no bound")? - 1.0);
+    /// assert_eq!(decision.terminal_value(&x), g.terminal_value(&x)); // the value is the same
+    /// # Ok::<(), Box<dyn std::error::Error>>(())
+    /// ```
+    pub fn with_cost_to_go_lattice(mut self, center: Point, radius: f64) -> Self {
+        self.lattice = None;
+        let Some(field) = self.cost_to_go else {
+            return self;
+        };
+        let unbounded = self.clone();
+        let lattice =
+            DetourLattice::new(field, center, radius, |p| field.detour(p, unbounded.project(p).progress));
+        self.lattice = lattice.map(Arc::new);
+        self
+    }
+
+    /// The cost-to-go field in use, if any.
+    pub fn cost_to_go(&self) -> Option<&'a CostToGo> {
+        self.cost_to_go
     }
 
     /// The same value function with another path search.
@@ -277,9 +452,22 @@ impl<'a> WalkerValue<'a> {
         self.breakdown(state).value
     }
 
-    /// The terminal value g_{k+H}: the same g (the paper's g does not depend on the input).
+    /// The terminal value g_{k+H}: the same g (the paper's g does not depend on the input),
+    /// plus the cost-to-go charge of the state's detour if a field is attached (not for a state
+    /// that collides: its collision value ends the count).
     pub fn terminal_value(&self, state: &State) -> f64 {
-        self.stage_value(state)
+        let b = self.breakdown(state);
+        match self.cost_to_go {
+            Some(field) if !b.collides => {
+                let detour = field.detour(Point::new(state.x, state.y), b.projection.progress);
+                let detour = match &self.lattice {
+                    Some(lattice) => detour.max(lattice.cap(Point::new(state.x, state.y))),
+                    None => detour,
+                };
+                b.value + self.params.cost_to_go_charge(detour, field.step())
+            }
+            _ => b.value,
+        }
     }
 
     /// The planner's stage value g_i(x_i, u_i): [`WalkerValue::stage_value`] of the state, or
@@ -362,9 +550,12 @@ impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
     }
 
     fn terminal_upper_bound(&self) -> f64 {
+        // C_m also bounds the cost-to-go terminal value: g(x) <= C_m and its charge is <= 0.
         self.params.stage_upper_bound()
     }
 
+    // The last term of the sum bounds the terminal g; the cost-to-go charge (<= 0) only lowers
+    // the terminal value, so the bound holds for both terminal values.
     fn point_value_to_go_bound(&self, depth: usize, horizon: usize, x: &State) -> Option<f64> {
         let reach = self.reach?;
         if !x.iter().all(|c| c.is_finite()) {
@@ -372,11 +563,22 @@ impl nmpc_tree::ValueFunction<3> for WalkerValue<'_> {
         }
         let d = self.project(Point::new(x.x, x.y)).distance;
         let p = &self.params;
+        let last = horizon.saturating_sub(depth);
         Some(
-            (1..=horizon.saturating_sub(depth))
+            (1..=last)
                 .map(|j| {
                     let closest = (d - j as f64 * reach).max(0.0);
-                    (p.motion_cost + p.distance_cost * closest / p.distance_scale).max(p.collision_value)
+                    // The last term is the terminal value's: its charge is at most that of the
+                    // lattice's bound over the positions within the remaining steps.
+                    let cap = match (&self.lattice, self.cost_to_go) {
+                        (Some(lattice), Some(field)) if j == last => {
+                            let detour = lattice.bound(Point::new(x.x, x.y), j as f64 * reach);
+                            p.cost_to_go_charge(detour, field.step())
+                        }
+                        _ => 0.0,
+                    };
+                    (p.motion_cost + p.distance_cost * closest / p.distance_scale + cap)
+                        .max(p.collision_value)
                 })
                 .sum(),
         )

@@ -173,7 +173,7 @@ fn windowed_value_measures_against_the_near_branch() {
     let params = ValueParams::default();
     // (950, 900) is 50 mm from the second segment but far from the first.
     let global = WalkerValue::new(&world, &path, params);
-    let window = global.with_search(PathSearch::Window { from: 0.0, to: 800.0 });
+    let window = global.clone().with_search(PathSearch::Window { from: 0.0, to: 800.0 });
     let x = State::new(700.0, 900.0, 0.0);
     assert!((global.stage_value(&x) - (-0.1 - 0.1 * 300.0 / 200.0 - 0.025 * PI)).abs() < 1e-12);
     assert!((window.stage_value(&x) - (-0.1 - 0.1 * 900.0 / 200.0)).abs() < 1e-12);

@@ -102,14 +102,21 @@ pub fn map_view(scenario: &Scenario) -> MapView {
 }
 
 /// The planner's value function for one decision: the scenario's, with the path search
-/// anchored at the estimate's progress `progress` (a window that covers the horizon).
-pub fn value_at(scenario: &Scenario, progress: f64, horizon: usize) -> WalkerValue<'_> {
+/// anchored at the estimate's progress `progress` (a window that covers the horizon) and,
+/// with the cost-to-go terminal value, the lattice of detours over the disc the horizon can
+/// reach from the estimate's position `at` ([`WalkerValue::with_cost_to_go_lattice`],
+/// [`Scenario::prediction_radius`]).
+pub fn value_at(scenario: &Scenario, at: Point, progress: f64, horizon: usize) -> WalkerValue<'_> {
     let step = scenario.inputs().iter().map(|u| u.step.abs()).fold(0.0, f64::max);
     let window = PathSearch::Window {
         from: progress - PathTracker::DEFAULT_WINDOW,
         to: progress + PathTracker::DEFAULT_WINDOW + step * horizon as f64,
     };
-    scenario.value_function().with_search(window)
+    let value = scenario.value_function().with_search(window);
+    match scenario.cost_to_go() {
+        Some(_) => value.with_cost_to_go_lattice(at, scenario.prediction_radius(horizon)),
+        None => value,
+    }
 }
 
 impl<'a> System<3, 3> for Walker<'a> {
@@ -185,7 +192,7 @@ impl<'a> System<3, 3> for Walker<'a> {
     fn decision_value(&self, run: &mut WalkerRun, estimate: &Vector<3>, horizon: usize) -> WalkerValue<'_> {
         let p = Point::new(estimate[0], estimate[1]);
         let progress = run.planner_tracker.update(self.scenario.path(), p).progress;
-        value_at(self.scenario, progress, horizon)
+        value_at(self.scenario, p, progress, horizon)
     }
 
     /// A collision of the motion (or of the pose reached, by the truth's rule) ends the run
