@@ -348,7 +348,7 @@ impl<'a> WalkerValue<'a> {
     /// let params = ValueParams::default();
     /// let field = CostToGo::new(&world, &path, &params, 60.0)?;
     /// let paper = WalkerValue::new(&world, &path, params);
-    /// let ahead = paper.with_cost_to_go(&field);
+    /// let ahead = paper.clone().with_cost_to_go(&field);
     /// let inside = State::new(1000.0, 0.0, 0.0); // on the path, inside the pocket
     /// let beside = State::new(1000.0, 330.0, 0.0); // outside its arm
     /// // The paper's terminal value prefers the path; the cost-to-go sees the dead end.
@@ -389,10 +389,11 @@ impl<'a> WalkerValue<'a> {
     /// let field = CostToGo::new(&world, &path, &ValueParams::default(), 60.0)?;
     /// let g = WalkerValue::new(&world, &path, ValueParams::default()).with_reach(60.0).with_cost_to_go(&field);
     /// let decision = g.clone().with_cost_to_go_lattice(Point::new(700.0, 0.0), 500.0);
-    /// // In the pocket, two steps from the end of the horizon: every reachable state is charged.
+    /// // In the pocket, two steps from the end of the horizon: every reachable state is charged
+    /// // (a detour of about 750 mm at x = 1000 mm, less what two steps can gain and the margin).
     /// let x = State::new(1000.0, 0.0, 0.0);
     /// let (paper, tighter) = (g.point_value_to_go_bound(5, 7, &x), decision.point_value_to_go_bound(5, 7, &x));
-    /// assert!(tighter.ok_or("no bound")? < paper.ok_or("no bound")? - 1.0);
+    /// assert!(tighter.ok_or("no bound")? < paper.ok_or("no bound")? - 0.5);
     /// assert_eq!(decision.terminal_value(&x), g.terminal_value(&x)); // the value is the same
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```

@@ -200,24 +200,7 @@ proptest! {
         let p = ValueParams { cost_to_go_weight: weight, cost_to_go_lookahead: lookahead, cost_to_go_cell: PROPTEST_CELL, ..params(30.0) };
         let field = CostToGo::new(&world, &path, &p, 60.0).unwrap();
         let g = WalkerValue::new(&world, &path, p).with_reach(60.0).with_cost_to_go(&field);
-        let inputs = paper_inputs();
-        let model = WalkerTransition::new(Vector::<3>::new(3.5, 3.5, 1f64.to_radians())).unwrap();
-
-        let mut point = PointPropagator::new(model.clone());
-        let reference = brute_force(&mut point, &g, &inputs, &start, 6).unwrap();
-        let plan = TreeSearch::new(SearchOptions::new(6)).unwrap().plan(&mut point, &g, &inputs, &start).unwrap();
-        prop_assert_eq!(&plan.inputs, &reference.inputs);
-        prop_assert!((plan.value - reference.value).abs() <= 1e-9 * (1.0 + reference.value.abs()));
-
-        let prior = DiracMixture::uniform(
-            (0..8).map(|k| start + Vector::<3>::new(4.0 * (k as f64 - 3.5), 3.0 * ((k * 5 % 8) as f64 - 3.5), 0.01 * (k as f64 - 3.5))).collect(),
-        ).unwrap();
-        let schedule = ComponentSchedule::new(vec![8, 4, 1, 1]).unwrap();
-        let mut dm = DiracMixturePropagator::new(model, Reducer::<3>::default(), schedule, 3).unwrap();
-        let reference = brute_force(&mut dm, &g, &inputs, &prior, 4).unwrap();
-        let plan = TreeSearch::new(SearchOptions::new(4)).unwrap().plan(&mut dm, &g, &inputs, &prior).unwrap();
-        prop_assert_eq!(&plan.inputs, &reference.inputs);
-        prop_assert!((plan.value - reference.value).abs() <= 1e-9 * (1.0 + reference.value.abs()));
+        search_equals_brute_force(&g, &start)?;
     }
 
     /// The terminal value is at most the terminal upper bound and at most the paper's g, for
@@ -320,6 +303,36 @@ fn bad_cost_to_go_settings_name_their_field() {
     assert!(err.to_string().contains("cost_to_go"), "{err}");
 }
 
+/// Branch and bound returns brute force's plan and value under `g` (the search's run-time
+/// checks of the stage, terminal and state-dependent bounds pass on the way), for a point
+/// planner (H = 6) and a Dirac-mixture planner (H = 4, eight components around `start`).
+fn search_equals_brute_force(g: &WalkerValue<'_>, start: &State) -> Result<(), TestCaseError> {
+    let inputs = paper_inputs();
+    let model = WalkerTransition::new(Vector::<3>::new(3.5, 3.5, 1f64.to_radians())).unwrap();
+    let mut point = PointPropagator::new(model.clone());
+    let reference = brute_force(&mut point, g, &inputs, start, 6).unwrap();
+    let plan = TreeSearch::new(SearchOptions::new(6)).unwrap().plan(&mut point, g, &inputs, start).unwrap();
+    prop_assert_eq!(&plan.inputs, &reference.inputs);
+    prop_assert!((plan.value - reference.value).abs() <= 1e-9 * (1.0 + reference.value.abs()));
+
+    let prior = DiracMixture::uniform(
+        (0..8)
+            .map(|k| {
+                let k = k as f64;
+                *start + Vector::<3>::new(4.0 * (k - 3.5), 3.0 * ((k * 5.0) % 8.0 - 3.5), 0.01 * (k - 3.5))
+            })
+            .collect(),
+    )
+    .unwrap();
+    let schedule = ComponentSchedule::new(vec![8, 4, 1, 1]).unwrap();
+    let mut dm = DiracMixturePropagator::new(model, Reducer::<3>::default(), schedule, 3).unwrap();
+    let reference = brute_force(&mut dm, g, &inputs, &prior, 4).unwrap();
+    let plan = TreeSearch::new(SearchOptions::new(4)).unwrap().plan(&mut dm, g, &inputs, &prior).unwrap();
+    prop_assert_eq!(&plan.inputs, &reference.inputs);
+    prop_assert!((plan.value - reference.value).abs() <= 1e-9 * (1.0 + reference.value.abs()));
+    Ok(())
+}
+
 /// Positions within `r` of `x` on a deterministic spiral (no RNG needed).
 fn around(x: Point, r: f64, count: usize) -> impl Iterator<Item = Point> {
     (0..count).map(move |k| {
@@ -361,23 +374,7 @@ proptest! {
             }
         }
 
-        let gl = g.clone().with_cost_to_go_lattice(center, radius);
-        let inputs = paper_inputs();
-        let model = WalkerTransition::new(Vector::<3>::new(3.5, 3.5, 1f64.to_radians())).unwrap();
-        let mut point = PointPropagator::new(model.clone());
-        let reference = brute_force(&mut point, &gl, &inputs, &start, 6).unwrap();
-        let plan = TreeSearch::new(SearchOptions::new(6)).unwrap().plan(&mut point, &gl, &inputs, &start).unwrap();
-        prop_assert_eq!(&plan.inputs, &reference.inputs);
-        prop_assert!((plan.value - reference.value).abs() <= 1e-9 * (1.0 + reference.value.abs()));
-        let schedule = ComponentSchedule::new(vec![8, 4, 1, 1]).unwrap();
-        let prior = DiracMixture::uniform(
-            (0..8).map(|k| start + Vector::<3>::new(4.0 * (k as f64 - 3.5), 3.0 * ((k * 5 % 8) as f64 - 3.5), 0.0)).collect(),
-        ).unwrap();
-        let mut dm = DiracMixturePropagator::new(model, Reducer::<3>::default(), schedule, 3).unwrap();
-        let reference = brute_force(&mut dm, &gl, &inputs, &prior, 4).unwrap();
-        let plan = TreeSearch::new(SearchOptions::new(4)).unwrap().plan(&mut dm, &gl, &inputs, &prior).unwrap();
-        prop_assert_eq!(&plan.inputs, &reference.inputs);
-        prop_assert!((plan.value - reference.value).abs() <= 1e-9 * (1.0 + reference.value.abs()));
+        search_equals_brute_force(&g.clone().with_cost_to_go_lattice(center, radius), &start)?;
     }
 }
 
