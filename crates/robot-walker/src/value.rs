@@ -402,9 +402,8 @@ impl<'a> WalkerValue<'a> {
         let Some(field) = self.cost_to_go else {
             return self;
         };
-        let unbounded = self.clone();
         let lattice =
-            DetourLattice::new(field, center, radius, |p| field.detour(p, unbounded.project(p).progress));
+            DetourLattice::new(field, center, radius, |p| field.detour(p, self.project(p).progress));
         self.lattice = lattice.map(Arc::new);
         self
     }
