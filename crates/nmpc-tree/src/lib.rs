@@ -9,6 +9,7 @@ mod factor;
 mod gaussian;
 pub mod planner;
 mod point;
+pub mod pomcpow;
 mod propagator;
 pub mod search;
 mod value;
@@ -29,6 +30,7 @@ pub use planner::{
     PropagatorPlanner,
 };
 pub use point::PointPropagator;
+pub use pomcpow::{PomcpowOptions, PomcpowPlanner};
 pub use propagator::{Propagator, StepReport};
 pub use search::{Plan, SearchOptions, SearchStats, TreeSearch, brute_force};
 pub use value::ValueFunction;
