@@ -722,3 +722,87 @@ fn the_unicycle_runs_through_compare_report_replay_merge_resume_and_shards() {
     assert_eq!(unicycle_compare(&dir.join("bad"), &["--runs", "1", "--set", "run.max_step=8"]), 2);
     assert_eq!(unicycle_compare(&dir.join("bad"), &["--runs", "1", "--collision", "pose"]), 2);
 }
+
+#[test]
+fn pomcpow_runs_as_a_method_with_its_budgets_and_any_thread_count() {
+    let dir = temp_dir("pomcpow");
+    let scenario = scenario_file(&dir);
+    let (a, b) = (dir.join("t1"), dir.join("t2"));
+    let args = |threads: &'static str| {
+        [
+            "--runs",
+            "2",
+            "--methods",
+            "pds,pomcpow,pomcpow_2x",
+            "--pomcpow-iterations",
+            "30",
+            "--no-plots",
+            "--threads",
+            threads,
+        ]
+    };
+    assert_eq!(compare(&scenario, &a, &args("1")), 0);
+    assert_eq!(compare(&scenario, &b, &args("2")), 0);
+    let (ra, rb) = (sorted_records(&a), sorted_records(&b));
+    assert_eq!(ra.len(), 6);
+    assert_eq!(ra, rb);
+    for r in &ra {
+        let expected = match r.method.as_str() {
+            "pomcpow" => 30,
+            "pomcpow_2x" => 60,
+            _ => continue,
+        };
+        assert!(
+            r.decision_expansions.iter().all(|&n| n == expected),
+            "{}: {:?}",
+            r.method,
+            r.decision_expansions
+        );
+    }
+    let table = Table::read_json(&a.join("table.json")).unwrap();
+    let names: Vec<&str> = table.rows.iter().map(|r| r.method.as_str()).collect();
+    assert_eq!(names, ["pds", "pomcpow", "pomcpow_2x"]);
+    // Another budget is another configuration: resume refuses to mix them.
+    let more =
+        ["--runs", "2", "--methods", "pomcpow", "--pomcpow-iterations", "31", "--no-plots", "--resume"];
+    assert_eq!(compare(&scenario, &a, &more), 3);
+    // A bad setting names its key.
+    assert_eq!(
+        compare(
+            &scenario,
+            &dir.join("bad"),
+            &["--runs", "1", "--set", "controllers.pomcpow.alpha_observation=2"]
+        ),
+        2
+    );
+    assert_eq!(compare(&scenario, &dir.join("bad"), &["--runs", "1", "--pomcpow-budget", "pomcpow"]), 2);
+}
+
+#[test]
+fn the_equal_cpu_mode_calibrates_a_fixed_iteration_budget() {
+    let dir = temp_dir("equal-cpu");
+    let scenario = scenario_file(&dir);
+    let out = dir.join("out");
+    let args =
+        ["--runs", "2", "--methods", "pds,pomcpow,pomcpow_4x", "--pomcpow-budget", "pds", "--no-plots"];
+    assert_eq!(compare(&scenario, &out, &args), 0);
+    let budget: bench_harness::equal_cpu::PomcpowBudget =
+        serde_json::from_str(&std::fs::read_to_string(out.join("pomcpow-budget.json")).unwrap()).unwrap();
+    assert_eq!(budget.calibration.len(), 3);
+    assert!(budget.iterations >= 1 && budget.target_cpu_ms > 0.0, "{budget:?}");
+    let records = sorted_records(&out);
+    assert_eq!(records.len(), 6);
+    for r in records.iter().filter(|r| r.method == "pomcpow_4x") {
+        assert!(r.decision_expansions.iter().all(|&n| n == 4 * budget.iterations));
+    }
+    let summary = std::fs::read_to_string(out.join("equal-cpu.md")).unwrap();
+    assert!(summary.contains("| pomcpow_4x | 2 |") && summary.contains("decision CPU p95"), "{summary}");
+    let meta = bench_harness::meta::read_meta(&out).unwrap();
+    assert_eq!(meta.methods, ["pds", "pomcpow", "pomcpow_4x"]);
+    // Resumed: the same budget from the file, nothing to run again.
+    assert_eq!(compare(&scenario, &out, &[&args[..], &["--resume"]].concat()), 0);
+    assert_eq!(sorted_records(&out), records);
+    // The planner whose CPU time is the target must run.
+    let missing = ["--runs", "1", "--methods", "pomcpow", "--pomcpow-budget", "pds", "--no-plots"];
+    assert_eq!(compare(&scenario, &dir.join("missing"), &missing), 2);
+}

@@ -89,7 +89,8 @@ pub struct CompareArgs {
     /// Monte-Carlo runs per method [default: 100].
     #[arg(long)]
     pub runs: Option<u64>,
-    /// Methods, comma-separated, in table order: pds, det, ekf, dm [default: all four].
+    /// Methods, comma-separated, in table order: pds, det, ekf, dm, and the POMCPOW baseline at
+    /// 1, 2 and 4 times its budget: pomcpow, pomcpow_2x, pomcpow_4x [default: pds, det, ekf, dm].
     #[arg(long, value_delimiter = ',')]
     pub methods: Vec<Method>,
     /// Base seed; every run's truth and planner streams derive from it [default: 1].
@@ -145,6 +146,15 @@ pub struct CompareArgs {
     /// Alias of `--set controllers.dm.components=N`.
     #[arg(long)]
     pub dm_components: Option<usize>,
+    /// Alias of `--set controllers.pomcpow.iterations=N` (iterations per decision of pomcpow;
+    /// pomcpow_2x/4x: 2N/4N).
+    #[arg(long, value_name = "N")]
+    pub pomcpow_iterations: Option<u64>,
+    /// Alias of `--set controllers.pomcpow.cpu_budget=B`: POMCPOW at equal CPU time per decision,
+    /// B a method whose median decision CPU time it gets (`pds`, which then runs first) or a
+    /// time in ms; calibrated into a fixed iteration budget (OUT/pomcpow-budget.json).
+    #[arg(long, value_name = "METHOD|MS")]
+    pub pomcpow_budget: Option<String>,
     /// Collision rule of the truth: `segment` (a step's motion meets an obstacle; default) or
     /// `pose` (the reached pose is inside one, the rule of the paper's g; a diagnostic).
     #[arg(long, value_enum)]
@@ -178,7 +188,7 @@ impl CompareArgs {
             crate::config::SystemName::Walker => "particles",
             crate::config::SystemName::Unicycle => "run.particles",
         };
-        let aliases: [(&'static str, &str, Option<String>); 8] = [
+        let aliases: [(&'static str, &str, Option<String>); 10] = [
             ("--particles", particles, self.particles.map(|v| v.to_string())),
             (
                 "--noise-components",
@@ -191,6 +201,12 @@ impl CompareArgs {
             ("--ekf-mc-samples", "controllers.ekf.mc_samples", self.ekf_mc_samples.map(|v| v.to_string())),
             ("--dm-horizon", "controllers.dm.horizon", self.dm_horizon.map(|v| v.to_string())),
             ("--dm-components", "controllers.dm.components", self.dm_components.map(|v| v.to_string())),
+            (
+                "--pomcpow-iterations",
+                "controllers.pomcpow.iterations",
+                self.pomcpow_iterations.map(|v| v.to_string()),
+            ),
+            ("--pomcpow-budget", "controllers.pomcpow.cpu_budget", self.pomcpow_budget.clone()),
         ];
         for (flag, key, value) in aliases {
             if let Some(v) = value {

@@ -1,18 +1,21 @@
-//! `compare`: the Monte-Carlo comparison of the paper's planners on a scenario file of a
-//! built-in system (its `system` key: the walker, the default, or the unicycle), through the
-//! [`Experiment`] layer.
+//! `compare`: the Monte-Carlo comparison of the paper's planners (and the POMCPOW baseline, at
+//! equal CPU time with [`crate::equal_cpu`]) on a scenario file of a built-in system (its
+//! `system` key: the walker, the default, or the unicycle), through the [`Experiment`] layer.
 
 use std::path::{Path, PathBuf};
 
 use crate::config::UnicycleFile;
 use crate::config::{ScenarioFile, SystemName};
+use crate::equal_cpu;
 use crate::error::{HarnessError, Result};
 use crate::experiment::{Experiment, ExperimentOptions, ExperimentOutcome, ScenarioId};
+use crate::meta::write_json;
 use crate::overrides::Override;
-use crate::planners::Method;
+use crate::planners::{CpuBudget, Method, MethodSettings};
 use crate::progress::ProgressMode;
 use crate::replay::RecordSpec;
 use crate::shard::Shard;
+use crate::system::System;
 use crate::systems::unicycle::Unicycle;
 use crate::systems::walker::TruthCollision;
 use crate::systems::walker::Walker;
@@ -208,18 +211,21 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
             let particles = file.scenario.particles();
             let walker = Walker::new(&file.scenario, opts.collision)
                 .map_err(|e| HarnessError::input(&opts.scenario, e.to_string()))?;
-            let mut experiment = Experiment::new(&walker, id)
-                .paper_planners(controllers, &methods, particles)?
-                .options(opts.experiment_options())
-                .settings(serde_json::json!({
+            let comparison = Comparison {
+                id,
+                controllers,
+                methods,
+                particles,
+                settings: serde_json::json!({
                     "particles": particles, "controllers": controllers, "collision": opts.collision,
                     "overrides": overrides,
-                }));
-            // The default rule is left out of the key, so fingerprints of earlier outputs stay valid.
-            if opts.collision != TruthCollision::Segment {
-                experiment = experiment.fingerprint_extra("collision", serde_json::json!(opts.collision));
-            }
-            experiment.run()
+                }),
+                // The default rule is left out of the key, so fingerprints of earlier outputs
+                // stay valid.
+                collision: (opts.collision != TruthCollision::Segment)
+                    .then(|| serde_json::json!(opts.collision)),
+            };
+            run_on(&walker, &comparison, opts)
         }
         LoadedScenario::Unicycle(file) => {
             if opts.collision != TruthCollision::Segment {
@@ -230,13 +236,125 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
             }
             let system = Unicycle::new(&file.scenario)?;
             let particles = system.particles();
-            Experiment::new(&system, id)
-                .paper_planners(controllers, &methods, particles)?
-                .options(opts.experiment_options())
-                .settings(serde_json::json!({
+            let comparison = Comparison {
+                id,
+                controllers,
+                methods,
+                particles,
+                settings: serde_json::json!({
                     "particles": particles, "controllers": controllers, "overrides": overrides,
-                }))
-                .run()
+                }),
+                collision: None,
+            };
+            run_on(&system, &comparison, opts)
         }
     }
+}
+
+/// What a comparison on a loaded scenario runs, apart from the system.
+struct Comparison<'a> {
+    id: ScenarioId,
+    controllers: &'a MethodSettings,
+    methods: Vec<Method>,
+    particles: usize,
+    /// The settings recorded in `meta.json`.
+    settings: serde_json::Value,
+    /// The walker's truth collision rule in the fingerprints, when not the default.
+    collision: Option<serde_json::Value>,
+}
+
+/// The experiment of `methods` of `c` with `settings`.
+fn experiment<'s, S, const N: usize, const W: usize>(
+    system: &'s S,
+    c: &Comparison<'_>,
+    settings: &MethodSettings,
+    methods: &[Method],
+    options: ExperimentOptions,
+    meta: serde_json::Value,
+) -> Result<Experiment<'s, S, N, W>>
+where
+    S: System<N, W>,
+    S::Sensor: Send + Sync,
+{
+    let mut e = Experiment::new(system, c.id.clone())
+        .planners_of(settings, methods, c.particles)?
+        .options(options)
+        .settings(meta);
+    if let Some(rule) = &c.collision {
+        e = e.fingerprint_extra("collision", rule.clone());
+    }
+    Ok(e)
+}
+
+/// Runs comparison `c` on `system`: in one experiment, or, with POMCPOW methods and a
+/// `controllers.pomcpow.cpu_budget`, at equal CPU time ([`crate::equal_cpu`]).
+fn run_on<S, const N: usize, const W: usize>(
+    system: &S,
+    c: &Comparison<'_>,
+    opts: &CompareOptions,
+) -> Result<ExperimentOutcome>
+where
+    S: System<N, W>,
+    S::Sensor: Send + Sync,
+{
+    let pomcpow = c.methods.iter().any(|m| m.budget_multiple().is_some());
+    match c.controllers.pomcpow.cpu_budget {
+        Some(budget) if pomcpow => run_equal_cpu(system, c, opts, budget),
+        _ => experiment(system, c, c.controllers, &c.methods, opts.experiment_options(), c.settings.clone())?
+            .run(),
+    }
+}
+
+/// The comparison with the POMCPOW methods' budget calibrated to `budget` (see
+/// [`crate::equal_cpu`]): the other methods first, the calibration, then every method resumed
+/// into the same output directory.
+fn run_equal_cpu<S, const N: usize, const W: usize>(
+    system: &S,
+    c: &Comparison<'_>,
+    opts: &CompareOptions,
+    budget: CpuBudget,
+) -> Result<ExperimentOutcome>
+where
+    S: System<N, W>,
+    S::Sensor: Send + Sync,
+{
+    let first: Vec<Method> = c.methods.iter().copied().filter(|m| m.budget_multiple().is_none()).collect();
+    let mut resume = opts.resume;
+    let target = match budget {
+        CpuBudget::Ms(ms) => ms,
+        CpuBudget::Planner(m) => {
+            if !first.contains(&m) {
+                return Err(HarnessError::Usage {
+                    flag: "--methods",
+                    reason: format!("controllers.pomcpow.cpu_budget = \"{m}\" needs {m} among the methods"),
+                });
+            }
+            let options = ExperimentOptions { plots: false, ..opts.experiment_options() };
+            let outcome = experiment(system, c, c.controllers, &first, options, c.settings.clone())?.run()?;
+            resume = true;
+            equal_cpu::median_decision_cpu(&outcome.records, m)?
+        }
+    };
+    let previous = if opts.resume { equal_cpu::previous_budget(&opts.out, target) } else { None };
+    let found = match previous {
+        Some(b) => b,
+        None => equal_cpu::calibrate(equal_cpu::target_name(budget), target, |n| {
+            let settings = equal_cpu::with_iterations(c.controllers, n);
+            let options = equal_cpu::calibration_options(&opts.experiment_options());
+            let pass =
+                experiment(system, c, &settings, &[Method::Pomcpow], options, serde_json::Value::Null)?;
+            Ok(pass.run()?.records)
+        })?,
+    };
+    std::fs::create_dir_all(&opts.out).map_err(|e| HarnessError::io(&opts.out, e))?;
+    write_json(&opts.out.join(equal_cpu::BUDGET_FILE), &found)?;
+    let settings = equal_cpu::with_iterations(c.controllers, found.iterations);
+    let mut meta = c.settings.clone();
+    meta["controllers"] = serde_json::json!(settings);
+    meta["pomcpow_budget"] = serde_json::json!(found);
+    let options = ExperimentOptions { resume, ..opts.experiment_options() };
+    let outcome = experiment(system, c, &settings, &c.methods, options, meta)?.run()?;
+    let summary = equal_cpu::summary_markdown(&outcome, &found);
+    crate::limits::write_atomic(&opts.out.join(equal_cpu::SUMMARY_FILE), summary.as_bytes())?;
+    Ok(outcome)
 }

@@ -71,6 +71,15 @@ fn method_json_without_reducer(
             "horizon": s.dm.horizon, "components": s.dm.components,
             "noise_components": s.noise_components, "particles": particles
         }),
+        Method::Pomcpow | Method::Pomcpow2x | Method::Pomcpow4x => {
+            let p = &s.pomcpow;
+            let iterations = p.iterations.saturating_mul(method.budget_multiple().unwrap_or(1));
+            serde_json::json!({
+                "horizon": p.horizon, "exploration": p.exploration, "k_observation": p.k_observation,
+                "alpha_observation": p.alpha_observation, "iterations": iterations,
+                "rollout_input": p.rollout_input, "particles": particles
+            })
+        }
     }
 }
 
@@ -373,6 +382,10 @@ mod tests {
             r#"{"components":20,"horizon":4,"noise_components":5,"particles":500}"#
         );
         assert_eq!(method_json(&d, Method::Det, 500).to_string(), r#"{"horizon":8,"particles":500}"#);
+        assert_eq!(
+            method_json(&d, Method::Pomcpow2x, 500).to_string(),
+            r#"{"alpha_observation":0.5,"exploration":1.0,"horizon":7,"iterations":2000,"k_observation":10.0,"particles":500,"rollout_input":null}"#
+        );
     }
 
     #[test]

@@ -282,9 +282,11 @@ where
 
     /// The paper's planners `methods` with `settings` (names `pds`, `det`, `ekf`, `dm`): the
     /// EKF planner on the EKF, the others on a particle filter of `particles` particles.
+    /// The POMCPOW methods need the system's sensor in their planner:
+    /// [`planners_of`](Self::planners_of).
     ///
     /// # Errors
-    /// Invalid settings for a method.
+    /// Invalid settings for a method; a POMCPOW method.
     pub fn paper_planners(
         mut self,
         settings: &MethodSettings,
@@ -299,6 +301,43 @@ where
                 if m == Method::Ekf { Estimation::Ekf } else { Estimation::particles(particles) };
             let fingerprint = crate::config::method_json(settings, m, particles);
             self = self.planner_with_fingerprint(m.name(), planner, estimation, fingerprint);
+        }
+        Ok(self)
+    }
+
+    /// Every method of the menu among `methods`, in their order: the paper's four as
+    /// [`paper_planners`](Self::paper_planners), and the POMCPOW methods (`pomcpow`,
+    /// `pomcpow_2x`, `pomcpow_4x`) with `settings.pomcpow`, simulating the system's sensor, on a
+    /// particle filter of `particles` particles, with 1, 2 and 4 times
+    /// `settings.pomcpow.iterations` iterations per decision.
+    ///
+    /// # Errors
+    /// Invalid settings for a method.
+    pub fn planners_of(
+        mut self,
+        settings: &MethodSettings,
+        methods: &[Method],
+        particles: usize,
+    ) -> Result<Self>
+    where
+        S::Sensor: Send + Sync,
+    {
+        for &m in methods {
+            let Some(multiple) = m.budget_multiple() else {
+                self = self.paper_planners(settings, &[m], particles)?;
+                continue;
+            };
+            let planner = settings
+                .pomcpow
+                .planner(self.system.sensor().clone(), multiple)
+                .map_err(|e| HarnessError::Usage { flag: "controllers", reason: format!("{m}: {e}") })?;
+            let fingerprint = crate::config::method_json(settings, m, particles);
+            self = self.planner_with_fingerprint(
+                m.name(),
+                planner,
+                Estimation::particles(particles),
+                fingerprint,
+            );
         }
         Ok(self)
     }

@@ -46,6 +46,7 @@ pub mod cli;
 pub mod compare;
 pub mod config;
 pub mod dmtools;
+pub mod equal_cpu;
 mod error;
 pub mod expect;
 pub mod experiment;

@@ -1,13 +1,16 @@
-//! The paper's planner menu, as an experiment configures it: the four methods by name
-//! ([`Method`]: `pds`, `det`, `ekf`, `dm`, with their Table I titles), their settings table
-//! ([`MethodSettings`], what a scenario file's `[controllers]` table reads into) and its limits,
-//! built on `nmpc_tree`'s planner types.
+//! The planner menu, as an experiment configures it: the paper's four methods by name
+//! ([`Method`]: `pds`, `det`, `ekf`, `dm`, with their Table I titles) and the particle-belief
+//! Monte-Carlo tree search baseline at one, two and four times its budget (`pomcpow`,
+//! `pomcpow_2x`, `pomcpow_4x`), their settings table ([`MethodSettings`], what a scenario
+//! file's `[controllers]` table reads into) and its limits, built on `nmpc_tree`'s planner
+//! types.
 
 use std::fmt;
 use std::str::FromStr;
 
 use dm_reduce::ReducerSettings;
 use estimators::TransitionModel;
+use nmpc_tree::pomcpow::{PomcpowOptions, PomcpowPlanner};
 use nmpc_tree::{
     BuiltPlanner, ComponentSchedule, ConstantDmPlanner, DEFAULT_NOISE_COMPONENTS, DeterministicPlanner,
     EkfPlanner, PdsPlanner, Planner, SearchOptions, ValueFunction,
@@ -15,13 +18,16 @@ use nmpc_tree::{
 use robot_walker::Problem;
 use serde::{Deserialize, Serialize};
 
-/// The four controllers of the paper, by name (`pds`, `det`, `ekf`, `dm`): what a
-/// configuration file, a command line or a results table calls them.
+/// The controllers an experiment can compare, by name: the paper's four (`pds`, `det`, `ekf`,
+/// `dm`) and the POMCPOW baseline at one, two and four times its per-decision budget
+/// (`pomcpow`, `pomcpow_2x`, `pomcpow_4x`, see [`PomcpowSettings`]): what a configuration
+/// file, a command line or a results table calls them.
 ///
 /// ```
 /// use bench_harness::planners::Method;
 /// let m: Method = "ekf".parse()?;
 /// assert_eq!((m, m.to_string(), m.title()), (Method::Ekf, "ekf".to_string(), "EKF based NMPC"));
+/// assert_eq!("pomcpow_2x".parse::<Method>()?.budget_multiple(), Some(2));
 /// assert!("mpc".parse::<Method>().is_err());
 /// # Ok::<(), nmpc_tree::Error>(())
 /// ```
@@ -36,29 +42,57 @@ pub enum Method {
     Ekf,
     /// Dirac-mixture NMPC with a constant number of components.
     Dm,
+    /// The particle-belief Monte-Carlo tree search (POMCPOW) at its budget.
+    Pomcpow,
+    /// POMCPOW at twice its budget.
+    #[serde(rename = "pomcpow_2x")]
+    Pomcpow2x,
+    /// POMCPOW at four times its budget.
+    #[serde(rename = "pomcpow_4x")]
+    Pomcpow4x,
 }
 
 impl Method {
-    /// All four, in the paper's table order.
+    /// The paper's four, in its table order (what `compare` runs by default).
     pub const ALL: [Method; 4] = [Method::Pds, Method::Det, Method::Ekf, Method::Dm];
 
-    /// The short name (`pds`, `det`, `ekf`, `dm`).
+    /// The POMCPOW baseline at its three budgets.
+    pub const POMCPOW: [Method; 3] = [Method::Pomcpow, Method::Pomcpow2x, Method::Pomcpow4x];
+
+    /// The short name (`pds`, `det`, `ekf`, `dm`, `pomcpow`, `pomcpow_2x`, `pomcpow_4x`).
     pub fn name(self) -> &'static str {
         match self {
             Method::Pds => "pds",
             Method::Det => "det",
             Method::Ekf => "ekf",
             Method::Dm => "dm",
+            Method::Pomcpow => "pomcpow",
+            Method::Pomcpow2x => "pomcpow_2x",
+            Method::Pomcpow4x => "pomcpow_4x",
         }
     }
 
-    /// The controller's name in the paper's Table I.
+    /// The controller's name in tables (the paper's Table I for its four).
     pub fn title(self) -> &'static str {
         match self {
             Method::Pds => "PDS-SNMPC (prop.)",
             Method::Det => "det. NMPC",
             Method::Ekf => "EKF based NMPC",
             Method::Dm => "DM based NMPC",
+            Method::Pomcpow => "POMCPOW",
+            Method::Pomcpow2x => "POMCPOW (2x budget)",
+            Method::Pomcpow4x => "POMCPOW (4x budget)",
+        }
+    }
+
+    /// How many times the POMCPOW budget a POMCPOW method gets per decision; `None` for the
+    /// paper's four.
+    pub fn budget_multiple(self) -> Option<u64> {
+        match self {
+            Method::Pomcpow => Some(1),
+            Method::Pomcpow2x => Some(2),
+            Method::Pomcpow4x => Some(4),
+            Method::Pds | Method::Det | Method::Ekf | Method::Dm => None,
         }
     }
 }
@@ -73,9 +107,11 @@ impl FromStr for Method {
     type Err = nmpc_tree::Error;
 
     fn from_str(s: &str) -> nmpc_tree::Result<Method> {
-        Method::ALL.into_iter().find(|m| m.name() == s).ok_or_else(|| nmpc_tree::Error::InvalidParameter {
-            name: "method",
-            reason: format!("'{s}' is none of pds, det, ekf, dm"),
+        Method::ALL.into_iter().chain(Method::POMCPOW).find(|m| m.name() == s).ok_or_else(|| {
+            nmpc_tree::Error::InvalidParameter {
+                name: "method",
+                reason: format!("'{s}' is none of pds, det, ekf, dm, pomcpow, pomcpow_2x, pomcpow_4x"),
+            }
         })
     }
 }
@@ -142,6 +178,136 @@ impl Default for DmSettings {
     }
 }
 
+/// What sets the POMCPOW budget of a decision when it is not the fixed
+/// [`iterations`](PomcpowSettings::iterations): a CPU time, which `compare` turns into a fixed
+/// iteration budget by calibration ([`crate::equal_cpu`]). In a file: a planner's name
+/// (`cpu_budget = "pds"`) or milliseconds (`cpu_budget = 12.5`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum CpuBudget {
+    /// The median CPU time per decision of this planner's runs in the same comparison (which
+    /// then runs first).
+    Planner(Method),
+    /// This many milliseconds of CPU time per decision.
+    Ms(f64),
+}
+
+impl<'de> Deserialize<'de> for CpuBudget {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Name(String),
+            Ms(f64),
+        }
+        let expected = "a planner's name (\"pds\") or a CPU time in ms (e.g. 12.5)";
+        match Raw::deserialize(d).map_err(|_| serde::de::Error::custom(format!("expected {expected}")))? {
+            Raw::Name(name) => name.parse().map(CpuBudget::Planner).map_err(serde::de::Error::custom),
+            Raw::Ms(ms) => Ok(CpuBudget::Ms(ms)),
+        }
+    }
+}
+
+/// POMCPOW settings of [`MethodSettings`] ([`nmpc_tree::pomcpow::PomcpowOptions`]'s defaults):
+/// the maximum depth, the UCB and widening constants, and the budget of `pomcpow` per decision
+/// (`pomcpow_2x` and `pomcpow_4x` get twice and four times as many iterations).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct PomcpowSettings {
+    /// Maximum depth of a simulation (the plan's length).
+    pub horizon: usize,
+    /// UCB exploration constant, in the value function's units.
+    pub exploration: f64,
+    /// Observation widening factor `k`.
+    pub k_observation: f64,
+    /// Observation widening exponent `alpha` in `[0, 1]`.
+    pub alpha_observation: f64,
+    /// Iterations (simulations from the root) per decision of `pomcpow`, when `cpu_budget` is
+    /// not set.
+    pub iterations: u64,
+    /// A CPU time per decision instead of `iterations` (calibrated into iterations by `compare`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cpu_budget: Option<CpuBudget>,
+    /// The input (index into the input set) rollouts apply at every step; absent: uniformly
+    /// random inputs.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rollout_input: Option<usize>,
+}
+
+impl Default for PomcpowSettings {
+    fn default() -> Self {
+        let o = PomcpowOptions::default();
+        Self {
+            horizon: o.horizon(),
+            exploration: o.exploration(),
+            k_observation: o.k_observation(),
+            alpha_observation: o.alpha_observation(),
+            iterations: o.iterations().unwrap_or(1000),
+            cpu_budget: None,
+            rollout_input: o.rollout_input(),
+        }
+    }
+}
+
+impl PomcpowSettings {
+    /// The planner's options with `iterations` iterations per decision.
+    ///
+    /// # Errors
+    /// [`nmpc_tree::Error::InvalidParameter`] naming the field (`pomcpow.horizon`, ...).
+    pub fn options(&self, iterations: u64) -> nmpc_tree::Result<PomcpowOptions> {
+        let field = |name: &'static str| {
+            move |e: nmpc_tree::Error| match e {
+                nmpc_tree::Error::InvalidParameter { reason, .. } => {
+                    nmpc_tree::Error::InvalidParameter { name, reason }
+                }
+                nmpc_tree::Error::ZeroHorizon => {
+                    nmpc_tree::Error::InvalidParameter { name, reason: "must be at least 1".into() }
+                }
+                other => other,
+            }
+        };
+        PomcpowOptions::new(self.horizon)
+            .map_err(field("pomcpow.horizon"))?
+            .with_exploration(self.exploration)
+            .map_err(field("pomcpow.exploration"))?
+            .with_k_observation(self.k_observation)
+            .map_err(field("pomcpow.k_observation"))?
+            .with_alpha_observation(self.alpha_observation)
+            .map_err(field("pomcpow.alpha_observation"))?
+            .with_iterations(Some(iterations))
+            .map_err(field("pomcpow.iterations"))
+            .map(|o| o.with_rollout_input(self.rollout_input))
+    }
+
+    /// The planner of a POMCPOW method with `multiple` times `iterations` per decision,
+    /// simulating observations with `sensor`.
+    ///
+    /// # Errors
+    /// As [`options`](Self::options).
+    pub fn planner<S>(&self, sensor: S, multiple: u64) -> nmpc_tree::Result<PomcpowPlanner<S>> {
+        Ok(PomcpowPlanner::new(sensor, self.options(self.iterations.saturating_mul(multiple))?))
+    }
+
+    /// Checks every setting.
+    ///
+    /// # Errors
+    /// [`nmpc_tree::Error::InvalidParameter`] naming the field.
+    pub fn validate(&self) -> nmpc_tree::Result<()> {
+        self.options(self.iterations)?;
+        let invalid =
+            |reason: String| nmpc_tree::Error::InvalidParameter { name: "pomcpow.cpu_budget", reason };
+        match self.cpu_budget {
+            Some(CpuBudget::Ms(ms)) if !(ms.is_finite() && ms > 0.0 && ms < 1e6) => {
+                Err(invalid(format!("{ms} is not a CPU time in ms (> 0)")))
+            }
+            Some(CpuBudget::Planner(m)) if m.budget_multiple().is_some() => {
+                Err(invalid(format!("{m} cannot set its own budget; name one of pds, det, ekf, dm")))
+            }
+            _ => Ok(()),
+        }
+    }
+}
+
 /// The settings of all four paper controllers, with the paper's values as defaults: what a
 /// scenario file's `[controllers]` table reads into (every key optional).
 ///
@@ -185,6 +351,8 @@ pub struct MethodSettings {
     pub ekf: EkfSettings,
     /// Constant-DM NMPC.
     pub dm: DmSettings,
+    /// The POMCPOW baseline.
+    pub pomcpow: PomcpowSettings,
     /// The reducer of the pds and dm predictions.
     pub reducer: ReducerSettings,
 }
@@ -197,22 +365,24 @@ impl Default for MethodSettings {
             det: DetSettings::default(),
             ekf: EkfSettings::default(),
             dm: DmSettings::default(),
+            pomcpow: PomcpowSettings::default(),
             reducer: ReducerSettings::default(),
         }
     }
 }
 
 impl MethodSettings {
-    /// Checks every setting by building the four planners from them.
+    /// Checks every setting by building the four paper planners from them, and the POMCPOW
+    /// settings.
     ///
     /// # Errors
     /// [`nmpc_tree::Error::InvalidParameter`] whose name is the field's path
-    /// (`pds.schedule`, `ekf.mc_samples`, `reducer.max_step`, ...).
+    /// (`pds.schedule`, `ekf.mc_samples`, `reducer.max_step`, `pomcpow.exploration`, ...).
     pub fn validate(&self) -> nmpc_tree::Result<()> {
         for method in Method::ALL {
             self.planner(method)?;
         }
-        Ok(())
+        self.pomcpow.validate()
     }
 
     /// The horizon of `method`.
@@ -222,13 +392,16 @@ impl MethodSettings {
             Method::Det => self.det.horizon,
             Method::Ekf => self.ekf.horizon,
             Method::Dm => self.dm.horizon,
+            Method::Pomcpow | Method::Pomcpow2x | Method::Pomcpow4x => self.pomcpow.horizon,
         }
     }
 
-    /// The planner of `method` with these settings.
+    /// The planner of one of the paper's four methods with these settings (the POMCPOW
+    /// methods simulate the system's sensor: [`PomcpowSettings::planner`]).
     ///
     /// # Errors
-    /// [`nmpc_tree::Error::InvalidParameter`] naming the field's path.
+    /// [`nmpc_tree::Error::InvalidParameter`] naming the field's path; `method` for a POMCPOW
+    /// method.
     pub fn planner(&self, method: Method) -> nmpc_tree::Result<PaperPlanner> {
         let reducer = || {
             self.reducer.options().map_err(|e| {
@@ -271,6 +444,12 @@ impl MethodSettings {
                     .map_err(field(""))?
                     .with_reducer(reducer()?)?,
             ),
+            Method::Pomcpow | Method::Pomcpow2x | Method::Pomcpow4x => {
+                return Err(nmpc_tree::Error::InvalidParameter {
+                    name: "method",
+                    reason: format!("{method} plans with the system's sensor: use PomcpowSettings::planner"),
+                });
+            }
         })
     }
 }
@@ -357,6 +536,9 @@ pub const MAX_COMPONENTS: usize = 10_000;
 pub const MAX_NOISE_COMPONENTS: usize = 1_000;
 /// Largest `ekf.mc_samples` (paper: 100).
 pub const MAX_MC_SAMPLES: usize = 100_000;
+/// Largest `pomcpow.iterations` (the tree of a decision holds up to `horizon` particles per
+/// iteration).
+pub const MAX_POMCPOW_ITERATIONS: u64 = 10_000_000;
 
 /// `base^exp`, saturating at `u128::MAX`.
 fn saturating_pow(base: usize, exp: usize) -> u128 {
@@ -416,6 +598,19 @@ pub fn check_limits(settings: &MethodSettings, inputs: usize) -> Result<(), (&'s
         .map_err(|p| ("noise_components", p))?;
     count(settings.ekf.mc_samples, MAX_MC_SAMPLES, "samples per expected value")
         .map_err(|p| ("ekf.mc_samples", p))?;
+    // A sampled tree's size is its iterations, not |U|^H.
+    count(settings.pomcpow.horizon, MAX_HORIZON, "horizon").map_err(|p| ("pomcpow.horizon", p))?;
+    let iterations = settings.pomcpow.iterations;
+    if iterations > MAX_POMCPOW_ITERATIONS {
+        return Err((
+            "pomcpow.iterations",
+            Problem::TooLarge {
+                value: u128::from(iterations),
+                max: u128::from(MAX_POMCPOW_ITERATIONS),
+                what: "iterations per decision",
+            },
+        ));
+    }
     Ok(())
 }
 
@@ -463,5 +658,53 @@ mod tests {
         assert_eq!(s.planner(Method::Det).unwrap(), PaperPlanner::Det(DeterministicPlanner::paper()));
         assert_eq!(s.planner(Method::Ekf).unwrap(), PaperPlanner::Ekf(EkfPlanner::paper()));
         assert_eq!(s.planner(Method::Dm).unwrap(), PaperPlanner::Dm(ConstantDmPlanner::paper()));
+    }
+
+    #[test]
+    fn the_pomcpow_methods_parse_and_their_settings_name_their_fields() {
+        for m in Method::POMCPOW {
+            assert_eq!(m.name().parse::<Method>().unwrap(), m);
+            assert_eq!(serde_json::to_string(&m).unwrap(), format!("\"{}\"", m.name()));
+            let err = MethodSettings::default().planner(m).unwrap_err().to_string();
+            assert!(err.contains("PomcpowSettings::planner"), "{err}");
+        }
+        assert_eq!(Method::ALL.iter().filter_map(|m| m.budget_multiple()).count(), 0);
+        let err = "pomcpow_3x".parse::<Method>().unwrap_err().to_string();
+        assert!(err.contains("pomcpow_4x"), "{err}");
+        let s = MethodSettings::default();
+        assert_eq!(s.horizon(Method::Pomcpow4x), 7);
+        let options = s.pomcpow.planner((), 4).unwrap();
+        assert_eq!(options.options().iterations(), Some(4000));
+        let cases: [(fn(&mut PomcpowSettings), &str); 5] = [
+            (|p| p.horizon = 0, "pomcpow.horizon"),
+            (|p| p.exploration = -1.0, "pomcpow.exploration"),
+            (|p| p.k_observation = 0.0, "pomcpow.k_observation"),
+            (|p| p.iterations = 0, "pomcpow.iterations"),
+            (|p| p.cpu_budget = Some(CpuBudget::Ms(0.0)), "pomcpow.cpu_budget"),
+        ];
+        for (change, field) in cases {
+            let mut s = MethodSettings::default();
+            change(&mut s.pomcpow);
+            let err = s.validate().unwrap_err().to_string();
+            assert!(err.contains(field), "{field}: {err}");
+        }
+        let mut s = MethodSettings::default();
+        s.pomcpow.iterations = MAX_POMCPOW_ITERATIONS + 1;
+        assert_eq!(check_limits(&s, 3).unwrap_err().0, "pomcpow.iterations");
+    }
+
+    #[test]
+    fn a_cpu_budget_reads_as_a_planner_or_milliseconds() {
+        let read = |v: &str| toml::from_str::<PomcpowSettings>(&format!("cpu_budget = {v}"));
+        assert_eq!(read("\"pds\"").unwrap().cpu_budget, Some(CpuBudget::Planner(Method::Pds)));
+        assert_eq!(read("12.5").unwrap().cpu_budget, Some(CpuBudget::Ms(12.5)));
+        let err = read("true").unwrap_err().to_string();
+        assert!(err.contains("a planner's name"), "{err}");
+        let err = read("\"mpc\"").unwrap_err().to_string();
+        assert!(err.contains("none of pds"), "{err}");
+        // Defaults are left out when written back, so a settings table round-trips.
+        let text = toml::to_string(&PomcpowSettings::default()).unwrap();
+        assert!(!text.contains("cpu_budget") && !text.contains("rollout_input"), "{text}");
+        assert_eq!(toml::from_str::<PomcpowSettings>(&text).unwrap(), PomcpowSettings::default());
     }
 }

@@ -17,7 +17,7 @@ use crate::table::planner_title;
 
 pub use crate::view::MapView;
 
-/// Colour of a planner's trajectories (red, green, blue): the paper's four fixed, any other
+/// Colour of a planner's trajectories (red, green, blue): the menu's methods fixed, any other
 /// from a palette by a hash of its name.
 pub fn method_colour(method: &str) -> [u8; 3] {
     const PALETTE: [[u8; 3]; 6] =
@@ -27,6 +27,9 @@ pub fn method_colour(method: &str) -> [u8; 3] {
         Ok(Method::Det) => [200, 40, 40],
         Ok(Method::Ekf) => [200, 120, 0],
         Ok(Method::Dm) => [110, 50, 180],
+        Ok(Method::Pomcpow) => [20, 110, 200],
+        Ok(Method::Pomcpow2x) => [0, 150, 160],
+        Ok(Method::Pomcpow4x) => [90, 90, 90],
         Err(_) => PALETTE[(crate::seeds::fnv1a64(method.as_bytes()) % PALETTE.len() as u64) as usize],
     }
 }

@@ -116,7 +116,13 @@ impl<'a> StartDecision<'a> {
                 let est = c.estimator().mean();
                 (AnyController::Gaussian(c), est)
             }
-            Method::Pds | Method::Det | Method::Dm => {
+            // The POMCPOW methods are refused by `controller` (they need the sensor's planner).
+            Method::Pds
+            | Method::Det
+            | Method::Dm
+            | Method::Pomcpow
+            | Method::Pomcpow2x
+            | Method::Pomcpow4x => {
                 let mut c =
                     controller(setup, method, rng, particle_filter(scenario, setup.particles), parallel)?;
                 c.observe(&z)?;

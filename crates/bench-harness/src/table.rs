@@ -29,18 +29,20 @@ pub struct PaperRow {
     pub relative_time: f64,
 }
 
-/// The paper's Table I (100 Monte-Carlo runs per method).
-pub fn paper_row(method: Method) -> PaperRow {
+/// The paper's Table I (100 Monte-Carlo runs per method); `None` for a method the paper did
+/// not run.
+pub fn paper_row(method: Method) -> Option<PaperRow> {
     let (distance_mm, collisions, relative_time) = match method {
         Method::Pds => (1345.0, 0, 1.00),
         Method::Det => (753.0, 85, 0.48),
         Method::Ekf => (1163.0, 9, 1.20),
         Method::Dm => (1169.0, 10, 0.93),
+        Method::Pomcpow | Method::Pomcpow2x | Method::Pomcpow4x => return None,
     };
-    PaperRow { distance_mm, collisions, relative_time }
+    Some(PaperRow { distance_mm, collisions, relative_time })
 }
 
-/// A planner's title in tables: the paper's for its four methods, the name otherwise.
+/// A planner's title in tables: [`Method::title`] for the menu's methods, the name otherwise.
 pub fn planner_title(name: &str) -> String {
     name.parse::<Method>().map_or_else(|_| name.to_string(), |m| m.title().to_string())
 }
@@ -225,7 +227,7 @@ fn summary(method: &str, rs: &[&RunRecord], schema: &RecordSchema) -> MethodSumm
     let cpu = sorted(rs.iter().flat_map(|r| r.decision_cpu_ms.iter().copied()));
     let expansions = sorted(rs.iter().flat_map(|r| r.decision_expansions.iter().map(|&e| e as f64)));
     let has_value = n > 0 && rs.iter().all(|r| r.number("cumulative_value").is_some());
-    let paper = method.parse::<Method>().ok().filter(|_| schema.system == "walker").map(paper_row);
+    let paper = method.parse::<Method>().ok().filter(|_| schema.system == "walker").and_then(paper_row);
     MethodSummary {
         method: method.to_string(),
         runs: n,

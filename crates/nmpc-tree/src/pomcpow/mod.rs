@@ -262,6 +262,12 @@ where
         if inputs.is_empty() {
             return Err(Error::EmptyInputSet);
         }
+        if let Some(i) = self.options.rollout_input().filter(|&i| i >= inputs.len()) {
+            return Err(Error::InvalidParameter {
+                name: "rollout_input",
+                reason: format!("input {i} is not in the input set of {} inputs", inputs.len()),
+            });
+        }
         let started = self.clock.now();
         let mut rng = Xoshiro256PlusPlus::seed_from_u64(seed);
         let mut cumulative = std::mem::take(&mut self.cumulative);

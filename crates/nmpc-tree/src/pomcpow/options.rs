@@ -17,11 +17,14 @@ use crate::{Error, Result};
 /// | [`alpha_observation`](Self::alpha_observation) | 0.5 | the widening exponent `alpha` in `[0, 1]` |
 /// | [`iterations`](Self::iterations) | 1000 | simulations from the root per decision |
 /// | [`deadline`](Self::deadline) | none | stop starting simulations once this much time has passed |
+/// | [`rollout_input`](Self::rollout_input) | none (uniformly random inputs) | the input a rollout below a new node applies at every step |
 ///
 /// The widening defaults are POMCPOW.jl's (`k_observation = 10`, `alpha_observation = 0.5`) and
 /// so is the UCB constant (`MaxUCB(1.0)`). `c` weighs the exploration bonus
 /// `c sqrt(ln N(h) / N(ha))` against mean returns, so it belongs to the scale of the value
-/// function: about the spread of the returns of good and bad inputs.
+/// function: about the spread of the returns of good and bad inputs. Random rollouts are
+/// POMCPOW.jl's default leaf estimate too; a fixed rollout input (a default policy, e.g. "go
+/// straight") estimates a node by that policy's return instead.
 ///
 /// ```
 /// use std::time::Duration;
@@ -41,6 +44,7 @@ pub struct PomcpowOptions {
     alpha_observation: f64,
     iterations: Option<u64>,
     deadline: Option<Duration>,
+    rollout_input: Option<usize>,
 }
 
 impl Default for PomcpowOptions {
@@ -52,6 +56,7 @@ impl Default for PomcpowOptions {
             alpha_observation: 0.5,
             iterations: Some(1000),
             deadline: None,
+            rollout_input: None,
         }
     }
 }
@@ -148,6 +153,18 @@ impl PomcpowOptions {
         }
         self.deadline = deadline;
         Ok(self)
+    }
+
+    /// Sets the rollout policy: `Some(i)` applies input `i` of the input set at every rollout
+    /// step (a plan with fewer inputs is refused), `None` uniformly random inputs.
+    pub fn with_rollout_input(mut self, input: Option<usize>) -> Self {
+        self.rollout_input = input;
+        self
+    }
+
+    /// The rollout input (`None`: uniformly random).
+    pub fn rollout_input(&self) -> Option<usize> {
+        self.rollout_input
     }
 
     /// The maximum depth `H` (the plan's length).

@@ -68,12 +68,16 @@ where
         Ok(next)
     }
 
-    /// The return of uniformly random inputs from `x` at `depth` to the maximum depth:
-    /// `sum_{i=depth}^{H-1} g_i(x_i, u_i) + g_H(x_H)`.
+    /// The return of the rollout policy (uniformly random inputs, or the rollout input) from
+    /// `x` at `depth` to the maximum depth: `sum_{i=depth}^{H-1} g_i(x_i, u_i) + g_H(x_H)`.
     fn rollout(&mut self, mut x: Vector<N>, depth: usize) -> Result<f64> {
         let mut total = 0.0;
         for d in depth..self.options.horizon() {
-            let input = &self.inputs[self.rng.random_range(0..self.inputs.len())];
+            let index = match self.options.rollout_input() {
+                Some(i) => i,
+                None => self.rng.random_range(0..self.inputs.len()),
+            };
+            let input = &self.inputs[index];
             total += self.stage(d, &x, input)?;
             x = self.step(&x, input)?;
         }
