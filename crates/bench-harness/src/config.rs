@@ -77,7 +77,7 @@ fn method_json_without_reducer(
             serde_json::json!({
                 "horizon": p.horizon, "exploration": p.exploration, "k_observation": p.k_observation,
                 "alpha_observation": p.alpha_observation, "iterations": iterations,
-                "rollout_input": p.rollout_input, "particles": particles
+                "rollout": p.rollout, "particles": particles
             })
         }
     }
@@ -384,7 +384,7 @@ mod tests {
         assert_eq!(method_json(&d, Method::Det, 500).to_string(), r#"{"horizon":8,"particles":500}"#);
         assert_eq!(
             method_json(&d, Method::Pomcpow2x, 500).to_string(),
-            r#"{"alpha_observation":0.5,"exploration":1.0,"horizon":7,"iterations":2000,"k_observation":10.0,"particles":500,"rollout_input":null}"#
+            r#"{"alpha_observation":0.5,"exploration":1.0,"horizon":7,"iterations":2000,"k_observation":10.0,"particles":500,"rollout":"terminal"}"#
         );
     }
 

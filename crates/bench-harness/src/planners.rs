@@ -10,7 +10,7 @@ use std::str::FromStr;
 
 use dm_reduce::ReducerSettings;
 use estimators::TransitionModel;
-use nmpc_tree::pomcpow::{PomcpowOptions, PomcpowPlanner};
+use nmpc_tree::pomcpow::{PomcpowOptions, PomcpowPlanner, Rollout};
 use nmpc_tree::{
     BuiltPlanner, ComponentSchedule, ConstantDmPlanner, DEFAULT_NOISE_COMPONENTS, DeterministicPlanner,
     EkfPlanner, PdsPlanner, Planner, SearchOptions, ValueFunction,
@@ -228,10 +228,45 @@ pub struct PomcpowSettings {
     /// A CPU time per decision instead of `iterations` (calibrated into iterations by `compare`).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub cpu_budget: Option<CpuBudget>,
-    /// The input (index into the input set) rollouts apply at every step; absent: uniformly
-    /// random inputs.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub rollout_input: Option<usize>,
+    /// The leaf estimate below a new node: `"random"` (uniformly random rollouts, the default),
+    /// `"terminal"` (the reached state's terminal value for each remaining step) or an input's
+    /// index (rollouts applying that input).
+    pub rollout: RolloutSetting,
+}
+
+/// [`PomcpowSettings::rollout`]: [`Rollout`] as a file writes it (`"random"`, `"terminal"` or
+/// an input index).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct RolloutSetting(pub Rollout);
+
+impl Serialize for RolloutSetting {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self.0 {
+            Rollout::Random => s.serialize_str("random"),
+            Rollout::Terminal => s.serialize_str("terminal"),
+            Rollout::Input(i) => s.serialize_u64(i as u64),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for RolloutSetting {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        #[derive(Deserialize)]
+        #[serde(untagged)]
+        enum Raw {
+            Name(String),
+            Input(u64),
+        }
+        let expected = "expected \"random\", \"terminal\" or an input's index (e.g. 0)";
+        match Raw::deserialize(d).map_err(|_| serde::de::Error::custom(expected))? {
+            Raw::Name(name) if name == "random" => Ok(RolloutSetting(Rollout::Random)),
+            Raw::Name(name) if name == "terminal" => Ok(RolloutSetting(Rollout::Terminal)),
+            Raw::Name(name) => Err(serde::de::Error::custom(format!("'{name}': {expected}"))),
+            Raw::Input(i) => usize::try_from(i)
+                .map(|i| RolloutSetting(Rollout::Input(i)))
+                .map_err(|_| serde::de::Error::custom(expected)),
+        }
+    }
 }
 
 impl Default for PomcpowSettings {
@@ -244,7 +279,7 @@ impl Default for PomcpowSettings {
             alpha_observation: o.alpha_observation(),
             iterations: o.iterations().unwrap_or(1000),
             cpu_budget: None,
-            rollout_input: o.rollout_input(),
+            rollout: RolloutSetting(o.rollout()),
         }
     }
 }
@@ -276,7 +311,7 @@ impl PomcpowSettings {
             .map_err(field("pomcpow.alpha_observation"))?
             .with_iterations(Some(iterations))
             .map_err(field("pomcpow.iterations"))
-            .map(|o| o.with_rollout_input(self.rollout_input))
+            .map(|o| o.with_rollout(self.rollout.0))
     }
 
     /// The planner of a POMCPOW method with `multiple` times `iterations` per decision,
@@ -704,7 +739,12 @@ mod tests {
         assert!(err.contains("none of pds"), "{err}");
         // Defaults are left out when written back, so a settings table round-trips.
         let text = toml::to_string(&PomcpowSettings::default()).unwrap();
-        assert!(!text.contains("cpu_budget") && !text.contains("rollout_input"), "{text}");
+        assert!(!text.contains("cpu_budget") && text.contains("rollout = \"terminal\""), "{text}");
+        let read_rollout =
+            |v: &str| toml::from_str::<PomcpowSettings>(&format!("rollout = {v}")).map(|p| p.rollout.0);
+        assert_eq!(read_rollout("\"terminal\"").unwrap(), Rollout::Terminal);
+        assert_eq!(read_rollout("2").unwrap(), Rollout::Input(2));
+        assert!(read_rollout("\"greedy\"").unwrap_err().to_string().contains("'greedy'"));
         assert_eq!(toml::from_str::<PomcpowSettings>(&text).unwrap(), PomcpowSettings::default());
     }
 }

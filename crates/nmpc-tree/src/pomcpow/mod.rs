@@ -10,9 +10,11 @@
 //! from the sensor while the input node has at most `k N^alpha` children, else an existing one
 //! drawn by how often it was reached. The new state joins that node's particle belief with the
 //! likelihood of the node's observation as its weight, and the simulation goes on from a
-//! particle drawn from that weighted belief; below a new node a random rollout finishes the
-//! trajectory. So a simulation's return is `sum_{d<H} g_d(x_d, u_d) + g_H(x_H)`, the objective
-//! PDS maximises, for one particle, and a node's mean return estimates its expectation.
+//! particle drawn from that weighted belief; below a new node a leaf estimate finishes the
+//! trajectory (by default the terminal value of the state reached for every remaining step; or
+//! a rollout, see [`Rollout`]). So a simulation's return is `sum_{d<H} g_d(x_d, u_d) + g_H(x_H)`
+//! (the objective PDS maximises, for one particle) where the tree reaches and estimated beyond,
+//! and a node's mean return estimates its expectation.
 //!
 //! The decision is the root input with the highest mean return (the lower index among
 //! equals); the plan behind it is the greedy path through the tree (best mean input, then the
@@ -80,7 +82,7 @@ use rand_distr::Distribution;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
 pub use clock::{Clock, WallClock};
-pub use options::PomcpowOptions;
+pub use options::{PomcpowOptions, Rollout};
 
 use crate::planner::{BuiltPlanner, Planner};
 use crate::{Error, Plan, Result, SearchOptions, SearchStats, ValueFunction, Vector};
@@ -262,9 +264,11 @@ where
         if inputs.is_empty() {
             return Err(Error::EmptyInputSet);
         }
-        if let Some(i) = self.options.rollout_input().filter(|&i| i >= inputs.len()) {
+        if let Rollout::Input(i) = self.options.rollout()
+            && i >= inputs.len()
+        {
             return Err(Error::InvalidParameter {
-                name: "rollout_input",
+                name: "rollout",
                 reason: format!("input {i} is not in the input set of {} inputs", inputs.len()),
             });
         }

@@ -17,14 +17,14 @@ use crate::{Error, Result};
 /// | [`alpha_observation`](Self::alpha_observation) | 0.5 | the widening exponent `alpha` in `[0, 1]` |
 /// | [`iterations`](Self::iterations) | 1000 | simulations from the root per decision |
 /// | [`deadline`](Self::deadline) | none | stop starting simulations once this much time has passed |
-/// | [`rollout_input`](Self::rollout_input) | none (uniformly random inputs) | the input a rollout below a new node applies at every step |
+/// | [`rollout`](Self::rollout) | [`Rollout::Terminal`] | how the return below a new node is estimated |
 ///
 /// The widening defaults are POMCPOW.jl's (`k_observation = 10`, `alpha_observation = 0.5`) and
 /// so is the UCB constant (`MaxUCB(1.0)`). `c` weighs the exploration bonus
 /// `c sqrt(ln N(h) / N(ha))` against mean returns, so it belongs to the scale of the value
-/// function: about the spread of the returns of good and bad inputs. Random rollouts are
-/// POMCPOW.jl's default leaf estimate too; a fixed rollout input (a default policy, e.g. "go
-/// straight") estimates a node by that policy's return instead.
+/// function: about the spread of the returns of good and bad inputs. The leaf estimate is the
+/// value function's own terminal value ([`Rollout::Terminal`]); POMCPOW.jl's default, random
+/// rollouts, is [`Rollout::Random`].
 ///
 /// ```
 /// use std::time::Duration;
@@ -44,7 +44,24 @@ pub struct PomcpowOptions {
     alpha_observation: f64,
     iterations: Option<u64>,
     deadline: Option<Duration>,
-    rollout_input: Option<usize>,
+    rollout: Rollout,
+}
+
+/// How the return below a new observation node (the end of a simulation's path through the
+/// tree) is estimated, from the state `x_d` just reached at depth `d`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Rollout {
+    /// Uniformly random inputs to the maximum depth (POMCPOW.jl's default): the return of the
+    /// random policy, `sum_{i=d}^{H-1} g_i + g_H`.
+    Random,
+    /// Input `i` of the input set at every step to the maximum depth (a default policy, e.g.
+    /// "go straight").
+    Input(usize),
+    /// No simulation: `(H - d + 1) g_H(x_d)`, the terminal value of the state reached for every
+    /// remaining step and the end (as if the state held; for state-only values, the value of
+    /// staying there). The default.
+    #[default]
+    Terminal,
 }
 
 impl Default for PomcpowOptions {
@@ -56,7 +73,7 @@ impl Default for PomcpowOptions {
             alpha_observation: 0.5,
             iterations: Some(1000),
             deadline: None,
-            rollout_input: None,
+            rollout: Rollout::Terminal,
         }
     }
 }
@@ -155,16 +172,16 @@ impl PomcpowOptions {
         Ok(self)
     }
 
-    /// Sets the rollout policy: `Some(i)` applies input `i` of the input set at every rollout
-    /// step (a plan with fewer inputs is refused), `None` uniformly random inputs.
-    pub fn with_rollout_input(mut self, input: Option<usize>) -> Self {
-        self.rollout_input = input;
+    /// Sets the leaf estimate ([`Rollout::Input`] of an input the plan's input set does not
+    /// have is refused by the plan).
+    pub fn with_rollout(mut self, rollout: Rollout) -> Self {
+        self.rollout = rollout;
         self
     }
 
-    /// The rollout input (`None`: uniformly random).
-    pub fn rollout_input(&self) -> Option<usize> {
-        self.rollout_input
+    /// The leaf estimate.
+    pub fn rollout(&self) -> Rollout {
+        self.rollout
     }
 
     /// The maximum depth `H` (the plan's length).

@@ -11,8 +11,8 @@ use rand::RngExt;
 use rand_distr::Distribution;
 use rand_xoshiro::Xoshiro256PlusPlus;
 
-use super::PomcpowOptions;
 use super::tree::Tree;
+use super::{PomcpowOptions, Rollout};
 use crate::{Error, Result, ValueFunction, Vector};
 
 /// What one simulation needs, borrowed for one decision.
@@ -68,12 +68,18 @@ where
         Ok(next)
     }
 
-    /// The return of the rollout policy (uniformly random inputs, or the rollout input) from
-    /// `x` at `depth` to the maximum depth: `sum_{i=depth}^{H-1} g_i(x_i, u_i) + g_H(x_H)`.
+    /// The estimated return from `x` at `depth` to the maximum depth ([`Rollout`]): of the
+    /// rollout policy, `sum_{i=depth}^{H-1} g_i(x_i, u_i) + g_H(x_H)`, or `(H - depth + 1) g_H(x)`.
     fn rollout(&mut self, mut x: Vector<N>, depth: usize) -> Result<f64> {
+        let horizon = self.options.horizon();
+        let fixed = match self.options.rollout() {
+            Rollout::Terminal => return Ok((horizon - depth + 1) as f64 * self.terminal(&x)?),
+            Rollout::Input(i) => Some(i),
+            Rollout::Random => None,
+        };
         let mut total = 0.0;
-        for d in depth..self.options.horizon() {
-            let index = match self.options.rollout_input() {
+        for d in depth..horizon {
+            let index = match fixed {
                 Some(i) => i,
                 None => self.rng.random_range(0..self.inputs.len()),
             };
