@@ -786,15 +786,23 @@ fn the_equal_cpu_mode_calibrates_a_fixed_iteration_budget() {
     let args =
         ["--runs", "2", "--methods", "pds,pomcpow,pomcpow_4x", "--pomcpow-budget", "pds", "--no-plots"];
     assert_eq!(compare(&scenario, &out, &args), 0);
-    let budget: bench_harness::equal_cpu::PomcpowBudget =
-        serde_json::from_str(&std::fs::read_to_string(out.join("pomcpow-budget.json")).unwrap()).unwrap();
-    assert_eq!(budget.calibration.len(), 3);
-    assert!(budget.iterations >= 1 && budget.target_cpu_ms > 0.0, "{budget:?}");
+    let budget = std::fs::read_to_string(out.join("pomcpow-budget.json")).unwrap();
+    assert!(budget.contains("\"calibration\"") && budget.contains("median decision CPU of pds"), "{budget}");
     let records = sorted_records(&out);
     assert_eq!(records.len(), 6);
-    for r in records.iter().filter(|r| r.method == "pomcpow_4x") {
-        assert!(r.decision_expansions.iter().all(|&n| n == 4 * budget.iterations));
-    }
+    // One fixed budget: every pomcpow decision has the same iterations, pomcpow_4x four times as many.
+    let iterations = |method: &str| {
+        let all: Vec<u64> = records
+            .iter()
+            .filter(|r| r.method == method)
+            .flat_map(|r| r.decision_expansions.clone())
+            .collect();
+        assert!(!all.is_empty() && all.iter().all(|&n| n == all[0]), "{method}: {all:?}");
+        all[0]
+    };
+    let n = iterations("pomcpow");
+    assert!(n >= 1 && budget.contains(&format!("\"iterations\": {n}\n")), "{n} {budget}");
+    assert_eq!(iterations("pomcpow_4x"), 4 * n);
     let summary = std::fs::read_to_string(out.join("equal-cpu.md")).unwrap();
     assert!(summary.contains("| pomcpow_4x | 2 |") && summary.contains("decision CPU p95"), "{summary}");
     let meta = bench_harness::meta::read_meta(&out).unwrap();
