@@ -95,7 +95,7 @@ pub fn calibration_pass(records: &[RunRecord], iterations: u64) -> Result<Calibr
     let cpu: f64 = records.iter().flat_map(|r| r.decision_cpu_ms.iter()).sum();
     let done: u64 = records.iter().flat_map(|r| r.decision_expansions.iter()).sum();
     let decisions = records.iter().map(|r| r.decision_cpu_ms.len()).sum();
-    if decisions == 0 || done == 0 || !(cpu > 0.0) {
+    if decisions == 0 || done == 0 || cpu.is_nan() || cpu <= 0.0 {
         return Err(HarnessError::RunFailed {
             method: Method::Pomcpow.name().into(),
             run: 0,
@@ -117,13 +117,11 @@ pub fn calibration_pass(records: &[RunRecord], iterations: u64) -> Result<Calibr
 pub fn iterations_for(target_cpu_ms: f64, pass: &CalibrationPass, before: Option<&CalibrationPass>) -> u64 {
     let scaled = target_cpu_ms * pass.iterations as f64 / pass.median_decision_cpu_ms;
     let n = match before {
-        Some(b)
-            if b.iterations != pass.iterations && b.median_decision_cpu_ms != pass.median_decision_cpu_ms =>
-        {
+        Some(b) if b.iterations != pass.iterations => {
             let slope = (pass.median_decision_cpu_ms - b.median_decision_cpu_ms)
                 / (pass.iterations as f64 - b.iterations as f64);
             let secant = pass.iterations as f64 + (target_cpu_ms - pass.median_decision_cpu_ms) / slope;
-            // A noisy secant (a slope <= 0) is no estimate: scale instead.
+            // A noisy secant (a slope <= 0, or none) is no estimate: scale instead.
             if slope > 0.0 && secant.is_finite() { secant } else { scaled }
         }
         _ => scaled,
@@ -267,8 +265,8 @@ mod tests {
     #[test]
     fn the_target_is_the_median_of_every_decision() {
         let rs = [record("pds", &[1.0, 9.0], &[]), record("pds", &[3.0], &[]), record("det", &[100.0], &[])];
-        assert_eq!(median_decision_cpu(&rs, Method::Pds).unwrap(), 3.0);
-        assert_eq!(median_decision_cpu(&rs[..1], Method::Pds).unwrap(), 5.0);
+        assert!((median_decision_cpu(&rs, Method::Pds).unwrap() - 3.0).abs() < 1e-12);
+        assert!((median_decision_cpu(&rs[..1], Method::Pds).unwrap() - 5.0).abs() < 1e-12);
         let err = median_decision_cpu(&rs, Method::Ekf).unwrap_err().to_string();
         assert!(err.contains("ekf among the methods"), "{err}");
     }

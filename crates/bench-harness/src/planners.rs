@@ -710,7 +710,8 @@ mod tests {
         assert_eq!(s.horizon(Method::Pomcpow4x), 7);
         let options = s.pomcpow.planner((), 4).unwrap();
         assert_eq!(options.options().iterations(), Some(4000));
-        let cases: [(fn(&mut PomcpowSettings), &str); 5] = [
+        type Change = fn(&mut PomcpowSettings);
+        let cases: [(Change, &str); 5] = [
             (|p| p.horizon = 0, "pomcpow.horizon"),
             (|p| p.exploration = -1.0, "pomcpow.exploration"),
             (|p| p.k_observation = 0.0, "pomcpow.k_observation"),

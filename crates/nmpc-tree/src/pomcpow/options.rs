@@ -217,7 +217,8 @@ impl PomcpowOptions {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    // The options store what they are given: exact comparisons.
+    #![allow(clippy::unwrap_used, clippy::panic, clippy::float_cmp)]
     use super::*;
 
     #[test]

@@ -248,7 +248,8 @@ impl<const N: usize> Tree<N> {
 
 #[cfg(test)]
 mod tests {
-    #![allow(clippy::unwrap_used)]
+    // The particles are drawn, not computed: they compare exactly.
+    #![allow(clippy::unwrap_used, clippy::float_cmp)]
     use super::*;
     use rand::SeedableRng;
     use rand_xoshiro::Xoshiro256PlusPlus;
