@@ -1,10 +1,11 @@
 //! `bench-harness`: the `pds-bench` binary and the library behind it.
 //!
 //! Closed-loop Monte-Carlo comparison of the paper's four controllers (PDS-SNMPC, deterministic
-//! NMPC, EKF-NMPC, constant-DM NMPC) on scenario files: Table I (`table.md/csv/json`), Fig. 3
-//! (`fig3-*.svg`), one JSON record per run (`runs.jsonl`, resumable), sharding and merging, and
-//! the Dirac-mixture core as JSON tools. The command line is documented in `docs/cli.md`,
-//! sharding and resuming in `docs/scaling.md`.
+//! NMPC, EKF-NMPC, constant-DM NMPC), and of PDS against a particle-belief Monte-Carlo tree
+//! search at equal CPU per decision ([`equal_cpu`]), on scenario files: Table I
+//! (`table.md/csv/json`), Fig. 3 (`fig3-*.svg`), one JSON record per run (`runs.jsonl`,
+//! resumable), sharding and merging, and the Dirac-mixture core as JSON tools. The command
+//! line is documented in `docs/cli.md`, sharding and resuming in `docs/scaling.md`.
 //!
 //! # Quick start
 //! From the command line: `cargo run --release -p bench-harness -- compare` (the paper's scenario,
