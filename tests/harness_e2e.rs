@@ -652,6 +652,7 @@ fn the_unicycle_runs_through_compare_report_replay_merge_resume_and_shards() {
     assert_eq!(meta.system, "unicycle");
     assert_eq!(meta.settings["particles"], 60);
     assert_eq!(meta.view.as_ref().map(|v| v.unit.as_str()), Some("m"));
+    assert_eq!(meta.record.as_deref(), Some("det:0,pds:0"));
 
     // Shards merge into the whole; a cut-off directory resumes to the whole.
     let (s1, s2, merged) = (dir.join("s1"), dir.join("s2"), dir.join("merged"));
@@ -671,6 +672,7 @@ fn the_unicycle_runs_through_compare_report_replay_merge_resume_and_shards() {
     let text = std::fs::read_to_string(&page).unwrap();
     assert!(text.contains("mean progress [m]") && text.contains("System: `unicycle`"), "{text}");
     assert!(text.contains("fewer collisions than det"), "the shipped [expect] is checked:\n{text}");
+    assert!(text.contains("--record 'det:0,pds:0'"), "the command names the recorded runs:\n{text}");
     let html = dir.join("run0.html");
     let replay = [
         "pds-bench",

@@ -665,6 +665,7 @@ where
             runs_simulated: simulated,
             max_expansions: o.max_expansions,
             deadline_ms: o.deadline_ms,
+            record: o.record.as_ref().map(ToString::to_string),
             schema,
             view: self.system.view(),
         }

@@ -57,6 +57,9 @@ pub struct RunMeta {
     /// Anytime budget of every decision in ms (`None`: none).
     #[serde(default)]
     pub deadline_ms: Option<f64>,
+    /// Which runs the last invocation recorded for replays (`--record`, as it parses), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub record: Option<String>,
     /// How the records read.
     #[serde(default)]
     pub schema: RecordSchema,

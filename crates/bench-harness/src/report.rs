@@ -53,7 +53,7 @@ fn command(meta: &RunMeta) -> String {
         .map(|o| if o.contains(' ') { format!(" --set '{o}'") } else { format!(" --set {o}") })
         .collect();
     format!(
-        "pds-bench compare --scenario {} --runs {} --seed {} --methods {}{sets}{}{}{}",
+        "pds-bench compare --scenario {} --runs {} --seed {} --methods {}{sets}{}{}{}{}",
         meta.scenario_path,
         meta.runs,
         meta.seed,
@@ -61,6 +61,7 @@ fn command(meta: &RunMeta) -> String {
         collision.map_or(String::new(), |c| format!(" --collision {c}")),
         meta.max_expansions.map_or(String::new(), |n| format!(" --max-expansions {n}")),
         meta.deadline_ms.map_or(String::new(), |ms| format!(" --deadline-ms {ms}")),
+        meta.record.as_ref().map_or(String::new(), |r| format!(" --record '{r}'")),
     )
 }
 

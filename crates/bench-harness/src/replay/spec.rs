@@ -38,6 +38,29 @@ impl RecordSpec {
     }
 }
 
+/// The spec in the form [`FromStr`] reads (`pds:0-4,7,det:0`; `*` for every run), planners in
+/// name order, so that `s.parse::<RecordSpec>()?.to_string().parse()` gives the same spec.
+impl std::fmt::Display for RecordSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let mut first = true;
+        for (method, ranges) in &self.ranges {
+            for (k, &(a, b)) in ranges.iter().enumerate() {
+                f.write_str(if first { "" } else { "," })?;
+                first = false;
+                if k == 0 {
+                    write!(f, "{method}:")?;
+                }
+                match (a, b) {
+                    (0, u64::MAX) => f.write_str("*")?,
+                    (a, b) if a == b => write!(f, "{a}")?,
+                    (a, b) => write!(f, "{a}-{b}")?,
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 impl FromStr for RecordSpec {
     type Err = String;
 
@@ -97,5 +120,16 @@ mod tests {
         let all: RecordSpec = "dm:*,mine:2".parse().unwrap();
         assert!(all.contains("dm", 99) && !all.contains("pds", 0) && all.contains("mine", 2));
         assert_eq!(all.planners().collect::<Vec<_>>(), ["dm", "mine"]);
+    }
+
+    #[test]
+    fn record_spec_prints_what_it_parses() {
+        for text in ["pds:0-4,7,det:0", "dm:*,mine:2", "pds:3,1-2", " pds : 5 , 6 "] {
+            let spec: RecordSpec = text.parse().unwrap();
+            let printed = spec.to_string();
+            assert_eq!(printed.parse::<RecordSpec>().unwrap(), spec, "{text} -> {printed}");
+        }
+        assert_eq!("pds:0-4,7,det:0".parse::<RecordSpec>().unwrap().to_string(), "det:0,pds:0-4,7");
+        assert_eq!("dm:*".parse::<RecordSpec>().unwrap().to_string(), "dm:*");
     }
 }
