@@ -102,7 +102,9 @@ pub use dirac_mixture::{DiracMixture, Matrix, Vector, nalgebra};
 pub use ekf::{EkfUpdateReport, ExtendedKalmanFilter};
 pub use error::{Error, Result};
 pub use estimator::{BeliefRef, Estimator};
-pub use model::{AdditiveNoise, DeterministicTransition, MeasurementModel, TransitionModel};
+pub use model::{
+    AdditiveNoise, DeterministicTransition, MeasurementModel, TransitionModel, central_difference_batch,
+};
 pub use noise::{GaussianSampler, LikelihoodWorkspace, MeasurementNoise, MeasurementNoiseSampler};
 pub use particle_filter::{ParticleFilter, ParticleFilterOptions, ResamplePolicy, UpdateReport};
 pub use rand;

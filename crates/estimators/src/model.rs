@@ -64,6 +64,28 @@ pub trait TransitionModel<const N: usize, const W: usize> {
     /// Covariance of the Gaussian process noise `w` (symmetric positive semi-definite).
     fn noise_covariance(&self) -> Matrix<W>;
 
+    /// `a(xs[i], u, ws[i])` for every `i` (`xs.len() == ws.len()`), into `out` (cleared
+    /// first, then one state per pair in order): a whole set of states in one call, for models
+    /// with a cost per call, such as a model written in Python over numpy arrays. Must give the
+    /// values [`transition`](Self::transition) gives. Default: one `transition` per pair.
+    fn transition_batch(
+        &self,
+        xs: &[Vector<N>],
+        u: &Self::Input,
+        ws: &[Vector<W>],
+        out: &mut Vec<Vector<N>>,
+    ) {
+        out.clear();
+        out.extend(xs.iter().zip(ws).map(|(x, w)| self.transition(x, u, w)));
+    }
+
+    /// Whether [`transition_batch`](Self::transition_batch) is cheaper than one
+    /// [`transition`](Self::transition) per state, so the planners push a whole belief through
+    /// the model in one call (default `false`: per state, as the built-in models prefer).
+    fn prefers_batches(&self) -> bool {
+        false
+    }
+
     /// Jacobian `d a / d x` at `(x, u, w)`. Default: central finite differences.
     fn jacobian_state(&self, x: &Vector<N>, u: &Self::Input, w: &Vector<W>) -> Matrix<N> {
         central_difference(x, |xp| self.transition(xp, u, w))
@@ -327,6 +349,21 @@ pub trait MeasurementModel<const N: usize> {
         workspace.gaussian_log_likelihood(self, x, z)
     }
 
+    /// [`log_likelihood_with`](Self::log_likelihood_with) of every state of `xs`, into `out`
+    /// (cleared first): the particle filter's update asks for all particles at once, so a model
+    /// with a cost per call (one written in Python over numpy arrays) can measure them in one
+    /// call. Must give the values `log_likelihood_with` gives. Default: one call per state.
+    fn log_likelihoods(
+        &self,
+        xs: &[Vector<N>],
+        z: &DVector<f64>,
+        workspace: &mut LikelihoodWorkspace,
+        out: &mut Vec<f64>,
+    ) {
+        out.clear();
+        out.extend(xs.iter().map(|x| self.log_likelihood_with(x, z, workspace)));
+    }
+
     /// `ln p(z | x)`, validating `z` (convenience; builds a workspace on every call).
     ///
     /// # Errors
@@ -350,6 +387,43 @@ fn perturbed<const D: usize>(x: &Vector<D>, j: usize) -> (Vector<D>, Vector<D>, 
     xm[j] -= h;
     let width = xp[j] - xm[j];
     (xp, xm, width)
+}
+
+/// The central-difference Jacobian the models' defaults compute (step `cbrt(eps) max(|x_j|, 1)`
+/// in coordinate `j`), with all `2 C` evaluations in one call: `f` receives the points
+/// `x + h_0 e_0, x - h_0 e_0, x + h_1 e_1, ...` and returns `f` at each, in order. For models
+/// with a cost per call (one written in Python over numpy arrays); equal to the per-point
+/// default for the same values of `f`.
+///
+/// ```
+/// use estimators::{Vector, central_difference_batch};
+/// let x = Vector::<2>::new(0.5, 2.0);
+/// let jac = central_difference_batch::<2, 2>(&x, |points| {
+///     points.iter().map(|p| Vector::<2>::new(p[0] * p[1], p[0].sin())).collect()
+/// });
+/// assert!((jac[(0, 0)] - 2.0).abs() < 1e-9 && (jac[(0, 1)] - 0.5).abs() < 1e-9);
+/// assert!((jac[(1, 0)] - 0.5f64.cos()).abs() < 1e-9 && jac[(1, 1)].abs() < 1e-12);
+/// ```
+pub fn central_difference_batch<const R: usize, const C: usize>(
+    x: &Vector<C>,
+    f: impl FnOnce(&[Vector<C>]) -> Vec<Vector<R>>,
+) -> SMatrix<f64, R, C> {
+    let mut points = Vec::with_capacity(2 * C);
+    let mut widths = [0.0; C];
+    for (j, width) in widths.iter_mut().enumerate() {
+        let (xp, xm, w) = perturbed(x, j);
+        points.push(xp);
+        points.push(xm);
+        *width = w;
+    }
+    let values = f(&points);
+    let mut jac = SMatrix::<f64, R, C>::from_element(f64::NAN);
+    for (j, width) in widths.iter().enumerate() {
+        if let (Some(p), Some(m)) = (values.get(2 * j), values.get(2 * j + 1)) {
+            jac.set_column(j, &((p - m) / *width));
+        }
+    }
+    jac
 }
 
 /// Central-difference Jacobian of `f` at `x`: column `j` is `(f(x + h e_j) - f(x - h e_j)) / 2h`.
@@ -409,6 +483,17 @@ mod tests {
         assert!((jx - exact_x).amax() < 1e-9);
         assert!((jw - exact_w).amax() < 1e-9);
         assert_eq!(NonAdditive.noise_mean(), Vector::<1>::zeros());
+    }
+
+    #[test]
+    fn default_batch_transition_is_one_transition_per_pair() {
+        let m = AdditiveNoise::new(Pendulum, Matrix::<2>::identity() * 0.01).unwrap();
+        let xs = [Vector::<2>::new(0.1, 0.2), Vector::<2>::new(-0.3, 0.4)];
+        let ws = [Vector::<2>::new(0.01, 0.0), Vector::<2>::new(0.0, -0.02)];
+        let mut out = vec![Vector::<2>::zeros(); 5];
+        m.transition_batch(&xs, &1.0, &ws, &mut out);
+        assert_eq!(out, vec![m.transition(&xs[0], &1.0, &ws[0]), m.transition(&xs[1], &1.0, &ws[1])]);
+        assert!(!m.prefers_batches());
     }
 
     #[test]

@@ -412,6 +412,19 @@ impl LikelihoodWorkspace {
         self.log_normaliser - 0.5 * self.whitened_residual_squared_norm()
     }
 
+    /// The Gaussian log-density of the residual `residual` (`z - h(x)`, as the model's
+    /// `residual_into` forms it; length [`dim`](Self::dim)) under `N(0, R)`: what
+    /// [`gaussian_log_likelihood`](Self::gaussian_log_likelihood) computes once it has the
+    /// residual, for a model that forms the residuals of many states at once. `NaN` for a
+    /// residual of the wrong length.
+    pub fn residual_log_likelihood(&mut self, residual: &[f64]) -> f64 {
+        if residual.len() != self.residual.len() {
+            return f64::NAN;
+        }
+        self.residual.as_mut_slice().copy_from_slice(residual);
+        self.log_normaliser - 0.5 * self.whitened_residual_squared_norm()
+    }
+
     /// `|| L^{-1} r ||^2` for the residual buffer, overwriting it (forward substitution).
     fn whitened_residual_squared_norm(&mut self) -> f64 {
         match &self.whitener {
@@ -537,6 +550,26 @@ mod tests {
         -0.5 * (r.transpose() * inv * r)[0]
             - 0.5 * cov.determinant().ln()
             - 0.5 * m * (2.0 * std::f64::consts::PI).ln()
+    }
+
+    #[test]
+    fn residual_log_likelihood_equals_the_per_state_likelihood() {
+        let x = Vector::<2>::new(0.3, -0.2);
+        let z = DVector::from_vec(vec![0.5, 0.1]);
+        for noise in [
+            MeasurementNoise::Full(DMatrix::from_row_slice(2, 2, &[0.5, 0.2, 0.2, 0.3])),
+            MeasurementNoise::Diagonal(DVector::from_vec(vec![0.7, 0.4])),
+        ] {
+            let model = Linear2 { noise };
+            let mut ws = LikelihoodWorkspace::new(&model).unwrap();
+            let r = &z - model.measure(&x);
+            let direct = ws.gaussian_log_likelihood(&model, &x, &z);
+            assert_eq!(ws.residual_log_likelihood(r.as_slice()).to_bits(), direct.to_bits());
+            assert!(ws.residual_log_likelihood(&[1.0]).is_nan());
+            let mut batch = Vec::new();
+            model.log_likelihoods(&[x, x * 2.0], &z, &mut ws, &mut batch);
+            assert_eq!(batch, vec![direct, model.log_likelihood(&(x * 2.0), &z).unwrap()]);
+        }
     }
 
     #[test]

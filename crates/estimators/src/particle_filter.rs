@@ -234,14 +234,19 @@ impl<const N: usize> ParticleFilter<N> {
         R: Rng + ?Sized,
     {
         let sampler = GaussianSampler::process_noise(model)?;
-        self.scratch_particles.clear();
-        for x in self.mixture.points() {
-            let w = sampler.sample(rng);
-            let next = model.transition(x, input, &w);
-            if next.iter().any(|v| !v.is_finite()) {
-                return Err(Error::NonFinite { what: "predicted particle" });
-            }
-            self.scratch_particles.push(next);
+        // One noise draw per particle, in particle order, then the whole set through the
+        // model in one call (the model's own batch; per particle by default).
+        let noise: Vec<Vector<W>> = self.mixture.points().iter().map(|_| sampler.sample(rng)).collect();
+        model.transition_batch(self.mixture.points(), input, &noise, &mut self.scratch_particles);
+        if self.scratch_particles.len() != self.mixture.len() {
+            return Err(Error::DimensionMismatch {
+                what: "predicted particles",
+                expected: self.mixture.len(),
+                found: self.scratch_particles.len(),
+            });
+        }
+        if self.scratch_particles.iter().any(|x| x.iter().any(|v| !v.is_finite())) {
+            return Err(Error::NonFinite { what: "predicted particle" });
         }
         std::mem::swap(self.mixture.parts_mut_unchecked().0, &mut self.scratch_particles);
         Ok(())
@@ -263,11 +268,20 @@ impl<const N: usize> ParticleFilter<N> {
         let mut workspace = LikelihoodWorkspace::new(model)?;
         workspace.check_measurement(z)?;
 
+        let mut likelihoods = Vec::with_capacity(self.mixture.len());
+        model.log_likelihoods(self.mixture.points(), z, &mut workspace, &mut likelihoods);
+        if likelihoods.len() != self.mixture.len() {
+            return Err(Error::DimensionMismatch {
+                what: "log-likelihoods",
+                expected: self.mixture.len(),
+                found: likelihoods.len(),
+            });
+        }
         self.scratch_log_weights.clear();
         let mut invalid_likelihoods = 0;
         let mut max = f64::NEG_INFINITY;
-        for (x, lw) in self.mixture.points().iter().zip(&self.log_weights) {
-            let mut ll = model.log_likelihood_with(x, z, &mut workspace);
+        for (&ll, lw) in likelihoods.iter().zip(&self.log_weights) {
+            let mut ll = ll;
             if ll.is_nan() || ll == f64::INFINITY {
                 invalid_likelihoods += 1;
                 ll = f64::NEG_INFINITY;

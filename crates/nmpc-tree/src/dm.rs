@@ -350,9 +350,35 @@ where
             reason: format!("the node at depth {depth} was propagated before prepare_expansion"),
         })?;
         let model = &self.model;
-        let step = |x: &Vector<N>, w: &Vector<W>| model.transition(x, input, w);
         let noise = if self.schedule.is_deterministic_at(depth) { &self.noise_mean } else { &self.noise };
-        source.predict_into(noise, step, &mut out.evaluated)?;
+        if model.prefers_batches() {
+            // The whole product (state-major, as `predict_into` visits it) in one model call.
+            let mut xs = Vec::with_capacity(source.len() * noise.len());
+            let mut ws = Vec::with_capacity(xs.capacity());
+            for x in source.points() {
+                for w in noise.points() {
+                    xs.push(*x);
+                    ws.push(*w);
+                }
+            }
+            let mut next = Vec::with_capacity(xs.len());
+            model.transition_batch(&xs, input, &ws, &mut next);
+            if next.len() != xs.len() {
+                return Err(Error::InvalidParameter {
+                    name: "transition_batch",
+                    reason: format!("returned {} states for {} inputs", next.len(), xs.len()),
+                });
+            }
+            let mut next = next.into_iter();
+            source.predict_into(
+                noise,
+                |_, _| next.next().unwrap_or_else(Vector::<N>::zeros),
+                &mut out.evaluated,
+            )?;
+        } else {
+            let step = |x: &Vector<N>, w: &Vector<W>| model.transition(x, input, w);
+            source.predict_into(noise, step, &mut out.evaluated)?;
+        }
         out.state = Reduced::Pending;
         Ok(StepReport::default())
     }

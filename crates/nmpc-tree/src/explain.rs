@@ -222,6 +222,15 @@ impl<const N: usize, P: Propagator<N>> Propagator<N> for Shifted<'_, P> {
     ) {
         self.inner.expectations(depth + self.by, belief, f, out);
     }
+
+    fn expectation_batch<F: FnMut(&[Vector<N>], &mut [f64])>(
+        &self,
+        depth: usize,
+        belief: &P::Belief,
+        f: F,
+    ) -> f64 {
+        self.inner.expectation_batch(depth + self.by, belief, f)
+    }
 }
 
 /// The value function of the subtree [`Shifted`] searches.
@@ -255,6 +264,18 @@ impl<const N: usize, V: ValueFunction<N>> ValueFunction<N> for ShiftedValue<'_, 
 
     fn stage_value_is_state_only(&self) -> bool {
         self.inner.stage_value_is_state_only()
+    }
+
+    fn prefers_batches(&self) -> bool {
+        self.inner.prefers_batches()
+    }
+
+    fn stage_values_batch(&self, step: usize, xs: &[Vector<N>], u: &V::Input, out: &mut [f64]) {
+        self.inner.stage_values_batch(step + self.by, xs, u, out);
+    }
+
+    fn terminal_values(&self, xs: &[Vector<N>], out: &mut [f64]) {
+        self.inner.terminal_values(xs, out);
     }
 }
 
@@ -356,7 +377,7 @@ where
     propagator.prepare_expansion(0, &mut root)?;
     let root_points = propagated_points(&root);
     let stage = |p: &P, depth: usize, b: &P::Belief, u: usize| {
-        p.expectation(depth, b, |x| value.stage_value(depth, x, evaluated_with(u)))
+        crate::search::expected_stage_value(p, value, depth, b, evaluated_with(u))
     };
     let root_value = finite(stage(propagator, 0, &root, plan[0]), "expected stage value", 0)?;
 
@@ -373,7 +394,7 @@ where
             let v = stage(propagator, depth, &next, plan[depth]);
             (Some(propagated_points(&next)), finite(v, "expected stage value", depth)?)
         } else {
-            let v = propagator.expectation(depth, &next, |x| value.terminal_value(x));
+            let v = crate::search::expected_terminal_value(&*propagator, value, depth, &next);
             (None, finite(v, "expected terminal value", depth)?)
         };
         depths.push(PlannedDepth { depth, input: u, predicted, propagated, expected_value });
@@ -388,7 +409,7 @@ where
         let edge = finite(stage(propagator, 0, &root, u), "expected stage value", 0)?;
         propagator.propagate(0, &root, input, &mut child)?;
         let below = match sub.as_mut() {
-            None => propagator.expectation(1, &child, |x| value.terminal_value(x)),
+            None => crate::search::expected_terminal_value(&*propagator, value, 1, &child),
             Some(search) => {
                 propagator.prepare_expansion(1, &mut child)?;
                 let mut shifted = Shifted { inner: &mut *propagator, by: 1 };

@@ -110,6 +110,36 @@ pub trait Propagator<const N: usize> {
         }
     }
 
+    /// The expected value of a function evaluated on all of the belief's states at once:
+    /// `f(xs, values)` writes the value of every state of `xs` into `values` (same length), and
+    /// the result equals [`expectation`](Self::expectation) of the same values bit for bit. The
+    /// search uses it for value functions that
+    /// [prefer batches](crate::ValueFunction::prefers_batches).
+    ///
+    /// The default collects the states with one `expectation` pass (which must visit them in
+    /// the same order every time, as a pure function of the belief does), calls `f` once, and
+    /// sums the values with a second pass.
+    fn expectation_batch<F: FnMut(&[Vector<N>], &mut [f64])>(
+        &self,
+        depth: usize,
+        belief: &Self::Belief,
+        mut f: F,
+    ) -> f64 {
+        let mut states = Vec::new();
+        self.expectation(depth, belief, |x| {
+            states.push(*x);
+            0.0
+        });
+        let mut values = vec![f64::NAN; states.len()];
+        f(&states, &mut values);
+        let mut i = 0;
+        self.expectation(depth, belief, |_| {
+            let v = values.get(i).copied().unwrap_or(f64::NAN);
+            i += 1;
+            v
+        })
+    }
+
     /// The node's belief as a single state from which every later prediction is deterministic
     /// (the model with its noise at the mean), if it is one, once the node has been prepared for
     /// expansion: lets the search use

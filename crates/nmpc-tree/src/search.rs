@@ -230,6 +230,45 @@ impl Bounds {
     }
 }
 
+/// `E{g_depth(x, u)}` over `belief`, unchecked: per state, or in one call for a value function
+/// that prefers batches.
+pub(crate) fn expected_stage_value<const N: usize, P, V>(
+    propagator: &P,
+    value: &V,
+    depth: usize,
+    belief: &P::Belief,
+    input: &P::Input,
+) -> f64
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
+    if value.prefers_batches() {
+        propagator.expectation_batch(depth, belief, |xs, out| value.stage_values_batch(depth, xs, input, out))
+    } else {
+        propagator.expectation(depth, belief, |x| value.stage_value(depth, x, input))
+    }
+}
+
+/// `E{g_H(x)}` over `belief`, unchecked: per state, or in one call for a value function that
+/// prefers batches.
+pub(crate) fn expected_terminal_value<const N: usize, P, V>(
+    propagator: &P,
+    value: &V,
+    depth: usize,
+    belief: &P::Belief,
+) -> f64
+where
+    P: Propagator<N>,
+    V: ValueFunction<N, Input = P::Input>,
+{
+    if value.prefers_batches() {
+        propagator.expectation_batch(depth, belief, |xs, out| value.terminal_values(xs, out))
+    } else {
+        propagator.expectation(depth, belief, |x| value.terminal_value(x))
+    }
+}
+
 /// `E{g_depth(x, u)}` over `belief`, checked against the declared bound.
 pub(crate) fn stage_expectation<const N: usize, P, V>(
     propagator: &P,
@@ -243,7 +282,7 @@ where
     P: Propagator<N>,
     V: ValueFunction<N, Input = P::Input>,
 {
-    let e = propagator.expectation(depth, belief, |x| value.stage_value(depth, x, input));
+    let e = expected_stage_value(propagator, value, depth, belief, input);
     if !e.is_finite() {
         return Err(Error::NonFiniteValue { what: "expected stage value", step: depth });
     }
@@ -266,7 +305,7 @@ where
     P: Propagator<N>,
     V: ValueFunction<N, Input = P::Input>,
 {
-    let e = propagator.expectation(depth, belief, |x| value.terminal_value(x));
+    let e = expected_terminal_value(propagator, value, depth, belief);
     if !e.is_finite() {
         return Err(Error::NonFiniteValue { what: "expected terminal value", step: depth });
     }
@@ -296,9 +335,16 @@ where
         }
         return Ok(());
     }
-    // All inputs in one pass over the belief (the value function may share work between
-    // them); the same sums, checks and errors as one `stage_expectation` per input.
-    propagator.expectations(depth, belief, |x, o| value.stage_values(depth, x, inputs, o), out);
+    if value.prefers_batches() {
+        // One call per input, each over the whole belief.
+        for (o, input) in out.iter_mut().zip(inputs) {
+            *o = expected_stage_value(propagator, value, depth, belief, input);
+        }
+    } else {
+        // All inputs in one pass over the belief (the value function may share work between
+        // them); the same sums, checks and errors as one `stage_expectation` per input.
+        propagator.expectations(depth, belief, |x, o| value.stage_values(depth, x, inputs, o), out);
+    }
     let bound = bounds.stage[depth];
     for &e in out.iter() {
         if !e.is_finite() {

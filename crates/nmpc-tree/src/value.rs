@@ -104,6 +104,32 @@ pub trait ValueFunction<const N: usize> {
         false
     }
 
+    /// Whether the batch methods ([`stage_values_batch`](Self::stage_values_batch),
+    /// [`terminal_values`](Self::terminal_values)) are cheaper than one call per state, so the
+    /// search evaluates a node's whole belief in one call per input (a value function written in
+    /// Python over numpy arrays). Default `false`: per state, as the built-in values prefer.
+    fn prefers_batches(&self) -> bool {
+        false
+    }
+
+    /// [`stage_value(step, x, u)`](Self::stage_value) for every state `x` of `xs`, into `out`
+    /// (`out.len() == xs.len()`). Must give the values `stage_value` gives. Default: one
+    /// `stage_value` per state.
+    fn stage_values_batch(&self, step: usize, xs: &[Vector<N>], u: &Self::Input, out: &mut [f64]) {
+        for (o, x) in out.iter_mut().zip(xs) {
+            *o = self.stage_value(step, x, u);
+        }
+    }
+
+    /// [`terminal_value`](Self::terminal_value) of every state of `xs`, into `out`
+    /// (`out.len() == xs.len()`). Must give the values `terminal_value` gives. Default: one
+    /// `terminal_value` per state.
+    fn terminal_values(&self, xs: &[Vector<N>], out: &mut [f64]) {
+        for (o, x) in out.iter_mut().zip(xs) {
+            *o = self.terminal_value(x);
+        }
+    }
+
     /// A state-dependent bound: an upper bound on the value still to come below a node whose
     /// belief is the single state `x` at depth `depth`, from which every later prediction is
     /// deterministic (see [`Propagator::deterministic_point`](crate::Propagator::deterministic_point)),
