@@ -104,6 +104,7 @@ pub use error::{Error, Result};
 pub use estimator::{BeliefRef, Estimator};
 pub use model::{
     AdditiveNoise, DeterministicTransition, MeasurementModel, TransitionModel, central_difference_batch,
+    central_difference_points,
 };
 pub use noise::{GaussianSampler, LikelihoodWorkspace, MeasurementNoise, MeasurementNoiseSampler};
 pub use particle_filter::{ParticleFilter, ParticleFilterOptions, ResamplePolicy, UpdateReport};

@@ -408,14 +408,7 @@ pub fn central_difference_batch<const R: usize, const C: usize>(
     x: &Vector<C>,
     f: impl FnOnce(&[Vector<C>]) -> Vec<Vector<R>>,
 ) -> SMatrix<f64, R, C> {
-    let mut points = Vec::with_capacity(2 * C);
-    let mut widths = [0.0; C];
-    for (j, width) in widths.iter_mut().enumerate() {
-        let (xp, xm, w) = perturbed(x, j);
-        points.push(xp);
-        points.push(xm);
-        *width = w;
-    }
+    let (points, widths) = central_difference_points(x);
     let values = f(&points);
     let mut jac = SMatrix::<f64, R, C>::from_element(f64::NAN);
     for (j, width) in widths.iter().enumerate() {
@@ -424,6 +417,21 @@ pub fn central_difference_batch<const R: usize, const C: usize>(
         }
     }
     jac
+}
+
+/// The points of [`central_difference_batch`] (`x + h_0 e_0, x - h_0 e_0, x + h_1 e_1, ...`)
+/// and the exact width `(x_j + h_j) - (x_j - h_j)` of each coordinate, for a function whose
+/// value is not a fixed-size vector (a measurement).
+pub fn central_difference_points<const C: usize>(x: &Vector<C>) -> (Vec<Vector<C>>, [f64; C]) {
+    let mut points = Vec::with_capacity(2 * C);
+    let mut widths = [0.0; C];
+    for (j, width) in widths.iter_mut().enumerate() {
+        let (xp, xm, w) = perturbed(x, j);
+        points.push(xp);
+        points.push(xm);
+        *width = w;
+    }
+    (points, widths)
 }
 
 /// Central-difference Jacobian of `f` at `x`: column `j` is `(f(x + h e_j) - f(x - h e_j)) / 2h`.

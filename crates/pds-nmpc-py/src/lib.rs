@@ -6,9 +6,11 @@
 //! parallel. Errors are `ValueError` / `TypeError` with the Rust error's own text; a panic (a
 //! bug) is caught and raised as `RuntimeError` instead of unwinding into Python.
 
+mod controller;
 mod convert;
 mod core;
 mod harness;
+mod pysystem;
 
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
@@ -375,5 +377,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reduce, m)?)?;
     m.add_function(wrap_pyfunction!(distance, m)?)?;
     m.add_function(wrap_pyfunction!(_compare, m)?)?;
+    controller::register(m)?;
     Ok(())
 }

@@ -37,9 +37,15 @@ from ._native import (
     sample_gaussian,
     standard_normal_set,
 )
+from ._controller import PLANNERS, Controller, Decision, System, experiment
 
 __all__ = [
+    "Controller",
     "DEFAULT_SCENARIO_TOML",
+    "Decision",
+    "PLANNERS",
+    "System",
+    "experiment",
     "MAX_DIM",
     "__version__",
     "compare",

@@ -1,0 +1,710 @@
+"""PDS-SNMPC on a system written in numpy: :class:`System`, :class:`Controller`, :func:`experiment`.
+
+The model, sensor and value function are Python callables over whole arrays: a tree node of
+the search costs one call per input (all Diracs of its belief at once), a particle-filter step
+one call for all particles. The planners, the estimators and the experiment are the Rust
+library's (``nmpc_tree``, ``estimators``, ``bench_harness``), with the settings names of the
+scenario files' ``[controllers]`` table.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import operator
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from . import _native
+
+PLANNERS = ("pds", "det", "ekf", "dm")
+
+_CALLBACK_ORDER = (
+    "transition",
+    "transition_jacobian",
+    "measurement",
+    "measurement_jacobian",
+    "residual",
+    "value",
+    "terminal_value",
+)
+
+
+def _index(value: Any, name: str, minimum: int = 0) -> int:
+    if isinstance(value, bool):
+        raise TypeError(f"{name} must be an integer, got bool")
+    try:
+        i = operator.index(value)
+    except TypeError:
+        raise TypeError(f"{name} must be an integer, got {type(value).__name__}") from None
+    if i < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {i}")
+    return i
+
+
+def _seed(value: Any, name: str = "seed") -> int:
+    i = _index(value, name)
+    if i >= 2**64:
+        raise ValueError(f"{name} must be below 2**64, got {i}")
+    return i
+
+
+def _array(value: Any, name: str) -> np.ndarray:
+    if value is None:
+        raise TypeError(f"{name} must be an array, got None")
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise type(e)(f"{name}: {e}") from None
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} contains non-finite values")
+    return a
+
+
+def _covariance(value: Any, name: str, dim: int, definite: bool) -> np.ndarray:
+    """A (dim, dim) covariance from (dim, dim) or (dim,) variances, checked."""
+    a = _array(value, name)
+    if a.shape == (dim,):
+        a = np.diag(a)
+    elif a.shape != (dim, dim):
+        raise ValueError(f"{name} must have shape ({dim}, {dim}) or ({dim},) (variances), got shape {a.shape}")
+    if not np.array_equal(a, a.T):
+        raise ValueError(f"{name} is not symmetric")
+    eigenvalues = np.linalg.eigvalsh(a)
+    if definite and eigenvalues.min() <= 0:
+        raise ValueError(f"{name} is not positive definite (smallest eigenvalue {eigenvalues.min():.6g})")
+    if eigenvalues.min() < -1e-12 * max(1.0, eigenvalues.max()):
+        raise ValueError(f"{name} is not positive semi-definite (smallest eigenvalue {eigenvalues.min():.6g})")
+    return a
+
+
+def _callable(value: Any, name: str, required: bool) -> Optional[Callable[..., Any]]:
+    if value is None:
+        if required:
+            raise TypeError(f"{name} must be a callable, got None")
+        return None
+    if not callable(value):
+        raise TypeError(f"{name} must be a callable, got {type(value).__name__}")
+    return value
+
+
+def _bound(value: Any, name: str) -> List[float]:
+    if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
+        values = [float(value)]
+    else:
+        try:
+            values = [float(v) for v in value]
+        except TypeError:
+            raise TypeError(f"{name} must be a number or a sequence of numbers (one per depth)") from None
+        if not values:
+            raise ValueError(f"{name} must not be empty")
+    if not all(math.isfinite(v) for v in values):
+        raise ValueError(f"{name} must be finite")
+    return values
+
+
+class System:
+    """A system for :class:`Controller` and :func:`experiment`, written as numpy callables.
+
+    The planners' model is ``x' = transition(x, u) + w`` with ``w ~ N(0, process_noise)``, the
+    sensor ``z = measurement(x) + v`` with ``v ~ N(0, measurement_noise)``; the search maximises
+    ``E{terminal_value(x_H) + sum_i value(x_i, u_i, i)}`` (the Rust ``ValueFunction``
+    convention: ``value`` at the state before input ``u`` at depth ``i``).
+
+    Every callable works on whole arrays of float64 states, shape ``(n, dim)``, and must return
+    float64 arrays of the documented shape with finite values (a ``ValueError`` naming the
+    callable otherwise; an exception it raises propagates as it is, with its traceback). The
+    input ``u`` is one of ``inputs`` as a read-only 1-D float64 array.
+
+    Parameters
+    ----------
+    transition : callable ``(points (n, dim), u) -> (n, dim)``
+        The noise-free motion ``f(x, u)``.
+    process_noise : array_like, ``(dim, dim)`` or ``(dim,)`` variances
+        Covariance of the additive process noise (positive semi-definite).
+    measurement : callable ``(points (n, dim)) -> (n, m)``
+        The measurement function ``h(x)``.
+    measurement_noise : array_like, ``(m, m)`` or ``(m,)`` variances
+        Covariance of the additive measurement noise (positive definite).
+    value : callable ``(points (n, dim), u, depth: int) -> (n,)``
+        The stage value (a reward; costs are negative).
+    terminal_value : callable ``(points (n, dim)) -> (n,)``
+        The value of the state after the horizon's last input.
+    inputs : sequence of array_like
+        The finite input set (each a 1-D array; all of the same length).
+    initial_mean, initial_cov : array_like
+        The estimators' initial Gaussian belief (``(dim,)`` and ``(dim, dim)`` or ``(dim,)``).
+    stage_bound : float or sequence of float
+        An upper bound of ``value`` over all states and inputs (one, or one per depth): branch
+        and bound prunes with it, and a value above it raises ``ValueError``.
+    terminal_bound : float
+        An upper bound of ``terminal_value``.
+    state_only : bool
+        ``value`` ignores ``u``: then the search calls it once per node instead of once per
+        input (with the first input).
+    residual : callable ``(z (m,), predicted (n, m)) -> (n, m)``, optional
+        The innovation ``z - h(x)`` (default: the plain difference); e.g. wrap bearings.
+    transition_jacobian : callable ``(x (dim,), u) -> (dim, dim)``, optional
+        ``d f / d x`` for the EKF and the EKF planner; default: central differences with the
+        Rust models' step ``cbrt(eps) * max(|x_j|, 1)``, all ``2 dim`` states in one call of
+        ``transition``.
+    measurement_jacobian : callable ``(x (dim,)) -> (m, dim)``, optional
+        ``d h / d x`` for the EKF; default: central differences as above.
+    name : str
+        The system's name (tables, ``meta.json``).
+
+    Examples
+    --------
+    >>> import numpy as np, pds_nmpc
+    >>> walk = pds_nmpc.System(
+    ...     transition=lambda x, u: x + u,
+    ...     process_noise=[1e-4],
+    ...     measurement=lambda x: x.copy(),
+    ...     measurement_noise=[1e-2],
+    ...     value=lambda x, u, depth: -np.abs(x[:, 0] - 1.0),
+    ...     terminal_value=lambda x: -np.abs(x[:, 0] - 1.0),
+    ...     inputs=[[-0.1], [0.0], [0.1]],
+    ...     initial_mean=[0.0], initial_cov=[1e-2],
+    ...     stage_bound=0.0, terminal_bound=0.0, state_only=True,
+    ... )
+    >>> walk.dim, walk.measurement_dim, len(walk.inputs)
+    (1, 1, 3)
+    """
+
+    def __init__(
+        self,
+        *,
+        transition: Callable[[np.ndarray, np.ndarray], np.ndarray],
+        process_noise: Any,
+        measurement: Callable[[np.ndarray], np.ndarray],
+        measurement_noise: Any,
+        value: Callable[[np.ndarray, np.ndarray, int], np.ndarray],
+        terminal_value: Callable[[np.ndarray], np.ndarray],
+        inputs: Sequence[Any],
+        initial_mean: Any,
+        initial_cov: Any,
+        stage_bound: Union[float, Sequence[float]] = 0.0,
+        terminal_bound: float = 0.0,
+        state_only: bool = False,
+        residual: Optional[Callable[[np.ndarray, np.ndarray], np.ndarray]] = None,
+        transition_jacobian: Optional[Callable[[np.ndarray, np.ndarray], np.ndarray]] = None,
+        measurement_jacobian: Optional[Callable[[np.ndarray], np.ndarray]] = None,
+        name: str = "python-system",
+    ) -> None:
+        functions = {
+            "transition": _callable(transition, "transition", True),
+            "transition_jacobian": _callable(transition_jacobian, "transition_jacobian", False),
+            "measurement": _callable(measurement, "measurement", True),
+            "measurement_jacobian": _callable(measurement_jacobian, "measurement_jacobian", False),
+            "residual": _callable(residual, "residual", False),
+            "value": _callable(value, "value", True),
+            "terminal_value": _callable(terminal_value, "terminal_value", True),
+        }
+        mean = _array(initial_mean, "initial_mean")
+        if mean.ndim != 1:
+            raise ValueError(f"initial_mean must be a 1-D array, got shape {mean.shape}")
+        dim = mean.shape[0]
+        if not 1 <= dim <= _native.MAX_STATE_DIM:
+            raise ValueError(f"the state dimension (len(initial_mean)) is {dim}; supported dimensions are 1..={_native.MAX_STATE_DIM}")
+        cov = _covariance(initial_cov, "initial_cov", dim, definite=False)
+        q = _covariance(process_noise, "process_noise", dim, definite=False)
+        r_in = _array(measurement_noise, "measurement_noise")
+        if r_in.ndim not in (1, 2) or r_in.shape[0] == 0:
+            raise ValueError(f"measurement_noise must have shape (m, m) or (m,) (variances), got shape {r_in.shape}")
+        m = r_in.shape[0]
+        r = _covariance(r_in, "measurement_noise", m, definite=True)
+        if isinstance(inputs, (str, bytes)) or inputs is None:
+            raise TypeError("inputs must be a sequence of 1-D arrays")
+        arrays = []
+        for i, u in enumerate(inputs):
+            a = _array(u, f"inputs[{i}]")
+            if a.ndim != 1:
+                raise ValueError(f"inputs[{i}] must be a 1-D array, got shape {a.shape}")
+            if arrays and a.shape != arrays[0].shape:
+                raise ValueError(f"inputs[{i}] has shape {a.shape}, inputs[0] has shape {arrays[0].shape}")
+            a = a.copy()
+            a.setflags(write=False)
+            arrays.append(a)
+        if not arrays:
+            raise ValueError("inputs must not be empty")
+        if not isinstance(state_only, (bool, np.bool_)):
+            raise TypeError(f"state_only must be a bool, got {type(state_only).__name__}")
+        if not isinstance(name, str):
+            raise TypeError(f"name must be a str, got {type(name).__name__}")
+        stage = _bound(stage_bound, "stage_bound")
+        terminal = _bound(terminal_bound, "terminal_bound")
+        if len(terminal) != 1:
+            raise TypeError("terminal_bound must be a number")
+        diagonal = bool(np.array_equal(r, np.diag(np.diag(r))))
+        noise = np.sqrt(np.diag(r)) if diagonal else r
+        definition = json.dumps(
+            {
+                "dim": dim,
+                "callables": {k: getattr(f, "__qualname__", repr(f)) for k, f in functions.items() if f is not None},
+                "process_noise": q.tolist(),
+                "measurement_noise": r.tolist(),
+                "inputs": [a.tolist() for a in arrays],
+                "initial_mean": mean.tolist(),
+                "initial_cov": cov.tolist(),
+                "bounds": [stage, terminal[0]],
+                "state_only": bool(state_only),
+            },
+            sort_keys=True,
+        )
+        self.dim: int = dim
+        self.measurement_dim: int = m
+        self.inputs: List[np.ndarray] = arrays
+        self.name: str = name
+        self.process_noise: np.ndarray = q
+        self.measurement_noise: np.ndarray = r
+        self.initial_mean: np.ndarray = mean
+        self.initial_cov: np.ndarray = cov
+        self._native = _native._System(
+            dim,
+            m,
+            [functions[k] for k in _CALLBACK_ORDER],
+            [(a, a.tolist()) for a in arrays],
+            q.ravel().tolist(),
+            np.ravel(noise).tolist(),
+            not diagonal,
+            mean.tolist(),
+            cov.ravel().tolist(),
+            stage,
+            terminal[0],
+            bool(state_only),
+            definition,
+        )
+
+    def callback_stats(self) -> Dict[str, Tuple[int, float]]:
+        """Calls and seconds spent in each callable since the system was built."""
+        return {name: (calls, seconds) for name, calls, seconds in self._native.callback_stats()}
+
+    def __repr__(self) -> str:
+        return f"System(name={self.name!r}, dim={self.dim}, measurement_dim={self.measurement_dim}, inputs={len(self.inputs)})"
+
+
+@dataclass(frozen=True)
+class Decision:
+    """What :meth:`Controller.decide` chose, and why.
+
+    Attributes
+    ----------
+    index : int
+        Index of the chosen input in ``system.inputs``.
+    input : numpy.ndarray
+        The chosen input (the first of the plan).
+    plan : list of int
+        The best input sequence, as indices.
+    value : float
+        Its expected value under the planner's prediction.
+    complete : bool
+        Whether the search ran to the end (False: an anytime budget stopped it).
+    time : float
+        Wall-clock seconds of the decision.
+    stats : dict
+        ``nodes_expanded``, ``nodes_pruned``, ``leaves_evaluated``, ``propagations``,
+        ``reductions``.
+    """
+
+    index: int
+    input: np.ndarray
+    plan: List[int]
+    value: float
+    complete: bool
+    time: float
+    stats: Dict[str, int] = field(default_factory=dict)
+
+
+def _settings_json(settings: Optional[Mapping[str, Any]]) -> str:
+    """A ``[controllers]`` table as JSON: nested dicts, or dotted keys (``"pds.schedule"``)."""
+    if settings is None:
+        return "{}"
+    if not isinstance(settings, Mapping):
+        raise TypeError(f"settings must be a mapping, got {type(settings).__name__}")
+    tree: Dict[str, Any] = {}
+    for key, value in settings.items():
+        if not isinstance(key, str):
+            raise TypeError(f"settings keys must be strings, got {type(key).__name__}")
+        parts = key.split(".")
+        node = tree
+        for p in parts[:-1]:
+            child = node.setdefault(p, {})
+            if not isinstance(child, dict):
+                raise ValueError(f"settings: {key!r} conflicts with {p!r}")
+            node = child
+        if isinstance(value, Mapping):
+            node.setdefault(parts[-1], {}).update(value)
+        else:
+            node[parts[-1]] = value.tolist() if isinstance(value, np.ndarray) else value
+    try:
+        return json.dumps(tree, default=lambda o: o.item() if isinstance(o, np.generic) else str(o))
+    except (TypeError, ValueError) as e:
+        raise ValueError(f"settings: {e}") from None
+
+
+class Controller:
+    """The closed loop of stochastic NMPC on a :class:`System`: an estimator and a planner.
+
+    The same as the Rust ``nmpc_tree::Controller``: ``observe(z)`` updates the estimator,
+    ``decide()`` searches the input tree from its belief, ``apply(u)`` predicts the estimator
+    with the applied input; ``step(z)`` does all three.
+
+    Parameters
+    ----------
+    system : System
+    planner : {"pds", "det", "ekf", "dm"}
+        PDS-SNMPC, deterministic NMPC on the estimate, EKF-NMPC, constant-DM NMPC.
+    settings : mapping, optional
+        The scenario files' ``[controllers]`` table, nested or with dotted keys, e.g.
+        ``{"pds.schedule": [15, 10, 6, 1, 1, 1], "noise_components": 5}`` (docs/scenarios.md);
+        unset keys keep the paper's values. An unknown key raises ``ValueError`` naming the
+        valid ones.
+    particles : int
+        Particle-filter size (the estimator of every planner but ``"ekf"``).
+    estimator : {"auto", "particles", "ekf"}
+        ``"auto"``: the EKF for ``planner="ekf"``, else the particle filter.
+    seed : int
+        The planner stream's seed (particle sampling and resampling, Monte-Carlo samples).
+    max_expansions : int, optional
+        Anytime budget: node expansions per decision.
+    deadline_ms : float, optional
+        Anytime budget: wall-clock milliseconds per decision.
+
+    Examples
+    --------
+    >>> import numpy as np, pds_nmpc
+    >>> walk = pds_nmpc.System(
+    ...     transition=lambda x, u: x + u, process_noise=[1e-4],
+    ...     measurement=lambda x: x.copy(), measurement_noise=[1e-2],
+    ...     value=lambda x, u, depth: -np.abs(x[:, 0] - 1.0),
+    ...     terminal_value=lambda x: -np.abs(x[:, 0] - 1.0),
+    ...     inputs=[[-0.1], [0.0], [0.1]], initial_mean=[0.0], initial_cov=[1e-2],
+    ...     stage_bound=0.0, terminal_bound=0.0, state_only=True)
+    >>> c = pds_nmpc.Controller(walk, "pds", {"pds.schedule": [10, 5, 1, 1]}, particles=200, seed=3)
+    >>> d = c.step([0.0])
+    >>> d.index, d.plan[:2], d.complete
+    (2, [2, 2], True)
+    """
+
+    def __init__(
+        self,
+        system: System,
+        planner: str = "pds",
+        settings: Optional[Mapping[str, Any]] = None,
+        *,
+        particles: int = 500,
+        estimator: str = "auto",
+        seed: int = 0,
+        max_expansions: Optional[int] = None,
+        deadline_ms: Optional[float] = None,
+    ) -> None:
+        if not isinstance(system, System):
+            raise TypeError(f"system must be a pds_nmpc.System, got {type(system).__name__}")
+        if not isinstance(planner, str):
+            raise TypeError(f"planner must be a str, got {type(planner).__name__}")
+        if planner not in PLANNERS:
+            raise ValueError(f"planner must be one of 'pds', 'det', 'ekf', 'dm', got {planner!r}")
+        if not isinstance(estimator, str):
+            raise TypeError(f"estimator must be a str, got {type(estimator).__name__}")
+        particles = _index(particles, "particles", 1)
+        expansions = None if max_expansions is None else _index(max_expansions, "max_expansions", 1)
+        if deadline_ms is not None:
+            deadline_ms = float(deadline_ms)
+            if not (math.isfinite(deadline_ms) and deadline_ms > 0):
+                raise ValueError(f"deadline_ms must be a positive number of milliseconds, got {deadline_ms}")
+        self.system = system
+        self.planner = planner
+        self._native = _native._Controller(
+            system._native, planner, _settings_json(settings), particles, estimator, _seed(seed), expansions, deadline_ms
+        )
+
+    @property
+    def horizon(self) -> int:
+        """The planner's horizon."""
+        return int(self._native.horizon)
+
+    def observe(self, z: Any) -> None:
+        """Updates the estimator with the measurement ``z`` (shape ``(m,)``)."""
+        a = _array(z, "z")
+        if a.shape != (self.system.measurement_dim,):
+            raise ValueError(f"z must have shape ({self.system.measurement_dim},), got shape {a.shape}")
+        self._native.observe(a.tolist())
+
+    def decide(self) -> Decision:
+        """Searches the input tree from the current belief; returns the :class:`Decision`."""
+        d = self._native.decide()
+        return Decision(
+            index=d["index"],
+            input=self.system.inputs[d["index"]],
+            plan=list(d["plan"]),
+            value=d["value"],
+            complete=d["complete"],
+            time=d["time"],
+            stats=dict(d["stats"]),
+        )
+
+    def apply(self, u: Union[int, Decision, Any]) -> None:
+        """Predicts the estimator with the applied input: a :class:`Decision`, an input index, or
+        one of ``system.inputs`` (matched exactly)."""
+        self._native.apply(self._input_index(u))
+
+    def step(self, z: Any) -> Decision:
+        """``observe(z)``, ``decide()``, ``apply(decision)``; returns the decision."""
+        self.observe(z)
+        d = self.decide()
+        self.apply(d)
+        return d
+
+    def explain(self) -> Dict[str, Any]:
+        """Why the last decision chose its input: ``root_points``/``root_weights`` (the belief
+        searched from), ``root_value``, ``input_values`` (the exact best value below each first
+        input), and ``plan`` (per depth: ``depth``, ``input``, ``expected_value``, the predicted
+        ``points`` and ``weights``). Costs about one more search."""
+        e = self._native.explain()
+        e["root_points"] = np.asarray(e["root_points"], dtype=np.float64).reshape(-1, self.system.dim)
+        e["root_weights"] = np.asarray(e["root_weights"], dtype=np.float64)
+        for d in e["plan"]:
+            d["points"] = np.asarray(d["points"], dtype=np.float64).reshape(-1, self.system.dim)
+            d["weights"] = np.asarray(d["weights"], dtype=np.float64)
+        return e
+
+    def mean(self) -> np.ndarray:
+        """The estimator's mean."""
+        return np.asarray(self._native.mean())
+
+    def covariance(self) -> np.ndarray:
+        """The estimator's covariance."""
+        return np.asarray(self._native.covariance()).reshape(self.system.dim, self.system.dim)
+
+    def reset(self) -> None:
+        """Back to the initial belief and the seed's planner stream."""
+        self._native.reset()
+
+    def reseed(self, seed: int) -> None:
+        """Restarts the planner stream from ``seed``."""
+        self._native.reseed(_seed(seed))
+
+    def _input_index(self, u: Any) -> int:
+        if isinstance(u, Decision):
+            return u.index
+        if isinstance(u, (int, np.integer)) and not isinstance(u, bool):
+            i = int(u)
+            if not 0 <= i < len(self.system.inputs):
+                raise ValueError(f"input index {i} is not below the number of inputs {len(self.system.inputs)}")
+            return i
+        a = _array(u, "u")
+        for i, v in enumerate(self.system.inputs):
+            if a.shape == v.shape and np.array_equal(a, v):
+                return i
+        raise ValueError("u is none of system.inputs (pass a Decision, an index or one of the inputs)")
+
+
+def _json_value(o: Any) -> Any:
+    if isinstance(o, np.generic):
+        return o.item()
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    raise TypeError(f"record: a value of type {type(o).__name__} is not JSON-serialisable")
+
+
+def experiment(
+    system: System,
+    *,
+    begin: Callable[[np.ndarray], Any],
+    step: Callable[[Any, np.ndarray, np.ndarray, np.ndarray], Any],
+    record: Callable[[Any], Mapping[str, Any]],
+    max_steps: int,
+    progress_key: str = "progress",
+    progress_label: str = "progress",
+    progress_unit: str = "",
+    failure_key: str = "failed",
+    failure_label: str = "failures",
+    position: Tuple[int, int] = (0, 1),
+    heading: Optional[int] = None,
+    planners: Union[str, Sequence[str]] = PLANNERS,
+    settings: Optional[Mapping[str, Any]] = None,
+    particles: int = 500,
+    runs: int = 100,
+    seed: int = 1,
+    threads: int = 1,
+    out: Union[str, "os.PathLike[str]", None] = None,
+    resume: bool = False,
+    show_progress: bool = False,
+    record_runs: Optional[str] = None,
+    max_expansions: Optional[int] = None,
+    deadline_ms: Optional[float] = None,
+) -> Dict[str, Any]:
+    """The library's closed-loop Monte-Carlo experiment on a :class:`System`.
+
+    The Rust experiment layer (``bench_harness::experiment``, what ``pds-bench compare`` runs):
+    ``runs`` runs per planner, run ``r`` drawing its true start and truth noise from the
+    truth stream of ``(seed, r)`` and its planner stream from ``(seed, planner, r)``, so every
+    planner meets the same start and noise (common random numbers) and the records do not
+    depend on ``threads``. The truth moves with ``system.transition`` plus a draw of
+    ``process_noise``, and is measured with ``system.measurement`` plus a draw of
+    ``measurement_noise`` (the same draws as the Rust systems make). Each run: the start
+    ``x0 = initial_mean + N(0, initial_cov)``; then up to ``max_steps`` times: measure, observe,
+    decide, move the truth, ``step(...)``.
+
+    Parameters
+    ----------
+    system : System
+    begin : callable ``(x0 (dim,)) -> state``
+        A run's bookkeeping at its true start (any Python object).
+    step : callable ``(state, x (dim,), u (k,), next (dim,)) -> None | (reason, failed) | (reason, failed, last)``
+        The truth moved from ``x`` to ``next``: update ``state``; return ``None`` to go on, or
+        end the run with a short snake-case ``reason`` (``"collision"``), whether it ``failed``,
+        and optionally the last true state to record (e.g. a contact point).
+    record : callable ``(state) -> dict``
+        The run's own fields of its record: at least ``progress_key`` (a finite number) and
+        ``failure_key`` (a bool); any other JSON-serialisable fields.
+    max_steps : int
+        The longest run.
+    progress_key, progress_label, progress_unit, failure_key, failure_label : str
+        How the records and the table name the progress (larger is better) and the failure.
+    position, heading : int
+        Where the plane position (and heading) are in the state, for replays.
+    planners : str or sequence of str
+        Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order.
+    settings : mapping, optional
+        As for :class:`Controller`.
+    particles : int
+        Particle-filter size of every planner but ``"ekf"``.
+    runs, seed : int
+        Runs per planner; base seed.
+    threads : int
+        Worker threads (0: all cores). The callables run one at a time (they hold the GIL); the
+        Rust work between them (reductions, the search) runs in parallel.
+    out : path, optional
+        Output directory: ``runs.jsonl`` (appended run by run, so an interrupted experiment
+        keeps its finished runs), ``meta.json``, ``table.md/csv/json``; ``None``: in memory.
+    resume : bool
+        Keep and skip the runs already in ``out/runs.jsonl`` (same system, seed, settings).
+    show_progress : bool
+        Progress lines on standard error.
+    record_runs : str, optional
+        Runs whose every decision is recorded for replay, e.g. ``"pds:0,det:0"``.
+    max_expansions, deadline_ms : optional
+        Anytime budgets of every decision.
+
+    Returns
+    -------
+    dict
+        ``rows`` (one dict per planner, as ``compare``'s), ``runs`` (the records),
+        ``markdown`` (the table), ``meta``, ``out``.
+
+    Raises
+    ------
+    ValueError
+        Bad arguments; a callable returning the wrong shape, dtype or non-finite values (named);
+        a record without its progress or failure field.
+    KeyboardInterrupt
+        Ctrl-C: the experiment stops within a fraction of a second; finished runs stay in
+        ``out/runs.jsonl``.
+    """
+    if not isinstance(system, System):
+        raise TypeError(f"system must be a pds_nmpc.System, got {type(system).__name__}")
+    for name, f in (("begin", begin), ("step", step), ("record", record)):
+        _callable(f, name, True)
+    names = [planners] if isinstance(planners, str) else list(planners)
+    for p in names:
+        if not isinstance(p, str):
+            raise TypeError(f"planners must be strings such as 'pds', got {type(p).__name__}")
+        if p not in PLANNERS:
+            raise ValueError(f"planners: {p!r} is none of 'pds', 'det', 'ekf', 'dm'")
+    if not names:
+        raise ValueError("planners must not be empty")
+    for key_name, key in (
+        ("progress_key", progress_key),
+        ("progress_label", progress_label),
+        ("progress_unit", progress_unit),
+        ("failure_key", failure_key),
+        ("failure_label", failure_label),
+    ):
+        if not isinstance(key, str):
+            raise TypeError(f"{key_name} must be a str, got {type(key).__name__}")
+    px, py = (_index(position[0], "position[0]"), _index(position[1], "position[1]"))
+    hd = None if heading is None else _index(heading, "heading")
+    for what, i in (("position[0]", px), ("position[1]", py), ("heading", hd)):
+        if i is not None and i >= system.dim:
+            raise ValueError(f"{what} = {i} is not below the state dimension {system.dim}")
+    runs = _index(runs, "runs", 1)
+    max_steps = _index(max_steps, "max_steps", 1)
+    particles = _index(particles, "particles", 1)
+    threads = _index(threads, "threads", 0)
+    expansions = None if max_expansions is None else _index(max_expansions, "max_expansions", 1)
+    if deadline_ms is not None:
+        deadline_ms = float(deadline_ms)
+        if not (math.isfinite(deadline_ms) and deadline_ms > 0):
+            raise ValueError(f"deadline_ms must be a positive number of milliseconds, got {deadline_ms}")
+    if record_runs is not None and not isinstance(record_runs, str):
+        raise TypeError(f"record_runs must be a str such as 'pds:0,det:0', got {type(record_runs).__name__}")
+    inputs = system.inputs
+
+    def step_hook(state: Any, x: np.ndarray, u: int, nxt: np.ndarray) -> Any:
+        r = step(state, x, inputs[u], nxt)
+        if r is None:
+            return None
+        if not isinstance(r, tuple) or len(r) not in (2, 3):
+            raise TypeError(f"step must return None or (reason, failed[, last]), got {type(r).__name__}")
+        reason, failed = r[0], r[1]
+        if not isinstance(reason, str) or not reason:
+            raise TypeError("step: the reason must be a non-empty str")
+        if not isinstance(failed, (bool, np.bool_)):
+            raise TypeError(f"step: failed must be a bool, got {type(failed).__name__}")
+        last = None if len(r) == 2 or r[2] is None else np.asarray(r[2], dtype=np.float64)
+        return (reason, bool(failed), last)
+
+    def record_hook(state: Any) -> str:
+        fields = record(state)
+        if not isinstance(fields, Mapping):
+            raise TypeError(f"record must return a dict, got {type(fields).__name__}")
+        return json.dumps(dict(fields), default=_json_value)
+
+    def call(directory: Optional[Path]) -> Dict[str, Any]:
+        text = _native._experiment(
+            system._native,
+            begin,
+            step_hook,
+            record_hook,
+            (system.name, progress_key, progress_label, progress_unit, failure_key, failure_label, px, py, hd),
+            max_steps,
+            system.name,
+            names,
+            _settings_json(settings),
+            particles,
+            runs,
+            _seed(seed),
+            threads,
+            None if directory is None else str(directory),
+            bool(resume),
+            bool(show_progress),
+            record_runs,
+            expansions,
+            deadline_ms,
+        )
+        outcome = json.loads(text)
+        return {
+            "rows": outcome["table"]["rows"],
+            "runs": outcome["records"],
+            "markdown": outcome["markdown"],
+            "meta": outcome["meta"],
+            "table": outcome["table"],
+        }
+
+    if out is None:
+        if resume:
+            raise ValueError("resume=True needs an out directory")
+        result = call(None)
+        result["out"] = None
+        return result
+    result = call(Path(os.fspath(out)))
+    result["out"] = os.fspath(out)
+    return result
+
+
+__all__ = ["Controller", "Decision", "PLANNERS", "System", "experiment"]

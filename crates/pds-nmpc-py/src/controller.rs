@@ -1,0 +1,806 @@
+//! `pds_nmpc.Controller` and `pds_nmpc.experiment` for a system written in Python: the native
+//! halves (`_System`, `_Controller`, `_experiment`); `python/pds_nmpc/_controller.py` checks the
+//! arguments and wraps them.
+//!
+//! The state dimension is a const generic in the workspace's crates; the binding instantiates
+//! dimensions 1 to 6 and dispatches at run time.
+
+use std::collections::BTreeSet;
+use std::path::PathBuf;
+use std::sync::{Arc, Mutex};
+use std::time::Duration;
+
+use bench_harness::experiment::{Experiment, ExperimentOptions, PaperSettings, ScenarioId};
+use bench_harness::planners::{Method, MethodSettings, check_limits};
+use bench_harness::progress::ProgressMode;
+use bench_harness::system::{InputOf, Measure, RecordSchema, StepOutcome, System, Trajectory};
+use estimators::nalgebra::DVector;
+use estimators::rand_distr::Distribution;
+use estimators::{
+    Estimator, ExtendedKalmanFilter, GaussianSampler, Matrix, MeasurementModel, MeasurementNoise,
+    MeasurementNoiseSampler, ParticleFilter, Vector, Xoshiro256PlusPlus,
+};
+use nmpc_tree::{Controller, Decision, Explanation};
+use numpy::PyArray1;
+use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::pysystem::{CallbackSpec, Callbacks, PyModel, PySensor, PyValue, StageBound, read_array};
+
+/// Largest state dimension.
+pub const MAX_STATE_DIM: usize = 6;
+
+/// A system written in Python, as the native layer holds it (built by
+/// `pds_nmpc.System`, which has checked every argument).
+#[pyclass(module = "pds_nmpc._native", name = "_System", frozen)]
+pub struct NativeSystem {
+    callbacks: Arc<Callbacks>,
+    process_noise: Vec<f64>,
+    measurement_noise: MeasurementNoise,
+    initial_mean: Vec<f64>,
+    initial_cov: Vec<f64>,
+    stage_bound: StageBound,
+    terminal_bound: f64,
+    state_only: bool,
+    definition: String,
+}
+
+#[pymethods]
+impl NativeSystem {
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (dim, measurement_dim, functions, inputs, process_noise, measurement_noise,
+        measurement_noise_full, initial_mean, initial_cov, stage_bound, terminal_bound, state_only, definition))]
+    fn new(
+        dim: usize,
+        measurement_dim: usize,
+        functions: Vec<Option<Py<PyAny>>>,
+        inputs: Vec<(Py<PyAny>, Vec<f64>)>,
+        process_noise: Vec<f64>,
+        measurement_noise: Vec<f64>,
+        measurement_noise_full: bool,
+        initial_mean: Vec<f64>,
+        initial_cov: Vec<f64>,
+        stage_bound: Vec<f64>,
+        terminal_bound: f64,
+        state_only: bool,
+        definition: String,
+    ) -> PyResult<Self> {
+        let internal = |what: &str| PyRuntimeError::new_err(format!("internal error in pds_nmpc: {what}"));
+        if !(1..=MAX_STATE_DIM).contains(&dim) {
+            return Err(PyValueError::new_err(format!(
+                "the state dimension is {dim}; supported dimensions are 1..={MAX_STATE_DIM}"
+            )));
+        }
+        let functions: [Option<Py<PyAny>>; 7] =
+            functions.try_into().map_err(|_| internal("callback count"))?;
+        if process_noise.len() != dim * dim || initial_cov.len() != dim * dim || initial_mean.len() != dim {
+            return Err(internal("covariance sizes"));
+        }
+        let m = measurement_dim;
+        let measurement_noise = if measurement_noise_full {
+            if measurement_noise.len() != m * m {
+                return Err(internal("measurement covariance size"));
+            }
+            MeasurementNoise::Full(estimators::nalgebra::DMatrix::from_row_slice(m, m, &measurement_noise))
+        } else {
+            if measurement_noise.len() != m {
+                return Err(internal("measurement noise size"));
+            }
+            MeasurementNoise::Diagonal(DVector::from_vec(measurement_noise))
+        };
+        let stage_bound = match stage_bound.as_slice() {
+            [b] => StageBound::Constant(*b),
+            _ => StageBound::ByDepth(stage_bound),
+        };
+        Ok(NativeSystem {
+            callbacks: Arc::new(Callbacks::new(CallbackSpec { dim, measurement_dim, functions, inputs })),
+            process_noise,
+            measurement_noise,
+            initial_mean,
+            initial_cov,
+            stage_bound,
+            terminal_bound,
+            state_only,
+            definition,
+        })
+    }
+
+    /// Calls and seconds spent in each callback since the system was built: a list of
+    /// `(name, calls, seconds)`.
+    fn callback_stats(&self) -> Vec<(&'static str, u64, f64)> {
+        self.callbacks.stats()
+    }
+}
+
+/// The typed parts of a system of dimension `N`.
+struct Parts<const N: usize> {
+    model: PyModel<N>,
+    sensor: PySensor<N>,
+    value: PyValue<N>,
+    mean: Vector<N>,
+    cov: Matrix<N>,
+}
+
+impl NativeSystem {
+    fn parts<const N: usize>(&self) -> Parts<N> {
+        Parts {
+            model: PyModel {
+                callbacks: self.callbacks.clone(),
+                noise_covariance: Matrix::<N>::from_row_slice(&self.process_noise),
+            },
+            sensor: PySensor { callbacks: self.callbacks.clone(), noise: self.measurement_noise.clone() },
+            value: PyValue {
+                callbacks: self.callbacks.clone(),
+                stage_bound: self.stage_bound.clone(),
+                terminal_bound: self.terminal_bound,
+                state_only: self.state_only,
+            },
+            mean: Vector::<N>::from_column_slice(&self.initial_mean),
+            cov: Matrix::<N>::from_row_slice(&self.initial_cov),
+        }
+    }
+}
+
+/// Runs `$body` with `const $n: usize` bound to the run-time dimension `$dim` (1..=6).
+macro_rules! with_dim {
+    ($dim:expr, $n:ident => $body:expr) => {
+        match $dim {
+            1 => {
+                const $n: usize = 1;
+                $body
+            }
+            2 => {
+                const $n: usize = 2;
+                $body
+            }
+            3 => {
+                const $n: usize = 3;
+                $body
+            }
+            4 => {
+                const $n: usize = 4;
+                $body
+            }
+            5 => {
+                const $n: usize = 5;
+                $body
+            }
+            6 => {
+                const $n: usize = 6;
+                $body
+            }
+            other => Err(PyValueError::new_err(format!(
+                "the state dimension is {other}; supported dimensions are 1..={MAX_STATE_DIM}"
+            ))),
+        }
+    };
+}
+
+/// The planner settings of `settings_json` (the scenario file's `[controllers]` table as JSON),
+/// checked, and the method `planner`.
+fn planner_settings(planner: &str, settings_json: &str, inputs: usize) -> PyResult<(Method, MethodSettings)> {
+    let method: Method = match planner {
+        "pds" | "det" | "ekf" | "dm" => {
+            planner.parse().map_err(|e: nmpc_tree::Error| PyValueError::new_err(e.to_string()))?
+        }
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "planner must be one of \"pds\", \"det\", \"ekf\", \"dm\", got {other:?}"
+            )));
+        }
+    };
+    let settings = method_settings(settings_json, inputs)?;
+    Ok((method, settings))
+}
+
+fn method_settings(settings_json: &str, inputs: usize) -> PyResult<MethodSettings> {
+    let settings: MethodSettings = serde_json::from_str(settings_json)
+        .map_err(|e| PyValueError::new_err(format!("settings: {}", strip_position(&e.to_string()))))?;
+    settings.validate().map_err(|e| PyValueError::new_err(format!("settings: {e}")))?;
+    check_limits(&settings, inputs)
+        .map_err(|(field, problem)| PyValueError::new_err(format!("settings[{field:?}]: {problem}")))?;
+    Ok(settings)
+}
+
+/// serde_json's " at line 1 column 42" says nothing to a user who passed a dict.
+fn strip_position(message: &str) -> String {
+    match message.rfind(" at line ") {
+        Some(i) => message[..i].to_string(),
+        None => message.to_string(),
+    }
+}
+
+/// The raised error: the callbacks' own (the user's exception, or a ValueError naming the
+/// callback) if one failed, else the library's as a ValueError.
+fn library_error(callbacks: &Callbacks, error: impl std::fmt::Display) -> PyErr {
+    callbacks.take_failure().unwrap_or_else(|| PyValueError::new_err(error.to_string()))
+}
+
+/// A controller of any dimension and estimator, as the Python class drives it.
+trait DynController {
+    fn observe(&mut self, z: &[f64]) -> Result<(), String>;
+    fn decide(&mut self) -> Result<Decision<usize>, String>;
+    fn apply(&mut self, input: usize) -> Result<(), String>;
+    fn explain(&mut self, decision: &Decision<usize>) -> Result<ExplanationOut, String>;
+    fn mean(&self) -> Vec<f64>;
+    fn covariance(&self) -> Vec<f64>;
+    fn horizon(&self) -> usize;
+    fn reset(&mut self);
+    fn reseed(&mut self, seed: u64);
+}
+
+/// An explanation with the dimension erased.
+struct ExplanationOut {
+    root: (Vec<Vec<f64>>, Vec<f64>),
+    root_value: f64,
+    /// (depth, input, expected value, predicted points, weights)
+    plan: Vec<(usize, usize, f64, Vec<Vec<f64>>, Vec<f64>)>,
+    input_values: Vec<f64>,
+}
+
+impl<const N: usize> From<Explanation<N>> for ExplanationOut {
+    fn from(e: Explanation<N>) -> Self {
+        let rows = |p: &[[f64; N]]| p.iter().map(|x| x.to_vec()).collect::<Vec<_>>();
+        ExplanationOut {
+            root: (rows(&e.root.points), e.root.weights.clone()),
+            root_value: e.root_value,
+            plan: e
+                .plan
+                .iter()
+                .map(|d| {
+                    (
+                        d.depth,
+                        d.input,
+                        d.expected_value,
+                        rows(&d.predicted.points),
+                        d.predicted.weights.clone(),
+                    )
+                })
+                .collect(),
+            input_values: e.input_values,
+        }
+    }
+}
+
+type PyController<E, const N: usize> = Controller<PyModel<N>, PySensor<N>, PyValue<N>, E, N, N>;
+
+impl<E: Estimator<N>, const N: usize> DynController for PyController<E, N> {
+    fn observe(&mut self, z: &[f64]) -> Result<(), String> {
+        Controller::observe(self, &DVector::from_column_slice(z)).map(|_| ()).map_err(|e| e.to_string())
+    }
+    fn decide(&mut self) -> Result<Decision<usize>, String> {
+        Controller::decide(self).map_err(|e| e.to_string())
+    }
+    fn apply(&mut self, input: usize) -> Result<(), String> {
+        Controller::apply(self, &input).map_err(|e| e.to_string())
+    }
+    fn explain(&mut self, decision: &Decision<usize>) -> Result<ExplanationOut, String> {
+        Controller::explain(self, decision).map(Into::into).map_err(|e| e.to_string())
+    }
+    fn mean(&self) -> Vec<f64> {
+        self.estimator().mean().as_slice().to_vec()
+    }
+    fn covariance(&self) -> Vec<f64> {
+        self.estimator().covariance().transpose().as_slice().to_vec()
+    }
+    fn horizon(&self) -> usize {
+        Controller::horizon(self)
+    }
+    fn reset(&mut self) {
+        Controller::reset(self);
+    }
+    fn reseed(&mut self, seed: u64) {
+        Controller::reseed(self, seed);
+    }
+}
+
+/// The native controller (`pds_nmpc.Controller` wraps it).
+#[pyclass(module = "pds_nmpc._native", name = "_Controller", unsendable)]
+pub struct NativeController {
+    inner: Box<dyn DynController>,
+    callbacks: Arc<Callbacks>,
+    last: Option<Decision<usize>>,
+    dim: usize,
+    measurement_dim: usize,
+}
+
+fn build_controller<const N: usize>(
+    system: &NativeSystem,
+    method: Method,
+    settings: &MethodSettings,
+    particles: usize,
+    estimator: &str,
+    seed: u64,
+    budget: (Option<u64>, Option<f64>),
+) -> PyResult<Box<dyn DynController>> {
+    let parts = system.parts::<N>();
+    let planner = settings.planner(method).map_err(|e| PyValueError::new_err(format!("settings: {e}")))?;
+    let inputs: Vec<usize> = (0..system.callbacks.input_values.len()).collect();
+    let builder = Controller::builder(parts.model, parts.sensor, parts.value)
+        .inputs(inputs)
+        .planner(planner)
+        .seed(seed)
+        .max_expansions(budget.0)
+        .deadline(budget.1.map(|ms| Duration::from_secs_f64(ms / 1e3)));
+    let (mean, cov) = (parts.mean, parts.cov);
+    let ekf = match estimator {
+        "auto" => method == Method::Ekf,
+        "ekf" => true,
+        "particles" => false,
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "estimator must be \"auto\", \"particles\" or \"ekf\", got {other:?}"
+            )));
+        }
+    };
+    let built: Result<Box<dyn DynController>, nmpc_tree::Error> = if ekf {
+        builder
+            .estimator_with(move |_| ExtendedKalmanFilter::new(mean, cov))
+            .build()
+            .map(|c| Box::new(c) as Box<dyn DynController>)
+    } else {
+        builder
+            .estimator_with(move |rng| {
+                ParticleFilter::from_gaussian(mean, cov, particles, Default::default(), rng)
+            })
+            .build()
+            .map(|c| Box::new(c) as Box<dyn DynController>)
+    };
+    built.map_err(|e| library_error(&system.callbacks, e))
+}
+
+fn stats_dict<'py>(py: Python<'py>, d: &Decision<usize>) -> PyResult<Bound<'py, PyDict>> {
+    let stats = PyDict::new(py);
+    stats.set_item("nodes_expanded", d.stats.nodes_expanded)?;
+    stats.set_item("nodes_pruned", d.stats.nodes_pruned)?;
+    stats.set_item("leaves_evaluated", d.stats.leaves_evaluated)?;
+    stats.set_item("propagations", d.stats.propagations)?;
+    stats.set_item("reductions", d.stats.reductions)?;
+    Ok(stats)
+}
+
+impl NativeController {
+    /// Runs `f` on the controller; the callbacks' error (the user's exception) wins over the
+    /// library's message.
+    fn run<T>(&mut self, f: impl FnOnce(&mut dyn DynController) -> Result<T, String>) -> PyResult<T> {
+        let _ = self.callbacks.take_failure();
+        let result = f(self.inner.as_mut());
+        if let Some(e) = self.callbacks.take_failure() {
+            return Err(e);
+        }
+        result.map_err(PyValueError::new_err)
+    }
+
+    fn decision_dict<'py>(&self, py: Python<'py>, d: &Decision<usize>) -> PyResult<Bound<'py, PyDict>> {
+        let out = PyDict::new(py);
+        out.set_item("index", d.index)?;
+        out.set_item("plan", d.plan.clone())?;
+        out.set_item("value", d.value)?;
+        out.set_item("complete", d.complete)?;
+        out.set_item("time", d.elapsed.as_secs_f64())?;
+        out.set_item("stats", stats_dict(py, d)?)?;
+        Ok(out)
+    }
+}
+
+#[pymethods]
+impl NativeController {
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    #[pyo3(signature = (system, planner, settings_json, particles, estimator, seed, max_expansions, deadline_ms))]
+    fn new(
+        system: &NativeSystem,
+        planner: &str,
+        settings_json: &str,
+        particles: usize,
+        estimator: &str,
+        seed: u64,
+        max_expansions: Option<u64>,
+        deadline_ms: Option<f64>,
+    ) -> PyResult<Self> {
+        let inputs = system.callbacks.input_values.len();
+        let (method, settings) = planner_settings(planner, settings_json, inputs)?;
+        let budget = (max_expansions, deadline_ms);
+        let _ = system.callbacks.take_failure();
+        let dim = system.callbacks.dim;
+        let inner = with_dim!(dim, D => build_controller::<D>(system, method, &settings, particles, estimator, seed, budget))?;
+        Ok(NativeController {
+            inner,
+            callbacks: system.callbacks.clone(),
+            last: None,
+            dim,
+            measurement_dim: system.callbacks.measurement_dim,
+        })
+    }
+
+    fn observe(&mut self, z: Vec<f64>) -> PyResult<()> {
+        if z.len() != self.measurement_dim {
+            return Err(PyValueError::new_err(format!(
+                "z must have shape ({},) (the measurement's dimension), got ({},)",
+                self.measurement_dim,
+                z.len()
+            )));
+        }
+        self.run(|c| c.observe(&z))
+    }
+
+    fn decide<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = self.run(|c| c.decide())?;
+        let out = self.decision_dict(py, &d)?;
+        self.last = Some(d);
+        Ok(out)
+    }
+
+    fn apply(&mut self, index: usize) -> PyResult<()> {
+        self.run(|c| c.apply(index))
+    }
+
+    fn explain<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let Some(decision) = self.last.clone() else {
+            return Err(PyValueError::new_err("nothing to explain: call decide() first"));
+        };
+        let e = self.run(|c| c.explain(&decision))?;
+        let out = PyDict::new(py);
+        out.set_item("root_points", e.root.0)?;
+        out.set_item("root_weights", e.root.1)?;
+        out.set_item("root_value", e.root_value)?;
+        out.set_item("input_values", e.input_values)?;
+        let plan = PyList::empty(py);
+        for (depth, input, value, points, weights) in e.plan {
+            let d = PyDict::new(py);
+            d.set_item("depth", depth)?;
+            d.set_item("input", input)?;
+            d.set_item("expected_value", value)?;
+            d.set_item("points", points)?;
+            d.set_item("weights", weights)?;
+            plan.append(d)?;
+        }
+        out.set_item("plan", plan)?;
+        Ok(out)
+    }
+
+    fn mean(&self) -> Vec<f64> {
+        self.inner.mean()
+    }
+
+    fn covariance(&self) -> Vec<f64> {
+        self.inner.covariance()
+    }
+
+    #[getter]
+    fn horizon(&self) -> usize {
+        self.inner.horizon()
+    }
+
+    #[getter]
+    fn dim(&self) -> usize {
+        self.dim
+    }
+
+    fn reset(&mut self) {
+        self.last = None;
+        self.inner.reset();
+    }
+
+    fn reseed(&mut self, seed: u64) {
+        self.inner.reseed(seed);
+    }
+}
+
+/// The experiment hooks of a run (`begin`, `step`, `record`), normalised by the Python layer:
+/// `begin(x0) -> state`, `step(state, x, u_index, next) -> None | (reason, failed, state|None)`,
+/// `record(state) -> JSON text`.
+struct Hooks {
+    begin: Py<PyAny>,
+    step: Py<PyAny>,
+    record: Py<PyAny>,
+    schema: RecordSchema,
+    max_steps: usize,
+}
+
+/// Interned stop reasons (a record's `stop` is a `&'static str`): at most this many distinct.
+const MAX_REASONS: usize = 1000;
+static REASONS: Mutex<BTreeSet<&'static str>> = Mutex::new(BTreeSet::new());
+
+fn intern(reason: String) -> Result<&'static str, String> {
+    let mut set = REASONS.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    if let Some(r) = set.get(reason.as_str()) {
+        return Ok(r);
+    }
+    if set.len() >= MAX_REASONS {
+        return Err(format!("more than {MAX_REASONS} distinct stop reasons; use a few fixed names"));
+    }
+    let leaked: &'static str = Box::leak(reason.into_boxed_str());
+    set.insert(leaked);
+    Ok(leaked)
+}
+
+/// A Python system as the experiment layer sees it.
+struct PySystem<const N: usize> {
+    parts: Parts<N>,
+    callbacks: Arc<Callbacks>,
+    hooks: Hooks,
+    inputs: Vec<usize>,
+    start_noise: GaussianSampler<N>,
+    truth_noise: GaussianSampler<N>,
+    measurement_noise: MeasurementNoiseSampler,
+}
+
+impl<const N: usize> PySystem<N> {
+    fn new(system: &NativeSystem, hooks: Hooks) -> PyResult<Self> {
+        let parts = system.parts::<N>();
+        let noise = |what: &str, e: estimators::Error| PyValueError::new_err(format!("{what}: {e}"));
+        Ok(PySystem {
+            start_noise: GaussianSampler::new(Vector::<N>::zeros(), parts.cov)
+                .map_err(|e| noise("initial_cov", e))?,
+            truth_noise: GaussianSampler::new(Vector::<N>::zeros(), parts.model.noise_covariance)
+                .map_err(|e| noise("process_noise", e))?,
+            measurement_noise: MeasurementNoiseSampler::new(&parts.sensor.noise())
+                .map_err(|e| noise("measurement_noise", e))?,
+            inputs: (0..system.callbacks.input_values.len()).collect(),
+            callbacks: system.callbacks.clone(),
+            parts,
+            hooks,
+        })
+    }
+
+    /// Calls a hook unless something failed; records its error.
+    fn hook<T>(&self, f: impl for<'py> FnOnce(Python<'py>) -> PyResult<T>) -> Option<T> {
+        if self.callbacks.failed() {
+            return None;
+        }
+        match Python::attach(f) {
+            Ok(v) => Some(v),
+            Err(e) => {
+                self.callbacks.fail(e);
+                None
+            }
+        }
+    }
+}
+
+fn vector_array<'py, const N: usize>(py: Python<'py>, x: &Vector<N>) -> Bound<'py, PyAny> {
+    PyArray1::from_slice(py, x.as_slice()).into_any()
+}
+
+impl<const N: usize> System<N, N> for PySystem<N> {
+    type Model = PyModel<N>;
+    type Sensor = PySensor<N>;
+    type Value<'a> = PyValue<N>;
+    type Run = Option<Py<PyAny>>;
+
+    fn model(&self) -> &PyModel<N> {
+        &self.parts.model
+    }
+    fn sensor(&self) -> &PySensor<N> {
+        &self.parts.sensor
+    }
+    fn inputs(&self) -> &[usize] {
+        &self.inputs
+    }
+    fn initial_belief(&self) -> (Vector<N>, Matrix<N>) {
+        (self.parts.mean, self.parts.cov)
+    }
+    fn max_steps(&self) -> usize {
+        self.hooks.max_steps
+    }
+    fn value(&self) -> PyValue<N> {
+        self.parts.value.clone()
+    }
+    fn sample_start(&self, rng: &mut Xoshiro256PlusPlus) -> estimators::Result<Vector<N>> {
+        Ok(self.parts.mean + self.start_noise.sample(rng))
+    }
+    fn measure(&self, x: &Vector<N>, rng: &mut Xoshiro256PlusPlus) -> DVector<f64> {
+        let mut z = self.parts.sensor.measure(x);
+        // The dimensions agree by construction.
+        let _ = self.measurement_noise.add_to(&mut z, rng);
+        z
+    }
+    fn process_noise(&self, rng: &mut Xoshiro256PlusPlus) -> Vector<N> {
+        self.truth_noise.sample(rng)
+    }
+    fn begin(&self, x0: &Vector<N>) -> Option<Py<PyAny>> {
+        self.hook(|py| self.hooks.begin.bind(py).call1((vector_array(py, x0),)).map(Bound::unbind))
+    }
+    fn decision_value(&self, _: &mut Option<Py<PyAny>>, _: &Vector<N>, _: usize) -> PyValue<N> {
+        self.parts.value.clone()
+    }
+    fn step(
+        &self,
+        run: &mut Option<Py<PyAny>>,
+        x: &Vector<N>,
+        input: &usize,
+        next: &Vector<N>,
+    ) -> StepOutcome<N> {
+        let error = StepOutcome::End { reason: "error", failed: true, state: *next };
+        let Some(state) = run.as_ref() else { return error };
+        let outcome = self.hook(|py| {
+            let args = (state.bind(py), vector_array(py, x), *input, vector_array(py, next));
+            let out = self.hooks.step.bind(py).call1(args)?;
+            if out.is_none() {
+                return Ok(None);
+            }
+            let (reason, failed, last): (String, bool, Option<Bound<'_, PyAny>>) = out.extract()?;
+            let reason = intern(reason).map_err(PyValueError::new_err)?;
+            let last = match last {
+                None => *next,
+                Some(a) => Vector::<N>::from_column_slice(&read_array(&a, "step's end state", &[N])?),
+            };
+            Ok(Some((reason, failed, last)))
+        });
+        match outcome {
+            Some(None) => StepOutcome::Continue,
+            Some(Some((reason, failed, state))) => StepOutcome::End { reason, failed, state },
+            None => error,
+        }
+    }
+    fn schema(&self) -> RecordSchema {
+        self.hooks.schema.clone()
+    }
+    /// Empty after a failure, so the experiment refuses the run (its schema's fields are
+    /// missing) instead of recording it.
+    fn record_fields(
+        &self,
+        run: &Option<Py<PyAny>>,
+        _: &Trajectory<N>,
+    ) -> serde_json::Map<String, serde_json::Value> {
+        let Some(state) = run.as_ref() else { return serde_json::Map::new() };
+        let text = self.hook(|py| self.hooks.record.bind(py).call1((state.bind(py),))?.extract::<String>());
+        let parsed = text.map(|t| serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(&t));
+        match parsed {
+            Some(Ok(map)) => map,
+            Some(Err(e)) => {
+                self.callbacks.fail(PyValueError::new_err(format!("record returned no JSON object: {e}")));
+                serde_json::Map::new()
+            }
+            None => serde_json::Map::new(),
+        }
+    }
+    fn input_coordinates(&self, input: &InputOf<Self, N, N>) -> Vec<f64> {
+        self.callbacks.input_values.get(*input).cloned().unwrap_or_default()
+    }
+}
+
+/// What `_experiment` runs.
+struct ExperimentSpec {
+    planners: Vec<Method>,
+    settings: MethodSettings,
+    particles: usize,
+    name: String,
+    options: ExperimentOptions,
+}
+
+fn run_experiment<const N: usize>(
+    py: Python<'_>,
+    system: &NativeSystem,
+    hooks: Hooks,
+    spec: ExperimentSpec,
+) -> PyResult<String> {
+    let py_system = PySystem::<N>::new(system, hooks)?;
+    let scenario = ScenarioId::of(&spec.name, &system.definition);
+    let callbacks = system.callbacks.clone();
+    let _ = callbacks.take_failure();
+    let paper = PaperSettings { particles: spec.particles, controllers: spec.settings.clone() };
+    let settings_json = serde_json::to_value(&paper).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
+    let work = || {
+        Experiment::new(&py_system, scenario)
+            .options(spec.options)
+            .settings(settings_json)
+            .paper_planners(&spec.settings, &spec.planners, spec.particles)
+            .and_then(|e| e.run())
+    };
+    // The experiment runs on its own threads (the callbacks take the GIL); this thread polls
+    // for signals every 50 ms, so Ctrl-C stops it: every later callback then fails.
+    let outcome = std::thread::scope(|s| {
+        let handle = s.spawn(work);
+        loop {
+            if handle.is_finished() {
+                break handle.join();
+            }
+            py.detach(|| std::thread::sleep(Duration::from_millis(50)));
+            if let Err(e) = py.check_signals() {
+                callbacks.fail(e);
+            }
+        }
+    });
+    let outcome = match outcome {
+        Ok(result) => result,
+        Err(_) => return Err(PyRuntimeError::new_err("internal error in pds_nmpc: the experiment panicked")),
+    };
+    let outcome = outcome.map_err(|e| library_error(&callbacks, e))?;
+    if let Some(e) = callbacks.take_failure() {
+        return Err(e);
+    }
+    let json = serde_json::json!({
+        "table": outcome.table,
+        "markdown": outcome.table.to_markdown(),
+        "meta": outcome.meta,
+        "records": outcome.records,
+    });
+    Ok(json.to_string())
+}
+
+/// Runs the closed-loop Monte-Carlo experiment on a Python system; returns the outcome as JSON
+/// (`table`, `markdown`, `meta`, `records`).
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (system, begin, step, record, schema, max_steps, name, planners, settings_json,
+    particles, runs, seed, threads, out, resume, progress, record_runs, max_expansions, deadline_ms))]
+pub fn _experiment(
+    py: Python<'_>,
+    system: &NativeSystem,
+    begin: Py<PyAny>,
+    step: Py<PyAny>,
+    record: Py<PyAny>,
+    schema: (String, String, String, String, String, String, usize, usize, Option<usize>),
+    max_steps: usize,
+    name: String,
+    planners: Vec<String>,
+    settings_json: &str,
+    particles: usize,
+    runs: u64,
+    seed: u64,
+    threads: usize,
+    out: Option<PathBuf>,
+    resume: bool,
+    progress: bool,
+    record_runs: Option<String>,
+    max_expansions: Option<u64>,
+    deadline_ms: Option<f64>,
+) -> PyResult<String> {
+    let inputs = system.callbacks.input_values.len();
+    let mut methods = Vec::new();
+    for p in &planners {
+        let (m, _) = planner_settings(p, "{}", inputs)?;
+        methods.push(m);
+    }
+    let settings = method_settings(settings_json, inputs)?;
+    let (
+        system_name,
+        progress_key,
+        progress_label,
+        progress_unit,
+        failure_key,
+        failure_label,
+        px,
+        py_index,
+        heading,
+    ) = schema;
+    let schema = RecordSchema {
+        system: system_name,
+        progress: Measure::new(&progress_key, &progress_label, &progress_unit),
+        failure: Measure::new(&failure_key, &failure_label, ""),
+        position: [px, py_index],
+        heading,
+    };
+    let recorded = record_runs
+        .map(|r| r.parse().map_err(|e: String| PyValueError::new_err(format!("record: {e}"))))
+        .transpose()?;
+    let options = ExperimentOptions {
+        runs,
+        seed,
+        threads,
+        shard: None,
+        out,
+        resume,
+        record: recorded,
+        plots: false,
+        progress: if progress { ProgressMode::Lines } else { ProgressMode::Quiet },
+        max_expansions,
+        deadline_ms,
+    };
+    let hooks = Hooks { begin, step, record, schema, max_steps };
+    let spec = ExperimentSpec { planners: methods, settings, particles, name, options };
+    with_dim!(system.callbacks.dim, D => run_experiment::<D>(py, system, hooks, spec))
+}
+
+/// Registers the classes and functions of this module.
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<NativeSystem>()?;
+    m.add_class::<NativeController>()?;
+    m.add_function(wrap_pyfunction!(_experiment, m)?)?;
+    m.add("MAX_STATE_DIM", MAX_STATE_DIM)?;
+    Ok(())
+}
