@@ -196,12 +196,36 @@ fn planner_settings(planner: &str, settings_json: &str, inputs: usize) -> PyResu
 }
 
 fn method_settings(settings_json: &str, inputs: usize) -> PyResult<MethodSettings> {
-    let settings: MethodSettings = serde_json::from_str(settings_json)
-        .map_err(|e| PyValueError::new_err(format!("settings: {}", strip_position(&e.to_string()))))?;
+    let settings: MethodSettings = serde_json::from_str(settings_json).map_err(|e| {
+        let at = serde_json::from_str(settings_json).ok().and_then(|v| failing_key(&v)).unwrap_or_default();
+        PyValueError::new_err(format!("settings{at}: {}", strip_position(&e.to_string())))
+    })?;
     settings.validate().map_err(|e| PyValueError::new_err(format!("settings: {e}")))?;
     check_limits(&settings, inputs)
         .map_err(|(field, problem)| PyValueError::new_err(format!("settings[{field:?}]: {problem}")))?;
     Ok(settings)
+}
+
+/// Where in `value` (a `[controllers]` table as JSON) deserialisation fails, as
+/// `["pds.schedule"]`: the first key (or key of a nested table) that fails on its own. serde's
+/// errors from a field's own validation carry no path.
+fn failing_key(value: &serde_json::Value) -> Option<String> {
+    let fails = |v: serde_json::Value| serde_json::from_value::<MethodSettings>(v).is_err();
+    let table = value.as_object()?;
+    for (key, inner) in table {
+        if !fails(serde_json::json!({ key: inner })) {
+            continue;
+        }
+        if let Some(fields) = inner.as_object() {
+            for (field, v) in fields {
+                if fails(serde_json::json!({ key: { field: v } })) {
+                    return Some(format!("[{:?}]", format!("{key}.{field}")));
+                }
+            }
+        }
+        return Some(format!("[{key:?}]"));
+    }
+    None
 }
 
 /// serde_json's " at line 1 column 42" says nothing to a user who passed a dict.

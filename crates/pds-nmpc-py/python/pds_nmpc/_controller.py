@@ -96,9 +96,11 @@ def _bound(value: Any, name: str) -> List[float]:
     if isinstance(value, (int, float, np.floating, np.integer)) and not isinstance(value, bool):
         values = [float(value)]
     else:
+        if isinstance(value, (str, bytes)):
+            raise TypeError(f"{name} must be a number or a sequence of numbers (one per depth), got {type(value).__name__}")
         try:
             values = [float(v) for v in value]
-        except TypeError:
+        except (TypeError, ValueError):
             raise TypeError(f"{name} must be a number or a sequence of numbers (one per depth)") from None
         if not values:
             raise ValueError(f"{name} must not be empty")
@@ -523,7 +525,7 @@ def experiment(
     progress_unit: str = "",
     failure_key: str = "failed",
     failure_label: str = "failures",
-    position: Tuple[int, int] = (0, 1),
+    position: Optional[Tuple[int, int]] = None,
     heading: Optional[int] = None,
     planners: Union[str, Sequence[str]] = PLANNERS,
     settings: Optional[Mapping[str, Any]] = None,
@@ -566,8 +568,11 @@ def experiment(
         The longest run.
     progress_key, progress_label, progress_unit, failure_key, failure_label : str
         How the records and the table name the progress (larger is better) and the failure.
-    position, heading : int
-        Where the plane position (and heading) are in the state, for replays.
+    position : (int, int), optional
+        Where the plane position is in the state, for replays (default: the first two
+        coordinates, or the first twice for a 1-D state).
+    heading : int, optional
+        Where the heading (rad) is in the state, if it has one.
     planners : str or sequence of str
         Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order.
     settings : mapping, optional
@@ -627,6 +632,8 @@ def experiment(
     ):
         if not isinstance(key, str):
             raise TypeError(f"{key_name} must be a str, got {type(key).__name__}")
+    if position is None:
+        position = (0, min(1, system.dim - 1))
     px, py = (_index(position[0], "position[0]"), _index(position[1], "position[1]"))
     hd = None if heading is None else _index(heading, "heading")
     for what, i in (("position[0]", px), ("position[1]", py), ("heading", hd)):
