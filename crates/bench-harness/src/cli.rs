@@ -247,6 +247,8 @@ impl CompareArgs {
             deadline_ms: self.deadline_ms,
             collision: self.collision.unwrap_or(d.collision),
             record: self.record.clone(),
+            // Ctrl-C ends the process (each finished run is already a complete line of runs.jsonl).
+            cancel: d.cancel,
         })
     }
 }

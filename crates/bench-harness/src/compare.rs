@@ -8,7 +8,7 @@ use crate::config::UnicycleFile;
 use crate::config::{ScenarioFile, SystemName};
 use crate::equal_cpu;
 use crate::error::{HarnessError, Result};
-use crate::experiment::{Experiment, ExperimentOptions, ExperimentOutcome, ScenarioId};
+use crate::experiment::{CancelHook, Experiment, ExperimentOptions, ExperimentOutcome, ScenarioId};
 use crate::meta::write_json;
 use crate::overrides::Override;
 use crate::planners::{CpuBudget, Method, MethodSettings};
@@ -55,6 +55,9 @@ pub struct CompareOptions {
     /// Runs whose every decision is recorded into `OUT/replays/` (`--record`; not part of the
     /// fingerprints: recording changes no result).
     pub record: Option<RecordSpec>,
+    /// Stops the comparison early with [`HarnessError::Interrupted`], keeping the finished runs
+    /// in `runs.jsonl` for a resume ([`CancelHook`]).
+    pub cancel: CancelHook,
 }
 
 impl Default for CompareOptions {
@@ -77,6 +80,7 @@ impl Default for CompareOptions {
             deadline_ms: run.deadline_ms,
             collision: TruthCollision::Segment,
             record: None,
+            cancel: run.cancel,
         }
     }
 }
@@ -95,6 +99,7 @@ impl CompareOptions {
             progress: self.progress,
             max_expansions: self.max_expansions,
             deadline_ms: self.deadline_ms,
+            cancel: self.cancel.clone(),
         }
     }
 }

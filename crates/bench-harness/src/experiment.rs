@@ -22,6 +22,8 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::fmt;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use estimators::{ExtendedKalmanFilter, ParticleFilter, ParticleFilterOptions};
@@ -86,6 +88,53 @@ impl ScenarioId {
     }
 }
 
+/// A cancellation hook of an experiment: polled before every run and after every decision of
+/// a run; once it returns `true`, [`Experiment::run`] stops with [`HarnessError::Interrupted`].
+/// The runs finished before are in `runs.jsonl` (each is appended as it finishes), so resuming
+/// the same experiment continues from there; the run that was cut off is not recorded.
+///
+/// ```
+/// use std::sync::Arc;
+/// use std::sync::atomic::{AtomicBool, Ordering};
+/// use bench_harness::experiment::CancelHook;
+/// let flag = Arc::new(AtomicBool::new(false));
+/// let hook = CancelHook::flag(Arc::clone(&flag));
+/// assert!(!hook.is_cancelled() && !CancelHook::never().is_cancelled());
+/// flag.store(true, Ordering::Relaxed);
+/// assert!(hook.is_cancelled());
+/// assert!(CancelHook::new(|| true).is_cancelled());
+/// ```
+#[derive(Clone, Default)]
+pub struct CancelHook(Option<Arc<dyn Fn() -> bool + Send + Sync>>);
+
+impl CancelHook {
+    /// A hook that never cancels (the default).
+    pub fn never() -> CancelHook {
+        CancelHook(None)
+    }
+
+    /// Cancels when `f` returns `true` (called from the worker threads, so it must be cheap).
+    pub fn new(f: impl Fn() -> bool + Send + Sync + 'static) -> CancelHook {
+        CancelHook(Some(Arc::new(f)))
+    }
+
+    /// Cancels once `flag` is set (e.g. by a signal handler or another thread).
+    pub fn flag(flag: Arc<AtomicBool>) -> CancelHook {
+        CancelHook::new(move || flag.load(Ordering::Relaxed))
+    }
+
+    /// Whether the experiment is to stop.
+    pub fn is_cancelled(&self) -> bool {
+        self.0.as_ref().is_some_and(|f| f())
+    }
+}
+
+impl fmt::Debug for CancelHook {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(if self.0.is_some() { "CancelHook(..)" } else { "CancelHook(never)" })
+    }
+}
+
 /// The run-level options of an experiment; the defaults are `pds-bench compare`'s.
 #[derive(Debug, Clone)]
 pub struct ExperimentOptions {
@@ -111,6 +160,8 @@ pub struct ExperimentOptions {
     pub max_expansions: Option<u64>,
     /// Anytime budget of every decision in wall-clock ms (`None`: none).
     pub deadline_ms: Option<f64>,
+    /// Stops the experiment early (not part of the fingerprints: it changes no finished run).
+    pub cancel: CancelHook,
 }
 
 impl Default for ExperimentOptions {
@@ -127,6 +178,7 @@ impl Default for ExperimentOptions {
             progress: ProgressMode::Auto,
             max_expansions: None,
             deadline_ms: None,
+            cancel: CancelHook::never(),
         }
     }
 }
@@ -396,6 +448,12 @@ where
         self
     }
 
+    /// Stops the experiment early when `hook` says so ([`CancelHook`]).
+    pub fn cancel(mut self, hook: CancelHook) -> Self {
+        self.options.cancel = hook;
+        self
+    }
+
     /// A key added to every planner's fingerprint (e.g. a truth rule of the system that its
     /// [`ScenarioId`] does not cover).
     pub fn fingerprint_extra(mut self, key: &str, value: serde_json::Value) -> Self {
@@ -488,7 +546,7 @@ where
         let schema = self.system.schema();
         let unit = self.system.view().map_or_else(|| "mm".to_string(), |v| v.unit);
         let plane = Plane::new(&schema, &unit);
-        let mut recorder = Recorder { steps: record.then(Vec::new), plane };
+        let mut recorder = Recorder { steps: record.then(Vec::new), plane, cancel: &self.options.cancel };
         let (trajectory, state) = (entry.run)(self.system, budget, seeds, &mut recorder)?;
         let fields = self.system.record_fields(&state, &trajectory);
         let record = RunRecord {
@@ -533,7 +591,7 @@ where
                     &path,
                     format!(
                         "holds run {} of method {} made with another scenario, seed or setting (config {}, now {}); \
-                         use a fresh --out or run without --resume",
+                         use a fresh output directory or do not resume",
                         r.run,
                         r.method,
                         r.config,
@@ -558,9 +616,14 @@ where
         let entry = &self.planners[p];
         let config = configs.get(&entry.name).map_or("", String::as_str);
         let failed = |reason: String| HarnessError::RunFailed { method: entry.name.clone(), run, reason };
+        let interrupted = || HarnessError::Interrupted { what: "the experiment" };
+        if o.cancel.is_cancelled() {
+            return Err(interrupted());
+        }
         let recorded = o.record.as_ref().is_some_and(|r| r.contains(&entry.name, run));
-        let (record, steps) =
-            self.simulate(entry, run, config, budget, recorded).map_err(|e| failed(e.to_string()))?;
+        let (record, steps) = self
+            .simulate(entry, run, config, budget, recorded)
+            .map_err(|e| if o.cancel.is_cancelled() { interrupted() } else { failed(e.to_string()) })?;
         check_fields(&record, &self.system.schema()).map_err(failed)?;
         if let (Some(steps), Some(dir)) = (steps, &o.out) {
             let inputs = self.system.inputs().iter().map(|u| self.system.input_coordinates(u)).collect();
@@ -712,19 +775,25 @@ fn order_records(mut records: Vec<RunRecord>, names: &[String]) -> Vec<RunRecord
     records
 }
 
-/// Collects the replay steps of a recorded run.
-struct Recorder {
+/// Collects the replay steps of a recorded run, and ends the run early when the experiment is
+/// cancelled.
+struct Recorder<'c> {
     steps: Option<Vec<ReplayStep>>,
     plane: Plane,
+    cancel: &'c CancelHook,
 }
 
-impl<I, const N: usize> DecisionObserver<I, N> for Recorder {
+impl<I, const N: usize> DecisionObserver<I, N> for Recorder<'_> {
     fn decided(
         &mut self,
         decision: &nmpc_tree::Decision<I>,
         decision_ms: f64,
         explain: &mut dyn FnMut() -> nmpc_tree::Result<nmpc_tree::Explanation<N>>,
     ) -> nmpc_tree::Result<()> {
+        if self.cancel.is_cancelled() {
+            // Ends the closed loop; `run_task` reports the experiment as interrupted.
+            return Err(nmpc_tree::Error::InvalidParameter { name: "run", reason: "cancelled".into() });
+        }
         if let Some(steps) = self.steps.as_mut() {
             let explanation = explain()?;
             steps.push(ReplayStep::new(steps.len(), decision, &explanation, decision_ms, &self.plane));

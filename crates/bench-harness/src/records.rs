@@ -184,7 +184,7 @@ pub fn load_runs(path: &Path) -> Result<LoadedRuns> {
             return Err(HarnessError::input(
                 path,
                 format!(
-                    "line {line_no} has {} bytes; a run record has at most {} (remove the line or use a fresh --out)",
+                    "line {line_no} has {} bytes; a run record has at most {} (remove the line or use a fresh output directory)",
                     line.len(),
                     crate::limits::MAX_RUN_LINE_BYTES
                 ),
@@ -212,7 +212,7 @@ pub fn load_runs(path: &Path) -> Result<LoadedRuns> {
                     path,
                     format!(
                         "line {line_no}, column {}: not a run record: {}; expected one JSON run record per line \
-                         (remove the line or use a fresh --out)",
+                         (remove the line or use a fresh output directory)",
                         e.column(),
                         crate::limits::json_message(&e)
                     ),
@@ -295,7 +295,7 @@ impl RunLog {
                     path,
                     std::io::Error::new(
                         std::io::ErrorKind::ResourceBusy,
-                        "another pds-bench process is writing this file; wait for it or use another --out",
+                        "another process is writing this file; wait for it or use another output directory",
                     ),
                 ));
             }

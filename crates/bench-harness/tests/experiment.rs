@@ -6,7 +6,8 @@
 
 use std::path::PathBuf;
 
-use bench_harness::experiment::{Estimation, Experiment, ScenarioId};
+use bench_harness::HarnessError;
+use bench_harness::experiment::{CancelHook, Estimation, Experiment, ScenarioId};
 use bench_harness::progress::ProgressMode;
 use bench_harness::records::{RunRecord, load_runs};
 use bench_harness::system::{Measure, RecordSchema, StepOutcome, System, Trajectory};
@@ -274,4 +275,28 @@ fn bad_planner_names_and_record_specs_are_refused() {
     assert!(e.to_string().contains("at least one planner"), "{e}");
     let e = experiment(&system).runs(0).run().unwrap_err();
     assert!(e.to_string().contains("--runs"), "{e}");
+}
+
+#[test]
+fn a_cancelled_experiment_stops_keeps_its_finished_runs_and_resumes_to_the_same_records() {
+    let system = Line::new();
+    let full = experiment(&system).threads(1).run().unwrap();
+    let dir = temp_dir("cancel");
+    // Cancels once three runs are in the log: polled before every run and after every decision.
+    let log = dir.join("runs.jsonl");
+    let finished = move || std::fs::read_to_string(&log).map_or(0, |t| t.lines().count());
+    let hook = CancelHook::new(move || finished() >= 3);
+    let e = experiment(&system).threads(1).out(&dir).cancel(hook).run().unwrap_err();
+    assert!(matches!(e, HarnessError::Interrupted { .. }), "{e}");
+    assert_eq!(e.exit_code(), 130);
+    let kept = load_runs(&dir.join("runs.jsonl")).unwrap().records;
+    assert_eq!(kept.len(), 3, "the runs finished before the hook fired, and no cut-off run");
+    let resumed = experiment(&system).threads(1).out(&dir).resume(true).run().unwrap();
+    assert_eq!(resumed.meta.runs_simulated, 21);
+    assert_eq!(without_timings(resumed.records), without_timings(full.records));
+    // A hook that fires at once: nothing runs.
+    let dir = temp_dir("cancel-at-once");
+    let e = experiment(&system).out(&dir).cancel(CancelHook::new(|| true)).run().unwrap_err();
+    assert!(e.to_string().contains("interrupted"), "{e}");
+    assert!(load_runs(&dir.join("runs.jsonl")).unwrap().records.is_empty());
 }
