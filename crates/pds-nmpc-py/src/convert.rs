@@ -1,25 +1,47 @@
 //! Python arguments to flat Rust buffers and back.
 //!
 //! Arrays: anything `numpy.asarray(x, dtype=float64)` accepts (float64 arrays of any memory
-//! layout are read in place, without that call); its errors (ragged lists, strings) keep their
-//! type (`ValueError` / `TypeError`) and get the argument's name in front. Shapes are checked
+//! layout are read in place, without that call), except `None`, strings and complex arrays
+//! (`TypeError`); numpy's errors (ragged lists) keep their type (`ValueError` / `TypeError`) and
+//! get the argument's name in front. Shapes are checked
 //! here with messages that say what was expected.
 
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyArrayMethods};
 use pyo3::exceptions::{PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict};
+use pyo3::types::{PyBool, PyBytes, PyDict, PyString};
 
 use crate::core::Points;
 
 /// `x` as a float64 array: itself if it is one, else `numpy.asarray(x, dtype=numpy.float64)`.
+/// What is not an array of real numbers is a `TypeError` naming the argument: `None` (which
+/// numpy would take for NaN), a string, and complex, string or object arrays whose elements are
+/// not numbers.
 fn float_array<'py>(obj: &Bound<'py, PyAny>, name: &str) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
     if let Ok(a) = obj.cast::<PyArrayDyn<f64>>() {
         return Ok(a.clone());
     }
     let py = obj.py();
+    let type_error =
+        |what: String| PyTypeError::new_err(format!("{name} must be an array of real numbers, got {what}"));
+    let type_name =
+        |o: &Bound<'_, PyAny>| o.get_type().name().map_or_else(|_| "?".to_string(), |n| n.to_string());
+    if obj.is_none() {
+        return Err(type_error("None".into()));
+    }
+    if obj.is_instance_of::<PyString>() || obj.is_instance_of::<PyBytes>() {
+        return Err(type_error(type_name(obj)));
+    }
     let numpy = py.import("numpy")?;
+    if obj.is_instance(&numpy.getattr("ndarray")?)? {
+        // Complex numbers would lose their imaginary part, strings and dates be parsed.
+        let kind: String = obj.getattr("dtype")?.getattr("kind")?.extract()?;
+        if !matches!(kind.as_str(), "f" | "i" | "u" | "b" | "O") {
+            let dtype = obj.getattr("dtype")?.str()?.to_string();
+            return Err(type_error(format!("an array of dtype {dtype}")));
+        }
+    }
     let kwargs = PyDict::new(py);
     kwargs.set_item("dtype", numpy.getattr("float64")?)?;
     let converted = numpy.call_method("asarray", (obj,), Some(&kwargs)).map_err(|e| {

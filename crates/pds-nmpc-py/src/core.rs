@@ -3,13 +3,14 @@
 //! Each function makes the same library calls as the matching `pds-bench dm` tool
 //! (`bench_harness::dmtools`): the same mixture constructors, the same default reducer, the same
 //! choice of distance form, so the results are bit for bit those of the CLI. Inputs and outputs
-//! are flat row-major buffers; errors are the library error's own text (`Display`), which the
-//! binding raises as `ValueError`.
+//! are flat row-major buffers; errors are [`Error`]: the library error's own text (`Display`)
+//! for bad input, which the binding raises as `ValueError`, and I/O errors with their path and
+//! OS error, which it raises as the matching `OSError` subclass.
 
 use std::any::Any;
 use std::cell::RefCell;
 use std::collections::HashMap;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
@@ -24,8 +25,227 @@ use dm_reduce::{Reduce, Reducer, ReducerOptions};
 /// Largest dimension, as the CLI's `dm` tools.
 pub const MAX_DIM: usize = bench_harness::dmtools::MAX_DIM;
 
-/// An error message for `ValueError`.
-pub type Result<T> = std::result::Result<T, String>;
+/// Why a computation did not return, by the Python exception it becomes.
+#[derive(Debug)]
+pub enum Error {
+    /// Bad input (`ValueError`): the message.
+    Value(String),
+    /// Reading or writing a file failed (`OSError`, or its subclass for the error's kind).
+    Io {
+        /// The file or directory, when known.
+        path: Option<PathBuf>,
+        /// The OS error number, when the OS gave one.
+        errno: Option<i32>,
+        /// The kind of error (which picks the subclass when there is no OS error number).
+        kind: std::io::ErrorKind,
+        /// What went wrong, without the path.
+        message: String,
+    },
+    /// A computation failed on input it accepted, e.g. a closed-loop run (`RuntimeError`).
+    Failed(String),
+    /// Stopped by the cancellation hook: the binding raises the signal handler's exception.
+    Interrupted,
+}
+
+/// A computation's result.
+pub type Result<T> = std::result::Result<T, Error>;
+
+impl From<String> for Error {
+    fn from(message: String) -> Error {
+        Error::Value(message)
+    }
+}
+
+impl From<&str> for Error {
+    fn from(message: &str) -> Error {
+        Error::Value(message.to_string())
+    }
+}
+
+impl From<dirac_mixture::Error> for Error {
+    fn from(e: dirac_mixture::Error) -> Error {
+        match e {
+            dirac_mixture::Error::Cancelled => Error::Interrupted,
+            other => Error::Value(other.to_string()),
+        }
+    }
+}
+
+impl From<dm_reduce::Error> for Error {
+    fn from(e: dm_reduce::Error) -> Error {
+        Error::Value(e.to_string())
+    }
+}
+
+impl Error {
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: &std::io::Error) -> Error {
+        let errno = source.raw_os_error();
+        let message = match errno {
+            // The OS's text without Rust's " (os error N)": the binding uses `os.strerror`.
+            Some(_) => String::new(),
+            None => source.to_string(),
+        };
+        Error::Io { path: Some(path.into()), errno, kind: source.kind(), message }
+    }
+}
+
+impl From<bench_harness::HarnessError> for Error {
+    /// `Usage` errors name the flag of the command line; they are renamed to the Python
+    /// argument by [`python_argument`].
+    fn from(e: bench_harness::HarnessError) -> Error {
+        use bench_harness::HarnessError as H;
+        match e {
+            H::Usage { flag, reason } => {
+                Error::Value(format!("invalid value for {}: {reason}", python_argument(flag)))
+            }
+            H::Io { path, source } => Error::io(path, &source),
+            H::Plot { path, reason } => Error::Io {
+                path: Some(path),
+                errno: None,
+                kind: std::io::ErrorKind::Other,
+                message: format!("cannot draw the plot: {reason}"),
+            },
+            H::Mixture(e) => Error::from(e),
+            H::RunFailed { .. } => Error::Failed(e.to_string()),
+            H::Interrupted { .. } => Error::Interrupted,
+            // A scenario file that cannot be read (robot-walker's I/O error, exit code 4).
+            ref scenario @ H::Scenario(_) if scenario.exit_code() == 4 => {
+                let source =
+                    std::error::Error::source(scenario).and_then(|s| s.downcast_ref::<std::io::Error>());
+                Error::Io {
+                    path: None,
+                    errno: None,
+                    kind: source.map_or(std::io::ErrorKind::Other, std::io::Error::kind),
+                    message: scenario.to_string(),
+                }
+            }
+            other => Error::Value(other.to_string()),
+        }
+    }
+}
+
+/// The Python argument for a command-line flag of `pds-bench` (`--runs` is `runs`, `--set` is
+/// `settings`, `--b-max` is `b_max`).
+pub fn python_argument(flag: &str) -> String {
+    match flag {
+        "--set" => "settings".into(),
+        "A B" => "a, b".into(),
+        _ => flag.trim_start_matches('-').replace('-', "_"),
+    }
+}
+
+/// `x` as Python's `repr(float)` writes it: `1.4142135623730945`, `100.0`, `1e-05`, `1e+16`,
+/// `nan`, `inf`.
+pub fn py_float(x: f64) -> String {
+    if x.is_nan() {
+        return "nan".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 { "inf".into() } else { "-inf".into() };
+    }
+    // Rust's `{:e}` gives the shortest round-trip digits, as Python's repr does.
+    let sci = format!("{x:e}");
+    let (mantissa, exponent) = sci.split_once('e').unwrap_or((sci.as_str(), "0"));
+    let exponent: i32 = exponent.parse().unwrap_or(0);
+    let (sign, mantissa) = match mantissa.strip_prefix('-') {
+        Some(m) => ("-", m),
+        None => ("", mantissa),
+    };
+    let digits: String = mantissa.chars().filter(char::is_ascii_digit).collect();
+    let body = if (-4..16).contains(&exponent) {
+        if exponent >= 0 {
+            let int_len = exponent as usize + 1;
+            if digits.len() > int_len {
+                format!("{}.{}", &digits[..int_len], &digits[int_len..])
+            } else {
+                format!("{digits}{}.0", "0".repeat(int_len - digits.len()))
+            }
+        } else {
+            format!("0.{}{digits}", "0".repeat((-exponent - 1) as usize))
+        }
+    } else {
+        let (first, rest) = digits.split_at(1);
+        let fraction = if rest.is_empty() { String::new() } else { format!(".{rest}") };
+        format!("{first}{fraction}e{}{:02}", if exponent < 0 { '-' } else { '+' }, exponent.abs())
+    };
+    format!("{sign}{body}")
+}
+
+/// A library message as a Python user reads it: numbers in Rust's exponent notation
+/// (`1.5e0`, `3.2e5`, `1e-3`) in Python's (`1.5e+00`, `3.2e+05`, `1e-03`), `NaN` as `nan`, and
+/// the Rust names of arguments as the Python ones (`SampleKind::Optimal` is `kind="optimal"`).
+pub fn pythonic(message: &str) -> String {
+    let message = message
+        .replace("SampleKind::Optimal", "kind=\"optimal\"")
+        .replace("SampleKind::MomentMatched", "kind=\"moment-matched\"");
+    let b = message.as_bytes();
+    // Only whole numbers: not inside a word, a path or a hexadecimal fingerprint.
+    let before_ok = |i: usize| i == 0 || b" \t\n([{=,:`".contains(&b[i - 1]);
+    let after_ok = |j: usize| {
+        j == b.len()
+            || b" \t\n)]},;:`".contains(&b[j])
+            || (b[j] == b'.' && (j + 1 == b.len() || b[j + 1].is_ascii_whitespace()))
+    };
+    let mut out = String::with_capacity(message.len() + 8);
+    let mut i = 0;
+    while i < b.len() {
+        if before_ok(i) {
+            if let Some((e, j)) = rust_float_end(b, i)
+                && after_ok(j)
+            {
+                let (sign, digits) = match b[e + 1] {
+                    b'-' => ('-', &message[e + 2..j]),
+                    _ => ('+', &message[e + 1..j]),
+                };
+                out.push_str(&message[i..e]);
+                out.push_str(&format!("e{sign}{digits:0>2}"));
+                i = j;
+                continue;
+            }
+            if b[i..].starts_with(b"NaN") && after_ok(i + 3) {
+                out.push_str("nan");
+                i += 3;
+                continue;
+            }
+        }
+        // Copy one character (which may be several bytes).
+        let len = message[i..].chars().next().map_or(1, char::len_utf8);
+        out.push_str(&message[i..i + len]);
+        i += len;
+    }
+    out
+}
+
+/// A number in Rust's `{:e}` notation starting at `i` (`-?D(.D+)?e-?D{1,3}`: one digit before
+/// the point, as Rust writes them): the positions of its `e` and of its end.
+fn rust_float_end(b: &[u8], mut i: usize) -> Option<(usize, usize)> {
+    let digits = |b: &[u8], i: usize| b[i..].iter().take_while(|c| c.is_ascii_digit()).count();
+    if b.get(i) == Some(&b'-') {
+        i += 1;
+    }
+    if digits(b, i) != 1 {
+        return None;
+    }
+    i += 1;
+    if b.get(i) == Some(&b'.') {
+        let n = digits(b, i + 1);
+        if n == 0 {
+            return None;
+        }
+        i += 1 + n;
+    }
+    if b.get(i) != Some(&b'e') {
+        return None;
+    }
+    let e = i;
+    i += 1;
+    if b.get(i) == Some(&b'-') {
+        i += 1;
+    }
+    let n = digits(b, i);
+    (1..=3).contains(&n).then_some((e, i + n))
+}
 
 /// Row-major `(count, dim)` coordinates.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,7 +271,7 @@ impl Points {
             Some(w) => DiracMixture::new(points, w.to_vec()),
             None => DiracMixture::uniform(points),
         }
-        .map_err(|e| e.to_string())
+        .map_err(Error::from)
     }
 }
 
@@ -60,7 +280,7 @@ pub fn check_dim(what: &str, dim: usize) -> Result<usize> {
     if (1..=MAX_DIM).contains(&dim) {
         Ok(dim)
     } else {
-        Err(format!("{what} have dimension {dim}; supported dimensions are 1..={MAX_DIM}"))
+        Err(format!("{what} have dimension {dim}; supported dimensions are 1..={MAX_DIM}").into())
     }
 }
 
@@ -68,7 +288,7 @@ pub fn check_dim(what: &str, dim: usize) -> Result<usize> {
 /// `with_dim!` does.
 macro_rules! with_dim {
     ($dim:expr, $D:ident => $body:expr) => {
-        dirac_mixture::with_dim!($dim, $D => $body, d => Err(format!("dimension {d} is not supported; supported dimensions are 1..={MAX_DIM}")))
+        dirac_mixture::with_dim!($dim, $D => $body, d => Err(Error::Value(format!("dimension {d} is not supported; supported dimensions are 1..={MAX_DIM}"))))
     };
 }
 
@@ -100,12 +320,12 @@ fn normal_set(
     if let Some(path) = set_file
         && path.exists()
     {
-        check_request(dim, count, options).map_err(|e| e.to_string())?;
-        return bench_harness::dmtools::load_set(path, dim, count, kind).map_err(|e| e.to_string());
+        check_request(dim, count, options)?;
+        return Ok(bench_harness::dmtools::load_set(path, dim, count, kind)?);
     }
-    let set = standard_normal_set_cancellable(dim, count, options, cancel).map_err(|e| e.to_string())?;
+    let set = standard_normal_set_cancellable(dim, count, options, cancel)?;
     if let Some(path) = set_file {
-        bench_harness::dmtools::save_set(path, &set).map_err(|e| e.to_string())?;
+        bench_harness::dmtools::save_set(path, &set)?;
     }
     Ok(set)
 }
@@ -139,18 +359,18 @@ pub fn sample_gaussian(
                 m
             }
             Covariance::Diagonal(c) | Covariance::Full(c) => {
-                return Err(format!("cov has {} entries: give {D} variances or a {D} x {D} matrix", c.len()));
+                return Err(format!("cov has {} entries: give {D} variances or a {D} x {D} matrix", c.len()).into());
             }
         };
         if mean.iter().chain(cov_m.iter()).any(|v| !v.is_finite()) {
-            return Err(dirac_mixture::Error::NonFiniteArgument { what: "mean or covariance" }.to_string());
+            return Err(dirac_mixture::Error::NonFiniteArgument { what: "mean or covariance" }.into());
         }
         // Checked before the (possibly long) set computation, as `sample_with` does.
         if nalgebra::Cholesky::new(cov_m).is_none() {
-            return Err(dirac_mixture::Error::NotPositiveDefinite.to_string());
+            return Err(dirac_mixture::Error::NotPositiveDefinite.into());
         }
         let set = normal_set(D, count, kind, set_file, cancel)?;
-        let dm = sample_from_set(&mean_v, &cov_m, &set).map_err(|e| e.to_string())?;
+        let dm = sample_from_set(&mean_v, &cov_m, &set)?;
         Ok(Points::of(&dm))
     })
 }
@@ -169,7 +389,9 @@ pub fn standard_normal_set(
     cancel: &dyn Fn() -> bool,
 ) -> Result<Points> {
     if !(1..=MAX_DIM).contains(&dim) {
-        return Err(format!("dimension {dim} is not supported; supported dimensions are 1..={MAX_DIM}"));
+        return Err(
+            format!("dimension {dim} is not supported; supported dimensions are 1..={MAX_DIM}").into()
+        );
     }
     let set = normal_set(dim, count, kind, set_file, cancel)?;
     Ok(Points { data: set.coordinates().to_vec(), count: set.count(), dim })
@@ -198,11 +420,7 @@ thread_local! {
 }
 
 fn new_reducer<const D: usize>(thorough: bool) -> Result<Reducer<D>> {
-    if thorough {
-        Reducer::new(ReducerOptions::thorough()).map_err(|e| e.to_string())
-    } else {
-        Ok(Reducer::default())
-    }
+    if thorough { Ok(Reducer::new(ReducerOptions::thorough())?) } else { Ok(Reducer::default()) }
 }
 
 /// Runs `f` with this thread's cached reducer (a fresh one if the cache is in use).
@@ -246,7 +464,7 @@ pub fn reduce(points: &Points, weights: Option<&[f64]>, count: usize, thorough: 
             let r = reducer.reduce(&dm, count);
             (r, t.elapsed().as_secs_f64())
         })?;
-        let r = result.map_err(|e| e.to_string())?;
+        let r = result?;
         Ok(Reduced {
             points: Points::of(&r.mixture),
             weights: r.mixture.weights().to_vec(),
@@ -276,12 +494,12 @@ pub fn distance(a: MixtureArg<'_>, b: MixtureArg<'_>, b_max: Option<f64>) -> Res
     let da = check_dim("points of a", a.points.dim)?;
     let db = check_dim("points of b", b.points.dim)?;
     if da != db {
-        return Err(format!("dimensions differ: {da} and {db}"));
+        return Err(format!("dimensions differ: {da} and {db}").into());
     }
     if let Some(b) = b_max
         && !(b.is_finite() && b > 0.0)
     {
-        return Err(format!("b_max = {b} must be finite and > 0"));
+        return Err(format!("b_max = {} must be finite and > 0", py_float(b)).into());
     }
     with_dim!(da, D => {
         let x = a.points.to_mixture::<D>(a.weights)?;
@@ -300,10 +518,12 @@ pub fn distance(a: MixtureArg<'_>, b: MixtureArg<'_>, b_max: Option<f64>) -> Res
             None if gap <= 1e-9 * scale => Form::MeanMatched,
             None => {
                 return Err(format!(
-                    "the means differ by {gap:e}; the b_max-free distance is only defined for equal means: pass b_max"
-                ));
+                    "the means differ by {}; the b_max-free distance is only defined for equal means: pass b_max",
+                    py_float(gap)
+                )
+                .into());
             }
         };
-        mixture_distance(&x, &y, form).map_err(|e| e.to_string())
+        Ok(mixture_distance(&x, &y, form)?)
     })
 }

@@ -3,27 +3,94 @@
 //!
 //! Every function converts its arguments while holding the GIL (shapes checked, data copied
 //! into Rust buffers), then releases the GIL while Rust computes, so Python threads run in
-//! parallel. Errors are `ValueError` / `TypeError` with the Rust error's own text; a panic (a
+//! parallel. Errors follow Python's conventions: bad values are `ValueError`, wrong types
+//! `TypeError`, file errors the `OSError` subclass of their OS error (`FileNotFoundError`, ...,
+//! with `errno` and `filename`), Ctrl-C during a long computation `KeyboardInterrupt`; messages
+//! name the Python arguments and write numbers as Python does ([`core::pythonic`]). A panic (a
 //! bug) is caught and raised as `RuntimeError` instead of unwinding into Python.
 
 mod convert;
 mod core;
 mod harness;
 
+use std::any::Any;
 use std::panic::{AssertUnwindSafe, catch_unwind};
 use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::Duration;
 
+use bench_harness::experiment::CancelHook;
 use dirac_mixture::gaussian::SampleKind;
 use numpy::PyArray2;
-use pyo3::exceptions::{PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyOSError, PyRuntimeError, PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
-/// Runs `f` with the GIL released; library errors become `ValueError`, panics `RuntimeError`.
-fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) -> PyResult<T> {
-    match py.detach(|| catch_unwind(AssertUnwindSafe(f))) {
+/// How often a long computation lets Python run its signal handlers.
+const SIGNAL_POLL: Duration = Duration::from_millis(50);
+
+/// The Python exception of a computation's error.
+fn to_py_err(py: Python<'_>, e: core::Error) -> PyErr {
+    match e {
+        core::Error::Value(message) => PyValueError::new_err(core::pythonic(&message)),
+        core::Error::Failed(message) => PyRuntimeError::new_err(core::pythonic(&message)),
+        core::Error::Interrupted => PyKeyboardInterrupt::new_err("interrupted"),
+        core::Error::Io { path, errno, kind, message } => {
+            os_error(py, path, errno, kind, &message).unwrap_or_else(|e| e)
+        }
+    }
+}
+
+/// `OSError(errno, strerror, filename)`, which Python turns into the subclass of the error
+/// number (`FileNotFoundError` for `ENOENT`, `IsADirectoryError` for `EISDIR`, ...). An error
+/// without an OS error number gets the number of its kind, and `message` as its text.
+fn os_error(
+    py: Python<'_>,
+    path: Option<PathBuf>,
+    errno: Option<i32>,
+    kind: std::io::ErrorKind,
+    message: &str,
+) -> PyResult<PyErr> {
+    use std::io::ErrorKind as K;
+    let (code, strerror): (Option<i32>, String) = match errno {
+        Some(n) => (Some(n), py.import("os")?.call_method1("strerror", (n,))?.extract()?),
+        None => {
+            let name = match kind {
+                K::NotFound => Some("ENOENT"),
+                K::PermissionDenied => Some("EACCES"),
+                K::AlreadyExists => Some("EEXIST"),
+                K::IsADirectory => Some("EISDIR"),
+                K::NotADirectory => Some("ENOTDIR"),
+                K::ResourceBusy => Some("EBUSY"),
+                _ => None,
+            };
+            let code = match name {
+                Some(name) => Some(py.import("errno")?.getattr(name)?.extract()?),
+                None => None,
+            };
+            (code, core::pythonic(message))
+        }
+    };
+    let filename = path.map(|p| p.to_string_lossy().into_owned());
+    Ok(match (code, filename) {
+        (Some(code), Some(filename)) => PyOSError::new_err((code, strerror, filename)),
+        (Some(code), None) => PyOSError::new_err((code, strerror)),
+        (None, Some(filename)) => {
+            let e = PyOSError::new_err(format!("{filename}: {strerror}"));
+            e.value(py).setattr("filename", filename)?;
+            e
+        }
+        (None, None) => PyOSError::new_err(strerror),
+    })
+}
+
+/// The Python result of a computation that ran under `catch_unwind`: a panic becomes
+/// `RuntimeError`.
+fn finish<T>(py: Python<'_>, outcome: Result<core::Result<T>, Box<dyn Any + Send>>) -> PyResult<T> {
+    match outcome {
         Ok(Ok(value)) => Ok(value),
-        Ok(Err(message)) => Err(PyValueError::new_err(message)),
+        Ok(Err(e)) => Err(to_py_err(py, e)),
         Err(payload) => {
             core::reset_reducers();
             let what = payload
@@ -38,6 +105,13 @@ fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) 
     }
 }
 
+/// Runs `f` with the GIL released; its errors become Python exceptions ([`to_py_err`]), panics
+/// `RuntimeError`.
+fn compute<T: Send>(py: Python<'_>, f: impl FnOnce() -> core::Result<T> + Send) -> PyResult<T> {
+    let outcome = py.detach(|| catch_unwind(AssertUnwindSafe(f)));
+    finish(py, outcome)
+}
+
 /// [`compute`] for a computation that polls a cancellation hook: the hook re-acquires the GIL
 /// at most every 50 ms to run `Python::check_signals`, so Ctrl-C (or any signal handler that
 /// raises) stops the computation within a fraction of a second and its exception
@@ -47,7 +121,7 @@ fn compute_interruptible<T: Send>(
     f: impl FnOnce(&dyn Fn() -> bool) -> core::Result<T> + Send,
 ) -> PyResult<T> {
     use std::sync::Mutex;
-    use std::time::{Duration, Instant};
+    use std::time::Instant;
     let raised: Mutex<Option<PyErr>> = Mutex::new(None);
     let last_check = Mutex::new(Instant::now());
     let cancel = || {
@@ -56,7 +130,7 @@ fn compute_interruptible<T: Send>(
             return true;
         }
         let mut last = last_check.lock().unwrap_or_else(|p| p.into_inner());
-        if last.elapsed() < Duration::from_millis(50) {
+        if last.elapsed() < SIGNAL_POLL {
             return false;
         }
         *last = Instant::now();
@@ -73,8 +147,51 @@ fn compute_interruptible<T: Send>(
     result
 }
 
-fn set_file_path(set_file: Option<&Bound<'_, PyAny>>) -> PyResult<Option<PathBuf>> {
-    set_file.filter(|f| !f.is_none()).map(|f| f.extract::<PathBuf>()).transpose()
+/// [`compute`] for a computation that runs on worker threads, where Python's signal handlers
+/// cannot run (`check_signals` runs them on the main thread only): `f` runs on a thread of its
+/// own, and this thread waits for it with the GIL released, running `Python::check_signals`
+/// every 50 ms. When a handler raises (Ctrl-C: `KeyboardInterrupt`), the hook passed to `f`
+/// turns `true`; once `f` has returned, that exception is raised.
+fn compute_on_worker<T: Send>(
+    py: Python<'_>,
+    f: impl FnOnce(CancelHook) -> core::Result<T> + Send,
+) -> PyResult<T> {
+    let flag = Arc::new(AtomicBool::new(false));
+    let hook = CancelHook::flag(Arc::clone(&flag));
+    let mut raised: Option<PyErr> = None;
+    let outcome = py.detach(|| {
+        std::thread::scope(|scope| {
+            let (done, finished) = std::sync::mpsc::channel::<()>();
+            let worker = scope.spawn(move || {
+                let outcome = catch_unwind(AssertUnwindSafe(|| f(hook)));
+                // The receiver waits until this is sent, or the sender is dropped.
+                let _ = done.send(());
+                outcome
+            });
+            while let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = finished.recv_timeout(SIGNAL_POLL) {
+                if raised.is_none()
+                    && let Err(e) = Python::attach(|py| py.check_signals())
+                {
+                    raised = Some(e);
+                    flag.store(true, Ordering::Relaxed);
+                }
+            }
+            worker.join().unwrap_or_else(Err)
+        })
+    });
+    if let Some(e) = raised {
+        return Err(e);
+    }
+    finish(py, outcome)
+}
+
+/// The path of a `str` or `os.PathLike` argument, `None` for `None`.
+fn path_arg(value: Option<&Bound<'_, PyAny>>, name: &str) -> PyResult<Option<PathBuf>> {
+    let Some(value) = value.filter(|v| !v.is_none()) else { return Ok(None) };
+    value.extract::<PathBuf>().map(Some).map_err(|_| {
+        let type_name = value.get_type().name().map_or_else(|_| "?".to_string(), |n| n.to_string());
+        PyTypeError::new_err(format!("{name} must be a path (str or os.PathLike), got {type_name}"))
+    })
 }
 
 fn sample_kind(kind: &str) -> PyResult<SampleKind> {
@@ -147,7 +264,7 @@ fn sample_gaussian<'py>(
     let count = convert::count(count, "count")?;
     let mean = convert::vector(mean, "mean")?;
     let cov = convert::covariance(cov, mean.len())?;
-    let set_file = set_file_path(set_file)?;
+    let set_file = path_arg(set_file, "set_file")?;
     let points = compute_interruptible(py, move |cancel| {
         core::sample_gaussian(&mean, &cov, count, kind, set_file.as_deref(), cancel)
     })?;
@@ -195,7 +312,7 @@ fn standard_normal_set<'py>(
     let kind = sample_kind(kind)?;
     let dim = convert::count(dim, "dim")?;
     let count = convert::count(count, "count")?;
-    let set_file = set_file_path(set_file)?;
+    let set_file = path_arg(set_file, "set_file")?;
     let points = compute_interruptible(py, move |cancel| {
         core::standard_normal_set(dim, count, kind, set_file.as_deref(), cancel)
     })?;
@@ -330,37 +447,38 @@ fn distance<'py>(
     })
 }
 
-/// Runs ``bench_harness::compare::run_compare`` (GIL released) and returns the scenario path
-/// used. Called by ``pds_nmpc.compare``, which reads the outputs.
+/// Runs ``bench_harness::compare::run_compare`` on a worker thread (GIL released, Ctrl-C
+/// honoured within a second) and returns the scenario path used. Called by
+/// ``pds_nmpc.compare``, which reads the outputs.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (scenario, runs, methods, seed, threads, out, plots, resume, progress, overrides))]
 fn _compare<'py>(
     py: Python<'py>,
-    scenario: Option<PathBuf>,
+    scenario: Option<&Bound<'py, PyAny>>,
     runs: Option<&Bound<'py, PyAny>>,
     methods: Option<Vec<String>>,
     seed: Option<&Bound<'py, PyAny>>,
     threads: Option<&Bound<'py, PyAny>>,
-    out: PathBuf,
+    out: &Bound<'py, PyAny>,
     plots: bool,
     resume: bool,
     progress: bool,
-    overrides: Vec<String>,
+    overrides: Vec<(String, String)>,
 ) -> PyResult<String> {
     let args = harness::CompareArgs {
-        scenario,
+        scenario: path_arg(scenario, "scenario")?,
         runs: runs.map(|r| convert::count(r, "runs")).transpose()?.map(|r| r as u64),
         methods,
         seed: seed.map(|s| convert::count(s, "seed")).transpose()?.map(|s| s as u64),
         threads: threads.map(|t| convert::count(t, "threads")).transpose()?,
-        out,
+        out: path_arg(Some(out), "out")?.ok_or_else(|| PyTypeError::new_err("out must be a path"))?,
         plots,
         resume,
         progress,
         overrides,
     };
-    let used = compute(py, move || harness::compare(&args))?;
+    let used = compute_on_worker(py, move |cancel| harness::compare(&args, cancel))?;
     Ok(used.display().to_string())
 }
 

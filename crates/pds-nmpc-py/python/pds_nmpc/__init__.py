@@ -10,8 +10,10 @@ The Rust core of the pds-nmpc workspace (crates ``dirac-mixture``, ``dm-reduce``
 
 Arrays are float64 of shape ``(count, dim)`` with ``dim`` in 1..=6, in any memory layout;
 lists are converted with ``numpy.asarray``. The GIL is released while Rust computes. Results are
-bit for bit those of the ``pds-bench dm`` command-line tools on the same inputs. Bad input raises
-``ValueError`` / ``TypeError`` carrying the Rust library's message. See ``docs/python.md``.
+bit for bit those of the ``pds-bench dm`` command-line tools on the same inputs. Errors follow
+Python's conventions: ``ValueError`` for bad values (with the Rust library's message, naming the
+Python argument), ``TypeError`` for wrong types, ``FileNotFoundError`` and the other ``OSError``
+subclasses for files, ``KeyboardInterrupt`` on Ctrl-C during a long call. See ``docs/python.md``.
 
 >>> import numpy as np, pds_nmpc
 >>> x = np.random.default_rng(1).normal(size=(250, 3))
@@ -22,10 +24,14 @@ bit for bit those of the ``pds-bench dm`` command-line tools on the same inputs.
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, SupportsIndex, Tuple, TypedDict, Union
+
+import numpy as np
 
 from ._native import (
     DEFAULT_SCENARIO_TOML,
@@ -39,17 +45,135 @@ from ._native import (
 )
 
 __all__ = [
+    "CompareResult",
+    "CompareRow",
     "DEFAULT_SCENARIO_TOML",
     "MAX_DIM",
     "__version__",
     "compare",
     "distance",
     "reduce",
+    "ReduceReport",
     "sample_gaussian",
     "standard_normal_set",
 ]
 
 METHODS = ("pds", "det", "ekf", "dm")
+
+
+class ReduceReport(TypedDict):
+    """The report of ``reduce(..., return_report=True)``."""
+
+    distance: float
+    iterations: int
+    evaluations: int
+    converged: bool
+    time: float
+    input_components: int
+    count: int
+    weights: "np.ndarray[Any, np.dtype[np.float64]]"
+
+
+class PaperRow(TypedDict):
+    """The paper's Table I figures of a method (``CompareRow["paper"]``)."""
+
+    distance_mm: float
+    collisions: int
+    relative_time: float
+
+
+class PairedDifference(TypedDict):
+    """A method against the table's first on the runs both have (``CompareRow["vs_first"]``)."""
+
+    reference: str
+    pairs: int
+    failure_difference: int
+    only_reference_failed: int
+    only_this_failed: int
+    mcnemar_p: float
+    mean_progress_difference: Optional[float]
+    progress_difference_ci: Optional[List[float]]
+
+
+class CompareRow(TypedDict):
+    """One row of ``table.json``: a method's summary over its runs (``None``: not recorded)."""
+
+    method: str
+    runs: int
+    mean_progress: float
+    std_progress: float
+    failures: int
+    mean_steps: float
+    mean_cumulative_value: Optional[float]
+    mean_decision_ms: float
+    median_decision_ms: float
+    p95_decision_ms: float
+    median_decision_cpu_ms: Optional[float]
+    max_decision_ms: float
+    p95_decision_cpu_ms: Optional[float]
+    max_decision_cpu_ms: Optional[float]
+    median_expansions: Optional[float]
+    incomplete_decisions: int
+    decisions: int
+    relative_time: Optional[float]
+    paper: Optional[PaperRow]
+    vs_first: Optional[PairedDifference]
+
+
+class CompareResult(TypedDict):
+    """What ``compare`` returns."""
+
+    scenario: str
+    seed: int
+    rows: List[CompareRow]
+    runs: List[Dict[str, Any]]
+    meta: Dict[str, Any]
+    out: Optional[str]
+
+
+def _toml_value(value: Any, where: str) -> str:
+    """``value`` as a TOML value (what the scenario file would hold), for ``settings``."""
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        value = value.tolist()  # numpy scalars and arrays
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        x = float(value)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return repr(x)
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON's escapes are TOML's
+    if isinstance(value, Mapping):
+        items = []
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise TypeError(f"{where}: keys must be strings, got {type(k).__name__}")
+            items.append(f"{json.dumps(k)} = {_toml_value(v, f'{where}[{k!r}]')}")
+        return "{" + ", ".join(items) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v, f"{where}[{i}]") for i, v in enumerate(value)) + "]"
+    raise TypeError(
+        f"{where}: a setting is a bool, number, string, list or mapping (as in the scenario file), "
+        f"got {type(value).__name__}"
+    )
+
+
+def _settings_pairs(settings: Optional[Mapping[str, Any]]) -> List[Tuple[str, str]]:
+    if settings is None:
+        return []
+    if not isinstance(settings, Mapping):
+        raise TypeError(f"settings must be a mapping of dotted scenario keys to values, got {type(settings).__name__}")
+    pairs = []
+    for key, value in settings.items():
+        if not isinstance(key, str):
+            raise TypeError(f"settings keys must be dotted scenario keys (str), got {type(key).__name__}")
+        pairs.append((key, _toml_value(value, f"settings[{key!r}]")))
+    return pairs
 
 
 def _read_outputs(out: Path) -> Dict[str, Any]:
@@ -78,19 +202,27 @@ def _read_outputs(out: Path) -> Dict[str, Any]:
     }
 
 
+def _fspath(value: Any, name: str) -> str:
+    """A ``str`` or ``os.PathLike`` argument as a ``str``."""
+    if isinstance(value, (str, os.PathLike)):
+        path = os.fspath(value)
+        return path if isinstance(path, str) else os.fsdecode(path)
+    raise TypeError(f"{name} must be a path (str or os.PathLike), got {type(value).__name__}")
+
+
 def compare(
-    scenario: Union[str, os.PathLike, None] = None,
-    runs: Optional[int] = None,
+    scenario: Union[str, "os.PathLike[str]", None] = None,
+    runs: Optional[SupportsIndex] = None,
     methods: Union[str, Iterable[str], None] = None,
-    seed: Optional[int] = None,
-    threads: Optional[int] = None,
-    out: Union[str, os.PathLike, None] = None,
+    seed: Optional[SupportsIndex] = None,
+    threads: Optional[SupportsIndex] = None,
+    out: Union[str, "os.PathLike[str]", None] = None,
     *,
     plots: bool = False,
     resume: bool = False,
     progress: bool = False,
     settings: Optional[Mapping[str, Any]] = None,
-) -> Dict[str, Any]:
+) -> CompareResult:
     """Runs the paper's Table I comparison: closed-loop Monte-Carlo runs of the controllers.
 
     The same computation as ``pds-bench compare`` (``bench_harness::compare::run_compare``):
@@ -156,21 +288,31 @@ def compare(
     if isinstance(methods, str):
         methods = [methods]
     if methods is not None:
-        methods = list(methods)
+        try:
+            methods = list(methods)
+        except TypeError:
+            raise TypeError(f"methods must be a string or an iterable of strings, got {type(methods).__name__}") from None
         if not all(isinstance(m, str) for m in methods):
             raise TypeError("methods must be strings such as 'pds', 'det', 'ekf', 'dm'")
-    scenario_arg = None if scenario is None else os.fspath(scenario)
-    overrides = [f"{key}={json.dumps(value)}" for key, value in (settings or {}).items()]
+    for name, flag in (("plots", plots), ("resume", resume), ("progress", progress)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be a bool, got {type(flag).__name__}")
+    scenario_path = None if scenario is None else _fspath(scenario, "scenario")
+    out_path = None if out is None else _fspath(out, "out")
+    overrides = _settings_pairs(settings)
 
-    def run(directory: Path) -> Dict[str, Any]:
-        _compare(scenario_arg, runs, methods, seed, threads, str(directory), plots, resume, progress, overrides)
-        return _read_outputs(directory)
+    def run(directory: str) -> Dict[str, Any]:
+        _compare(scenario_path, runs, methods, seed, threads, directory, bool(plots), bool(resume), bool(progress), overrides)
+        return _read_outputs(Path(directory))
 
-    if out is None:
+    if out_path is None:
         with tempfile.TemporaryDirectory(prefix="pds_nmpc_compare_") as tmp:
-            result = run(Path(tmp))
+            result = run(tmp)
         result["out"] = None
-        return result
-    result = run(Path(out))
-    result["out"] = str(out)
-    return result
+    else:
+        result = run(out_path)
+        result["out"] = out_path
+    return CompareResult(
+        scenario=result["scenario"], seed=result["seed"], rows=result["rows"], runs=result["runs"],
+        meta=result["meta"], out=result["out"],
+    )
