@@ -77,10 +77,10 @@ def test_resume_and_temporary_directory(result):
     "kwargs,exc,message",
     [
         ({"methods": ["pds", "mpc"]}, ValueError, r'unknown method "mpc"; methods are pds, det, ekf, dm'),
-        ({"runs": 0}, ValueError, r"--runs: must be at least 1"),
+        ({"runs": 0}, ValueError, r"^invalid value for runs: must be at least 1$"),
         ({"methods": []}, ValueError, r"give at least one method"),
         ({"runs": -1}, ValueError, r"runs must be a non-negative integer"),
-        ({"scenario": "/nonexistent/map.toml"}, ValueError, r"/nonexistent/map.toml"),
+        ({"scenario": "/nonexistent/map.toml"}, FileNotFoundError, r"/nonexistent/map.toml"),
         ({"methods": [1]}, TypeError, r"methods"),
     ],
 )

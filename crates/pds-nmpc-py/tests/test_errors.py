@@ -1,4 +1,5 @@
-"""Bad input raises ValueError / TypeError with the library's message; nothing crashes."""
+"""Bad input raises ValueError / TypeError with the library's message (numbers as Python writes them);
+nothing crashes."""
 
 import numpy as np
 import pytest
@@ -26,7 +27,7 @@ X, W = banana(50, 31)
         # values
         (lambda: pds_nmpc.reduce(np.where(np.arange(150).reshape(50, 3) == 7, np.inf, X), 5), ValueError, r"^position of component 2 is not finite \(coordinate 1\)$"),
         (lambda: pds_nmpc.reduce(X, 5, -W), ValueError, r"^weight of component 0 is -[0-9.]+; weights must be finite and non-negative$"),
-        (lambda: pds_nmpc.reduce(X, 5, np.where(np.arange(50) == 4, np.nan, W)), ValueError, r"^weight of component 4 is NaN"),
+        (lambda: pds_nmpc.reduce(X, 5, np.where(np.arange(50) == 4, np.nan, W)), ValueError, r"^weight of component 4 is nan;"),
         (lambda: pds_nmpc.reduce(X, 5, np.zeros(50)), ValueError, r"^the weights sum to 0, which cannot be normalised$"),
         (lambda: pds_nmpc.reduce(X, 0), ValueError, r"^cannot reduce to zero components$"),
         (lambda: pds_nmpc.reduce(X, -3), ValueError, r"^count must be a non-negative integer, got -3$"),
@@ -49,12 +50,12 @@ X, W = banana(50, 31)
         (lambda: pds_nmpc.sample_gaussian([0.0], [1.0], 3, kind=1), TypeError, r"kind"),
         (lambda: pds_nmpc.standard_normal_set(7, 10), ValueError, r"^dimension 7 is not supported; supported dimensions are 1\.\.=6$"),
         (lambda: pds_nmpc.standard_normal_set(0, 10), ValueError, r"^dimension 0 is not supported"),
-        (lambda: pds_nmpc.standard_normal_set(3, 2), ValueError, r"^invalid count: 2 points cannot have identity covariance in 3 dimensions"),
+        (lambda: pds_nmpc.standard_normal_set(3, 2), ValueError, r"^invalid count: 2 points cannot have identity covariance in 3 dimensions \(need at least 4\); use kind=\"optimal\"$"),
         # distance
         (lambda: pds_nmpc.distance(X, X[:, :2]), ValueError, r"^dimensions differ: 3 and 2$"),
-        (lambda: pds_nmpc.distance(X, X + 1.0), ValueError, r"^the means differ by .*pass b_max$"),
-        (lambda: pds_nmpc.distance(X, X, b_max=-1.0), ValueError, r"^b_max = -1 must be finite and > 0$"),
-        (lambda: pds_nmpc.distance(X, X, b_max=float("nan")), ValueError, r"^b_max = NaN must be finite and > 0$"),
+        (lambda: pds_nmpc.distance(X, X + 1.0), ValueError, r"^the means differ by 1\.73205080756887\d*; the b_max-free distance is only defined for equal means: pass b_max$"),
+        (lambda: pds_nmpc.distance(X, X, b_max=-1.0), ValueError, r"^b_max = -1\.0 must be finite and > 0$"),
+        (lambda: pds_nmpc.distance(X, X, b_max=float("nan")), ValueError, r"^b_max = nan must be finite and > 0$"),
         (lambda: pds_nmpc.distance(X, X, b_max="big"), TypeError, r"b_max"),
         (lambda: pds_nmpc.distance(X, X, weights_b=-W), ValueError, r"^weight of component 0 is"),
     ],
