@@ -463,7 +463,7 @@ mod tests {
         for resume in [false, true] {
             let e = RunLog::open(&p, resume).unwrap_err();
             assert_eq!(e.exit_code(), 4);
-            assert!(e.to_string().contains("another pds-bench process"), "{e}");
+            assert!(e.to_string().contains("another process is writing this file"), "{e}");
         }
         // Refused without touching the file.
         assert_eq!(load_runs(&p).unwrap().records.len(), 1);

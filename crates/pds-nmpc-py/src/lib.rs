@@ -237,6 +237,12 @@ fn sample_kind(kind: &str) -> PyResult<SampleKind> {
 ///     Dimension outside 1..=6, wrong shapes, NaN, a covariance that is not symmetric positive
 ///     definite, ``count == 0``, too few points for ``"moment-matched"``, a count beyond the
 ///     limit (the message gives the limit and a time estimate), a set file that does not match.
+/// TypeError
+///     ``None`` or a string for ``mean`` or ``cov``, a count that is not an integer, a
+///     ``set_file`` that is not a path.
+/// OSError
+///     ``set_file`` cannot be read or written: ``FileNotFoundError`` (its directory does not
+///     exist), ``IsADirectoryError``, ``NotADirectoryError``, ... with ``errno`` and ``filename``.
 /// KeyboardInterrupt
 ///     Ctrl-C during a long first computation (it stops within a fraction of a second).
 ///
@@ -291,6 +297,11 @@ fn sample_gaussian<'py>(
 /// Returns
 /// -------
 /// numpy.ndarray, shape (count, dim)
+///
+/// Raises
+/// ------
+/// ValueError, TypeError, OSError, KeyboardInterrupt
+///     As for ``sample_gaussian``.
 ///
 /// Examples
 /// --------
@@ -352,7 +363,8 @@ fn standard_normal_set<'py>(
 ///     Wrong shapes, dimension outside 1..=6, NaN or infinite coordinates, negative weights,
 ///     ``count == 0``.
 /// TypeError
-///     Arguments of the wrong type.
+///     Arguments of the wrong type: ``None``, a string or a complex array for ``points``, a
+///     count that is not an integer.
 ///
 /// Examples
 /// --------
@@ -415,6 +427,14 @@ fn reduce<'py>(
 /// Returns
 /// -------
 /// float
+///
+/// Raises
+/// ------
+/// ValueError
+///     Wrong shapes, unequal dimensions, a ``b_max`` that is not finite and > 0, unequal means
+///     without ``b_max``, the mixtures' errors (NaN, negative weights).
+/// TypeError
+///     ``None``, a string or a complex array for ``a`` or ``b``.
 ///
 /// Examples
 /// --------

@@ -227,8 +227,9 @@ def compare(
 
     The same computation as ``pds-bench compare`` (``bench_harness::compare::run_compare``):
     ``runs`` runs per method on the scenario file, each run seeded from ``(seed, method, run)``
-    so the records do not depend on ``threads``. The GIL is released while it runs (Ctrl-C is
-    seen only when it returns).
+    so the records do not depend on ``threads``. The GIL is released while it runs; Ctrl-C
+    raises ``KeyboardInterrupt`` within a second, and the runs finished before stay in
+    ``out/runs.jsonl``, so the same call with ``resume=True`` goes on from there.
 
     Parameters
     ----------
@@ -237,7 +238,8 @@ def compare(
         into the package and written into ``out`` as ``paper-fig2.toml``; a different file of
         that name there raises ``ValueError`` instead of being overwritten).
     runs : int, optional
-        Runs per method; ``None``: the command line's default (100).
+        Runs per method (any integer, e.g. ``numpy.int64``); ``None``: the command line's
+        default (100).
     methods : str or iterable of str, optional
         Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order; ``None``: all four.
     seed : int, optional
@@ -259,14 +261,16 @@ def compare(
         Any key of the scenario file by its dotted name, e.g.
         ``{"controllers.pds.schedule": [25, 14, 8, 4, 1, 1, 1], "particles": 300}``: the same
         keys as ``pds-bench compare --set KEY=VALUE``, read and checked exactly as in the file
-        (docs/scenarios.md). An unknown key raises ``ValueError`` listing the valid ones.
+        (docs/scenarios.md). Values are what the file would hold: bools, numbers, strings, lists
+        and mappings (numpy scalars and arrays too). An unknown key raises ``ValueError``
+        listing the valid ones.
 
     Returns
     -------
-    dict
-        ``rows``: the rows of ``table.json`` (one dict per method: ``method``, ``runs``,
-        ``mean_progress`` (the walker's distance in mm), ``failures`` (its collisions),
-        ``median_decision_ms``, ``relative_time``, ...);
+    CompareResult
+        A dict: ``rows``: the rows of ``table.json`` (``CompareRow``, one per method:
+        ``method``, ``runs``, ``mean_progress`` (the walker's distance in mm), ``failures``
+        (its collisions), ``median_decision_ms``, ``relative_time``, ``vs_first``, ...);
         ``runs``: the per-run records of ``runs.jsonl`` (dicts); ``scenario``, ``seed``;
         ``meta``: ``meta.json``; ``out``: the output directory (``None`` for a temporary one).
 
@@ -274,7 +278,19 @@ def compare(
     ------
     ValueError
         Unknown method, ``runs == 0``, an invalid scenario file (with the file's line and
-        field), I/O errors.
+        field), an invalid ``settings`` entry (named as ``settings['KEY']``), ``resume=True`` on
+        an output directory of another configuration.
+    TypeError
+        A path that is not ``str`` / ``os.PathLike``, a count that is not an integer,
+        ``settings`` that is not a mapping or holds a value a scenario file cannot.
+    OSError
+        A file that cannot be read or written, as its subclass: ``FileNotFoundError`` for a
+        missing scenario file, ``IsADirectoryError``, ``NotADirectoryError``,
+        ``FileExistsError`` (``out`` is a file), with ``errno`` and ``filename``.
+    RuntimeError
+        A run that failed inside the controller (the message names method and run).
+    KeyboardInterrupt
+        Ctrl-C.
 
     Examples
     --------
