@@ -129,7 +129,11 @@ def test_messages_are_the_cli_messages(cli):
             call()
         out = cli.run(*args, check=False)
         assert out.returncode != 0
-        assert str(err.value) in out.stderr, (str(err.value), out.stderr)
+        # The same facts; advice that names an argument names it as Python code would
+        # (`kind="optimal"`), where the CLI repeats the library's Rust name.
+        facts, _, advice = str(err.value).partition("; use ")
+        assert facts in out.stderr, (str(err.value), out.stderr)
+        assert advice in ("", 'kind="optimal"'), str(err.value)
     # A negative weight: the library names the component; the CLI checks the file while
     # reading it and names the file and the weight's position in its own words.
     with pytest.raises(ValueError, match=r"^weight of component 2 is -0\.5; weights must be finite and non-negative$"):

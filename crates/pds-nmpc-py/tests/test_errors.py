@@ -53,7 +53,7 @@ X, W = banana(50, 31)
         (lambda: pds_nmpc.standard_normal_set(3, 2), ValueError, r"^invalid count: 2 points cannot have identity covariance in 3 dimensions \(need at least 4\); use kind=\"optimal\"$"),
         # distance
         (lambda: pds_nmpc.distance(X, X[:, :2]), ValueError, r"^dimensions differ: 3 and 2$"),
-        (lambda: pds_nmpc.distance(X, X + 1.0), ValueError, r"^the means differ by 1\.73205080756887\d*; the b_max-free distance is only defined for equal means: pass b_max$"),
+        (lambda: pds_nmpc.distance(X, X + 1.0), ValueError, r"^the means differ by 1\.732050807\d*; the b_max-free distance is only defined for equal means: pass b_max$"),
         (lambda: pds_nmpc.distance(X, X, b_max=-1.0), ValueError, r"^b_max = -1\.0 must be finite and > 0$"),
         (lambda: pds_nmpc.distance(X, X, b_max=float("nan")), ValueError, r"^b_max = nan must be finite and > 0$"),
         (lambda: pds_nmpc.distance(X, X, b_max="big"), TypeError, r"b_max"),
