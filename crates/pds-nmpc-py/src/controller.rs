@@ -10,7 +10,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use bench_harness::experiment::{Experiment, ExperimentOptions, PaperSettings, ScenarioId};
+use bench_harness::experiment::{CancelHook, Experiment, ExperimentOptions, PaperSettings, ScenarioId};
 use bench_harness::planners::{Method, MethodSettings, check_limits};
 use bench_harness::progress::ProgressMode;
 use bench_harness::system::{InputOf, Measure, RecordSchema, StepOutcome, System, Trajectory};
@@ -814,6 +814,12 @@ pub fn _experiment(
         progress: if progress { ProgressMode::Lines } else { ProgressMode::Quiet },
         max_expansions,
         deadline_ms,
+        // A failed callback or Ctrl-C (recorded as a failure) stops the experiment at the next
+        // run or decision.
+        cancel: {
+            let callbacks = system.callbacks.clone();
+            CancelHook::new(move || callbacks.failed())
+        },
     };
     let hooks = Hooks { begin, step, record, schema, max_steps };
     let spec = ExperimentSpec { planners: methods, settings, particles, name, options };

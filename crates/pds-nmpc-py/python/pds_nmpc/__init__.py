@@ -10,8 +10,10 @@ The Rust core of the pds-nmpc workspace (crates ``dirac-mixture``, ``dm-reduce``
 
 Arrays are float64 of shape ``(count, dim)`` with ``dim`` in 1..=6, in any memory layout;
 lists are converted with ``numpy.asarray``. The GIL is released while Rust computes. Results are
-bit for bit those of the ``pds-bench dm`` command-line tools on the same inputs. Bad input raises
-``ValueError`` / ``TypeError`` carrying the Rust library's message. See ``docs/python.md``.
+bit for bit those of the ``pds-bench dm`` command-line tools on the same inputs. Errors follow
+Python's conventions: ``ValueError`` for bad values (with the Rust library's message, naming the
+Python argument), ``TypeError`` for wrong types, ``FileNotFoundError`` and the other ``OSError``
+subclasses for files, ``KeyboardInterrupt`` on Ctrl-C during a long call. See ``docs/python.md``.
 
 >>> import numpy as np, pds_nmpc
 >>> x = np.random.default_rng(1).normal(size=(250, 3))
@@ -22,10 +24,14 @@ bit for bit those of the ``pds-bench dm`` command-line tools on the same inputs.
 from __future__ import annotations
 
 import json
+import math
+import numbers
 import os
 import tempfile
 from pathlib import Path
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, SupportsIndex, Tuple, TypedDict, Union
+
+import numpy as np
 
 from ._native import (
     DEFAULT_SCENARIO_TOML,
@@ -40,6 +46,8 @@ from ._native import (
 from ._controller import PLANNERS, Controller, Decision, System, experiment
 
 __all__ = [
+    "CompareResult",
+    "CompareRow",
     "Controller",
     "DEFAULT_SCENARIO_TOML",
     "Decision",
@@ -51,11 +59,127 @@ __all__ = [
     "compare",
     "distance",
     "reduce",
+    "ReduceReport",
     "sample_gaussian",
     "standard_normal_set",
 ]
 
 METHODS = ("pds", "det", "ekf", "dm")
+
+
+class ReduceReport(TypedDict):
+    """The report of ``reduce(..., return_report=True)``."""
+
+    distance: float
+    iterations: int
+    evaluations: int
+    converged: bool
+    time: float
+    input_components: int
+    count: int
+    weights: "np.ndarray[Any, np.dtype[np.float64]]"
+
+
+class PaperRow(TypedDict):
+    """The paper's Table I figures of a method (``CompareRow["paper"]``)."""
+
+    distance_mm: float
+    collisions: int
+    relative_time: float
+
+
+class PairedDifference(TypedDict):
+    """A method against the table's first on the runs both have (``CompareRow["vs_first"]``)."""
+
+    reference: str
+    pairs: int
+    failure_difference: int
+    only_reference_failed: int
+    only_this_failed: int
+    mcnemar_p: float
+    mean_progress_difference: Optional[float]
+    progress_difference_ci: Optional[List[float]]
+
+
+class CompareRow(TypedDict):
+    """One row of ``table.json``: a method's summary over its runs (``None``: not recorded)."""
+
+    method: str
+    runs: int
+    mean_progress: float
+    std_progress: float
+    failures: int
+    mean_steps: float
+    mean_cumulative_value: Optional[float]
+    mean_decision_ms: float
+    median_decision_ms: float
+    p95_decision_ms: float
+    median_decision_cpu_ms: Optional[float]
+    max_decision_ms: float
+    p95_decision_cpu_ms: Optional[float]
+    max_decision_cpu_ms: Optional[float]
+    median_expansions: Optional[float]
+    incomplete_decisions: int
+    decisions: int
+    relative_time: Optional[float]
+    paper: Optional[PaperRow]
+    vs_first: Optional[PairedDifference]
+
+
+class CompareResult(TypedDict):
+    """What ``compare`` returns."""
+
+    scenario: str
+    seed: int
+    rows: List[CompareRow]
+    runs: List[Dict[str, Any]]
+    meta: Dict[str, Any]
+    out: Optional[str]
+
+
+def _toml_value(value: Any, where: str) -> str:
+    """``value`` as a TOML value (what the scenario file would hold), for ``settings``."""
+    if hasattr(value, "tolist") and not isinstance(value, (str, bytes)):
+        value = value.tolist()  # numpy scalars and arrays
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, numbers.Integral):
+        return str(int(value))
+    if isinstance(value, numbers.Real):
+        x = float(value)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "inf" if x > 0 else "-inf"
+        return repr(x)
+    if isinstance(value, str):
+        return json.dumps(value)  # a TOML basic string: JSON's escapes are TOML's
+    if isinstance(value, Mapping):
+        items = []
+        for k, v in value.items():
+            if not isinstance(k, str):
+                raise TypeError(f"{where}: keys must be strings, got {type(k).__name__}")
+            items.append(f"{json.dumps(k)} = {_toml_value(v, f'{where}[{k!r}]')}")
+        return "{" + ", ".join(items) + "}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_toml_value(v, f"{where}[{i}]") for i, v in enumerate(value)) + "]"
+    raise TypeError(
+        f"{where}: a setting is a bool, number, string, list or mapping (as in the scenario file), "
+        f"got {type(value).__name__}"
+    )
+
+
+def _settings_pairs(settings: Optional[Mapping[str, Any]]) -> List[Tuple[str, str]]:
+    if settings is None:
+        return []
+    if not isinstance(settings, Mapping):
+        raise TypeError(f"settings must be a mapping of dotted scenario keys to values, got {type(settings).__name__}")
+    pairs = []
+    for key, value in settings.items():
+        if not isinstance(key, str):
+            raise TypeError(f"settings keys must be dotted scenario keys (str), got {type(key).__name__}")
+        pairs.append((key, _toml_value(value, f"settings[{key!r}]")))
+    return pairs
 
 
 def _read_outputs(out: Path) -> Dict[str, Any]:
@@ -84,25 +208,34 @@ def _read_outputs(out: Path) -> Dict[str, Any]:
     }
 
 
+def _fspath(value: Any, name: str) -> str:
+    """A ``str`` or ``os.PathLike`` argument as a ``str``."""
+    if isinstance(value, (str, os.PathLike)):
+        path = os.fspath(value)
+        return path if isinstance(path, str) else os.fsdecode(path)
+    raise TypeError(f"{name} must be a path (str or os.PathLike), got {type(value).__name__}")
+
+
 def compare(
-    scenario: Union[str, os.PathLike, None] = None,
-    runs: Optional[int] = None,
+    scenario: Union[str, "os.PathLike[str]", None] = None,
+    runs: Optional[SupportsIndex] = None,
     methods: Union[str, Iterable[str], None] = None,
-    seed: Optional[int] = None,
-    threads: Optional[int] = None,
-    out: Union[str, os.PathLike, None] = None,
+    seed: Optional[SupportsIndex] = None,
+    threads: Optional[SupportsIndex] = None,
+    out: Union[str, "os.PathLike[str]", None] = None,
     *,
     plots: bool = False,
     resume: bool = False,
     progress: bool = False,
     settings: Optional[Mapping[str, Any]] = None,
-) -> Dict[str, Any]:
+) -> CompareResult:
     """Runs the paper's Table I comparison: closed-loop Monte-Carlo runs of the controllers.
 
     The same computation as ``pds-bench compare`` (``bench_harness::compare::run_compare``):
     ``runs`` runs per method on the scenario file, each run seeded from ``(seed, method, run)``
-    so the records do not depend on ``threads``. The GIL is released while it runs (Ctrl-C is
-    seen only when it returns).
+    so the records do not depend on ``threads``. The GIL is released while it runs; Ctrl-C
+    raises ``KeyboardInterrupt`` within a second, and the runs finished before stay in
+    ``out/runs.jsonl``, so the same call with ``resume=True`` goes on from there.
 
     Parameters
     ----------
@@ -111,7 +244,8 @@ def compare(
         into the package and written into ``out`` as ``paper-fig2.toml``; a different file of
         that name there raises ``ValueError`` instead of being overwritten).
     runs : int, optional
-        Runs per method; ``None``: the command line's default (100).
+        Runs per method (any integer, e.g. ``numpy.int64``); ``None``: the command line's
+        default (100).
     methods : str or iterable of str, optional
         Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order; ``None``: all four.
     seed : int, optional
@@ -133,14 +267,16 @@ def compare(
         Any key of the scenario file by its dotted name, e.g.
         ``{"controllers.pds.schedule": [25, 14, 8, 4, 1, 1, 1], "particles": 300}``: the same
         keys as ``pds-bench compare --set KEY=VALUE``, read and checked exactly as in the file
-        (docs/scenarios.md). An unknown key raises ``ValueError`` listing the valid ones.
+        (docs/scenarios.md). Values are what the file would hold: bools, numbers, strings, lists
+        and mappings (numpy scalars and arrays too). An unknown key raises ``ValueError``
+        listing the valid ones.
 
     Returns
     -------
-    dict
-        ``rows``: the rows of ``table.json`` (one dict per method: ``method``, ``runs``,
-        ``mean_progress`` (the walker's distance in mm), ``failures`` (its collisions),
-        ``median_decision_ms``, ``relative_time``, ...);
+    CompareResult
+        A dict: ``rows``: the rows of ``table.json`` (``CompareRow``, one per method:
+        ``method``, ``runs``, ``mean_progress`` (the walker's distance in mm), ``failures``
+        (its collisions), ``median_decision_ms``, ``relative_time``, ``vs_first``, ...);
         ``runs``: the per-run records of ``runs.jsonl`` (dicts); ``scenario``, ``seed``;
         ``meta``: ``meta.json``; ``out``: the output directory (``None`` for a temporary one).
 
@@ -148,7 +284,19 @@ def compare(
     ------
     ValueError
         Unknown method, ``runs == 0``, an invalid scenario file (with the file's line and
-        field), I/O errors.
+        field), an invalid ``settings`` entry (named as ``settings['KEY']``), ``resume=True`` on
+        an output directory of another configuration.
+    TypeError
+        A path that is not ``str`` / ``os.PathLike``, a count that is not an integer,
+        ``settings`` that is not a mapping or holds a value a scenario file cannot.
+    OSError
+        A file that cannot be read or written, as its subclass: ``FileNotFoundError`` for a
+        missing scenario file, ``IsADirectoryError``, ``NotADirectoryError``,
+        ``FileExistsError`` (``out`` is a file), with ``errno`` and ``filename``.
+    RuntimeError
+        A run that failed inside the controller (the message names method and run).
+    KeyboardInterrupt
+        Ctrl-C.
 
     Examples
     --------
@@ -162,21 +310,31 @@ def compare(
     if isinstance(methods, str):
         methods = [methods]
     if methods is not None:
-        methods = list(methods)
+        try:
+            methods = list(methods)
+        except TypeError:
+            raise TypeError(f"methods must be a string or an iterable of strings, got {type(methods).__name__}") from None
         if not all(isinstance(m, str) for m in methods):
             raise TypeError("methods must be strings such as 'pds', 'det', 'ekf', 'dm'")
-    scenario_arg = None if scenario is None else os.fspath(scenario)
-    overrides = [f"{key}={json.dumps(value)}" for key, value in (settings or {}).items()]
+    for name, flag in (("plots", plots), ("resume", resume), ("progress", progress)):
+        if not isinstance(flag, (bool, np.bool_)):
+            raise TypeError(f"{name} must be a bool, got {type(flag).__name__}")
+    scenario_path = None if scenario is None else _fspath(scenario, "scenario")
+    out_path = None if out is None else _fspath(out, "out")
+    overrides = _settings_pairs(settings)
 
-    def run(directory: Path) -> Dict[str, Any]:
-        _compare(scenario_arg, runs, methods, seed, threads, str(directory), plots, resume, progress, overrides)
-        return _read_outputs(directory)
+    def run(directory: str) -> Dict[str, Any]:
+        _compare(scenario_path, runs, methods, seed, threads, directory, bool(plots), bool(resume), bool(progress), overrides)
+        return _read_outputs(Path(directory))
 
-    if out is None:
+    if out_path is None:
         with tempfile.TemporaryDirectory(prefix="pds_nmpc_compare_") as tmp:
-            result = run(Path(tmp))
+            result = run(tmp)
         result["out"] = None
-        return result
-    result = run(Path(out))
-    result["out"] = str(out)
-    return result
+    else:
+        result = run(out_path)
+        result["out"] = out_path
+    return CompareResult(
+        scenario=result["scenario"], seed=result["seed"], rows=result["rows"], runs=result["runs"],
+        meta=result["meta"], out=result["out"],
+    )
