@@ -100,6 +100,7 @@ impl CompareOptions {
             max_expansions: self.max_expansions,
             deadline_ms: self.deadline_ms,
             cancel: self.cancel.clone(),
+            worker: Default::default(),
         }
     }
 }

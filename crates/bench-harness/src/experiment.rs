@@ -135,6 +135,51 @@ impl fmt::Debug for CancelHook {
     }
 }
 
+/// Runs every worker thread of an experiment inside a function of the embedder's: for runtimes
+/// whose callbacks need per-thread set-up kept for the thread's life (the Python package attaches
+/// each worker to the interpreter once, instead of once per callback). The function must call
+/// the closure it is given (the worker's whole life) exactly once.
+///
+/// ```
+/// use std::sync::Arc;
+/// use std::sync::atomic::{AtomicUsize, Ordering};
+/// use bench_harness::experiment::WorkerWrapper;
+/// let started = Arc::new(AtomicUsize::new(0));
+/// let count = Arc::clone(&started);
+/// let wrapper = WorkerWrapper::new(move |work| {
+///     count.fetch_add(1, Ordering::Relaxed);
+///     work();
+/// });
+/// wrapper.run(Box::new(|| {}));
+/// assert_eq!(started.load(Ordering::Relaxed), 1);
+/// ```
+#[derive(Clone, Default)]
+pub struct WorkerWrapper(Option<Arc<WorkerFn>>);
+
+/// What a [`WorkerWrapper`] wraps a worker thread's life in.
+type WorkerFn = dyn Fn(Box<dyn FnOnce() + Send>) + Send + Sync;
+
+impl WorkerWrapper {
+    /// Workers run `f(work)`.
+    pub fn new(f: impl Fn(Box<dyn FnOnce() + Send>) + Send + Sync + 'static) -> WorkerWrapper {
+        WorkerWrapper(Some(Arc::new(f)))
+    }
+
+    /// Runs `work` as a worker thread would (directly without a wrapper).
+    pub fn run(&self, work: Box<dyn FnOnce() + Send>) {
+        match &self.0 {
+            Some(f) => f(work),
+            None => work(),
+        }
+    }
+}
+
+impl fmt::Debug for WorkerWrapper {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(if self.0.is_some() { "WorkerWrapper(..)" } else { "WorkerWrapper(none)" })
+    }
+}
+
 /// The run-level options of an experiment; the defaults are `pds-bench compare`'s.
 #[derive(Debug, Clone)]
 pub struct ExperimentOptions {
@@ -162,6 +207,8 @@ pub struct ExperimentOptions {
     pub deadline_ms: Option<f64>,
     /// Stops the experiment early (not part of the fingerprints: it changes no finished run).
     pub cancel: CancelHook,
+    /// What every worker thread runs inside (not part of the fingerprints).
+    pub worker: WorkerWrapper,
 }
 
 impl Default for ExperimentOptions {
@@ -179,6 +226,7 @@ impl Default for ExperimentOptions {
             max_expansions: None,
             deadline_ms: None,
             cancel: CancelHook::never(),
+            worker: WorkerWrapper::default(),
         }
     }
 }
@@ -662,10 +710,22 @@ where
         } else {
             o.threads
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| HarnessError::Usage { flag: "--threads", reason: e.to_string() })?;
+        let builder = rayon::ThreadPoolBuilder::new().num_threads(threads);
+        let pool = match o.worker.0.is_some() {
+            false => builder.build(),
+            true => {
+                let worker = o.worker.clone();
+                builder
+                    .spawn_handler(move |thread| {
+                        let worker = worker.clone();
+                        std::thread::Builder::new()
+                            .spawn(move || worker.run(Box::new(move || thread.run())))
+                            .map(drop)
+                    })
+                    .build()
+            }
+        }
+        .map_err(|e| HarnessError::Usage { flag: "--threads", reason: e.to_string() })?;
         let progress = Progress::new(
             o.progress,
             tasks.len() as u64,

@@ -10,7 +10,9 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use bench_harness::experiment::{CancelHook, Experiment, ExperimentOptions, PaperSettings, ScenarioId};
+use bench_harness::experiment::{
+    CancelHook, Experiment, ExperimentOptions, PaperSettings, ScenarioId, WorkerWrapper,
+};
 use bench_harness::planners::{Method, MethodSettings, check_limits};
 use bench_harness::progress::ProgressMode;
 use bench_harness::system::{InputOf, Measure, RecordSchema, StepOutcome, System, Trajectory};
@@ -259,9 +261,17 @@ trait DynController {
 struct ExplanationOut {
     root: (Vec<Vec<f64>>, Vec<f64>),
     root_value: f64,
-    /// (depth, input, expected value, predicted points, weights)
-    plan: Vec<(usize, usize, f64, Vec<Vec<f64>>, Vec<f64>)>,
+    plan: Vec<PlannedOut>,
     input_values: Vec<f64>,
+}
+
+/// One depth of an explained plan.
+struct PlannedOut {
+    depth: usize,
+    input: usize,
+    expected_value: f64,
+    points: Vec<Vec<f64>>,
+    weights: Vec<f64>,
 }
 
 impl<const N: usize> From<Explanation<N>> for ExplanationOut {
@@ -273,14 +283,12 @@ impl<const N: usize> From<Explanation<N>> for ExplanationOut {
             plan: e
                 .plan
                 .iter()
-                .map(|d| {
-                    (
-                        d.depth,
-                        d.input,
-                        d.expected_value,
-                        rows(&d.predicted.points),
-                        d.predicted.weights.clone(),
-                    )
+                .map(|d| PlannedOut {
+                    depth: d.depth,
+                    input: d.input,
+                    expected_value: d.expected_value,
+                    points: rows(&d.predicted.points),
+                    weights: d.predicted.weights.clone(),
                 })
                 .collect(),
             input_values: e.input_values,
@@ -472,13 +480,13 @@ impl NativeController {
         out.set_item("root_value", e.root_value)?;
         out.set_item("input_values", e.input_values)?;
         let plan = PyList::empty(py);
-        for (depth, input, value, points, weights) in e.plan {
+        for p in e.plan {
             let d = PyDict::new(py);
-            d.set_item("depth", depth)?;
-            d.set_item("input", input)?;
-            d.set_item("expected_value", value)?;
-            d.set_item("points", points)?;
-            d.set_item("weights", weights)?;
+            d.set_item("depth", p.depth)?;
+            d.set_item("input", p.input)?;
+            d.set_item("expected_value", p.expected_value)?;
+            d.set_item("points", p.points)?;
+            d.set_item("weights", p.weights)?;
             plan.append(d)?;
         }
         out.set_item("plan", plan)?;
@@ -820,6 +828,10 @@ pub fn _experiment(
             let callbacks = system.callbacks.clone();
             CancelHook::new(move || callbacks.failed())
         },
+        // Each worker attaches to the interpreter once for its life and detaches around its
+        // work, so a callback re-attaches its existing thread state (about 2 us) instead of
+        // creating one (about 50 us measured).
+        worker: WorkerWrapper::new(|work| Python::attach(|py| py.detach(work))),
     };
     let hooks = Hooks { begin, step, record, schema, max_steps };
     let spec = ExperimentSpec { planners: methods, settings, particles, name, options };

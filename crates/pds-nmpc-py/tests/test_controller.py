@@ -282,10 +282,12 @@ from test_controller import walk, hooks
 system = walk()
 try:
     if sys.argv[1] == "decide":
-        c = pds_nmpc.Controller(system, "det", {"det.horizon": 14}, particles=50)
+        # Bounds far above every value: nothing is pruned, 3^14 leaves (minutes of callbacks).
+        loose = walk(stage_bound=10.0, terminal_bound=10.0)
+        c = pds_nmpc.Controller(loose, "det", {"det.horizon": 14}, particles=50)
         c.observe([0.0])
         print("computing", flush=True)
-        c.decide()  # 3^14 leaves, minutes of callbacks
+        c.decide()
     else:
         print("computing", flush=True)
         pds_nmpc.experiment(system, **hooks(12), planners="pds", settings={"pds.schedule": [8, 4, 1]},
@@ -320,3 +322,11 @@ def test_ctrl_c_stops_a_long_decision_or_experiment_within_a_second(what, thread
     if what == "experiment":
         lines = (tmp_path / "out" / "runs.jsonl").read_text().splitlines()
         assert lines and all(json.loads(line)["method"] == "pds" for line in lines)  # finished runs kept
+
+
+def test_the_typed_example_runs():
+    """tests/typed_controller.py (checked by mypy --strict in .ci/run) runs as written."""
+    r = subprocess.run([sys.executable, str(ROOT / "crates" / "pds-nmpc-py" / "tests" / "typed_controller.py")],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.split()[1:] == ["['pds',", "'det']"], r.stdout

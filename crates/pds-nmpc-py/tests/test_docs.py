@@ -15,12 +15,12 @@ def blocks():
     return re.findall(r"```python\n(.*?)```", DOC.read_text(), flags=re.S)
 
 
-@pytest.mark.parametrize("index", range(2))
+@pytest.mark.parametrize("index", range(3))
 def test_docs_example_runs(index, monkeypatch, capsys):
     code = blocks()
     if not code:
         pytest.skip("docs/python.md not found (not run from a checkout)")
-    assert len(code) == 2
+    assert len(code) == 3
     try:
         import matplotlib
 
@@ -31,4 +31,5 @@ def test_docs_example_runs(index, monkeypatch, capsys):
     source = code[index].replace("runs=10", "runs=2")
     exec(compile(source, f"docs/python.md block {index}", "exec"), {"__name__": "__docs__"})
     out = capsys.readouterr().out
-    assert ("distance" in out) if index == 0 else ("pds:" in out and "det:" in out)
+    expected = [("step 4:", "PDS-SNMPC"), ("distance",), ("pds:", "det:")][index]
+    assert all(e in out for e in expected), out

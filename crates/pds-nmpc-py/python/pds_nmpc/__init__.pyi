@@ -6,6 +6,12 @@ from typing import Any, Dict, Iterable, List, Literal, Mapping, Optional, Suppor
 import numpy as np
 import numpy.typing as npt
 
+from ._controller import PLANNERS as PLANNERS
+from ._controller import Controller as Controller
+from ._controller import Decision as Decision
+from ._controller import System as System
+from ._controller import experiment as experiment
+
 __version__: str
 MAX_DIM: int
 DEFAULT_SCENARIO_TOML: str

@@ -15,7 +15,7 @@ import operator
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, SupportsIndex, Tuple, Union
 
 import numpy as np
 
@@ -89,7 +89,8 @@ def _callable(value: Any, name: str, required: bool) -> Optional[Callable[..., A
         return None
     if not callable(value):
         raise TypeError(f"{name} must be a callable, got {type(value).__name__}")
-    return value
+    f: Callable[..., Any] = value
+    return f
 
 
 def _bound(value: Any, name: str) -> List[float]:
@@ -221,7 +222,7 @@ class System:
         r = _covariance(r_in, "measurement_noise", m, definite=True)
         if isinstance(inputs, (str, bytes)) or inputs is None:
             raise TypeError("inputs must be a sequence of 1-D arrays")
-        arrays = []
+        arrays: List[np.ndarray] = []
         for i, u in enumerate(inputs):
             a = _array(u, f"inputs[{i}]")
             if a.ndim != 1:
@@ -398,10 +399,10 @@ class Controller:
         planner: str = "pds",
         settings: Optional[Mapping[str, Any]] = None,
         *,
-        particles: int = 500,
+        particles: SupportsIndex = 500,
         estimator: str = "auto",
-        seed: int = 0,
-        max_expansions: Optional[int] = None,
+        seed: SupportsIndex = 0,
+        max_expansions: Optional[SupportsIndex] = None,
         deadline_ms: Optional[float] = None,
     ) -> None:
         if not isinstance(system, System):
@@ -486,7 +487,7 @@ class Controller:
         """Back to the initial belief and the seed's planner stream."""
         self._native.reset()
 
-    def reseed(self, seed: int) -> None:
+    def reseed(self, seed: SupportsIndex) -> None:
         """Restarts the planner stream from ``seed``."""
         self._native.reseed(_seed(seed))
 
@@ -519,25 +520,25 @@ def experiment(
     begin: Callable[[np.ndarray], Any],
     step: Callable[[Any, np.ndarray, np.ndarray, np.ndarray], Any],
     record: Callable[[Any], Mapping[str, Any]],
-    max_steps: int,
+    max_steps: SupportsIndex,
     progress_key: str = "progress",
     progress_label: str = "progress",
     progress_unit: str = "",
     failure_key: str = "failed",
     failure_label: str = "failures",
-    position: Optional[Tuple[int, int]] = None,
-    heading: Optional[int] = None,
+    position: Optional[Tuple[SupportsIndex, SupportsIndex]] = None,
+    heading: Optional[SupportsIndex] = None,
     planners: Union[str, Sequence[str]] = PLANNERS,
     settings: Optional[Mapping[str, Any]] = None,
-    particles: int = 500,
-    runs: int = 100,
-    seed: int = 1,
-    threads: int = 1,
+    particles: SupportsIndex = 500,
+    runs: SupportsIndex = 100,
+    seed: SupportsIndex = 1,
+    threads: SupportsIndex = 1,
     out: Union[str, "os.PathLike[str]", None] = None,
     resume: bool = False,
     show_progress: bool = False,
     record_runs: Optional[str] = None,
-    max_expansions: Optional[int] = None,
+    max_expansions: Optional[SupportsIndex] = None,
     deadline_ms: Optional[float] = None,
 ) -> Dict[str, Any]:
     """The library's closed-loop Monte-Carlo experiment on a :class:`System`.
