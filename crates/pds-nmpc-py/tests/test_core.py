@@ -123,7 +123,7 @@ def test_numpy_integer_counts_are_accepted():
     assert pds_nmpc.standard_normal_set(np.int32(2), np.uint8(5)).shape == (5, 2)
 
 
-@pytest.mark.parametrize("name", ["sample_gaussian", "standard_normal_set", "reduce", "distance", "compare"])
+@pytest.mark.parametrize("name", ["sample_gaussian", "standard_normal_set", "reduce", "distance", "compare", "System", "Controller", "experiment"])
 def test_docstring_examples_run(name):
     fn = getattr(pds_nmpc, name)
     assert fn.__doc__ and ">>>" in fn.__doc__

@@ -6,7 +6,10 @@ The Rust core of the pds-nmpc workspace (crates ``dirac-mixture``, ``dm-reduce``
 - :func:`sample_gaussian`, :func:`standard_normal_set`: deterministic (LCD) samples of Gaussians;
 - :func:`reduce`: mean-preserving Dirac-mixture reduction (modified Cramér-von Mises distance);
 - :func:`distance`: the modified Cramér-von Mises distance between two Dirac mixtures;
-- :func:`compare`: the paper's Table I closed-loop comparison on a scenario file.
+- :func:`compare`: the paper's Table I closed-loop comparison on a scenario file;
+- :class:`System`, :class:`Controller`, :func:`experiment`: PDS-SNMPC (and the other planners,
+  the particle filter, the EKF, the seeded closed-loop experiment) on a system written as numpy
+  callables (crates ``estimators``, ``nmpc-tree``).
 
 Arrays are float64 of shape ``(count, dim)`` with ``dim`` in 1..=6, in any memory layout;
 lists are converted with ``numpy.asarray``. The GIL is released while Rust computes. Results are

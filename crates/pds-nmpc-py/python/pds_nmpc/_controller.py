@@ -611,6 +611,28 @@ def experiment(
     KeyboardInterrupt
         Ctrl-C: the experiment stops within a fraction of a second; finished runs stay in
         ``out/runs.jsonl``.
+
+    Examples
+    --------
+    >>> import numpy as np, pds_nmpc
+    >>> walk = pds_nmpc.System(
+    ...     transition=lambda x, u: x + u, process_noise=[1e-4],
+    ...     measurement=lambda x: x.copy(), measurement_noise=[1e-2],
+    ...     value=lambda x, u, depth: -np.abs(x[:, 0] - 1.0),
+    ...     terminal_value=lambda x: -np.abs(x[:, 0] - 1.0),
+    ...     inputs=[[-0.1], [0.0], [0.1]], initial_mean=[0.0], initial_cov=[1e-2],
+    ...     stage_bound=0.0, terminal_bound=0.0, state_only=True)
+    >>> def step(state, x, u, nxt):
+    ...     state["x"] = float(nxt[0])
+    ...     return ("overshot", True) if nxt[0] > 1.5 else None
+    >>> result = pds_nmpc.experiment(
+    ...     walk, begin=lambda x0: {"x": float(x0[0])}, step=step, max_steps=12,
+    ...     record=lambda s: {"progress": s["x"], "failed": s["x"] > 1.5},
+    ...     planners=("pds", "det"), settings={"pds.schedule": [8, 4, 1]}, particles=100, runs=3)
+    >>> [(row["method"], row["runs"], row["failures"]) for row in result["rows"]]
+    [('pds', 3, 0), ('det', 3, 0)]
+    >>> len(result["runs"])
+    6
     """
     if not isinstance(system, System):
         raise TypeError(f"system must be a pds_nmpc.System, got {type(system).__name__}")
