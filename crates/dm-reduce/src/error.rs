@@ -14,6 +14,9 @@ pub enum Error {
         /// Why it is invalid.
         reason: String,
     },
+    /// The reduction was cancelled through its flag ([`Reducer::set_cancel`](crate::Reducer::set_cancel)).
+    #[error("the reduction was cancelled")]
+    Cancelled,
     /// An error from the underlying Dirac-mixture library (e.g. an invalid warm-start set).
     #[error(transparent)]
     Mixture(#[from] dirac_mixture::Error),

@@ -75,6 +75,8 @@ pub struct Objective<const D: usize> {
     target_self: f64,
     /// `pi^(N/2) / 8`.
     prefactor: f64,
+    /// Once set, every evaluation returns NaN at once (the solvers then stop).
+    cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 impl<const D: usize> Default for Objective<D> {
@@ -84,6 +86,15 @@ impl<const D: usize> Default for Objective<D> {
 }
 
 impl<const D: usize> Objective<D> {
+    /// Makes every later evaluation return NaN at once when `flag` is set (`None`: never).
+    pub(crate) fn set_cancel(&mut self, flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>) {
+        self.cancel = flag;
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
+    }
+
     /// An objective without a target (set one with [`set_target`](Self::set_target)).
     pub fn new() -> Self {
         Self {
@@ -92,6 +103,7 @@ impl<const D: usize> Objective<D> {
             target_mean: [0.0; D],
             target_self: 0.0,
             prefactor: dirac_mixture::distance::pi_factor(D) / 8.0,
+            cancel: None,
         }
     }
 
@@ -157,6 +169,10 @@ impl<const D: usize> Objective<D> {
     fn compute_target_self_impl(&self) -> f64 {
         let mut total = 0.0;
         for i in 0..self.target_len {
+            // O(M^2) for a large target (seconds at 20 000 points): cancellable by rows.
+            if i % 256 == 0 && self.cancelled() {
+                return f64::NAN;
+            }
             let (yi, vi) = self.target_point(i);
             if vi == 0.0 {
                 continue;
@@ -319,6 +335,11 @@ impl<const D: usize> Objective<D> {
     /// every distance and logarithm). Same layouts as those two; the value agrees with
     /// [`value_gradient`](Self::value_gradient) to rounding (the sums are grouped differently).
     pub fn value_gradient_hessian(&self, x: &[f64], grad: &mut [f64], hess: &mut [f64]) -> f64 {
+        if self.cancelled() {
+            grad.fill(f64::NAN);
+            hess.fill(f64::NAN);
+            return f64::NAN;
+        }
         pulp::Arch::new().dispatch(ValueGradientHessian { objective: self, x, grad, hess })
     }
 
@@ -437,6 +458,10 @@ impl<const D: usize> Objective<D> {
         // chosen at run time. Every path performs the same IEEE operations in the same order
         // (fused multiply-adds only where written as `mul_add`, which is exactly rounded
         // everywhere), so results are bit-identical across machines.
+        if self.cancelled() {
+            grad.fill(f64::NAN);
+            return f64::NAN;
+        }
         pulp::Arch::new().dispatch(ValueGradient { objective: self, x, grad })
     }
 
@@ -501,6 +526,10 @@ impl<const D: usize> Objective<D> {
     /// Exact Hessian of the distance with respect to `x` (flat, point-major), written densely
     /// and column-major into `hess` (`n x n`, `n = x.len()`).
     pub fn hessian(&self, x: &[f64], hess: &mut [f64]) {
+        if self.cancelled() {
+            hess.fill(f64::NAN);
+            return;
+        }
         pulp::Arch::new().dispatch(Hessian { objective: self, x, hess })
     }
 

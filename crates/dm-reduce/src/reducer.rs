@@ -262,6 +262,7 @@ pub struct Reducer<const D: usize> {
     scratch: Vec<f64>,
     lbfgs: Vec<Lbfgs>,
     newton: Vec<Newton>,
+    cancel: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>,
 }
 
 /// A clone is a reducer with the same options and a fresh workspace: the workspace carries no
@@ -269,7 +270,9 @@ pub struct Reducer<const D: usize> {
 /// search clones its propagator, reducer included, per subtree).
 impl<const D: usize> Clone for Reducer<D> {
     fn clone(&self) -> Self {
-        Self::with_valid_options(self.options.clone())
+        let mut clone = Self::with_valid_options(self.options.clone());
+        clone.set_cancel(self.cancel.clone());
+        clone
     }
 }
 
@@ -313,7 +316,36 @@ impl<const D: usize> Reducer<D> {
             scratch: Vec::new(),
             lbfgs: Vec::new(),
             newton: Vec::new(),
+            cancel: None,
         }
+    }
+
+    /// A flag that cancels a running reduction: once it is set (from another thread, e.g. a
+    /// signal handler's), the objective's evaluations return at once and
+    /// [`reduce`](Reduce::reduce) returns [`Error::Cancelled`]. `None` (the default): never.
+    /// The flag stays with the reducer (and its clones) until replaced.
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use std::sync::atomic::AtomicBool;
+    /// use dirac_mixture::Vector;
+    /// use dm_reduce::{DiracMixture, Error, Reduce, Reducer};
+    /// let input = DiracMixture::uniform((0..50).map(|i| Vector::<2>::new(i as f64, (i * i % 7) as f64)).collect())?;
+    /// let mut reducer = Reducer::<2>::default();
+    /// reducer.set_cancel(Some(Arc::new(AtomicBool::new(true))));
+    /// assert_eq!(reducer.reduce(&input, 5).unwrap_err(), Error::Cancelled);
+    /// reducer.set_cancel(None);
+    /// assert_eq!(reducer.reduce(&input, 5)?.mixture.len(), 5);
+    /// # Ok::<(), Error>(())
+    /// ```
+    pub fn set_cancel(&mut self, flag: Option<std::sync::Arc<std::sync::atomic::AtomicBool>>) {
+        self.objective.set_cancel(flag.clone());
+        self.coarse.set_cancel(flag.clone());
+        self.cancel = flag;
+    }
+
+    fn cancelled(&self) -> bool {
+        self.cancel.as_ref().is_some_and(|f| f.load(std::sync::atomic::Ordering::Relaxed))
     }
 
     /// The options this reducer runs with.
@@ -657,6 +689,24 @@ enum Prepared<const D: usize> {
 
 impl<const D: usize> Reduce<D> for Reducer<D> {
     fn reduce(&mut self, input: &DiracMixture<D>, count: usize) -> Result<Reduction<D>> {
+        let result = self.reduce_uncancelled(input, count);
+        if self.cancelled() {
+            return Err(Error::Cancelled);
+        }
+        result
+    }
+
+    fn reduce_from(&mut self, input: &DiracMixture<D>, init: &DiracMixture<D>) -> Result<Reduction<D>> {
+        let result = self.reduce_from_uncancelled(input, init);
+        if self.cancelled() {
+            return Err(Error::Cancelled);
+        }
+        result
+    }
+}
+
+impl<const D: usize> Reducer<D> {
+    fn reduce_uncancelled(&mut self, input: &DiracMixture<D>, count: usize) -> Result<Reduction<D>> {
         let whitening = match self.prepare(input, count)? {
             Prepared::Done(done) => return Ok(done),
             Prepared::Ready(whitening) => whitening,
@@ -713,7 +763,11 @@ impl<const D: usize> Reduce<D> for Reducer<D> {
         self.finish(input, &whitening, best)
     }
 
-    fn reduce_from(&mut self, input: &DiracMixture<D>, init: &DiracMixture<D>) -> Result<Reduction<D>> {
+    fn reduce_from_uncancelled(
+        &mut self,
+        input: &DiracMixture<D>,
+        init: &DiracMixture<D>,
+    ) -> Result<Reduction<D>> {
         let whitening = match self.prepare(input, init.len())? {
             Prepared::Done(done) => return Ok(done),
             Prepared::Ready(whitening) => whitening,

@@ -490,3 +490,36 @@ fn planning_reductions_keep_the_contract_and_stay_near_the_converged_distance() 
     let median = ratios[ratios.len() / 2];
     assert!(median > 1.0 && median < 1.8, "median distance ratio {median}");
 }
+
+/// A flag set from another thread while a long reduction runs stops it with `Cancelled`; the
+/// same reducer then reduces as if nothing had happened.
+#[test]
+fn a_cancel_flag_set_mid_reduction_stops_it() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, Ordering};
+    let points: Vec<Vector<3>> = (0..20_000)
+        .map(|i| {
+            let t = f64::from(i) * 0.001;
+            Vector::<3>::new(t.sin() * 3.0, (t * 1.7).cos(), t.fract())
+        })
+        .collect();
+    let input = DiracMixture::uniform(points).unwrap();
+    let flag = Arc::new(AtomicBool::new(false));
+    let mut reducer = Reducer::<3>::default();
+    reducer.set_cancel(Some(Arc::clone(&flag)));
+    let setter = {
+        let flag = Arc::clone(&flag);
+        std::thread::spawn(move || {
+            std::thread::sleep(std::time::Duration::from_millis(100));
+            flag.store(true, Ordering::Relaxed);
+        })
+    };
+    let result = reducer.reduce(&input, 300);
+    setter.join().unwrap();
+    assert_eq!(result.unwrap_err(), dm_reduce::Error::Cancelled);
+    reducer.set_cancel(None);
+    let small = DiracMixture::uniform(input.points()[..500].to_vec()).unwrap();
+    let after = reducer.reduce(&small, 10).unwrap();
+    let fresh = Reducer::<3>::default().reduce(&small, 10).unwrap();
+    assert_eq!(after.mixture, fresh.mixture);
+}

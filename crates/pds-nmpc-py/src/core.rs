@@ -12,6 +12,7 @@ use std::cell::RefCell;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
+use std::sync::atomic::AtomicBool;
 use std::time::Instant;
 
 use dirac_mixture::distance::{Form, distance as mixture_distance};
@@ -73,6 +74,9 @@ impl From<dirac_mixture::Error> for Error {
 
 impl From<dm_reduce::Error> for Error {
     fn from(e: dm_reduce::Error) -> Error {
+        if e == dm_reduce::Error::Cancelled {
+            return Error::Interrupted;
+        }
         Error::Value(e.to_string())
     }
 }
@@ -455,13 +459,21 @@ pub fn reset_reducers() {
 /// # Errors
 /// A dimension outside `1..=6`; the mixture's errors (NaN, negative weights, ...) and the
 /// reducer's (count 0, degenerate input, ...).
-pub fn reduce(points: &Points, weights: Option<&[f64]>, count: usize, thorough: bool) -> Result<Reduced> {
+pub fn reduce(
+    points: &Points,
+    weights: Option<&[f64]>,
+    count: usize,
+    thorough: bool,
+    cancel: Option<Arc<AtomicBool>>,
+) -> Result<Reduced> {
     check_dim("points", points.dim)?;
     with_dim!(points.dim, D => {
         let dm = points.to_mixture::<D>(weights)?;
         let (result, seconds) = with_reducer::<D, _>(thorough, |reducer| {
             let t = Instant::now();
+            reducer.set_cancel(cancel.clone());
             let r = reducer.reduce(&dm, count);
+            reducer.set_cancel(None);
             (r, t.elapsed().as_secs_f64())
         })?;
         let r = result?;

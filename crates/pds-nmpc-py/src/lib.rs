@@ -149,17 +149,21 @@ fn compute_interruptible<T: Send>(
     result
 }
 
+/// Input points times result points from which `reduce` runs on a thread of its own that
+/// Ctrl-C can cancel (below it a reduction takes well under a second).
+const INTERRUPTIBLE_REDUCTION: usize = 100_000;
+
 /// [`compute`] for a computation that runs on worker threads, where Python's signal handlers
 /// cannot run (`check_signals` runs them on the main thread only): `f` runs on a thread of its
 /// own, and this thread waits for it with the GIL released, running `Python::check_signals`
-/// every 50 ms. When a handler raises (Ctrl-C: `KeyboardInterrupt`), the hook passed to `f`
-/// turns `true`; once `f` has returned, that exception is raised.
+/// every 50 ms. When a handler raises (Ctrl-C: `KeyboardInterrupt`), the flag passed to `f`
+/// is set; once `f` has returned, that exception is raised.
 fn compute_on_worker<T: Send>(
     py: Python<'_>,
-    f: impl FnOnce(CancelHook) -> core::Result<T> + Send,
+    f: impl FnOnce(Arc<AtomicBool>) -> core::Result<T> + Send,
 ) -> PyResult<T> {
     let flag = Arc::new(AtomicBool::new(false));
-    let hook = CancelHook::flag(Arc::clone(&flag));
+    let hook = Arc::clone(&flag);
     let mut raised: Option<PyErr> = None;
     let outcome = py.detach(|| {
         std::thread::scope(|scope| {
@@ -392,7 +396,15 @@ fn reduce<'py>(
     let points = convert::points(points, "points")?;
     let count = convert::count(count, "count")?;
     let weights = weights.map(|w| convert::vector(w, "weights")).transpose()?;
-    let reduced = compute(py, move || core::reduce(&points, weights.as_deref(), count, thorough))?;
+    // A large reduction (minutes at 50 000 -> 500 points) runs where Ctrl-C can stop it; a
+    // small one stays on this thread, with its cached reducer and no thread to start.
+    let reduced = if points.count.saturating_mul(count) >= INTERRUPTIBLE_REDUCTION {
+        compute_on_worker(py, move |flag| {
+            core::reduce(&points, weights.as_deref(), count, thorough, Some(flag))
+        })?
+    } else {
+        compute(py, move || core::reduce(&points, weights.as_deref(), count, thorough, None))?
+    };
     let core::Reduced { points, weights, input_components, report, seconds } = reduced;
     let array = convert::to_array2(py, points)?;
     if !return_report {
@@ -500,7 +512,7 @@ fn _compare<'py>(
         progress,
         overrides,
     };
-    let used = compute_on_worker(py, move |cancel| harness::compare(&args, cancel))?;
+    let used = compute_on_worker(py, move |flag| harness::compare(&args, CancelHook::flag(flag)))?;
     Ok(used.display().to_string())
 }
 

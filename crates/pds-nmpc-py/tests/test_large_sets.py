@@ -67,3 +67,43 @@ def test_set_files_round_trip_and_are_shared_with_the_cli(tmp_path, cli):
     path.write_text(text.replace('"distance": ', '"distance": 1', 1))  # a changed file
     with pytest.raises(ValueError, match=r"set\.json: the points have distance .* the header records"):
         pds_nmpc.standard_normal_set(2, 70, set_file=path)
+
+
+REDUCE_CHILD = r"""
+import signal, sys
+import numpy as np, pds_nmpc
+signal.signal(signal.SIGINT, signal.default_int_handler)
+x = np.random.default_rng(0).normal(size=(50000, 3))
+print("computing", flush=True)
+try:
+    pds_nmpc.reduce(x, 500)  # about a minute on 2 cores
+except KeyboardInterrupt:
+    print("KeyboardInterrupt", flush=True)
+    sys.exit(130)
+print("finished", flush=True)
+"""
+
+
+def test_sigint_stops_a_long_reduction_within_a_second():
+    child = subprocess.Popen([sys.executable, "-c", REDUCE_CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "computing"
+    time.sleep(2.0)
+    assert child.poll() is None, "finished before the signal: the test proves nothing"
+    sent = time.monotonic()
+    child.send_signal(signal.SIGINT)
+    try:
+        out, err = child.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        raise
+    took = time.monotonic() - sent
+    assert "KeyboardInterrupt" in out and child.returncode == 130, (out, err)
+    assert took < 1.0, f"took {took:.2f} s after SIGINT"
+
+
+def test_a_reduction_after_an_interrupted_one_is_unaffected():
+    x = np.random.default_rng(3).normal(size=(400, 2))
+    a = pds_nmpc.reduce(x, 30)
+    b = pds_nmpc.reduce(np.repeat(x, 300, axis=0)[:120000], 3)  # the interruptible path, not interrupted
+    assert a.shape == (30, 2) and b.shape == (3, 2)
+    assert np.array_equal(a, pds_nmpc.reduce(x, 30))
