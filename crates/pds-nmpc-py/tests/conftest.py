@@ -4,7 +4,10 @@ import json
 import os
 import pathlib
 import shutil
+import signal
 import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -81,3 +84,21 @@ def banana(n, seed, weighted=True):
 def bits(a):
     """The float64 bit patterns (equality of these is bit-for-bit equality)."""
     return np.ascontiguousarray(a, dtype=np.float64).view(np.uint64)
+
+
+def interrupt(script, *args, ready, wait):
+    """Runs `python -c script *args`, waits for its line `ready`, then `wait` seconds (it must
+    still be running: else the test proves nothing), sends SIGINT, and returns its stdout,
+    stderr, exit code and the seconds it took to exit after the signal."""
+    child = subprocess.Popen([sys.executable, "-c", script, *map(str, args)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == ready
+    time.sleep(wait)
+    assert child.poll() is None, "finished before the signal: the test proves nothing"
+    sent = time.monotonic()
+    child.send_signal(signal.SIGINT)
+    try:
+        out, err = child.communicate(timeout=60)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        raise
+    return out, err, child.returncode, time.monotonic() - sent

@@ -8,16 +8,14 @@ naming it; Ctrl-C stops a long decision or experiment within a second.
 
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
 import pds_nmpc
-from conftest import ROOT
+from conftest import ROOT, interrupt
 
 EXAMPLES = ROOT / "crates" / "pds-nmpc-py" / "examples"
 UNICYCLE_TOML = ROOT / "scenarios" / "unicycle-lane.toml"
@@ -302,22 +300,8 @@ print("finished", flush=True)
 @pytest.mark.parametrize("what,threads", [("decide", 1), ("experiment", 1), ("experiment", 2)])
 def test_ctrl_c_stops_a_long_decision_or_experiment_within_a_second(what, threads, tmp_path):
     tests = str(ROOT / "crates" / "pds-nmpc-py" / "tests")
-    child = subprocess.Popen(
-        [sys.executable, "-c", INTERRUPTED, what, tests, str(threads), str(tmp_path / "out")],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-    )
-    assert child.stdout.readline().strip() == "computing"
-    time.sleep(3.0)
-    assert child.poll() is None, "finished before the signal: the test proves nothing"
-    sent = time.monotonic()
-    child.send_signal(signal.SIGINT)
-    try:
-        out, err = child.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        child.kill()
-        raise
-    took = time.monotonic() - sent
-    assert "KeyboardInterrupt" in out and child.returncode == 130, (out, err)
+    out, err, code, took = interrupt(INTERRUPTED, what, tests, threads, tmp_path / "out", ready="computing", wait=3.0)
+    assert "KeyboardInterrupt" in out and code == 130, (out, err)
     assert took < 1.0, f"took {took:.2f} s after SIGINT"
     if what == "experiment":
         lines = (tmp_path / "out" / "runs.jsonl").read_text().splitlines()

@@ -3,15 +3,13 @@ second with KeyboardInterrupt, counts beyond the limit are refused up front with
 and set files are shared with the CLI."""
 
 import json
-import signal
-import subprocess
-import sys
 import time
 
 import numpy as np
 import pytest
 
 import pds_nmpc
+from conftest import interrupt
 
 CHILD = r"""
 import signal, sys, pds_nmpc
@@ -29,20 +27,10 @@ print("finished", flush=True)
 
 
 def test_sigint_raises_keyboard_interrupt_within_a_second():
-    child = subprocess.Popen([sys.executable, "-c", CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "computing"
-    time.sleep(1.0)  # well into the computation, which takes minutes at this size
-    assert child.poll() is None, "finished before the signal: the test proves nothing"
-    sent = time.monotonic()
-    child.send_signal(signal.SIGINT)
-    try:
-        out, err = child.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        child.kill()
-        raise
-    took = time.monotonic() - sent
+    # One second into the computation, which takes minutes at this size.
+    out, err, code, took = interrupt(CHILD, ready="computing", wait=1.0)
     assert "KeyboardInterrupt" in out, (out, err)
-    assert child.returncode == 130, (out, err)
+    assert code == 130, (out, err)
     assert took < 1.0, f"took {took:.2f} s after SIGINT"
 
 
@@ -85,19 +73,8 @@ print("finished", flush=True)
 
 
 def test_sigint_stops_a_long_reduction_within_a_second():
-    child = subprocess.Popen([sys.executable, "-c", REDUCE_CHILD], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "computing"
-    time.sleep(2.0)
-    assert child.poll() is None, "finished before the signal: the test proves nothing"
-    sent = time.monotonic()
-    child.send_signal(signal.SIGINT)
-    try:
-        out, err = child.communicate(timeout=60)
-    except subprocess.TimeoutExpired:
-        child.kill()
-        raise
-    took = time.monotonic() - sent
-    assert "KeyboardInterrupt" in out and child.returncode == 130, (out, err)
+    out, err, code, took = interrupt(REDUCE_CHILD, ready="computing", wait=2.0)
+    assert "KeyboardInterrupt" in out and code == 130, (out, err)
     assert took < 1.0, f"took {took:.2f} s after SIGINT"
 
 

@@ -10,16 +10,14 @@ import json
 import os
 import pathlib
 import re
-import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pytest
 
 import pds_nmpc
-from conftest import banana
+from conftest import banana, interrupt
 
 X, W = banana(50, 31)
 HERE = pathlib.Path(__file__).resolve().parent
@@ -270,20 +268,10 @@ print("finished", flush=True)
 
 def test_sigint_stops_compare_within_a_second_and_keeps_the_finished_runs(tmp_path):
     out = tmp_path / "out"
-    child = subprocess.Popen([sys.executable, "-c", CHILD, str(out)], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert child.stdout.readline().strip() == "comparing"
-    time.sleep(2.0)  # well into the comparison, which takes many minutes
-    assert child.poll() is None, "finished before the signal: the test proves nothing"
-    sent = time.monotonic()
-    child.send_signal(signal.SIGINT)
-    try:
-        stdout, stderr = child.communicate(timeout=30)
-    except subprocess.TimeoutExpired:
-        child.kill()
-        raise
-    took = time.monotonic() - sent
+    # Two seconds into the comparison, which takes many minutes.
+    stdout, stderr, code, took = interrupt(CHILD, out, ready="comparing", wait=2.0)
     assert "KeyboardInterrupt" in stdout, (stdout, stderr)
-    assert child.returncode == 130, (stdout, stderr)
+    assert code == 130, (stdout, stderr)
     assert took < 1.0, f"took {took:.2f} s after SIGINT"
     # Every line of the log is a complete record (the cut-off runs are not written), and a
     # resume over the runs finished from run 0 on simulates none of them again (each method's
