@@ -192,6 +192,19 @@ def record(run: LaneRun) -> Dict[str, Any]:
     }
 
 
+def lane_view() -> Dict[str, Any]:
+    """The map for plots and replays: the discs as 32-gons, the lane, the beacons (m)."""
+    angles = np.linspace(0.0, 2.0 * math.pi, 33)[:-1]
+    discs = [np.column_stack([cx + r * np.cos(angles), cy + r * np.sin(angles)]) for (cx, cy), r in DISCS]
+    lane = np.linspace(0.0, 2.0 * math.pi, 121)
+    return {
+        "unit": "m",
+        "obstacles": discs,
+        "path": np.column_stack([LANE_RADIUS * np.cos(lane), LANE_RADIUS * np.sin(lane)]),
+        "landmarks": BEACONS,
+    }
+
+
 def run_experiment(system: pds_nmpc.System, runs: int, planners: Tuple[str, ...] = ("pds", "det"), **kw: Any) -> Dict[str, Any]:
     """`runs` seeded closed-loop runs per planner, as `pds-bench compare` runs the Rust unicycle."""
     return pds_nmpc.experiment(
@@ -230,7 +243,10 @@ def main() -> None:
               f"{decision.stats['nodes_expanded']} expansions, {1e3 * decision.time:.1f} ms")
     print(controller.explain()["input_values"])
 
-    result = run_experiment(system, runs=5)
+    # With an output directory: runs.jsonl, the table, Fig. 3-style SVGs and the replay of
+    # run 0 of each planner (open out/replays/*.html in a browser).
+    result = run_experiment(system, runs=5, out="unicycle-numpy-out", view=lane_view(), plots=True,
+                            record_runs="pds:0,det:0")
     print(result["markdown"])
     for name, (calls, seconds) in system.callback_stats().items():
         if calls:

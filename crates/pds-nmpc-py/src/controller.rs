@@ -16,6 +16,7 @@ use bench_harness::experiment::{
 use bench_harness::planners::{Method, MethodSettings, check_limits};
 use bench_harness::progress::ProgressMode;
 use bench_harness::system::{InputOf, Measure, RecordSchema, StepOutcome, System, Trajectory};
+use bench_harness::view::MapView;
 use estimators::nalgebra::DVector;
 use estimators::rand_distr::Distribution;
 use estimators::{
@@ -530,6 +531,7 @@ struct Hooks {
     record: Py<PyAny>,
     schema: RecordSchema,
     max_steps: usize,
+    view: Option<MapView>,
 }
 
 /// Interned stop reasons (a record's `stop` is a `&'static str`): at most this many distinct.
@@ -693,6 +695,9 @@ impl<const N: usize> System<N, N> for PySystem<N> {
     fn input_coordinates(&self, input: &InputOf<Self, N, N>) -> Vec<f64> {
         self.callbacks.input_values.get(*input).cloned().unwrap_or_default()
     }
+    fn view(&self) -> Option<MapView> {
+        self.hooks.view.clone()
+    }
 }
 
 /// What `_experiment` runs.
@@ -759,7 +764,7 @@ fn run_experiment<const N: usize>(
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
 #[pyo3(signature = (system, begin, step, record, schema, max_steps, name, planners, settings_json,
-    particles, runs, seed, threads, out, resume, progress, record_runs, max_expansions, deadline_ms))]
+    particles, runs, seed, threads, out, resume, progress, record_runs, max_expansions, deadline_ms, view_json, plots))]
 pub fn _experiment(
     py: Python<'_>,
     system: &NativeSystem,
@@ -781,8 +786,13 @@ pub fn _experiment(
     record_runs: Option<String>,
     max_expansions: Option<u64>,
     deadline_ms: Option<f64>,
+    view_json: Option<String>,
+    plots: bool,
 ) -> PyResult<String> {
     let inputs = system.callbacks.input_values.len();
+    let view = view_json
+        .map(|v| serde_json::from_str::<MapView>(&v).map_err(|e| PyValueError::new_err(format!("view: {e}"))))
+        .transpose()?;
     let mut methods = Vec::new();
     for p in &planners {
         let (m, _) = planner_settings(p, "{}", inputs)?;
@@ -818,7 +828,7 @@ pub fn _experiment(
         out,
         resume,
         record: recorded,
-        plots: false,
+        plots,
         progress: if progress { ProgressMode::Lines } else { ProgressMode::Quiet },
         max_expansions,
         deadline_ms,
@@ -833,7 +843,7 @@ pub fn _experiment(
         // creating one (about 50 us measured).
         worker: WorkerWrapper::new(|work| Python::attach(|py| py.detach(work))),
     };
-    let hooks = Hooks { begin, step, record, schema, max_steps };
+    let hooks = Hooks { begin, step, record, schema, max_steps, view };
     let spec = ExperimentSpec { planners: methods, settings, particles, name, options };
     with_dim!(system.callbacks.dim, D => run_experiment::<D>(py, system, hooks, spec))
 }

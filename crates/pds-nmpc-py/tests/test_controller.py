@@ -314,3 +314,21 @@ def test_the_typed_example_runs():
                        capture_output=True, text=True, timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.split()[1:] == ["['pds',", "'det']"], r.stdout
+
+
+def test_experiment_with_a_view_draws_plots_and_replays(tmp_path):
+    u = unicycle_module()
+    out = tmp_path / "out"
+    result = u.run_experiment(u.unicycle_system(), runs=2, planners=("det",), out=out, view=u.lane_view(),
+                              plots=True, record_runs="det:0")
+    assert result["meta"]["view"]["unit"] == "m" and len(result["meta"]["view"]["obstacles"]) == 3
+    names = {p.name for p in out.iterdir()}
+    assert {"fig3-all.svg", "fig3-det.svg", "replays"} <= names, names
+    replays = {p.name for p in (out / "replays").iterdir()}
+    assert any(n.startswith("det-0") for n in replays), replays
+    with pytest.raises(ValueError, match=r"^view\['obstacles'\]\[0\] must have shape \(k, 2\), got shape \(4,\)$"):
+        u.run_experiment(u.unicycle_system(), runs=1, planners=("det",), view={"obstacles": [[1, 2, 3, 4]]})
+    with pytest.raises(ValueError, match=r"^view: unknown key 'walls'"):
+        u.run_experiment(u.unicycle_system(), runs=1, planners=("det",), view={"walls": []})
+    with pytest.raises(ValueError, match=r"^plots=True needs a view and an out directory$"):
+        u.run_experiment(u.unicycle_system(), runs=1, planners=("det",), plots=True)

@@ -514,6 +514,45 @@ def _json_value(o: Any) -> Any:
     raise TypeError(f"record: a value of type {type(o).__name__} is not JSON-serialisable")
 
 
+def _points2(value: Any, name: str) -> List[List[float]]:
+    a = _array(value, name)
+    if a.size == 0:
+        return []
+    if a.ndim != 2 or a.shape[1] != 2:
+        raise ValueError(f"{name} must have shape (k, 2), got shape {a.shape}")
+    rows: List[List[float]] = a.tolist()
+    return rows
+
+
+def _view_json(view: Mapping[str, Any], system: System, px: int, py: int, hd: Optional[int]) -> str:
+    """``view`` (see :func:`experiment`) as the JSON of ``bench_harness::view::MapView``."""
+    if not isinstance(view, Mapping):
+        raise TypeError(f"view must be a mapping, got {type(view).__name__}")
+    known = {"obstacles", "path", "landmarks", "unit", "start"}
+    unknown = sorted(set(view) - known)
+    if unknown:
+        raise ValueError(f"view: unknown key {unknown[0]!r}; keys are {', '.join(sorted(known))}")
+    obstacles = [_points2(p, f"view['obstacles'][{i}]") for i, p in enumerate(view.get("obstacles", []))]
+    unit = view.get("unit", "")
+    if not isinstance(unit, str):
+        raise TypeError(f"view['unit'] must be a str, got {type(unit).__name__}")
+    m = system.initial_mean
+    start = view.get("start", [m[px], m[py], 0.0 if hd is None else m[hd]])
+    s = _array(start, "view['start']")
+    if s.shape != (3,):
+        raise ValueError(f"view['start'] must be [x, y, heading], got shape {s.shape}")
+    return json.dumps(
+        {
+            "name": system.name,
+            "unit": unit,
+            "obstacles": obstacles,
+            "path": _points2(view.get("path", []), "view['path']"),
+            "start": s.tolist(),
+            "landmarks": _points2(view.get("landmarks", []), "view['landmarks']"),
+        }
+    )
+
+
 def experiment(
     system: System,
     *,
@@ -540,6 +579,8 @@ def experiment(
     record_runs: Optional[str] = None,
     max_expansions: Optional[SupportsIndex] = None,
     deadline_ms: Optional[float] = None,
+    view: Optional[Mapping[str, Any]] = None,
+    plots: bool = False,
 ) -> Dict[str, Any]:
     """The library's closed-loop Monte-Carlo experiment on a :class:`System`.
 
@@ -596,6 +637,14 @@ def experiment(
         Runs whose every decision is recorded for replay, e.g. ``"pds:0,det:0"``.
     max_expansions, deadline_ms : optional
         Anytime budgets of every decision.
+    view : mapping, optional
+        The map in the plane, for plots and replays: ``obstacles`` (a list of polygons, each
+        ``(k, 2)``), ``path`` (a ``(k, 2)`` polyline, may be empty), ``landmarks`` (``(k, 2)``),
+        ``unit`` (the length unit, e.g. ``"m"``), ``start`` (``[x, y, heading]``; default: the
+        initial mean at ``position``/``heading``). With a view, ``out`` gets the replays of
+        ``record_runs`` (``replays/``) and, with ``plots``, the trajectory SVGs (``fig3-*.svg``).
+    plots : bool
+        Draw the trajectory SVGs into ``out`` (needs ``view``).
 
     Returns
     -------
@@ -674,6 +723,9 @@ def experiment(
     if record_runs is not None and not isinstance(record_runs, str):
         raise TypeError(f"record_runs must be a str such as 'pds:0,det:0', got {type(record_runs).__name__}")
     inputs = system.inputs
+    view_json = None if view is None else _view_json(view, system, px, py, hd)
+    if plots and (view is None or out is None):
+        raise ValueError("plots=True needs a view and an out directory")
 
     def step_hook(state: Any, x: np.ndarray, u: int, nxt: np.ndarray) -> Any:
         r = step(state, x, inputs[u], nxt)
@@ -716,6 +768,8 @@ def experiment(
             record_runs,
             expansions,
             deadline_ms,
+            view_json,
+            bool(plots),
         )
         outcome = json.loads(text)
         return {

@@ -66,4 +66,6 @@ def _experiment(
     record_runs: Optional[str],
     max_expansions: Optional[int],
     deadline_ms: Optional[float],
+    view_json: Optional[str],
+    plots: bool,
 ) -> str: ...
