@@ -10,7 +10,7 @@ mod common;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 
-use common::{Model, ToyValue, model};
+use common::{Model, Ranges, ToyValue, model};
 use estimators::nalgebra::DVector;
 use estimators::nalgebra::SMatrix;
 use estimators::{LikelihoodWorkspace, MeasurementModel, MeasurementNoise, TransitionModel, Vector};
@@ -110,23 +110,6 @@ impl ValueFunction<3> for Batched<ToyValue> {
         for (o, x) in out.iter_mut().zip(xs) {
             *o = self.inner.terminal_value(x);
         }
-    }
-}
-
-/// Ranges to two landmarks.
-#[derive(Debug, Clone)]
-struct Ranges;
-
-impl MeasurementModel<3> for Ranges {
-    fn measurement_dim(&self) -> usize {
-        2
-    }
-    fn measure_into(&self, x: &Vector<3>, out: &mut DVector<f64>) {
-        out[0] = x[0].hypot(x[1] - 1.0);
-        out[1] = (x[0] - 2.0).hypot(x[1] + 1.0);
-    }
-    fn noise(&self) -> MeasurementNoise {
-        MeasurementNoise::Diagonal(DVector::from_element(2, 0.02))
     }
 }
 

@@ -10,34 +10,15 @@ mod common;
 
 use std::borrow::Cow;
 
-use common::{Model, ToyValue, model};
+use common::{Model, Ranges, ToyValue, model};
 use dm_reduce::{Reducer, ReducerOptions};
 use estimators::nalgebra::DVector;
-use estimators::{
-    BeliefRef, Estimator, ExtendedKalmanFilter, MeasurementModel, MeasurementNoise, ParticleFilter, Vector,
-};
+use estimators::{BeliefRef, Estimator, ExtendedKalmanFilter, MeasurementModel, ParticleFilter, Vector};
 use nmpc_tree::prelude::*;
 use nmpc_tree::{
     DiracMixturePropagator, Error, FromBelief, Gaussian, GaussianPropagator, ParticleController,
     PointPropagator, Propagator, StepReport, TreeSearch,
 };
-
-/// Ranges to two landmarks.
-#[derive(Debug, Clone)]
-struct Ranges;
-
-impl MeasurementModel<3> for Ranges {
-    fn measurement_dim(&self) -> usize {
-        2
-    }
-    fn measure_into(&self, x: &Vector<3>, out: &mut DVector<f64>) {
-        out[0] = (x[0] - 0.0).hypot(x[1] - 1.0);
-        out[1] = (x[0] - 2.0).hypot(x[1] + 1.0);
-    }
-    fn noise(&self) -> MeasurementNoise {
-        MeasurementNoise::Diagonal(DVector::from_element(2, 0.02))
-    }
-}
 
 fn toy() -> (Model, ToyValue, Vec<[f64; 2]>) {
     let value = ToyValue { obstacle: [0.9, 0.0], radius: 0.25, turn_cost: 0.0 };

@@ -6,10 +6,9 @@
 
 mod common;
 
-use common::{Recorder, SortingReducer, ToyValue, inputs, model, prior_mixture};
+use common::{Ranges, Recorder, SortingReducer, ToyValue, inputs, model, prior_mixture};
 use dm_reduce::Reducer;
-use estimators::nalgebra::DVector;
-use estimators::{MeasurementModel, MeasurementNoise, ParticleFilter, Vector};
+use estimators::{MeasurementModel, ParticleFilter, Vector};
 use nmpc_tree::explain::{BeliefPoints, PriorBelief, explain_plan};
 use nmpc_tree::prelude::*;
 use nmpc_tree::search::brute_force_observed;
@@ -104,22 +103,6 @@ fn explain_rejects_bad_plans() {
     assert!(explain_plan(&mut p, &value(), &us, &prior, &[]).is_err());
     assert!(explain_plan(&mut p, &value(), &us, &prior, &[0, 3]).is_err());
     assert!(explain_plan(&mut p, &value(), &us, &prior, &[0, 0, 0]).is_err()); // schedule too short
-}
-
-#[derive(Debug, Clone)]
-struct Ranges;
-
-impl MeasurementModel<3> for Ranges {
-    fn measurement_dim(&self) -> usize {
-        2
-    }
-    fn measure_into(&self, x: &Vector<3>, out: &mut DVector<f64>) {
-        out[0] = x[0].hypot(x[1] - 1.0);
-        out[1] = (x[0] - 2.0).hypot(x[1] + 1.0);
-    }
-    fn noise(&self) -> MeasurementNoise {
-        MeasurementNoise::Diagonal(DVector::from_element(2, 0.02))
-    }
 }
 
 fn controller<P: Planner<common::Model, ToyValue, 3, 3>>(

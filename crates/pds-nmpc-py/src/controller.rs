@@ -854,5 +854,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<NativeController>()?;
     m.add_function(wrap_pyfunction!(_experiment, m)?)?;
     m.add("MAX_STATE_DIM", MAX_STATE_DIM)?;
+    m.add("CALLBACKS", crate::pysystem::CALLBACKS.to_vec())?;
     Ok(())
 }

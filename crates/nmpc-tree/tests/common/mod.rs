@@ -5,7 +5,11 @@
 use std::collections::HashMap;
 
 use dm_reduce::{Reduce, Reduction, ReductionReport};
-use estimators::{AdditiveNoise, DeterministicTransition, Matrix, TransitionModel, Vector};
+use estimators::nalgebra::DVector;
+use estimators::{
+    AdditiveNoise, DeterministicTransition, Matrix, MeasurementModel, MeasurementNoise, TransitionModel,
+    Vector,
+};
 use nmpc_tree::search::SearchObserver;
 use nmpc_tree::{DiracMixture, ValueFunction};
 
@@ -187,4 +191,21 @@ pub fn prior_mixture(center: [f64; 3], spread: f64, count: usize) -> DiracMixtur
         })
         .collect();
     DiracMixture::uniform(points).unwrap()
+}
+
+/// Ranges to the landmarks (0, 1) and (2, -1), 0.02 noise: the toy problems' sensor.
+#[derive(Debug, Clone)]
+pub struct Ranges;
+
+impl MeasurementModel<3> for Ranges {
+    fn measurement_dim(&self) -> usize {
+        2
+    }
+    fn measure_into(&self, x: &Vector<3>, out: &mut DVector<f64>) {
+        out[0] = x[0].hypot(x[1] - 1.0);
+        out[1] = (x[0] - 2.0).hypot(x[1] + 1.0);
+    }
+    fn noise(&self) -> MeasurementNoise {
+        MeasurementNoise::Diagonal(DVector::from_element(2, 0.02))
+    }
 }

@@ -23,15 +23,8 @@ from . import _native
 
 PLANNERS = ("pds", "det", "ekf", "dm")
 
-_CALLBACK_ORDER = (
-    "transition",
-    "transition_jacobian",
-    "measurement",
-    "measurement_jacobian",
-    "residual",
-    "value",
-    "terminal_value",
-)
+# The order `_System` takes the callables in (pysystem.rs's `CALLBACKS`).
+_CALLBACK_ORDER = tuple(_native.CALLBACKS)
 
 
 def _index(value: Any, name: str, minimum: int = 0) -> int:

@@ -3,6 +3,7 @@
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 MAX_STATE_DIM: int
+CALLBACKS: List[str]
 
 class _System:
     def __init__(
