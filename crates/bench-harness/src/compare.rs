@@ -212,26 +212,23 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
     let controllers = &loaded.tables().controllers;
     // Recorded for `report`, which re-reads the file with them (`KEY=VALUE`, in order).
     let overrides: Vec<&str> = opts.overrides.iter().map(|o| o.text.as_str()).collect();
+    let options = opts.experiment_options();
     match &loaded {
         LoadedScenario::Walker(file) => {
             let particles = file.scenario.particles();
             let walker = Walker::new(&file.scenario, opts.collision)
                 .map_err(|e| HarnessError::input(&opts.scenario, e.to_string()))?;
-            let comparison = Comparison {
-                id,
-                controllers,
-                methods,
-                particles,
-                settings: serde_json::json!({
-                    "particles": particles, "controllers": controllers, "collision": opts.collision,
-                    "overrides": overrides,
-                }),
-                // The default rule is left out of the key, so fingerprints of earlier outputs
-                // stay valid.
-                collision: (opts.collision != TruthCollision::Segment)
-                    .then(|| serde_json::json!(opts.collision)),
-            };
-            run_on(&walker, &comparison, opts)
+            let settings = serde_json::json!({
+                "particles": particles, "controllers": controllers, "collision": opts.collision,
+                "overrides": overrides,
+            });
+            let mut comparison = Comparison::new(id, controllers.clone(), methods, particles, settings);
+            // The default rule is left out of the key, so fingerprints of earlier outputs stay
+            // valid.
+            if opts.collision != TruthCollision::Segment {
+                comparison = comparison.fingerprint_extra("collision", serde_json::json!(opts.collision));
+            }
+            run_comparison(&walker, &comparison, options)
         }
         LoadedScenario::Unicycle(file) => {
             if opts.collision != TruthCollision::Segment {
@@ -242,37 +239,61 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
             }
             let system = Unicycle::new(&file.scenario)?;
             let particles = system.particles();
-            let comparison = Comparison {
-                id,
-                controllers,
-                methods,
-                particles,
-                settings: serde_json::json!({
-                    "particles": particles, "controllers": controllers, "overrides": overrides,
-                }),
-                collision: None,
-            };
-            run_on(&system, &comparison, opts)
+            let settings = serde_json::json!({
+                "particles": particles, "controllers": controllers, "overrides": overrides,
+            });
+            run_comparison(
+                &system,
+                &Comparison::new(id, controllers.clone(), methods, particles, settings),
+                options,
+            )
         }
     }
 }
 
-/// What a comparison on a loaded scenario runs, apart from the system.
-struct Comparison<'a> {
+/// What a comparison runs on a system: the methods and their settings, the particle count,
+/// the scenario's identity and what `meta.json` records. [`run_comparison`] runs it on any
+/// [`System`]; `compare` builds one per scenario file, and a system written elsewhere (the
+/// Python package's) builds its own.
+#[derive(Debug, Clone)]
+pub struct Comparison {
     id: ScenarioId,
-    controllers: &'a MethodSettings,
+    controllers: MethodSettings,
     methods: Vec<Method>,
     particles: usize,
     /// The settings recorded in `meta.json`.
     settings: serde_json::Value,
-    /// The walker's truth collision rule in the fingerprints, when not the default.
-    collision: Option<serde_json::Value>,
+    /// One more entry of every run's fingerprint (the walker's truth collision rule when not
+    /// the default).
+    extra: Option<(&'static str, serde_json::Value)>,
+}
+
+impl Comparison {
+    /// `methods` (in table order, each once) with `controllers` on `particles` particles, on
+    /// the scenario `id`; `settings` go to `meta.json` (the POMCPOW budget of an equal-CPU
+    /// comparison replaces its `controllers`).
+    pub fn new(
+        id: ScenarioId,
+        controllers: MethodSettings,
+        methods: Vec<Method>,
+        particles: usize,
+        settings: serde_json::Value,
+    ) -> Self {
+        Self { id, controllers, methods: dedup(&methods), particles, settings, extra: None }
+    }
+
+    /// Adds `key: value` to every run's fingerprint (so outputs that differ in it do not
+    /// resume each other).
+    pub fn fingerprint_extra(mut self, key: &'static str, value: serde_json::Value) -> Self {
+        self.extra = Some((key, value));
+        self
+    }
 }
 
 /// The experiment of `methods` of `c` with `settings`.
 fn experiment<'s, S, const N: usize, const W: usize>(
     system: &'s S,
-    c: &Comparison<'_>,
+    c: &Comparison,
     settings: &MethodSettings,
     methods: &[Method],
     options: ExperimentOptions,
@@ -286,18 +307,24 @@ where
         .planners_of(settings, methods, c.particles)?
         .options(options)
         .settings(meta);
-    if let Some(rule) = &c.collision {
-        e = e.fingerprint_extra("collision", rule.clone());
+    if let Some((key, value)) = &c.extra {
+        e = e.fingerprint_extra(key, value.clone());
     }
     Ok(e)
 }
 
-/// Runs comparison `c` on `system`: in one experiment, or, with POMCPOW methods and a
-/// `controllers.pomcpow.cpu_budget`, at equal CPU time ([`crate::equal_cpu`]).
-fn run_on<S, const N: usize, const W: usize>(
+/// Runs comparison `c` on `system` with `options`: in one experiment, or, with POMCPOW
+/// methods and a `controllers.pomcpow.cpu_budget`, at equal CPU time ([`crate::equal_cpu`]:
+/// the other methods first, the calibration, then every method resumed into `options.out`,
+/// which such a comparison needs).
+///
+/// # Errors
+/// Invalid settings for a method, a `cpu_budget` naming a planner that is not among the
+/// methods or given without an output directory, and what the runs return.
+pub fn run_comparison<S, const N: usize, const W: usize>(
     system: &S,
-    c: &Comparison<'_>,
-    opts: &CompareOptions,
+    c: &Comparison,
+    options: ExperimentOptions,
 ) -> Result<ExperimentOutcome>
 where
     S: System<N, W>,
@@ -305,27 +332,30 @@ where
 {
     let pomcpow = c.methods.iter().any(|m| m.budget_multiple().is_some());
     match c.controllers.pomcpow.cpu_budget {
-        Some(budget) if pomcpow => run_equal_cpu(system, c, opts, budget),
-        _ => experiment(system, c, c.controllers, &c.methods, opts.experiment_options(), c.settings.clone())?
-            .run(),
+        Some(budget) if pomcpow => run_equal_cpu(system, c, options, budget),
+        _ => experiment(system, c, &c.controllers, &c.methods, options, c.settings.clone())?.run(),
     }
 }
 
-/// The comparison with the POMCPOW methods' budget calibrated to `budget` (see
-/// [`crate::equal_cpu`]): the other methods first, the calibration, then every method resumed
-/// into the same output directory.
+/// The comparison with the POMCPOW methods' budget calibrated to `budget`.
 fn run_equal_cpu<S, const N: usize, const W: usize>(
     system: &S,
-    c: &Comparison<'_>,
-    opts: &CompareOptions,
+    c: &Comparison,
+    options: ExperimentOptions,
     budget: CpuBudget,
 ) -> Result<ExperimentOutcome>
 where
     S: System<N, W>,
     S::Sensor: Send + Sync,
 {
+    let Some(out) = options.out.clone() else {
+        return Err(HarnessError::Usage {
+            flag: "controllers.pomcpow.cpu_budget",
+            reason: "an equal-CPU comparison needs an output directory (its passes resume into it)".into(),
+        });
+    };
     let first: Vec<Method> = c.methods.iter().copied().filter(|m| m.budget_multiple().is_none()).collect();
-    let mut resume = opts.resume;
+    let mut resume = options.resume;
     let target = match budget {
         CpuBudget::Ms(ms) => ms,
         CpuBudget::Planner(m) => {
@@ -335,32 +365,31 @@ where
                     reason: format!("controllers.pomcpow.cpu_budget = \"{m}\" needs {m} among the methods"),
                 });
             }
-            let options = ExperimentOptions { plots: false, ..opts.experiment_options() };
-            let outcome = experiment(system, c, c.controllers, &first, options, c.settings.clone())?.run()?;
+            let pass = ExperimentOptions { plots: false, ..options.clone() };
+            let outcome = experiment(system, c, &c.controllers, &first, pass, c.settings.clone())?.run()?;
             resume = true;
             equal_cpu::median_decision_cpu(&outcome.records, m)?
         }
     };
-    let previous = if opts.resume { equal_cpu::previous_budget(&opts.out, target) } else { None };
+    let previous = if options.resume { equal_cpu::previous_budget(&out, target) } else { None };
     let found = match previous {
         Some(b) => b,
         None => equal_cpu::calibrate(equal_cpu::target_name(budget), target, |n| {
-            let settings = equal_cpu::with_iterations(c.controllers, n);
-            let options = equal_cpu::calibration_options(&opts.experiment_options());
-            let pass =
-                experiment(system, c, &settings, &[Method::Pomcpow], options, serde_json::Value::Null)?;
+            let settings = equal_cpu::with_iterations(&c.controllers, n);
+            let pass = equal_cpu::calibration_options(&options);
+            let pass = experiment(system, c, &settings, &[Method::Pomcpow], pass, serde_json::Value::Null)?;
             Ok(pass.run()?.records)
         })?,
     };
-    std::fs::create_dir_all(&opts.out).map_err(|e| HarnessError::io(&opts.out, e))?;
-    write_json(&opts.out.join(equal_cpu::BUDGET_FILE), &found)?;
-    let settings = equal_cpu::with_iterations(c.controllers, found.iterations);
+    std::fs::create_dir_all(&out).map_err(|e| HarnessError::io(&out, e))?;
+    write_json(&out.join(equal_cpu::BUDGET_FILE), &found)?;
+    let settings = equal_cpu::with_iterations(&c.controllers, found.iterations);
     let mut meta = c.settings.clone();
     meta["controllers"] = serde_json::json!(settings);
     meta["pomcpow_budget"] = serde_json::json!(found);
-    let options = ExperimentOptions { resume, ..opts.experiment_options() };
-    let outcome = experiment(system, c, &settings, &c.methods, options, meta)?.run()?;
+    let outcome =
+        experiment(system, c, &settings, &c.methods, ExperimentOptions { resume, ..options }, meta)?.run()?;
     let summary = equal_cpu::summary_markdown(&outcome, &found);
-    crate::limits::write_atomic(&opts.out.join(equal_cpu::SUMMARY_FILE), summary.as_bytes())?;
+    crate::limits::write_atomic(&out.join(equal_cpu::SUMMARY_FILE), summary.as_bytes())?;
     Ok(outcome)
 }

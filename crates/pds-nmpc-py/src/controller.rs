@@ -10,9 +10,8 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 use std::time::Duration;
 
-use bench_harness::experiment::{
-    CancelHook, Experiment, ExperimentOptions, PaperSettings, ScenarioId, WorkerWrapper,
-};
+use bench_harness::compare::{Comparison, run_comparison};
+use bench_harness::experiment::{CancelHook, ExperimentOptions, PaperSettings, ScenarioId, WorkerWrapper};
 use bench_harness::planners::{Method, MethodSettings, check_limits};
 use bench_harness::progress::ProgressMode;
 use bench_harness::system::{InputOf, Measure, RecordSchema, StepOutcome, System, Trajectory};
@@ -184,16 +183,11 @@ macro_rules! with_dim {
 /// The planner settings of `settings_json` (the scenario file's `[controllers]` table as JSON),
 /// checked, and the method `planner`.
 fn planner_settings(planner: &str, settings_json: &str, inputs: usize) -> PyResult<(Method, MethodSettings)> {
-    let method: Method = match planner {
-        "pds" | "det" | "ekf" | "dm" => {
-            planner.parse().map_err(|e: nmpc_tree::Error| PyValueError::new_err(e.to_string()))?
-        }
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "planner must be one of \"pds\", \"det\", \"ekf\", \"dm\", got {other:?}"
-            )));
-        }
-    };
+    let method: Method = planner.parse().map_err(|_| {
+        PyValueError::new_err(format!(
+            "planner must be one of \"pds\", \"det\", \"ekf\", \"dm\", \"pomcpow\", \"pomcpow_2x\", \"pomcpow_4x\", got {planner:?}"
+        ))
+    })?;
     let settings = method_settings(settings_json, inputs)?;
     Ok((method, settings))
 }
@@ -339,6 +333,43 @@ pub struct NativeController {
     measurement_dim: usize,
 }
 
+/// What a controller is built with, apart from its planner.
+struct ControllerSetup<const N: usize> {
+    seed: u64,
+    budget: (Option<u64>, Option<f64>),
+    ekf: bool,
+    particles: usize,
+    mean: Vector<N>,
+    cov: Matrix<N>,
+}
+
+impl<const N: usize> ControllerSetup<N> {
+    /// The controller of `builder` (its planner chosen) with this seed, budget and estimator.
+    fn build<P: nmpc_tree::Planner<PyModel<N>, PyValue<N>, N, N>>(
+        self,
+        builder: nmpc_tree::ControllerBuilder<PyModel<N>, PySensor<N>, PyValue<N>, nmpc_tree::controller::NoEstimator, N, N, P>,
+    ) -> Result<Box<dyn DynController>, nmpc_tree::Error> {
+        let builder = builder
+            .seed(self.seed)
+            .max_expansions(self.budget.0)
+            .deadline(self.budget.1.map(|ms| Duration::from_secs_f64(ms / 1e3)));
+        let (mean, cov, particles) = (self.mean, self.cov, self.particles);
+        if self.ekf {
+            builder
+                .estimator_with(move |_| ExtendedKalmanFilter::new(mean, cov))
+                .build()
+                .map(|c| Box::new(c) as Box<dyn DynController>)
+        } else {
+            builder
+                .estimator_with(move |rng| {
+                    ParticleFilter::from_gaussian(mean, cov, particles, Default::default(), rng)
+                })
+                .build()
+                .map(|c| Box::new(c) as Box<dyn DynController>)
+        }
+    }
+}
+
 fn build_controller<const N: usize>(
     system: &NativeSystem,
     method: Method,
@@ -349,15 +380,6 @@ fn build_controller<const N: usize>(
     budget: (Option<u64>, Option<f64>),
 ) -> PyResult<Box<dyn DynController>> {
     let parts = system.parts::<N>();
-    let planner = settings.planner(method).map_err(|e| PyValueError::new_err(format!("settings: {e}")))?;
-    let inputs: Vec<usize> = (0..system.callbacks.input_values.len()).collect();
-    let builder = Controller::builder(parts.model, parts.sensor, parts.value)
-        .inputs(inputs)
-        .planner(planner)
-        .seed(seed)
-        .max_expansions(budget.0)
-        .deadline(budget.1.map(|ms| Duration::from_secs_f64(ms / 1e3)));
-    let (mean, cov) = (parts.mean, parts.cov);
     let ekf = match estimator {
         "auto" => method == Method::Ekf,
         "ekf" => true,
@@ -368,18 +390,28 @@ fn build_controller<const N: usize>(
             )));
         }
     };
-    let built: Result<Box<dyn DynController>, nmpc_tree::Error> = if ekf {
-        builder
-            .estimator_with(move |_| ExtendedKalmanFilter::new(mean, cov))
-            .build()
-            .map(|c| Box::new(c) as Box<dyn DynController>)
-    } else {
-        builder
-            .estimator_with(move |rng| {
-                ParticleFilter::from_gaussian(mean, cov, particles, Default::default(), rng)
-            })
-            .build()
-            .map(|c| Box::new(c) as Box<dyn DynController>)
+    let setup = ControllerSetup { seed, budget, ekf, particles, mean: parts.mean, cov: parts.cov };
+    let inputs: Vec<usize> = (0..system.callbacks.input_values.len()).collect();
+    let builder = Controller::builder(parts.model, parts.sensor.clone(), parts.value).inputs(inputs);
+    let built = match method.budget_multiple() {
+        Some(multiple) => {
+            if settings.pomcpow.cpu_budget.is_some() {
+                return Err(PyValueError::new_err(
+                    "settings[\"pomcpow.cpu_budget\"]: a CPU budget is calibrated into iterations by \
+                     pds_nmpc.experiment; a Controller takes \"pomcpow.iterations\" (or deadline_ms)",
+                ));
+            }
+            let planner = settings
+                .pomcpow
+                .planner(parts.sensor, multiple)
+                .map_err(|e| PyValueError::new_err(format!("settings: {e}")))?;
+            setup.build(builder.planner(planner))
+        }
+        None => {
+            let planner =
+                settings.planner(method).map_err(|e| PyValueError::new_err(format!("settings: {e}")))?;
+            setup.build(builder.planner(planner))
+        }
     };
     built.map_err(|e| library_error(&system.callbacks, e))
 }
@@ -721,13 +753,9 @@ fn run_experiment<const N: usize>(
     let _ = callbacks.take_failure();
     let paper = PaperSettings { particles: spec.particles, controllers: spec.settings.clone() };
     let settings_json = serde_json::to_value(&paper).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    let work = || {
-        Experiment::new(&py_system, scenario)
-            .options(spec.options)
-            .settings(settings_json)
-            .paper_planners(&spec.settings, &spec.planners, spec.particles)
-            .and_then(|e| e.run())
-    };
+    let comparison =
+        Comparison::new(scenario, spec.settings.clone(), spec.planners.clone(), spec.particles, settings_json);
+    let work = || run_comparison(&py_system, &comparison, spec.options);
     // The experiment runs on its own threads (the callbacks take the GIL); this thread polls
     // for signals every 50 ms, so Ctrl-C stops it: every later callback then fails.
     let outcome = std::thread::scope(|s| {

@@ -91,6 +91,69 @@ print(json.dumps([ours["runs"], rust["runs"]]))
         assert {k: a.get(k) for k in keys - TIMINGS} == {k: b.get(k) for k in keys - TIMINGS}
 
 
+def test_numpy_unicycle_pomcpow_records_equal_the_rust_unicycles_bit_for_bit():
+    """The POMCPOW baseline simulates the system's measurement: with numpy on the C library's
+    functions, the numpy unicycle's records are the Rust unicycle's, field for field."""
+    script = f"""
+import json, sys
+sys.path.insert(0, {str(EXAMPLES)!r})
+import pds_nmpc, unicycle_numpy as u
+settings = dict(u.SETTINGS, **{{"pomcpow.iterations": 60}})
+ours = pds_nmpc.experiment(u.unicycle_system(), begin=u.begin, step=u.step, record=u.record, max_steps=u.MAX_STEPS,
+    progress_key="progress_m", failure_key="collided", heading=2, planners=("pomcpow", "pomcpow_2x"),
+    settings=settings, particles=u.PARTICLES, runs=1)
+rust = pds_nmpc.compare(scenario={str(UNICYCLE_TOML)!r}, runs=1, methods=["pomcpow", "pomcpow_2x"],
+    settings={{"controllers.pomcpow.iterations": 60}})
+print(json.dumps([ours["runs"], rust["runs"]]))
+"""
+    env = dict(os.environ, NPY_DISABLE_CPU_FEATURES=NO_AVX512)
+    r = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, env=env, timeout=600)
+    assert r.returncode == 0, r.stderr
+    ours, rust = json.loads(r.stdout.splitlines()[-1])
+    assert [x["method"] for x in ours] == [x["method"] for x in rust] == ["pomcpow", "pomcpow_2x"]
+    assert ours[0]["steps"] > 1
+    for a, b in zip(ours, rust):
+        keys = set(a) | set(b)
+        assert {k: a.get(k) for k in keys - TIMINGS} == {k: b.get(k) for k in keys - TIMINGS}
+
+
+def test_pomcpow_controller_is_seeded_and_budgeted():
+    system = walk()
+    settings = {"pomcpow.iterations": 150, "pomcpow.horizon": 4}
+    runs = []
+    for _ in range(2):
+        c = pds_nmpc.Controller(system, "pomcpow", settings, particles=100, seed=4)
+        runs.append([(d.index, d.value, d.plan) for d in (c.step([0.1 * k]) for k in range(4))])
+    assert runs[0] == runs[1]
+    # Walks towards x = 1 (input +0.1) from x = 0.
+    assert [index for index, _, _ in runs[0]].count(2) >= 3
+    # One iteration per expansion: `pomcpow.iterations`, twice as many for the 2x baseline,
+    # `max_expansions` in their place.
+    for planner, budget, iterations in (("pomcpow", None, 150), ("pomcpow_2x", None, 300), ("pomcpow", 40, 40)):
+        d = pds_nmpc.Controller(system, planner, settings, particles=100, seed=4, max_expansions=budget).step([0.0])
+        assert d.stats["nodes_expanded"] == iterations and not d.complete, planner
+    with pytest.raises(ValueError, match=r"cannot explain"):
+        c.explain()
+    with pytest.raises(ValueError, match=r'^settings\["pomcpow\.cpu_budget"\]: a CPU budget is calibrated'):
+        pds_nmpc.Controller(system, "pomcpow", {"pomcpow.cpu_budget": "pds"})
+    with pytest.raises(ValueError, match=r"^planner must be one of 'pds', 'det', 'ekf', 'dm', 'pomcpow', 'pomcpow_2x', 'pomcpow_4x', got 'mcts'$"):
+        pds_nmpc.Controller(system, "mcts")
+
+
+def test_pomcpow_at_equal_cpu_on_a_python_system(tmp_path):
+    """`pomcpow.cpu_budget` calibrates the baseline's iterations as `pds-bench compare` does."""
+    system = walk()
+    settings = {"det.horizon": 3, "pomcpow.horizon": 3, "pomcpow.cpu_budget": 1.5}
+    result = pds_nmpc.experiment(system, **hooks(6), planners=("det", "pomcpow"), settings=settings, particles=50, runs=3, out=tmp_path)
+    budget = json.loads((tmp_path / "pomcpow-budget.json").read_text())
+    assert budget["target_cpu_ms"] == 1.5 and len(budget["calibration"]) == 3 and budget["iterations"] >= 1
+    assert f"POMCPOW at {budget['iterations']} iterations per decision (target 1.50 ms CPU" in (tmp_path / "equal-cpu.md").read_text()
+    assert result["meta"]["settings"]["controllers"]["pomcpow"]["iterations"] == budget["iterations"]
+    assert [r["method"] for r in result["rows"]] == ["det", "pomcpow"] and result["rows"][1]["runs"] == 3
+    with pytest.raises(ValueError, match=r"needs an output directory"):
+        pds_nmpc.experiment(system, **hooks(6), planners=("det", "pomcpow"), settings=settings, particles=50, runs=3)
+
+
 def test_the_ekf_is_the_kalman_filter_on_a_linear_gaussian_system():
     a, q, r, m0, p0 = 0.9, 0.04, 0.25, 0.3, 0.5
     system = walk(transition=lambda x, u: a * x + u, process_noise=[q], measurement_noise=[r], initial_mean=[m0], initial_cov=[p0])
@@ -191,7 +254,7 @@ def test_a_callback_returning_the_wrong_thing_raises_a_value_error_naming_it(cha
         (lambda: walk(inputs=[[0.1], [0.1, 0.2]]), ValueError, r"^inputs\[1\] has shape \(2,\), inputs\[0\] has shape \(1,\)$"),
         (lambda: walk(inputs=[[np.nan]]), ValueError, r"^inputs\[0\] contains non-finite values$"),
         (lambda: walk(stage_bound="high"), TypeError, r"^stage_bound must be a number or a sequence"),
-        (lambda: pds_nmpc.Controller(walk(), "mpc"), ValueError, r"^planner must be one of 'pds', 'det', 'ekf', 'dm', got 'mpc'$"),
+        (lambda: pds_nmpc.Controller(walk(), "mpc"), ValueError, r"^planner must be one of 'pds', 'det', 'ekf', 'dm', 'pomcpow', 'pomcpow_2x', 'pomcpow_4x', got 'mpc'$"),
         (lambda: pds_nmpc.Controller(walk(), "pds", {"pds.horizon": 3}), ValueError, r'^settings\["pds\.horizon"\]: unknown field `horizon`, expected `schedule`$'),
         (lambda: pds_nmpc.Controller(walk(), "pds", {"pds.schedule": [3, 0]}), ValueError, r'^settings\["pds\.schedule"\]: invalid schedule: entry 1 is 0'),
         (lambda: pds_nmpc.Controller(walk(), "det", {"det.horizon": 40}), ValueError, r"det\.horizon"),
@@ -261,8 +324,8 @@ def test_experiment_errors(change, exc, message):
 
 
 def test_experiment_argument_errors():
-    with pytest.raises(ValueError, match=r"^planners: 'pomcpow' is none of"):
-        pds_nmpc.experiment(walk(), **hooks(), planners=["pomcpow"])
+    with pytest.raises(ValueError, match=r"^planners: 'pomcpow_8x' is none of 'pds', 'det', 'ekf', 'dm', 'pomcpow', 'pomcpow_2x', 'pomcpow_4x'$"):
+        pds_nmpc.experiment(walk(), **hooks(), planners=["pomcpow_8x"])
     with pytest.raises(ValueError, match=r"^runs must be an integer >= 1, got 0$"):
         pds_nmpc.experiment(walk(), **hooks(), runs=0)
     with pytest.raises(ValueError, match=r"^heading = 1 is not below the state dimension 1$"):

@@ -46,9 +46,10 @@ from ._native import (
     sample_gaussian,
     standard_normal_set,
 )
-from ._controller import PLANNERS, Controller, Decision, System, experiment
+from ._controller import BASELINES, PLANNERS, Controller, Decision, System, experiment
 
 __all__ = [
+    "BASELINES",
     "CompareResult",
     "CompareRow",
     "Controller",

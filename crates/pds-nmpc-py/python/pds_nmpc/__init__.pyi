@@ -6,6 +6,7 @@ from typing import Any, Dict, Iterable, List, Literal, Mapping, Optional, Suppor
 import numpy as np
 import numpy.typing as npt
 
+from ._controller import BASELINES as BASELINES
 from ._controller import PLANNERS as PLANNERS
 from ._controller import Controller as Controller
 from ._controller import Decision as Decision

@@ -22,6 +22,10 @@ import numpy as np
 from . import _native
 
 PLANNERS = ("pds", "det", "ekf", "dm")
+# The Monte-Carlo tree search baseline at one, two and four times its budget.
+BASELINES = ("pomcpow", "pomcpow_2x", "pomcpow_4x")
+_METHODS = PLANNERS + BASELINES
+_METHOD_LIST = ", ".join(repr(m) for m in _METHODS)
 
 # The order `_System` takes the callables in (pysystem.rs's `CALLBACKS`).
 _CALLBACK_ORDER = tuple(_native.CALLBACKS)
@@ -352,8 +356,11 @@ class Controller:
     Parameters
     ----------
     system : System
-    planner : {"pds", "det", "ekf", "dm"}
-        PDS-SNMPC, deterministic NMPC on the estimate, EKF-NMPC, constant-DM NMPC.
+    planner : {"pds", "det", "ekf", "dm", "pomcpow", "pomcpow_2x", "pomcpow_4x"}
+        PDS-SNMPC, deterministic NMPC on the estimate, EKF-NMPC, constant-DM NMPC, or the
+        POMCPOW baseline (Monte-Carlo tree search simulating the system's measurement, with
+        ``pomcpow.iterations`` per decision, times 2 or 4; ``max_expansions`` replaces that
+        count). ``pomcpow.cpu_budget`` is for :func:`experiment`, which calibrates it.
     settings : mapping, optional
         The scenario files' ``[controllers]`` table, nested or with dotted keys, e.g.
         ``{"pds.schedule": [15, 10, 6, 1, 1, 1], "noise_components": 5}`` (docs/scenarios.md);
@@ -402,8 +409,8 @@ class Controller:
             raise TypeError(f"system must be a pds_nmpc.System, got {type(system).__name__}")
         if not isinstance(planner, str):
             raise TypeError(f"planner must be a str, got {type(planner).__name__}")
-        if planner not in PLANNERS:
-            raise ValueError(f"planner must be one of 'pds', 'det', 'ekf', 'dm', got {planner!r}")
+        if planner not in _METHODS:
+            raise ValueError(f"planner must be one of {_METHOD_LIST}, got {planner!r}")
         if not isinstance(estimator, str):
             raise TypeError(f"estimator must be a str, got {type(estimator).__name__}")
         particles = _index(particles, "particles", 1)
@@ -609,7 +616,12 @@ def experiment(
     heading : int, optional
         Where the heading (rad) is in the state, if it has one.
     planners : str or sequence of str
-        Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"``, in table order.
+        Any of ``"pds"``, ``"det"``, ``"ekf"``, ``"dm"`` and the POMCPOW baseline
+        ``"pomcpow"``, ``"pomcpow_2x"``, ``"pomcpow_4x"``, in table order. With
+        ``settings={"pomcpow.cpu_budget": "pds"}`` (a planner among ``planners``, or a CPU time
+        in ms) the baseline's iterations are calibrated to that median CPU time per decision,
+        as ``pds-bench compare`` does (docs/cli.md); that needs ``out``, which then also gets
+        ``pomcpow-budget.json`` and ``equal-cpu.md``.
     settings : mapping, optional
         As for :class:`Controller`.
     particles : int
@@ -684,8 +696,8 @@ def experiment(
     for p in names:
         if not isinstance(p, str):
             raise TypeError(f"planners must be strings such as 'pds', got {type(p).__name__}")
-        if p not in PLANNERS:
-            raise ValueError(f"planners: {p!r} is none of 'pds', 'det', 'ekf', 'dm'")
+        if p not in _METHODS:
+            raise ValueError(f"planners: {p!r} is none of {_METHOD_LIST}")
     if not names:
         raise ValueError("planners must not be empty")
     for key_name, key in (
@@ -784,4 +796,4 @@ def experiment(
     return result
 
 
-__all__ = ["Controller", "Decision", "PLANNERS", "System", "experiment"]
+__all__ = ["BASELINES", "Controller", "Decision", "PLANNERS", "System", "experiment"]
