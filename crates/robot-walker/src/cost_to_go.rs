@@ -586,12 +586,42 @@ impl DetourLattice {
             return 0.0;
         }
         let m = (reach / self.spacing).ceil() as usize + 1;
-        let Some(slot) = self.filters.get(m) else {
+        if m >= self.filters.len() {
             return 0.0; // wider than the lattice
-        };
-        let filter = slot.get_or_init(|| min_filter(&self.values, self.side, m, m + 1));
-        (filter[k] - self.margin).max(0.0)
+        }
+        (self.filter(m)[k] - self.margin).max(0.0)
     }
+
+    /// The minimum over `[i - m, i + 1 + m] x [j - m, j + 1 + m]` at every point, 0 where
+    /// that window leaves the lattice: the neighbourhood minimum for `m = 0`, and one more
+    /// point each way ([`grow`]) of width `m - 1`'s for every later `m` (made when first asked
+    /// for, with every narrower one). `m` must be below the lattice's side.
+    fn filter(&self, m: usize) -> &[f64] {
+        self.filters[m].get_or_init(|| {
+            if m == 0 { self.neighbourhood.clone() } else { grow(self.filter(m - 1), self.side) }
+        })
+    }
+}
+
+/// The minimum over the 3 x 3 points around every point of a `side x side` row-major grid
+/// whose values are `>= 0`, 0 where that window leaves the grid: widens a [`min_filter`]
+/// window by one point each way, in O(side^2) whatever the width (the same numbers as the
+/// wider [`min_filter`], since a minimum is exact).
+fn grow(values: &[f64], side: usize) -> Vec<f64> {
+    let mut rows = vec![0.0; side * side];
+    for (line, out) in values.chunks_exact(side).zip(rows.chunks_exact_mut(side)) {
+        for i in 1..side.saturating_sub(1) {
+            out[i] = line[i - 1].min(line[i]).min(line[i + 1]);
+        }
+    }
+    let mut out = vec![0.0; side * side];
+    for j in 1..side.saturating_sub(1) {
+        for i in 0..side {
+            out[j * side + i] =
+                rows[(j - 1) * side + i].min(rows[j * side + i]).min(rows[(j + 1) * side + i]);
+        }
+    }
+    out
 }
 
 /// The minimum over `[i - lo, i + hi] x [j - lo, j + hi]` of a `side x side` row-major grid
@@ -614,4 +644,30 @@ fn min_filter(values: &[f64], side: usize, lo: usize, hi: usize) -> Vec<f64> {
         }
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{grow, min_filter};
+
+    /// Widening by one point each way, `m` times, gives the direct filter of width `m`, bit
+    /// for bit, on lattices with zeros (points outside the disc) and ties.
+    #[test]
+    fn grown_filters_equal_the_direct_ones() {
+        for side in [1, 2, 3, 7, 20] {
+            let values: Vec<f64> = (0..side * side)
+                .map(|k| if k % 5 == 0 { 0.0 } else { ((k * 7919) % 97) as f64 * 1.5 })
+                .collect();
+            let mut grown = min_filter(&values, side, 0, 1);
+            for m in 1..side {
+                grown = grow(&grown, side);
+                let direct = min_filter(&values, side, m, m + 1);
+                assert_eq!(
+                    grown.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    direct.iter().map(|v| v.to_bits()).collect::<Vec<_>>(),
+                    "side {side}, width {m}"
+                );
+            }
+        }
+    }
 }
