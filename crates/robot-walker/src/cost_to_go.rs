@@ -513,9 +513,8 @@ pub struct DetourLattice {
     spacing: f64,
     side: usize,
     margin: f64,
-    /// The detours at the lattice points (row-major; 0 outside the disc: no bound there).
-    values: Vec<f64>,
-    /// The minimum over `[i, i + 1] x [j, j + 1]` (the four points around a position).
+    /// The minimum of the detours (0 outside the disc: no bound there) over `[i, i + 1] x
+    /// [j, j + 1]` (the four points around a position), row-major.
     neighbourhood: Vec<f64>,
     /// Per half-width `m` (lattice points), made when first asked for: the minimum over
     /// `[i - m, i + 1 + m] x [j - m, j + 1 + m]` at every point.
@@ -556,7 +555,7 @@ impl DetourLattice {
         }
         let neighbourhood = min_filter(&values, side, 0, 1);
         let filters = (0..side).map(|_| std::sync::OnceLock::new()).collect();
-        Some(Self { origin, spacing, side, margin, values, neighbourhood, filters })
+        Some(Self { origin, spacing, side, margin, neighbourhood, filters })
     }
 
     /// The lattice cell holding `p` (the index of its lower-left lattice point), if inside.
