@@ -333,6 +333,17 @@ pub struct NativeController {
     measurement_dim: usize,
 }
 
+/// A controller builder over a Python system with its planner chosen.
+type PyBuilder<const N: usize, P> = nmpc_tree::ControllerBuilder<
+    PyModel<N>,
+    PySensor<N>,
+    PyValue<N>,
+    nmpc_tree::controller::NoEstimator,
+    N,
+    N,
+    P,
+>;
+
 /// What a controller is built with, apart from its planner.
 struct ControllerSetup<const N: usize> {
     seed: u64,
@@ -347,7 +358,7 @@ impl<const N: usize> ControllerSetup<N> {
     /// The controller of `builder` (its planner chosen) with this seed, budget and estimator.
     fn build<P: nmpc_tree::Planner<PyModel<N>, PyValue<N>, N, N>>(
         self,
-        builder: nmpc_tree::ControllerBuilder<PyModel<N>, PySensor<N>, PyValue<N>, nmpc_tree::controller::NoEstimator, N, N, P>,
+        builder: PyBuilder<N, P>,
     ) -> Result<Box<dyn DynController>, nmpc_tree::Error> {
         let builder = builder
             .seed(self.seed)
@@ -753,8 +764,13 @@ fn run_experiment<const N: usize>(
     let _ = callbacks.take_failure();
     let paper = PaperSettings { particles: spec.particles, controllers: spec.settings.clone() };
     let settings_json = serde_json::to_value(&paper).map_err(|e| PyRuntimeError::new_err(e.to_string()))?;
-    let comparison =
-        Comparison::new(scenario, spec.settings.clone(), spec.planners.clone(), spec.particles, settings_json);
+    let comparison = Comparison::new(
+        scenario,
+        spec.settings.clone(),
+        spec.planners.clone(),
+        spec.particles,
+        settings_json,
+    );
     let work = || run_comparison(&py_system, &comparison, spec.options);
     // The experiment runs on its own threads (the callbacks take the GIL); this thread polls
     // for signals every 50 ms, so Ctrl-C stops it: every later callback then fails.
