@@ -39,6 +39,8 @@ def main():
     ap.add_argument("--dir", default=os.path.join(ROOT, "target", "gaussian_vs_kit"))
     ap.add_argument("--three-starts-max", type=int, default=100)
     ap.add_argument("--markdown", action="store_true")
+    ap.add_argument("--three-start-reference", default="",
+                    help="D:L:distance,... three-start values of sizes not run with it here (for the ratio columns)")
     a = ap.parse_args()
     os.makedirs(a.dir, exist_ok=True)
     kit = GaussianToDiracApproximation()
@@ -59,19 +61,24 @@ def main():
                 rows.append(r)
                 print(json.dumps(r), file=sys.stderr, flush=True)
     if a.markdown:
-        print("| D | L | KIT wall | KIT CPU | KIT it. | ours wall (matched) | ours wall (optimal) | KIT wall / ours (matched) "
-              "| D ours optimal | D KIT | ratio | D ours matched | D KIT corrected | ratio | D three-start matched | ours / three-start |")
-        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
+        # Three-start values of sizes it was not run at in this run (--three-start-reference).
+        reference = {}
+        for item in filter(None, a.three_start_reference.split(",")):
+            d, l, v = item.split(":")
+            reference[(int(d), int(l))] = float(v)
+        print("| D | L | KIT wall | KIT CPU | KIT it. | ours wall (matched) | ours CPU (matched) | ours CPU (optimal) "
+              "| KIT / ours, wall | KIT / ours, CPU | D ours optimal / D KIT | D ours matched / D KIT corrected "
+              "| D ours matched / three-start | before: CPU (matched) | before: D / three-start |")
+        print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         for r in rows:
-            old = r.get("d_old_mm")
-            old_d = "-" if old is None else f"{old:.4e}"
-            old_ratio = "-" if old is None else f"{r['d_mm'] / old:.4f}"
-            print(f"| {r['dim']} | {r['count']} | {r['kit_wall']:.2f} s | {r['kit_cpu']:.2f} s | {r['kit_iterations']} "
-                  f"| {r['mm_wall']:.3f} s | {r['opt_wall']:.3f} s | **{r['kit_wall'] / r['mm_wall']:.1f}x** "
-                  f"| {r['d_opt']:.4e} | {r['d_kit']:.4e} | {r['d_opt'] / r['d_kit']:.4f} "
-                  f"| {r['d_mm']:.4e} | {r['d_kit_corrected']:.4e} | {r['d_mm'] / r['d_kit_corrected']:.4f} "
-                  f"| {old_d} | {old_ratio} |")
-
+            old = r.get("d_old_mm", reference.get((r["dim"], r["count"])))
+            ratio = lambda d: "-" if old is None or d is None else f"{d / old:.4f}"
+            plain_cpu = "-" if "plain_mm_cpu" not in r else f"{r['plain_mm_cpu']:.2f} s"
+            print(f"| {r['dim']} | {r['count']} | {r['kit_wall']:.1f} s | {r['kit_cpu']:.1f} s | {r['kit_iterations']} "
+                  f"| {r['mm_wall']:.2f} s | {r['mm_cpu']:.2f} s | {r['opt_cpu']:.2f} s "
+                  f"| {r['kit_wall'] / r['mm_wall']:.1f}x | **{r['kit_cpu'] / r['mm_cpu']:.1f}x** "
+                  f"| {r['d_opt'] / r['d_kit']:.4f} | {r['d_mm'] / r['d_kit_corrected']:.4f} "
+                  f"| {ratio(r['d_mm'])} | {plain_cpu} | {ratio(r.get('d_plain_mm'))} |")
 
 if __name__ == "__main__":
     main()

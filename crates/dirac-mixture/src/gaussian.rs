@@ -26,9 +26,11 @@
 //! Two solvers, both L-BFGS: below [`LARGE_SET_MIN`] points three starts with tight
 //! tolerances and the scalar kernel (the planners' sets, 5 to 25 points, are bit for bit what
 //! they always were); from [`LARGE_SET_MIN`] on a vectorised kernel (the pair integral as a
-//! short series, branch-free `ln`/`exp`, AVX2 where present), three starts up to 200 points and
-//! one beyond, and a stop once the distance fell by less than 0.02 % over 200 iterations. Each
-//! iteration costs `O(L^2)`. Long computations can be stopped through
+//! short series, branch-free `ln`/`exp`, AVX2 where present), three starts of L-BFGS up to 200
+//! points, beyond them one start of L-BFGS preconditioned by the inverses of each point's
+//! `D x D` Hessian block (refreshed every 20 to 70 iterations) with 100 memory pairs, and a stop
+//! once the distance fell by less than 0.02 % over 200 iterations. Each iteration costs
+//! `O(L^2)`. Long computations can be stopped through
 //! [`standard_normal_set_cancellable`]; counts above [`MAX_SET_COUNT`] are refused up front
 //! ([`Error::CountTooLarge`], with [`estimated_seconds`]). A set computed once can be stored
 //! and given back ([`StandardNormalSet::from_coordinates`], [`cache_set`]).
@@ -39,7 +41,7 @@ use std::sync::{Arc, Mutex, OnceLock};
 mod kernel;
 
 use crate::distance::{pair_integral_reduced, pi_factor};
-use crate::lbfgs::{Lbfgs, LbfgsOptions};
+use crate::lbfgs::{Lbfgs, LbfgsOptions, Preconditioner};
 use crate::quadrature::gauss_legendre;
 use crate::special::expint_e1;
 use crate::{DiracMixture, Error, Matrix, Result, Vector};
@@ -62,8 +64,17 @@ pub const LARGE_SET_MIN: usize = 65;
 /// requests fail up front with [`Error::CountTooLarge`] and an estimate of the time.
 pub const MAX_SET_COUNT: usize = 2_000;
 
-/// L-BFGS memory of the large-set solver.
-const LARGE_MEMORY: usize = 20;
+/// L-BFGS memory of the large-set solver. With the block-Jacobi `H0` the pairs only correct
+/// the coupling between points, and a long memory keeps converging where 20 pairs stall (3-D,
+/// 500 points: +0.1-0.2 % above the three-start value instead of +0.6 %, at 100 pairs); the
+/// two-loop recursion costs `4 m L D` per iteration, a few per cent of the gradient's `L^2 D`.
+const LARGE_MEMORY: usize = 100;
+/// L-BFGS memory of [`SetSolver::LargePlain`] (the large-set solver before the preconditioner).
+const LARGE_PLAIN_MEMORY: usize = 20;
+/// Eigenvalues of a point's Hessian block are raised to at least this fraction of the mean
+/// eigenvalue over all points before inverting (away from an optimum a block can be
+/// indefinite: the pair part is concave).
+const BLOCK_FLOOR: f64 = 1e-2;
 /// Iteration cap of the large-set solver (a safety net: the stall rule ends it long before).
 const LARGE_MAX_ITERATIONS: usize = 20_000;
 /// The large-set solver stops when the distance fell by at most `STALL_TOLERANCE` (relative)
@@ -414,8 +425,43 @@ pub fn compute_uncached(dim: usize, count: usize, options: SetOptions) -> Result
 pub enum SetSolver {
     /// Three starts, tight tolerances, scalar kernel (the one below [`LARGE_SET_MIN`]).
     ThreeStarts,
-    /// One start, vectorised kernel, stall rule (the one from [`LARGE_SET_MIN`] on).
+    /// Vectorised kernel, three starts up to 200 points, beyond them one start with block-Jacobi
+    /// preconditioned L-BFGS, stall rule (the one from [`LARGE_SET_MIN`] on).
     Large,
+    /// [`SetSolver::Large`] without the preconditioner: plain L-BFGS with 20 pairs (the solver
+    /// of these sizes before the preconditioner, for comparisons).
+    LargePlain,
+}
+
+/// Work done by one computation of [`compute_uncached_stats`].
+#[doc(hidden)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SolveStats {
+    /// L-BFGS iterations, summed over the starts.
+    pub iterations: usize,
+    /// Objective (distance and gradient) evaluations, summed over the starts.
+    pub evaluations: usize,
+    /// Starts run.
+    pub starts: usize,
+}
+
+/// [`compute_uncached_with`] that also reports the iterations (for the solver comparisons).
+///
+/// # Errors
+/// As [`standard_normal_set`].
+#[doc(hidden)]
+pub fn compute_uncached_stats(
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    solver: SetSolver,
+) -> Result<(StandardNormalSet, SolveStats)> {
+    check_request(dim, count, options)?;
+    match solver {
+        SetSolver::ThreeStarts => compute_set_small(dim, count, options, &|| false),
+        SetSolver::Large => compute_set_large(dim, count, options, &|| false, preconditioned(count)),
+        SetSolver::LargePlain => compute_set_large(dim, count, options, &|| false, false),
+    }
 }
 
 /// Computes a set without the cache with the given solver, whatever the count (for the
@@ -430,11 +476,7 @@ pub fn compute_uncached_with(
     options: SetOptions,
     solver: SetSolver,
 ) -> Result<StandardNormalSet> {
-    check_request(dim, count, options)?;
-    match solver {
-        SetSolver::ThreeStarts => compute_set_small(dim, count, options, &|| false),
-        SetSolver::Large => compute_set_large(dim, count, options, &|| false),
-    }
+    compute_uncached_stats(dim, count, options, solver).map(|(set, _)| set)
 }
 
 /// The standard-normal set as a mixture of static dimension `D`.
@@ -905,10 +947,12 @@ fn compute_set(
     options: SetOptions,
     cancel: &dyn Fn() -> bool,
 ) -> Result<StandardNormalSet> {
-    if count >= LARGE_SET_MIN {
-        return compute_set_large(dim, count, options, cancel);
-    }
-    compute_set_small(dim, count, options, cancel)
+    let (set, _) = if count >= LARGE_SET_MIN {
+        compute_set_large(dim, count, options, cancel, preconditioned(count))?
+    } else {
+        compute_set_small(dim, count, options, cancel)?
+    };
+    Ok(set)
 }
 
 /// The solver of sets below [`LARGE_SET_MIN`] points: three starts, tight tolerances, the scalar
@@ -918,9 +962,10 @@ fn compute_set_small(
     count: usize,
     options: SetOptions,
     cancel: &dyn Fn() -> bool,
-) -> Result<StandardNormalSet> {
+) -> Result<(StandardNormalSet, SolveStats)> {
     let mut problem = SetProblem::new(dim, count, options);
     let n = problem.n_params();
+    let mut stats = SolveStats::default();
     let finish = |problem: &mut SetProblem, points: Vec<f64>| {
         let w = problem.weights.clone();
         let distance = problem.quad.distance(&points, &w, None);
@@ -928,7 +973,7 @@ fn compute_set_small(
     };
     if count == 1 {
         // A single point: the mean (every kind; the covariance requirement is waived).
-        return Ok(finish(&mut problem, vec![0.0; dim]));
+        return Ok((finish(&mut problem, vec![0.0; dim]), stats));
     }
     let opts = LbfgsOptions {
         memory: 12,
@@ -953,28 +998,35 @@ fn compute_set_small(
         };
         // Start from roughly unit spread (Box-Muller points already are).
         let report = ws.minimize(&mut params, opts, |x, g| problem.eval(x, g));
+        stats.iterations += report.iterations;
+        stats.evaluations += report.evaluations;
+        stats.starts += 1;
         if best.as_ref().is_none_or(|(v, _)| report.value < *v) {
             best = Some((report.value, params));
         }
     }
     let params = best.map(|(_, p)| p).unwrap_or_else(|| vec![0.0; n]);
     let points = problem.points(&params).unwrap_or_else(|| vec![0.0; dim * count]);
-    Ok(finish(&mut problem, points))
+    Ok((finish(&mut problem, points), stats))
 }
 
-/// The solver of sets from [`LARGE_SET_MIN`] points on: one start, the vectorised kernel, and a
-/// stop once the distance has stopped improving measurably.
+/// The solver of sets from [`LARGE_SET_MIN`] points on: the vectorised kernel, L-BFGS with the
+/// block-Jacobi `H0` ([`BlockJacobi`]; `preconditioned == false`: plain L-BFGS with 20 pairs, the
+/// solver before it), and a stop once the distance has stopped improving measurably.
 fn compute_set_large(
     dim: usize,
     count: usize,
     options: SetOptions,
     cancel: &dyn Fn() -> bool,
-) -> Result<StandardNormalSet> {
+    preconditioned: bool,
+) -> Result<(StandardNormalSet, SolveStats)> {
+    let mut stats = SolveStats::default();
+    let mut preconditioner = preconditioned.then(|| BlockJacobi::new(dim, count, options));
     let mut problem = SetProblem::new(dim, count, options);
     problem.kernel = Some(SetKernel::new(dim, count));
     let n = problem.n_params();
     let opts = LbfgsOptions {
-        memory: LARGE_MEMORY,
+        memory: if preconditioned { LARGE_MEMORY } else { LARGE_PLAIN_MEMORY },
         max_iterations: LARGE_MAX_ITERATIONS,
         gradient_tolerance: 1e-11,
         // Progress is judged over a window instead (single steps can be tiny on plateaus).
@@ -995,23 +1047,28 @@ fn compute_set_large(
         };
         history.clear();
         let mut cancelled = false;
-        let report = ws.minimize_with(
-            &mut params,
-            opts,
-            |x, g| problem.eval(x, g),
-            |iterations, value| {
-                if cancel() {
-                    cancelled = true;
-                    return true;
-                }
-                history.push(value);
-                iterations >= STALL_WINDOW
-                    && history[iterations - STALL_WINDOW] - value <= STALL_TOLERANCE * value
-            },
-        );
+        let stop = |iterations: usize, value: f64| {
+            if cancel() {
+                cancelled = true;
+                return true;
+            }
+            history.push(value);
+            iterations >= STALL_WINDOW
+                && history[iterations - STALL_WINDOW] - value <= STALL_TOLERANCE * value
+        };
+        let report = match preconditioner.as_mut() {
+            None => ws.minimize_with(&mut params, opts, |x, g| problem.eval(x, g), stop),
+            Some(p) => {
+                p.reset();
+                ws.minimize_preconditioned(&mut params, opts, |x, g| problem.eval(x, g), p, stop)
+            }
+        };
         if cancelled {
             return Err(Error::Cancelled);
         }
+        stats.iterations += report.iterations;
+        stats.evaluations += report.evaluations;
+        stats.starts += 1;
         if best.as_ref().is_none_or(|(v, _)| report.value < *v) {
             best = Some((report.value, params));
         }
@@ -1019,7 +1076,142 @@ fn compute_set_large(
     let params = best.map(|(_, p)| p).unwrap_or_else(|| vec![0.0; n]);
     let points = problem.points(&params).unwrap_or_else(|| vec![0.0; dim * count]);
     let distance = problem.quad.distance(&points, &problem.weights, None);
-    Ok(StandardNormalSet { dim, points, distance, options })
+    Ok((StandardNormalSet { dim, points, distance, options }, stats))
+}
+
+/// Whether the large-set solver preconditions a `count`-point set: beyond
+/// [`LARGE_SET_THREE_STARTS_MAX`] (one start). Up to it plain L-BFGS with three starts ends within
+/// 0.1 % of the three-start solver in less time than the preconditioned one (whose refreshes
+/// cost more than they save there).
+fn preconditioned(count: usize) -> bool {
+    count > LARGE_SET_THREE_STARTS_MAX
+}
+
+/// Block-Jacobi `H0` of the large-set solver: per free point, the inverse of its diagonal
+/// `D x D` block of the distance's Hessian with respect to the parameters, refreshed every
+/// few iterations. The Gaussian part of the distance gives each point its own curvature (a
+/// point in the tails feels a far weaker pull than one near the mean), which a scalar `H0`
+/// cannot follow; the blocks cost about one gradient to compute.
+struct BlockJacobi {
+    dim: usize,
+    count: usize,
+    options: SetOptions,
+    quad: BQuadrature,
+    kernel: SetKernel,
+    full: Vec<f64>,
+    matched: Vec<f64>,
+    blocks: Vec<f64>,
+    /// Per free point, the `D x D` inverse (row-major).
+    inverse: Vec<f64>,
+    scratch: Vec<f64>,
+    refresh: usize,
+    floor: f64,
+    last: Option<usize>,
+}
+
+impl BlockJacobi {
+    fn new(dim: usize, count: usize, options: SetOptions) -> Self {
+        let free = if options.symmetric { count / 2 } else { count };
+        let mut inverse = vec![0.0; free * dim * dim];
+        for p in 0..free {
+            for a in 0..dim {
+                inverse[p * dim * dim + a * dim + a] = 1.0;
+            }
+        }
+        Self {
+            dim,
+            count,
+            options,
+            quad: BQuadrature::new(dim, SET_B_MAX),
+            kernel: SetKernel::new(dim, count),
+            full: vec![0.0; dim * count],
+            matched: vec![0.0; dim * count],
+            blocks: vec![0.0; dim * dim * count],
+            inverse,
+            scratch: vec![0.0; dim],
+            // A refresh costs a few gradients, growing with the D (D + 1) / 2 entries of a block.
+            refresh: (20 * dim * (dim + 1) / 12).max(20),
+            floor: BLOCK_FLOOR,
+            last: None,
+        }
+    }
+
+    /// Forget the last refresh (a new start).
+    fn reset(&mut self) {
+        self.last = None;
+    }
+
+    fn refresh_at(&mut self, params: &[f64]) {
+        let (dim, count) = (self.dim, self.count);
+        expand(params, dim, count, self.options.symmetric, &mut self.full);
+        let whitening = match self.options.kind {
+            SampleKind::Optimal => {
+                self.kernel.hessian_blocks(&self.quad, &self.full, &mut self.blocks);
+                None
+            }
+            SampleKind::MomentMatched => {
+                let Some(mm) = MomentMatch::new(&self.full, dim, count) else { return };
+                mm.apply(&self.full, dim, &mut self.matched);
+                self.kernel.hessian_blocks(&self.quad, &self.matched, &mut self.blocks);
+                Some(mm.w)
+            }
+        };
+        let free = self.inverse.len() / (dim * dim);
+        let half = count / 2;
+        let mut hz = Vec::with_capacity(free);
+        for p in 0..free {
+            let mut b =
+                nalgebra::DMatrix::from_row_slice(dim, dim, &self.blocks[p * dim * dim..(p + 1) * dim * dim]);
+            if self.options.symmetric {
+                // The mirrored point -s moves with s: its block adds (the sign cancels).
+                b += nalgebra::DMatrix::from_row_slice(
+                    dim,
+                    dim,
+                    &self.blocks[(p + half) * dim * dim..(p + half + 1) * dim * dim],
+                );
+            }
+            if let Some(w) = whitening.as_ref() {
+                b = w * b * w;
+            }
+            hz.push(b.symmetric_eigen());
+        }
+        let mean_curvature =
+            hz.iter().map(|e| e.eigenvalues.iter().sum::<f64>()).sum::<f64>() / (free * dim) as f64;
+        let floor = (self.floor * mean_curvature.abs()).max(f64::MIN_POSITIVE);
+        for (p, e) in hz.iter().enumerate() {
+            let inv_l = e.eigenvalues.map(|l| 1.0 / l.max(floor));
+            let inv = &e.eigenvectors * nalgebra::DMatrix::from_diagonal(&inv_l) * e.eigenvectors.transpose();
+            for a in 0..dim {
+                for b in 0..dim {
+                    self.inverse[p * dim * dim + a * dim + b] = inv[(a, b)];
+                }
+            }
+        }
+    }
+}
+
+impl Preconditioner for BlockJacobi {
+    fn update(&mut self, iterations: usize, x: &[f64]) {
+        if self.last.is_some_and(|last| iterations < last + self.refresh) {
+            return;
+        }
+        self.last = Some(iterations);
+        self.refresh_at(x);
+    }
+
+    fn apply(&mut self, v: &mut [f64]) {
+        let dim = self.dim;
+        for (vp, inv) in v.chunks_exact_mut(dim).zip(self.inverse.chunks_exact(dim * dim)) {
+            for a in 0..dim {
+                self.scratch[a] = (0..dim).map(|b| inv[a * dim + b] * vp[b]).sum();
+            }
+            vp.copy_from_slice(&self.scratch);
+        }
+        if !self.options.symmetric {
+            // Mean-preserving moves only (the gradient has no mean component either).
+            center(v, dim);
+        }
+    }
 }
 
 #[cfg(test)]

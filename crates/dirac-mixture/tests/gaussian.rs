@@ -297,6 +297,36 @@ fn large_solver_sets_match_quadrature_and_the_three_start_solver() {
 }
 
 #[test]
+fn preconditioned_large_sets_keep_their_moments_and_beat_plain_lbfgs() {
+    // Beyond 200 points the large solver preconditions (one start); every kind and symmetry.
+    let (dim, count) = (2, 211);
+    for (kind, symmetric) in [
+        (SampleKind::MomentMatched, false),
+        (SampleKind::Optimal, false),
+        (SampleKind::MomentMatched, true),
+        (SampleKind::Optimal, true),
+    ] {
+        let opts = SetOptions { kind, symmetric };
+        let set = compute_uncached_with(dim, count, opts, SetSolver::Large).unwrap();
+        let plain = compute_uncached_with(dim, count, opts, SetSolver::LargePlain).unwrap();
+        assert!(
+            set.distance() <= plain.distance() * 1.002,
+            "{kind:?} symmetric={symmetric}: preconditioned {} vs plain {}",
+            set.distance(),
+            plain.distance()
+        );
+        let dm = set.to_mixture::<2>().unwrap();
+        assert!(dm.mean().amax() < 1e-12, "{kind:?} symmetric={symmetric}: mean {}", dm.mean().amax());
+        if kind == SampleKind::MomentMatched {
+            let c = (dm.covariance() - Matrix::<2>::identity()).amax();
+            assert!(c < 1e-12, "{kind:?} symmetric={symmetric}: cov error {c}");
+        }
+        let q = distance_by_quadrature(&dm, 100.0);
+        assert!((set.distance() - q).abs() <= 1e-8 * q, "{} vs quadrature {q}", set.distance());
+    }
+}
+
+#[test]
 fn cancellation_stops_the_computation_and_caches_nothing() {
     let calls = AtomicUsize::new(0);
     let cancel = || calls.fetch_add(1, Ordering::Relaxed) >= 5;

@@ -75,6 +75,16 @@ pub(super) struct SetKernel {
     t: Vec<f64>,
     ired: Vec<f64>,
     slope: Vec<f64>,
+    /// Hessian blocks being accumulated: entry `(a, b)`, `a <= b`, of point `j` at
+    /// `hs[pair_index(a, b) * count + j]`.
+    hs: Vec<f64>,
+}
+
+/// Position of entry `(a, b)`, `a <= b`, among the `dim (dim + 1) / 2` entries of a symmetric
+/// block stored by rows of its upper triangle.
+#[inline(always)]
+fn pair_index(dim: usize, a: usize, b: usize) -> usize {
+    a * dim - a * (a + 1) / 2 + b
 }
 
 impl SetKernel {
@@ -90,6 +100,115 @@ impl SetKernel {
             t: vec![0.0; count],
             ired: vec![0.0; count],
             slope: vec![0.0; count],
+            hs: Vec::new(),
+        }
+    }
+
+    /// The diagonal `dim x dim` blocks of the distance's Hessian with respect to the
+    /// coordinates of each equally weighted point of `pts` (point-major), into `blocks`
+    /// (point `j`'s block row-major at `blocks[j * dim * dim..]`). Costs about as much as a
+    /// gradient (`O(L^2 D^2)`).
+    ///
+    /// The Gaussian-Dirac part contributes `-4 w (v'(r) I + 2 v''(r) y y')` per point, the pair
+    /// part `4 w^2 sum_j (I'(T) I + 2 I''(T) d d')` with `d = y_i - y_j`, `I'(T) = -E1(z)/8` and
+    /// `2 I''(T) = e^(-z) / (4 T)`, `z = T / (4 b_max^2)`.
+    pub(super) fn hessian_blocks(&mut self, quad: &BQuadrature, pts: &[f64], blocks: &mut [f64]) {
+        pulp::Arch::new().dispatch(Blocks { kernel: self, quad, pts, blocks });
+    }
+
+    #[inline(always)]
+    fn hessian_blocks_impl(&mut self, quad: &BQuadrature, pts: &[f64], blocks: &mut [f64]) {
+        let (n, l) = (self.dim, self.count);
+        let w = 1.0 / l as f64;
+        let entries = n * (n + 1) / 2;
+        for j in 0..l {
+            for k in 0..n {
+                self.xs[k * l + j] = pts[j * n + k];
+            }
+        }
+        self.hs.clear();
+        self.hs.resize(entries * l, 0.0);
+        // Per point: the sum of I'(T) over its pairs (the isotropic part), in `val`.
+        self.val.iter_mut().for_each(|v| *v = 0.0);
+        let inv4b2 = 0.25 / (quad.b_max * quad.b_max);
+        let ln_inv4b2 = inv4b2.ln();
+        for i in 0..l.saturating_sub(1) {
+            let m = l - i - 1;
+            let t = &mut self.t[..m];
+            t.iter_mut().for_each(|v| *v = 0.0);
+            for k in 0..n {
+                let xk = &self.xs[k * l..(k + 1) * l];
+                let xi = xk[i];
+                for (t, xj) in t.iter_mut().zip(&xk[i + 1..]) {
+                    let d = xi - xj;
+                    *t += d * d;
+                }
+            }
+            // slope = I'(T), ired (reused) = e^(-z) / (4 T).
+            let (curv, slope) = (&mut self.ired[..m], &mut self.slope[..m]);
+            for ((t, c), s) in t.iter_mut().zip(curv.iter_mut()).zip(slope.iter_mut()) {
+                *t = t.max(T_FLOOR);
+                let z = *t * inv4b2;
+                // e^(-z) by four terms below the series bound (error below z^4 / 24 = 3e-7).
+                let (slope, e) = if z <= Z_SERIES_MAX {
+                    (
+                        0.125 * (ln_positive(*t) + ln_inv4b2 + EULER_GAMMA + series(&S_SLOPE, z)),
+                        1.0 - z * (1.0 - z * (0.5 - z * (1.0 / 6.0))),
+                    )
+                } else {
+                    (-0.125 * expint_e1(z), exp_nonpositive(-z))
+                };
+                *s = slope;
+                *c = 0.25 * e / *t;
+            }
+            let (vi, vj) = self.val.split_at_mut(i + 1);
+            let mut row = 0.0;
+            for (v, s) in vj.iter_mut().zip(slope.iter()) {
+                *v += s;
+                row += s;
+            }
+            vi[i] += row;
+            for a in 0..n {
+                let xa = &self.xs[a * l..(a + 1) * l];
+                for b in a..n {
+                    let xb = &self.xs[b * l..(b + 1) * l];
+                    let (xai, xbi) = (xa[i], xb[i]);
+                    let h = &mut self.hs[pair_index(n, a, b) * l..(pair_index(n, a, b) + 1) * l];
+                    let (hi, hj) = h.split_at_mut(i + 1);
+                    let mut acc = 0.0;
+                    for (((h, xaj), xbj), c) in
+                        hj.iter_mut().zip(&xa[i + 1..]).zip(&xb[i + 1..]).zip(curv.iter())
+                    {
+                        let f = c * (xai - xaj) * (xbi - xbj);
+                        acc += f;
+                        *h += f;
+                    }
+                    hi[i] += acc;
+                }
+            }
+        }
+        let kf = pi_factor(n);
+        let pair = 4.0 * w * w;
+        for j in 0..l {
+            let y = &pts[j * n..(j + 1) * n];
+            let r: f64 = y.iter().map(|v| v * v).sum();
+            let (mut dr, mut d2r) = (0.0, 0.0);
+            for &(wb, phi, c) in &quad.nodes {
+                let e = exp_nonpositive(phi - r * c);
+                dr -= wb * c * e;
+                d2r += wb * c * c * e;
+            }
+            let block = &mut blocks[j * n * n..(j + 1) * n * n];
+            for a in 0..n {
+                for b in a..n {
+                    let mut h = -8.0 * w * d2r * y[a] * y[b] + pair * self.hs[pair_index(n, a, b) * l + j];
+                    if a == b {
+                        h += -4.0 * w * dr + pair * self.val[j];
+                    }
+                    block[a * n + b] = kf * h;
+                    block[b * n + a] = kf * h;
+                }
+            }
         }
     }
 
@@ -247,6 +366,21 @@ impl pulp::WithSimd for Eval<'_> {
     }
 }
 
+struct Blocks<'a> {
+    kernel: &'a mut SetKernel,
+    quad: &'a BQuadrature,
+    pts: &'a [f64],
+    blocks: &'a mut [f64],
+}
+
+impl pulp::WithSimd for Blocks<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, _simd: S) {
+        self.kernel.hessian_blocks_impl(self.quad, self.pts, self.blocks)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -287,6 +421,39 @@ mod tests {
             let scale = g_ref.iter().fold(0.0f64, |m, v| m.max(v.abs()));
             for (i, (a, b)) in g.iter().zip(&g_ref).enumerate() {
                 assert!((a - b).abs() <= 1e-10 * scale, "D={dim} L={count} entry {i}: {a} vs {b}");
+            }
+        }
+    }
+
+    #[test]
+    fn hessian_blocks_match_central_differences_of_the_gradient() {
+        for (dim, count, outlier) in [(3usize, 23usize, 0.5), (2, 17, 120.0), (6, 9, 1.0), (1, 8, 2.0)] {
+            let quad = BQuadrature::new(dim, crate::gaussian::SET_B_MAX);
+            let mut pts = cloud(dim, count, outlier);
+            // Separate the coincident pair: the Hessian is singular (log) at T = 0.
+            pts[2 * dim] += 0.3;
+            let mut kernel = SetKernel::new(dim, count);
+            let mut blocks = vec![0.0; dim * dim * count];
+            kernel.hessian_blocks(&quad, &pts, &mut blocks);
+            let (mut gp, mut gm) = (vec![0.0; pts.len()], vec![0.0; pts.len()]);
+            let h = 1e-5;
+            let scale = blocks.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            for j in 0..count {
+                for b in 0..dim {
+                    let (mut xp, mut xm) = (pts.clone(), pts.clone());
+                    xp[j * dim + b] += h;
+                    xm[j * dim + b] -= h;
+                    kernel.distance(&quad, &xp, &mut gp);
+                    kernel.distance(&quad, &xm, &mut gm);
+                    for a in 0..dim {
+                        let fd = (gp[j * dim + a] - gm[j * dim + a]) / (2.0 * h);
+                        let got = blocks[j * dim * dim + a * dim + b];
+                        assert!(
+                            (got - fd).abs() <= 1e-6 * scale,
+                            "D={dim} L={count} point {j} ({a},{b}): {got} vs {fd}"
+                        );
+                    }
+                }
             }
         }
     }

@@ -8,9 +8,12 @@
 //! the KIT-style covariance correction with the Cholesky factor of its covariance (compare
 //! with our moment-matched kind). Prints one JSON object. With `--three-starts` it also runs
 //! the three-start solver that computed every size before the large-set solver existed (for
-//! the "within 0.5 % of the former result" check; slow beyond a few hundred points).
+//! the "within 0.5 % of the former result" check; slow beyond a few hundred points). From
+//! `LARGE_SET_MIN` points on it also runs the large-set solver without its preconditioner
+//! (`SetSolver::LargePlain`, moment-matched), for the before/after columns.
 use dirac_mixture::gaussian::{
-    SampleKind, SetOptions, SetSolver, compute_uncached, compute_uncached_with, distance_to_standard_normal,
+    LARGE_SET_MIN, SampleKind, SetOptions, SetSolver, compute_uncached, compute_uncached_with,
+    distance_to_standard_normal,
 };
 use dirac_mixture::{DiracMixture, Matrix, Vector, with_dim};
 use pds_lab::cpu_ns;
@@ -60,6 +63,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
          \"mm_wall\":{mm_wall:?},\"mm_cpu\":{mm_cpu:?},\"d_mm\":{d_mm:?},\
          \"opt_wall\":{opt_wall:?},\"opt_cpu\":{opt_cpu:?},\"d_opt\":{d_opt:?}"
     );
+    if count >= LARGE_SET_MIN {
+        let (w, c, d) = timed(dim, count, SampleKind::MomentMatched, Some(SetSolver::LargePlain))?;
+        line += &format!(",\"plain_mm_wall\":{w:?},\"plain_mm_cpu\":{c:?},\"d_plain_mm\":{d:?}");
+    }
     if three_starts {
         let (w, c, d) = timed(dim, count, SampleKind::MomentMatched, Some(SetSolver::ThreeStarts))?;
         line += &format!(",\"old_mm_wall\":{w:?},\"old_mm_cpu\":{c:?},\"d_old_mm\":{d:?}");
