@@ -27,7 +27,8 @@
 //! tolerances and the scalar kernel (the planners' sets, 5 to 25 points, are bit for bit what
 //! they always were); from [`LARGE_SET_MIN`] on a vectorised kernel (the pair integral as a
 //! short series, branch-free `ln`/`exp`, AVX2 where present), three starts of L-BFGS up to 200
-//! points, beyond them one start of L-BFGS preconditioned by the inverses of each point's
+//! points, beyond them one start of L-BFGS preconditioned (except point-symmetric sets) by the
+//! inverses of each point's
 //! `D x D` Hessian block (refreshed every 20 to 70 iterations) with 100 memory pairs, and a stop
 //! once the distance fell by less than 0.02 % over 200 iterations. Each iteration costs
 //! `O(L^2)`. Long computations can be stopped through
@@ -459,7 +460,7 @@ pub fn compute_uncached_stats(
     check_request(dim, count, options)?;
     match solver {
         SetSolver::ThreeStarts => compute_set_small(dim, count, options, &|| false),
-        SetSolver::Large => compute_set_large(dim, count, options, &|| false, preconditioned(count)),
+        SetSolver::Large => compute_set_large(dim, count, options, &|| false, preconditioned(count, options)),
         SetSolver::LargePlain => compute_set_large(dim, count, options, &|| false, false),
     }
 }
@@ -948,7 +949,7 @@ fn compute_set(
     cancel: &dyn Fn() -> bool,
 ) -> Result<StandardNormalSet> {
     let (set, _) = if count >= LARGE_SET_MIN {
-        compute_set_large(dim, count, options, cancel, preconditioned(count))?
+        compute_set_large(dim, count, options, cancel, preconditioned(count, options))?
     } else {
         compute_set_small(dim, count, options, cancel)?
     };
@@ -1080,11 +1081,13 @@ fn compute_set_large(
 }
 
 /// Whether the large-set solver preconditions a `count`-point set: beyond
-/// [`LARGE_SET_THREE_STARTS_MAX`] (one start). Up to it plain L-BFGS with three starts ends within
-/// 0.1 % of the three-start solver in less time than the preconditioned one (whose refreshes
-/// cost more than they save there).
-fn preconditioned(count: usize) -> bool {
-    count > LARGE_SET_THREE_STARTS_MAX
+/// [`LARGE_SET_THREE_STARTS_MAX`] (one start), and not for point-symmetric sets. Up to it plain
+/// L-BFGS with three starts ends within 0.1 % of the three-start solver in less time than the
+/// preconditioned one (whose refreshes cost more than they save there); for symmetric sets the
+/// blocks miss the coupling of each point with its mirror image, and the preconditioned solve
+/// stopped 0.8 % higher than the plain one (optimal kind, 2-D, 211 points).
+fn preconditioned(count: usize, options: SetOptions) -> bool {
+    count > LARGE_SET_THREE_STARTS_MAX && !options.symmetric
 }
 
 /// Block-Jacobi `H0` of the large-set solver: per free point, the inverse of its diagonal

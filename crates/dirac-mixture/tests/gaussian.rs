@@ -298,14 +298,10 @@ fn large_solver_sets_match_quadrature_and_the_three_start_solver() {
 
 #[test]
 fn preconditioned_large_sets_keep_their_moments_and_beat_plain_lbfgs() {
-    // Beyond 200 points the large solver preconditions (one start); every kind and symmetry.
+    // Beyond 200 points the large solver preconditions (one start) sets that are not
+    // point-symmetric; both kinds.
     let (dim, count) = (2, 211);
-    for (kind, symmetric) in [
-        (SampleKind::MomentMatched, false),
-        (SampleKind::Optimal, false),
-        (SampleKind::MomentMatched, true),
-        (SampleKind::Optimal, true),
-    ] {
+    for (kind, symmetric) in [(SampleKind::MomentMatched, false), (SampleKind::Optimal, false)] {
         let opts = SetOptions { kind, symmetric };
         let set = compute_uncached_with(dim, count, opts, SetSolver::Large).unwrap();
         let plain = compute_uncached_with(dim, count, opts, SetSolver::LargePlain).unwrap();
@@ -321,8 +317,14 @@ fn preconditioned_large_sets_keep_their_moments_and_beat_plain_lbfgs() {
             let c = (dm.covariance() - Matrix::<2>::identity()).amax();
             assert!(c < 1e-12, "{kind:?} symmetric={symmetric}: cov error {c}");
         }
+        // The definition's integrand cancels O(1) terms down to the distance (7e-5 here), so its
+        // quadrature is good to about 1e-7 relative at this size.
         let q = distance_by_quadrature(&dm, 100.0);
-        assert!((set.distance() - q).abs() <= 1e-8 * q, "{} vs quadrature {q}", set.distance());
+        assert!(
+            (set.distance() - q).abs() <= 1e-6 * q,
+            "{kind:?} symmetric={symmetric}: {} vs quadrature {q}",
+            set.distance()
+        );
     }
 }
 
