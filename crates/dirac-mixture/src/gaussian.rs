@@ -56,19 +56,21 @@ pub const SET_B_MAX: f64 = 100.0;
 /// with L = 12, each measured with our exact distance at `b_max = 100`).
 const STARTS: usize = 3;
 
-/// Sets of at least this many points are computed by the large-set solver (one start, a
-/// vectorised kernel, a stop on stalled progress); smaller ones by the original three-start
-/// solver, whose results the planners' sets (5 to 25 points) keep bit for bit.
+/// Sets of at least this many points are computed by the large-set solver (a vectorised
+/// kernel, three starts up to 200 points and one preconditioned start beyond, a stop on stalled
+/// progress); smaller ones by the original three-start solver, whose results the planners' sets
+/// (5 to 25 points) keep bit for bit.
 pub const LARGE_SET_MIN: usize = 65;
 
 /// Most points of a standard-normal set that [`standard_normal_set`] computes; larger
 /// requests fail up front with [`Error::CountTooLarge`] and an estimate of the time.
 pub const MAX_SET_COUNT: usize = 2_000;
 
-/// L-BFGS memory of the large-set solver. With the block-Jacobi `H0` the pairs only correct
-/// the coupling between points, and a long memory keeps converging where 20 pairs stall (3-D,
-/// 500 points: +0.1-0.2 % above the three-start value instead of +0.6 %, at 100 pairs); the
-/// two-loop recursion costs `4 m L D` per iteration, a few per cent of the gradient's `L^2 D`.
+/// L-BFGS memory of the large-set solver's preconditioned solves. With the block-Jacobi `H0`
+/// the pairs only correct the coupling between points, and a long memory keeps converging
+/// where 20 pairs stall (3-D, 500 points: 20 pairs ended +0.24 % above the three-start value
+/// after 2 200 iterations, 100 pairs +0.01 % after 1 400); the two-loop recursion costs
+/// `4 m L D` per iteration, a few per cent of the gradient's `L^2 D`.
 const LARGE_MEMORY: usize = 100;
 /// L-BFGS memory of [`SetSolver::LargePlain`] (the large-set solver before the preconditioner).
 const LARGE_PLAIN_MEMORY: usize = 20;
@@ -89,13 +91,15 @@ const STALL_TOLERANCE: f64 = 2e-4;
 const LARGE_SET_THREE_STARTS_MAX: usize = 200;
 
 /// Estimated CPU seconds to compute a `count`-point set in `dim` dimensions on one core of the
-/// project's reference machine (a 2.0 GHz Xeon), from a fit of measured first computations:
-/// `c(D) (L / 1000)^2.6` with `c(2) = 10 s`, growing linearly with the cost of a pair,
-/// `(D + 1)`. A rough guide (the iteration count varies with the size by +-50 %), for
-/// refusing requests that would run for hours, not a promise.
+/// project's reference machine (a 2.0 GHz Xeon), from a fit of measured first computations
+/// (docs/benchmarks.md): `c(D) (L / 1000)^2.3` with `c(2) = 13.5 s`, growing linearly with the
+/// cost of a pair, `(D + 1)` (measured at 1000 points: 13.5 s, 18.4 s and 29.4 s for D = 2, 3,
+/// 6; from 250 to 1000 points the time grew as `L^1.8` to `L^2.3`). A rough guide (the
+/// iteration count varies with the size by +-50 %), for refusing requests that would run for
+/// hours, not a promise.
 pub fn estimated_seconds(dim: usize, count: usize) -> f64 {
-    let c = 10.0 * (dim as f64 + 1.0) / 3.0;
-    c * (count as f64 / 1000.0).powf(2.6)
+    let c = 13.5 * (dim as f64 + 1.0) / 3.0;
+    c * (count as f64 / 1000.0).powf(2.3)
 }
 
 /// `"about 3 minutes"`-style text for a duration in seconds.
