@@ -72,7 +72,7 @@ pub struct LbfgsReport {
 /// An initial inverse-Hessian approximation `H0` for [`Lbfgs::minimize_preconditioned`]: the
 /// two-loop recursion applies it where plain L-BFGS scales by `s'y / y'y`. A good `H0` (e.g.
 /// the inverses of the Hessian's diagonal blocks) lets the memory pairs correct only what it
-/// misses, so problems whose variables have very different curvatures need far fewer iterations.
+/// misses, which can save iterations where the variables have very different curvatures.
 pub trait Preconditioner {
     /// Called before every iteration with the iterations done so far and the current iterate;
     /// the place to refresh the approximation (every iteration, or every few).
@@ -212,9 +212,9 @@ impl Lbfgs {
         pulp::Arch::new().dispatch(Run { ws: self, x, opts, f, stop, pre: preconditioner })
     }
 
-    #[inline(always)]
     /// The solver; `pre == None` is plain L-BFGS, whose arithmetic (and so its results, which
     /// the reducer's callers rely on bit for bit) does not depend on the preconditioned path.
+    #[inline(always)]
     fn run(
         &mut self,
         x: &mut [f64],
@@ -256,9 +256,9 @@ impl Lbfgs {
             iterations += 1;
             // Two-loop recursion: d = -H g.
             self.d.copy_from_slice(&self.g);
-            // The preconditioned path takes a lane-blocked dot product (with a long memory the
-            // serial sum of the plain one costs as much as the objective); the plain path keeps
-            // the serial sum, whose results callers rely on bit for bit.
+            // The preconditioned path takes a lane-blocked dot product (with 100 pairs the serial
+            // sum took a fifth of an iteration of the Gaussian sets' solver); the plain path
+            // keeps the serial sum, whose results callers rely on bit for bit.
             let blocked = pre.is_some();
             // (A function, not a closure: closures do not inherit the dispatched instruction set.)
             let dot = DotProduct { blocked };
