@@ -358,6 +358,11 @@ pub fn standard_normal_set_with(
         e @ dirac_mixture::Error::CountTooLarge { .. } => {
             HarnessError::Usage { flag: "--count", reason: e.to_string() }
         }
+        // The library names its own API; on the command line that is the `--kind` flag.
+        dirac_mixture::Error::InvalidParameter { name, reason } => {
+            let reason = reason.replace("use SampleKind::Optimal", "use --kind optimal");
+            HarnessError::Mixture(dirac_mixture::Error::InvalidParameter { name, reason })
+        }
         // Otherwise the library's own message (exit code 3), which the Python package shares.
         other => HarnessError::Mixture(other),
     };
@@ -645,6 +650,10 @@ mod tests {
             2
         );
         assert!(sample_json(2, 0, KindArg::MomentMatched, None, None).is_err());
+        // Too few points for identity covariance: the way out in the CLI's terms.
+        let e = sample_json(3, 2, KindArg::MomentMatched, None, None).unwrap_err();
+        assert_eq!(e.exit_code(), 3);
+        assert!(e.to_string().contains("(need at least 4); use --kind optimal"), "{e}");
     }
 
     #[test]
