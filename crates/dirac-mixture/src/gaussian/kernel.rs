@@ -135,15 +135,7 @@ impl SetKernel {
         for i in 0..l.saturating_sub(1) {
             let m = l - i - 1;
             let t = &mut self.t[..m];
-            t.iter_mut().for_each(|v| *v = 0.0);
-            for k in 0..n {
-                let xk = &self.xs[k * l..(k + 1) * l];
-                let xi = xk[i];
-                for (t, xj) in t.iter_mut().zip(&xk[i + 1..]) {
-                    let d = xi - xj;
-                    *t += d * d;
-                }
-            }
+            squared_distances_after(&self.xs, l, n, i, t);
             // slope = I'(T), ired (reused) = e^(-z) / (4 T).
             let (curv, slope) = (&mut self.ired[..m], &mut self.slope[..m]);
             for ((t, c), s) in t.iter_mut().zip(curv.iter_mut()).zip(slope.iter_mut()) {
@@ -265,15 +257,7 @@ impl SetKernel {
         for i in 0..l.saturating_sub(1) {
             let m = l - i - 1;
             let t = &mut self.t[..m];
-            t.iter_mut().for_each(|v| *v = 0.0);
-            for k in 0..n {
-                let xk = &self.xs[k * l..(k + 1) * l];
-                let xi = xk[i];
-                for (t, xj) in t.iter_mut().zip(&xk[i + 1..]) {
-                    let d = xi - xj;
-                    *t += d * d;
-                }
-            }
+            squared_distances_after(&self.xs, l, n, i, t);
             let (ired, slope) = (&mut self.ired[..m], &mut self.slope[..m]);
             // Element-wise passes (they vectorise), then lane-blocked sums (a plain float sum is
             // a serial dependency the compiler must keep).
@@ -378,6 +362,21 @@ impl pulp::WithSimd for Blocks<'_> {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, _simd: S) {
         self.kernel.hessian_blocks_impl(self.quad, self.pts, self.blocks)
+    }
+}
+
+/// `t[j - i - 1] = |x_i - x_j|^2` for every `j > i`, from coordinate-major points `xs` (`n`
+/// rows of `l`), summed coordinate by coordinate (the order both passes rely on).
+#[inline(always)]
+fn squared_distances_after(xs: &[f64], l: usize, n: usize, i: usize, t: &mut [f64]) {
+    t.iter_mut().for_each(|v| *v = 0.0);
+    for k in 0..n {
+        let xk = &xs[k * l..(k + 1) * l];
+        let xi = xk[i];
+        for (t, xj) in t.iter_mut().zip(&xk[i + 1..]) {
+            let d = xi - xj;
+            *t += d * d;
+        }
     }
 }
 
