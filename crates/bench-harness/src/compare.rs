@@ -202,7 +202,8 @@ pub fn run_compare(opts: &CompareOptions) -> Result<ExperimentOutcome> {
     if opts.methods.is_empty() {
         return Err(HarnessError::Usage { flag: "--methods", reason: "give at least one method".into() });
     }
-    let methods = dedup(&opts.methods);
+    // `Comparison::new` keeps each method once.
+    let methods = opts.methods.clone();
     let loaded = load_scenario(&opts.scenario, &opts.overrides)?;
     let id = ScenarioId {
         name: loaded.name().to_string(),

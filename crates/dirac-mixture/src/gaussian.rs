@@ -1094,8 +1094,8 @@ fn preconditioned(count: usize, options: SetOptions) -> bool {
     count > LARGE_SET_THREE_STARTS_MAX && !options.symmetric
 }
 
-/// Block-Jacobi `H0` of the large-set solver: per free point, the inverse of its diagonal
-/// `D x D` block of the distance's Hessian with respect to the parameters, refreshed every
+/// Block-Jacobi `H0` of the large-set solver (sets that are not point-symmetric, see
+/// [`preconditioned`]): per point, the inverse of its diagonal `D x D` block of the distance's Hessian with respect to the parameters, refreshed every
 /// few iterations. The Gaussian part of the distance gives each point its own curvature (a
 /// point in the tails feels a far weaker pull than one near the mean), which a scalar `H0`
 /// cannot follow; the blocks cost about one gradient to compute.
@@ -1118,9 +1118,9 @@ struct BlockJacobi {
 
 impl BlockJacobi {
     fn new(dim: usize, count: usize, options: SetOptions) -> Self {
-        let free = if options.symmetric { count / 2 } else { count };
-        let mut inverse = vec![0.0; free * dim * dim];
-        for p in 0..free {
+        debug_assert!(!options.symmetric, "symmetric sets are solved without the preconditioner");
+        let mut inverse = vec![0.0; count * dim * dim];
+        for p in 0..count {
             for a in 0..dim {
                 inverse[p * dim * dim + a * dim + a] = 1.0;
             }
@@ -1150,7 +1150,7 @@ impl BlockJacobi {
 
     fn refresh_at(&mut self, params: &[f64]) {
         let (dim, count) = (self.dim, self.count);
-        expand(params, dim, count, self.options.symmetric, &mut self.full);
+        self.full.copy_from_slice(params);
         let whitening = match self.options.kind {
             SampleKind::Optimal => {
                 self.kernel.hessian_blocks(&self.quad, &self.full, &mut self.blocks);
@@ -1163,27 +1163,17 @@ impl BlockJacobi {
                 Some(mm.w)
             }
         };
-        let free = self.inverse.len() / (dim * dim);
-        let half = count / 2;
-        let mut hz = Vec::with_capacity(free);
-        for p in 0..free {
+        let mut hz = Vec::with_capacity(count);
+        for p in 0..count {
             let mut b =
                 nalgebra::DMatrix::from_row_slice(dim, dim, &self.blocks[p * dim * dim..(p + 1) * dim * dim]);
-            if self.options.symmetric {
-                // The mirrored point -s moves with s: its block adds (the sign cancels).
-                b += nalgebra::DMatrix::from_row_slice(
-                    dim,
-                    dim,
-                    &self.blocks[(p + half) * dim * dim..(p + half + 1) * dim * dim],
-                );
-            }
             if let Some(w) = whitening.as_ref() {
                 b = w * b * w;
             }
             hz.push(b.symmetric_eigen());
         }
         let mean_curvature =
-            hz.iter().map(|e| e.eigenvalues.iter().sum::<f64>()).sum::<f64>() / (free * dim) as f64;
+            hz.iter().map(|e| e.eigenvalues.iter().sum::<f64>()).sum::<f64>() / (count * dim) as f64;
         let floor = (self.floor * mean_curvature.abs()).max(f64::MIN_POSITIVE);
         for (p, e) in hz.iter().enumerate() {
             let inv_l = e.eigenvalues.map(|l| 1.0 / l.max(floor));
@@ -1214,10 +1204,8 @@ impl Preconditioner for BlockJacobi {
             }
             vp.copy_from_slice(&self.scratch);
         }
-        if !self.options.symmetric {
-            // Mean-preserving moves only (the gradient has no mean component either).
-            center(v, dim);
-        }
+        // Mean-preserving moves only (the gradient has no mean component either).
+        center(v, dim);
     }
 }
 
