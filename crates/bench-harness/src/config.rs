@@ -68,6 +68,13 @@ fn method_json_without_reducer(
             serde_json::json!({ "depths": b.depths(), "measurements": b.measurements() }),
         );
     }
+    // The leaf counts only where it is not the terminal value, so the fingerprints of earlier
+    // runs stay as they were.
+    if s.leaf(method) != nmpc_tree::Leaf::Terminal
+        && let Some(map) = json.as_object_mut()
+    {
+        map.insert("leaf".into(), serde_json::json!(s.leaf(method).name()));
+    }
     // The POMCPOW discount counts only where it is not 1, as the fingerprints were before it.
     if matches!(method, Method::Pomcpow | Method::Pomcpow2x | Method::Pomcpow4x)
         && !crate::planners::is_one(&s.pomcpow.discount)
@@ -446,6 +453,39 @@ mod tests {
         assert!(!text.contains("branching"), "{text}");
         let text = toml::to_string(&on).unwrap();
         assert_eq!(toml::from_str::<MethodSettings>(&text).unwrap(), on);
+    }
+
+    #[test]
+    fn the_leaf_is_the_terminal_value_by_default_and_counts_only_when_set() {
+        use nmpc_tree::Leaf;
+        let s = scenario_with("").unwrap();
+        for m in Method::ALL.into_iter().chain(Method::POMCPOW) {
+            assert_eq!(s.controllers().leaf(m), Leaf::Terminal, "{m:?}");
+        }
+        let tables =
+            [("pds", Method::Pds), ("det", Method::Det), ("ekf", Method::Ekf), ("dm", Method::ConstantDm)];
+        for (table, method) in tables {
+            let s = scenario_with(&format!("[controllers.{table}]\nleaf = \"estimate\"\n")).unwrap();
+            for m in Method::ALL.into_iter().chain(Method::POMCPOW) {
+                let expected = if m == method { Leaf::Estimate } else { Leaf::Terminal };
+                assert_eq!(s.controllers().leaf(m), expected, "[controllers.{table}] {m:?}");
+                let off = MethodSettings::default();
+                assert_eq!(
+                    method_json(s.controllers(), m, 500) == method_json(&off, m, 500),
+                    m != method,
+                    "{m:?}"
+                );
+            }
+            assert_eq!(method_json(s.controllers(), method, 500)["leaf"], "estimate");
+            let text = toml::to_string(s.controllers()).unwrap();
+            assert_eq!(toml::from_str::<MethodSettings>(&text).unwrap(), *s.controllers());
+            let e = scenario_with(&format!("[controllers.{table}]\nleaf = \"rollout\"\n"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(&format!("controllers.{table}.leaf")) && e.contains("estimate"), "{e}");
+        }
+        let text = toml::to_string(&MethodSettings::default()).unwrap();
+        assert!(!text.contains("leaf"), "{text}");
     }
 
     #[test]

@@ -112,6 +112,7 @@ where
     P: nmpc_tree::PlannerSettings<S::Model, S::Value<'s>, N, W> + Clone + Send + Sync + 's,
 {
     let fingerprint = crate::config::method_json(settings, m, particles);
+    let planner = nmpc_tree::WithLeaf { planner, leaf: settings.leaf(m) };
     e.planner_with_fingerprint(m.name(), planner, estimation, fingerprint)
         .title(m.name(), m.title())
         .time_reference(Method::Pds.name())
@@ -120,6 +121,36 @@ where
 /// The menu's particle filter: `particles` particles with the settings' options.
 fn particle_filter(settings: &MethodSettings, particles: usize) -> Estimation {
     Estimation::Particles { count: particles, options: settings.particle_filter }
+}
+
+/// A planner told to put the value-to-go estimate at its leaves needs a system that gives one
+/// with its bound: refused before the first run, naming the key.
+fn check_leaf<S: System<N, W>, const N: usize, const W: usize>(
+    system: &S,
+    settings: &MethodSettings,
+    m: Method,
+) -> Result<()> {
+    if settings.leaf(m) != nmpc_tree::Leaf::Estimate {
+        return Ok(());
+    }
+    let horizon = settings.horizon(m);
+    let value = system.value();
+    if nmpc_tree::ValueFunction::estimated_value_to_go_upper_bound(&value, horizon, horizon).is_none() {
+        let key = match m {
+            Method::Pds => "pds",
+            Method::Det => "det",
+            Method::Ekf => "ekf",
+            _ => "dm",
+        };
+        return Err(HarnessError::Usage {
+            flag: "controllers",
+            reason: format!(
+                "{key}.leaf = \"estimate\": this system's value function gives no value-to-go estimate with a \
+                 bound (ValueFunction::estimated_value_to_go_upper_bound); use the default \"terminal\""
+            ),
+        });
+    }
+    Ok(())
 }
 
 fn invalid(m: Method, e: impl fmt::Display) -> HarnessError {
@@ -138,6 +169,7 @@ where
         particles: usize,
     ) -> Result<Self> {
         for &m in methods {
+            check_leaf(self.system(), settings, m)?;
             let estimation =
                 if m == Method::Ekf { Estimation::Ekf } else { particle_filter(settings, particles) };
             let sensor = self.system().sensor().clone();

@@ -10,6 +10,7 @@ use std::str::FromStr;
 
 use dm_reduce::ReducerSettings;
 use estimators::{ParticleFilterOptions, TransitionModel};
+use nmpc_tree::Leaf;
 use nmpc_tree::branching::MeasurementBranching;
 use nmpc_tree::pomcpow::{PomcpowOptions, PomcpowPlanner, Rollout};
 use nmpc_tree::{
@@ -129,11 +130,15 @@ pub struct PdsSettings {
     /// horizon). Absent (the default): the open-loop search of the paper.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub branching: Option<MeasurementBranching>,
+    /// What the search's leaves are worth: `"terminal"` (the default: the paper's objective)
+    /// or `"estimate"`, the system's value-to-go estimate at the horizon (nmpc_tree::leaf).
+    #[serde(skip_serializing_if = "is_default")]
+    pub leaf: Leaf,
 }
 
 impl Default for PdsSettings {
     fn default() -> Self {
-        Self { schedule: ComponentSchedule::pds(), branching: None }
+        Self { schedule: ComponentSchedule::pds(), branching: None, leaf: Leaf::Terminal }
     }
 }
 
@@ -143,11 +148,15 @@ impl Default for PdsSettings {
 pub struct DetSettings {
     /// Horizon.
     pub horizon: usize,
+    /// What the search's leaves are worth: `"terminal"` (the default: the paper's objective)
+    /// or `"estimate"`, the system's value-to-go estimate at the horizon (nmpc_tree::leaf).
+    #[serde(skip_serializing_if = "is_default")]
+    pub leaf: Leaf,
 }
 
 impl Default for DetSettings {
     fn default() -> Self {
-        Self { horizon: DeterministicPlanner::paper().horizon() }
+        Self { horizon: DeterministicPlanner::paper().horizon(), leaf: Leaf::Terminal }
     }
 }
 
@@ -159,12 +168,16 @@ pub struct EkfSettings {
     pub horizon: usize,
     /// Monte-Carlo samples per expected value.
     pub mc_samples: usize,
+    /// What the search's leaves are worth: `"terminal"` (the default: the paper's objective)
+    /// or `"estimate"`, the system's value-to-go estimate at the horizon (nmpc_tree::leaf).
+    #[serde(skip_serializing_if = "is_default")]
+    pub leaf: Leaf,
 }
 
 impl Default for EkfSettings {
     fn default() -> Self {
         let paper = EkfPlanner::paper();
-        Self { horizon: paper.horizon(), mc_samples: paper.mc_samples() }
+        Self { horizon: paper.horizon(), mc_samples: paper.mc_samples(), leaf: Leaf::Terminal }
     }
 }
 
@@ -179,12 +192,21 @@ pub struct DmSettings {
     /// Plan to look, as [`PdsSettings::branching`]; absent (the default): open loop.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub branching: Option<MeasurementBranching>,
+    /// What the search's leaves are worth: `"terminal"` (the default: the paper's objective)
+    /// or `"estimate"`, the system's value-to-go estimate at the horizon (nmpc_tree::leaf).
+    #[serde(skip_serializing_if = "is_default")]
+    pub leaf: Leaf,
 }
 
 impl Default for DmSettings {
     fn default() -> Self {
         let paper = ConstantDmPlanner::paper();
-        Self { horizon: paper.horizon(), components: paper.components(), branching: None }
+        Self {
+            horizon: paper.horizon(),
+            components: paper.components(),
+            branching: None,
+            leaf: Leaf::Terminal,
+        }
     }
 }
 
@@ -466,6 +488,18 @@ impl MethodSettings {
             },
         })?;
         self.pomcpow.validate()
+    }
+
+    /// What the leaves of `method`'s search are worth ([`PdsSettings::leaf`], ...); the
+    /// terminal value for the POMCPOW baselines (their leaf is their rollout).
+    pub fn leaf(&self, method: Method) -> Leaf {
+        match method {
+            Method::Pds => self.pds.leaf,
+            Method::Det => self.det.leaf,
+            Method::Ekf => self.ekf.leaf,
+            Method::ConstantDm => self.dm.leaf,
+            Method::Pomcpow | Method::Pomcpow2x | Method::Pomcpow4x => Leaf::Terminal,
+        }
     }
 
     /// The measurement branching of `method`'s search ([`PdsSettings::branching`],

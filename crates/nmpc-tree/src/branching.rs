@@ -83,6 +83,7 @@ use std::time::{Duration, Instant};
 use estimators::MeasurementModel;
 use estimators::nalgebra::DVector;
 
+use crate::leaf::{EstimateLeaf, Leaf};
 use crate::search::{Bounds, all_terminal, brute_force, edge_values, terminal_expectation};
 use crate::shifted::{Shifted, ShiftedValue};
 use crate::{
@@ -237,12 +238,7 @@ impl<B: Clone> BranchingSearch<B> {
             return Err(Error::ZeroHorizon);
         }
         branching.check_horizon(options.horizon)?;
-        let subtree = TreeSearch::new(SearchOptions {
-            horizon: options.horizon - branching.depths,
-            warm_start: false,
-            max_expansions: None,
-            deadline: None,
-        })?;
+        let subtree = TreeSearch::new(SearchOptions::new(options.horizon - branching.depths))?;
         Ok(Self { options, branching, subtree })
     }
 
@@ -264,6 +260,27 @@ impl<B: Clone> BranchingSearch<B> {
     /// [`Error::EmptyInputSet`]; the propagator's, the branching's and the value function's
     /// errors, as [`TreeSearch::plan`].
     pub fn plan<const N: usize, P, S, V>(
+        &mut self,
+        propagator: &mut P,
+        sensor: &S,
+        value: &V,
+        inputs: &[P::Input],
+        prior: &P::Prior,
+    ) -> Result<Plan>
+    where
+        P: BranchingPropagator<N, Belief = B>,
+        S: MeasurementModel<N> + ?Sized,
+        V: ValueFunction<N, Input = P::Input>,
+    {
+        if self.options.leaf == Leaf::Estimate {
+            let leafed = EstimateLeaf::new(value, self.options.horizon)?;
+            return self.plan_with(propagator, sensor, &leafed, inputs, prior);
+        }
+        self.plan_with(propagator, sensor, value, inputs, prior)
+    }
+
+    /// [`plan`](Self::plan) with `value`'s own leaves.
+    fn plan_with<const N: usize, P, S, V>(
         &mut self,
         propagator: &mut P,
         sensor: &S,
@@ -537,6 +554,8 @@ where
                             Duration::ZERO
                         }
                     }),
+                    // The leaf is in `value` already (the whole tree's, shifted).
+                    leaf: Leaf::Terminal,
                 };
                 let plan = search.plan(&mut propagator, &value, self.inputs, belief)?;
                 if let Some(left) = &mut budget.expansions_left {

@@ -325,6 +325,13 @@ where
         self.search.deadline = deadline;
         self
     }
+
+    /// What the search's leaves are worth ([`SearchOptions::leaf`]): the terminal value (the
+    /// default) or the value function's value-to-go estimate ([`crate::leaf`]).
+    pub fn leaf(mut self, leaf: crate::Leaf) -> Self {
+        self.search.leaf = leaf;
+        self
+    }
 }
 
 impl<M, S, V, E, const N: usize, const W: usize, P> ControllerBuilder<M, S, V, E, N, W, P>

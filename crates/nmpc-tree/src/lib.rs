@@ -8,6 +8,7 @@ mod error;
 pub mod explain;
 mod factor;
 mod gaussian;
+pub mod leaf;
 pub mod planner;
 mod point;
 pub mod pomcpow;
@@ -26,11 +27,12 @@ pub use error::{Error, Result};
 pub use estimators::{Xoshiro256PlusPlus, rand, rand_distr};
 pub use explain::Explanation;
 pub use gaussian::{Gaussian, GaussianBelief, GaussianPropagator};
+pub use leaf::Leaf;
 #[cfg(feature = "parallel")]
 pub use planner::ParallelPlannerSettings;
 pub use planner::{
     BranchingPlanner, ConstantDmPlanner, DeterministicPlanner, EkfPlanner, FromBelief, PdsPlanner, Planner,
-    PlannerSettings, PropagatorPlanner,
+    PlannerSettings, PropagatorPlanner, WithLeaf,
 };
 pub use point::PointPropagator;
 pub use pomcpow::{PomcpowOptions, PomcpowPlanner};

@@ -69,6 +69,51 @@ where
     fn build_parallel(self, model: &M, search: SearchOptions) -> Result<Box<dyn Planner<V, N>>>;
 }
 
+/// A planner's settings with the leaf of its search fixed ([`SearchOptions::leaf`]), whatever
+/// the options it is built with: how an experiment gives one planner the value function's
+/// value-to-go estimate at its leaves ([`crate::leaf`]) and another the terminal value.
+///
+/// ```
+/// use nmpc_tree::{EkfPlanner, Leaf, WithLeaf};
+/// let ekf = WithLeaf { planner: EkfPlanner::new(4, 100)?, leaf: Leaf::Estimate };
+/// assert_eq!(ekf.planner.horizon(), 4);
+/// # Ok::<(), nmpc_tree::Error>(())
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct WithLeaf<P> {
+    /// The planner's settings.
+    pub planner: P,
+    /// Its leaf.
+    pub leaf: crate::Leaf,
+}
+
+impl<M, V, P, const N: usize, const W: usize> PlannerSettings<M, V, N, W> for WithLeaf<P>
+where
+    M: TransitionModel<N, W>,
+    V: ValueFunction<N, Input = M::Input>,
+    P: PlannerSettings<M, V, N, W>,
+{
+    fn horizon(&self) -> usize {
+        self.planner.horizon()
+    }
+
+    fn build(self, model: &M, search: SearchOptions) -> Result<Box<dyn Planner<V, N>>> {
+        self.planner.build(model, SearchOptions { leaf: self.leaf, ..search })
+    }
+}
+
+#[cfg(feature = "parallel")]
+impl<M, V, P, const N: usize, const W: usize> ParallelPlannerSettings<M, V, N, W> for WithLeaf<P>
+where
+    M: TransitionModel<N, W>,
+    V: ValueFunction<N, Input = M::Input>,
+    P: ParallelPlannerSettings<M, V, N, W>,
+{
+    fn build_parallel(self, model: &M, search: SearchOptions) -> Result<Box<dyn Planner<V, N>>> {
+        self.planner.build_parallel(model, SearchOptions { leaf: self.leaf, ..search })
+    }
+}
+
 /// A planner built for a model: turns the estimator's belief into a plan, reusing its
 /// workspace across decisions. Made by [`PlannerSettings::build`]; a [`Controller`](crate::Controller)
 /// drives one. It is `Send`, so a controller can move to the thread that runs it (the model
@@ -548,15 +593,16 @@ where
         };
         let prior_belief = PriorBelief::from_belief(&belief);
         let prior = (self.prior)(&self.propagator, belief)?;
-        let mut explanation = explain_plan_with(
-            &mut self.propagator,
-            value,
-            inputs,
-            &prior,
-            plan,
-            points.propagated,
-            points.evaluated,
-        )?;
+        let (propagated, evaluated) = (points.propagated, points.evaluated);
+        let mut explanation = match self.search.options().leaf {
+            crate::Leaf::Terminal => {
+                explain_plan_with(&mut self.propagator, value, inputs, &prior, plan, propagated, evaluated)?
+            }
+            crate::Leaf::Estimate => {
+                let leafed = crate::leaf::EstimateLeaf::new(value, plan.len())?;
+                explain_plan_with(&mut self.propagator, &leafed, inputs, &prior, plan, propagated, evaluated)?
+            }
+        };
         explanation.prior = Some(prior_belief);
         Ok(explanation)
     }

@@ -56,6 +56,7 @@
 use std::cmp::Ordering;
 use std::time::{Duration, Instant};
 
+use crate::leaf::{EstimateLeaf, Leaf};
 use crate::{Error, Propagator, Result, ValueFunction};
 
 /// Options of a [`TreeSearch`].
@@ -86,12 +87,17 @@ pub struct SearchOptions {
     /// depends on the machine's speed). `None`: no deadline.
     #[cfg_attr(feature = "serde", serde(default, with = "duration_ms"))]
     pub deadline: Option<Duration>,
+    /// What the leaves are worth: the value function's terminal value (the default, the
+    /// paper's objective) or its value-to-go estimate at the horizon ([`Leaf`],
+    /// [`crate::leaf`]).
+    #[cfg_attr(feature = "serde", serde(default))]
+    pub leaf: Leaf,
 }
 
 impl SearchOptions {
     /// Options for horizon `horizon`, warm start off, no budget (the exact search).
     pub fn new(horizon: usize) -> Self {
-        Self { horizon, warm_start: false, max_expansions: None, deadline: None }
+        Self { horizon, warm_start: false, max_expansions: None, deadline: None, leaf: Leaf::Terminal }
     }
 }
 
@@ -895,6 +901,29 @@ impl<B: Clone> TreeSearch<B> {
         V: ValueFunction<N, Input = P::Input>,
         O: SearchObserver,
     {
+        match self.options.leaf {
+            Leaf::Terminal => self.plan_with(propagator, value, inputs, prior, observer),
+            Leaf::Estimate => {
+                let leafed = EstimateLeaf::new(value, self.options.horizon)?;
+                self.plan_with(propagator, &leafed, inputs, prior, observer)
+            }
+        }
+    }
+
+    /// [`plan_observed`](Self::plan_observed) with `value`'s own leaves.
+    fn plan_with<const N: usize, P, V, O>(
+        &mut self,
+        propagator: &mut P,
+        value: &V,
+        inputs: &[P::Input],
+        prior: &P::Prior,
+        observer: &mut O,
+    ) -> Result<Plan>
+    where
+        P: Propagator<N, Belief = B>,
+        V: ValueFunction<N, Input = P::Input>,
+        O: SearchObserver,
+    {
         let bounds = self.bounds(propagator, value, inputs)?;
         let (root, mut cx) = self.begin(propagator, value, inputs, prior, &bounds, observer)?;
         cx.expand(&mut self.levels, 0, &root, &self.root_edges, 0.0)?;
@@ -1148,6 +1177,28 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
     /// # Ok::<(), Box<dyn std::error::Error>>(())
     /// ```
     pub fn plan_parallel<const N: usize, P, V>(
+        &mut self,
+        propagator: &mut P,
+        value: &V,
+        inputs: &[P::Input],
+        prior: &P::Prior,
+    ) -> Result<Plan>
+    where
+        P: Propagator<N, Belief = B> + Clone + Send,
+        P::Input: Sync,
+        V: ValueFunction<N, Input = P::Input> + Sync,
+    {
+        match self.options.leaf {
+            Leaf::Terminal => self.plan_parallel_with(propagator, value, inputs, prior),
+            Leaf::Estimate => {
+                let leafed = EstimateLeaf::new(value, self.options.horizon)?;
+                self.plan_parallel_with(propagator, &leafed, inputs, prior)
+            }
+        }
+    }
+
+    /// [`plan_parallel`](Self::plan_parallel) with `value`'s own leaves.
+    fn plan_parallel_with<const N: usize, P, V>(
         &mut self,
         propagator: &mut P,
         value: &V,

@@ -125,6 +125,10 @@ impl<const N: usize, V: ValueFunction<N>> ValueFunction<N> for ShiftedValue<'_, 
         self.inner.value_to_go_estimate(depth + self.by, x)
     }
 
+    fn estimated_value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
+        self.inner.estimated_value_to_go_upper_bound(depth + self.by, horizon + self.by)
+    }
+
     fn may_terminate(&self) -> bool {
         self.inner.may_terminate()
     }

@@ -149,11 +149,30 @@ pub trait ValueFunction<const N: usize> {
     /// values are (from the root): for a POMDP, typically the value of the *fully observed*
     /// problem from `x` (the state known from then on; POMCPOW.jl's `FOValue`, QMDP's values).
     /// The POMCPOW baseline's [`Rollout::Value`](crate::pomcpow::Rollout::Value) uses it as the
-    /// leaf estimate; PDS's tree does not (its tail ends in
-    /// [`terminal_value`](Self::terminal_value)). Must be finite where given. `None` (default):
+    /// leaf estimate; the tree searches use it at their leaves with
+    /// [`Leaf::Estimate`](crate::leaf::Leaf::Estimate) (default: their tail ends in
+    /// [`terminal_value`](Self::terminal_value)). Must be finite where given, and 0 at
+    /// terminal states. `None` (default):
     /// no estimate.
     fn value_to_go_estimate(&self, depth: usize, x: &Vector<N>) -> Option<f64> {
         let _ = (depth, x);
+        None
+    }
+
+    /// An upper bound on the value still to come from depth `depth` of a search over `horizon`
+    /// steps whose leaf is the estimate ([`Leaf::Estimate`](crate::leaf::Leaf::Estimate)):
+    /// `sum_{i=depth}^{horizon-1} stage_value(i, x_i, u_i) + value_to_go_estimate(horizon, x_horizon)`
+    /// over **every** state and input sequence; at `depth == horizon`, a bound on the estimate
+    /// alone. A search with the estimate as its leaf needs it at the horizon (and refuses to run
+    /// without it); at the other depths it uses the smaller of it and the per-stage sum. For a
+    /// POMDP whose estimate is the fully observed value, the bound on the value from `depth` on
+    /// (the best reward that can still be collected, discounted to `depth`) usually serves at
+    /// every depth. `None` (default): no bound, no estimate at the leaves.
+    ///
+    /// It must be admissible; the search checks every expected leaf value against the bound at
+    /// the horizon and reports [`Error::UpperBoundViolated`](crate::Error::UpperBoundViolated).
+    fn estimated_value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
+        let _ = (depth, horizon);
         None
     }
 

@@ -226,6 +226,11 @@ impl Reward {
         }
     }
 
+    /// The better stop, or 0 (never stopping costs, `step <= 0`).
+    fn best_stop(&self) -> f64 {
+        self.correct.max(self.incorrect).max(0.0)
+    }
+
     /// The largest reward of a step (0 included: a stopped state's).
     fn best(&self) -> f64 {
         self.correct.max(self.incorrect).max(self.step).max(0.0)
@@ -249,8 +254,7 @@ impl ValueFunction<2> for Reward {
     /// The stop's reward is collected once: from depth `d` at most the better stop,
     /// discounted by `d` (the moves before it cost, `step <= 0`).
     fn value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
-        (depth < horizon && self.step <= 0.0)
-            .then(|| self.discount_at(depth) * self.correct.max(self.incorrect).max(0.0))
+        (depth < horizon && self.step <= 0.0).then(|| self.discount_at(depth) * self.best_stop())
     }
     fn may_terminate(&self) -> bool {
         true
@@ -409,6 +413,12 @@ impl ValueFunction<2> for LightDarkValue<'_> {
     }
     fn value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
         self.reward.value_to_go_upper_bound(depth, horizon)
+    }
+    /// As [`value_to_go_upper_bound`](Self::value_to_go_upper_bound): the fully observed
+    /// value is at most the better stop, and at the horizon it is discounted further.
+    fn estimated_value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
+        (depth <= horizon && self.reward.step <= 0.0)
+            .then(|| self.reward.discount_at(depth) * self.reward.best_stop())
     }
     fn value_to_go_estimate(&self, depth: usize, x: &Vector<2>) -> Option<f64> {
         Some(if is_done(x) { 0.0 } else { self.reward.discount_at(depth) * self.fully_observed.value(x[0]) })
@@ -1069,6 +1079,27 @@ mod tests {
                 }
                 // Tight: the best sequence from the best state reaches it.
                 assert!(close(best, bound), "{r:?} depth {depth}: best {best}, bound {bound}");
+            }
+            // With the fully observed value as the leaf: the estimated bound, at every depth
+            // up to the horizon (there: the estimate alone).
+            let fully_observed = FullyObserved::new(&[-10, -1, 0, 1, 10], 12, &r);
+            let v = LightDarkValue { reward: r, fully_observed: &fully_observed };
+            for depth in 0..=horizon {
+                let bound = v.estimated_value_to_go_upper_bound(depth, horizon).unwrap();
+                let sequences = inputs.len().pow((horizon - depth) as u32);
+                for x0 in &states {
+                    for code in 0..sequences {
+                        let (mut x, mut c, mut value) = (*x0, code, 0.0);
+                        for i in depth..horizon {
+                            let u = inputs[c % inputs.len()];
+                            c /= inputs.len();
+                            value += v.stage_value(i, &x, &u);
+                            x = walk.apply(&x, &u);
+                        }
+                        value += v.value_to_go_estimate(horizon, &x).unwrap();
+                        assert!(value <= bound + 1e-12, "{r:?} depth {depth} from {x0}: {value} > {bound}");
+                    }
+                }
             }
         }
     }
