@@ -59,8 +59,13 @@ fn run(args: &[&str]) -> i32 {
 
 /// Compares into `dir/<out>`, optionally recording.
 fn compare(dir: &Path, out: &str, record: Option<&str>) -> PathBuf {
-    let scenario = dir.join("small.toml");
-    std::fs::write(&scenario, SCENARIO).unwrap();
+    compare_scenario(dir, out, record, SCENARIO)
+}
+
+/// [`compare`] on the scenario `text`.
+fn compare_scenario(dir: &Path, out: &str, record: Option<&str>, text: &str) -> PathBuf {
+    let scenario = dir.join(format!("{out}.toml"));
+    std::fs::write(&scenario, text).unwrap();
     let out = dir.join(out);
     let (s, o) = (scenario.display().to_string(), out.display().to_string());
     let mut args = vec![
@@ -190,9 +195,57 @@ fn recording_changes_no_run_and_the_page_holds_every_step() {
     browser_check(&html_path, &dir);
 }
 
-/// Headless Chromium loads the page with `#selftest`: the page steps through every step and
-/// reports the particles drawn per step and any script errors; then two screenshots.
-fn browser_check(html: &Path, dir: &Path) {
+/// A planner that plans to look records its measurement branches: per decision, each
+/// branching depth's branches with probabilities summing to 1, the followed one's next input
+/// the plan's, and the page lists them (and passes the browser's self-test).
+#[test]
+fn a_replay_of_planning_to_look_shows_the_branches() {
+    let dir = temp_dir("branches");
+    let text = SCENARIO.replace(
+        "schedule = [6, 3, 1]",
+        "schedule = [6, 3, 1]\nbranching = { depths = 1, measurements = 2 }",
+    );
+    let recorded = compare_scenario(&dir, "looking", Some("pds:0"), &text);
+    let replay: Replay =
+        serde_json::from_str(&std::fs::read_to_string(recorded.join("replays/pds-0.json")).unwrap()).unwrap();
+    assert!(!replay.steps.is_empty());
+    for step in &replay.steps {
+        assert_eq!(step.branches.len(), 1, "step {}", step.k);
+        let b = &step.branches[0];
+        assert_eq!(b.depth, 1);
+        assert!(!b.branches.is_empty() && b.branches.len() <= 2);
+        let total: f64 = b.branches.iter().map(|x| x.p).sum();
+        assert!((total - 1.0).abs() < 1e-3, "{total}");
+        assert_eq!(b.branches[b.followed].input, step.plan[1], "step {}", step.k);
+        assert!(b.branches.iter().all(|x| x.z.len() == 3 && !x.posterior.is_empty()));
+        assert!((step.input_values[step.input] - step.value).abs() <= 1e-4 * (1.0 + step.value.abs()));
+    }
+    let html_path = dir.join("looking.html");
+    let (d, h) = (recorded.display().to_string(), html_path.display().to_string());
+    assert_eq!(run(&["replay", "--dir", &d, "--method", "pds", "--run", "0", "-o", &h]), 0);
+    let html = std::fs::read_to_string(&html_path).unwrap();
+    let data = page_data(&html);
+    let steps = data["panels"][0]["steps"].as_array().unwrap();
+    assert_eq!(steps.len(), replay.steps.len());
+    for (page, recorded) in steps.iter().zip(&replay.steps) {
+        let b = &page["branches"][0];
+        assert_eq!(b["depth"], 1);
+        assert_eq!(b["followed"].as_u64().unwrap() as usize, recorded.branches[0].followed);
+        assert_eq!(b["branches"].as_array().unwrap().len(), recorded.branches[0].branches.len());
+    }
+    // An open-loop recording has none.
+    let open = compare(&dir, "open", Some("pds:0"));
+    let plain = std::fs::read_to_string(open.join("replays/pds-0.json")).unwrap();
+    assert!(!plain.contains("branches"));
+    if let Some((report, dom)) = browser_selftest(&html_path, &dir) {
+        assert_eq!(report["ok"], true, "{report}");
+        assert!(dom.contains("depth 1: measurement"), "the branches' table is drawn");
+    }
+}
+
+/// Headless Chromium at `path` (`$CHROMIUM`, default /usr/bin/chromium), or `None` with a
+/// note when it is not installed.
+fn chromium() -> Option<PathBuf> {
     let chromium =
         std::env::var_os("CHROMIUM").map(PathBuf::from).unwrap_or_else(|| PathBuf::from("/usr/bin/chromium"));
     if !chromium.exists() {
@@ -200,28 +253,48 @@ fn browser_check(html: &Path, dir: &Path) {
             "SKIPPED the browser check: no Chromium at {} (apt-get install -y chromium; .ci/run installs it)",
             chromium.display()
         );
-        return;
+        return None;
     }
-    let url = |fragment: &str| format!("file://{}#{fragment}", html.display());
-    let chrome = |extra: &[String]| {
-        let profile = dir
-            .join(format!("chromium-profile-{}", extra.len() + extra.iter().map(String::len).sum::<usize>()));
-        let out = Command::new(&chromium)
-            .args(["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run"])
-            .args(["--disable-background-networking", "--disable-component-update", "--disable-sync"])
-            .arg(format!("--user-data-dir={}", profile.display()))
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(out.status.success(), "chromium failed: {}", String::from_utf8_lossy(&out.stderr));
-        String::from_utf8_lossy(&out.stdout).into_owned()
-    };
-    let dom = chrome(&["--dump-dom".into(), url("selftest")]);
+    Some(chromium)
+}
+
+/// Runs headless `chromium` with `extra` arguments and a profile of its own under `dir`; its
+/// standard output.
+fn run_chromium(chromium: &Path, dir: &Path, extra: &[String]) -> String {
+    let profile =
+        dir.join(format!("chromium-profile-{}", extra.len() + extra.iter().map(String::len).sum::<usize>()));
+    let out = Command::new(chromium)
+        .args(["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run"])
+        .args(["--disable-background-networking", "--disable-component-update", "--disable-sync"])
+        .arg(format!("--user-data-dir={}", profile.display()))
+        .args(extra)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "chromium failed: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// The page's `#selftest` report (no script errors asserted) and the DOM it leaves; `None`
+/// without Chromium.
+fn browser_selftest(html: &Path, dir: &Path) -> Option<(serde_json::Value, String)> {
+    let chromium = chromium()?;
+    let dom =
+        run_chromium(&chromium, dir, &["--dump-dom".into(), format!("file://{}#selftest", html.display())]);
     let start =
         dom.find(r#"<pre id="selftest">"#).expect("the self-test report") + r#"<pre id="selftest">"#.len();
     let end = start + dom[start..].find("</pre>").unwrap();
     let report: serde_json::Value = serde_json::from_str(&dom[start..end].replace("&quot;", "\"")).unwrap();
     assert_eq!(report["errors"], serde_json::json!([]), "script errors: {report}");
+    Some((report, dom))
+}
+
+/// Headless Chromium loads the page with `#selftest`: the page steps through every step and
+/// reports the particles drawn per step and any script errors; then two screenshots.
+fn browser_check(html: &Path, dir: &Path) {
+    let Some((report, dom)) = browser_selftest(html, dir) else { return };
+    let Some(chromium) = chromium() else { return };
+    let url = |fragment: &str| format!("file://{}#{fragment}", html.display());
+    let chrome = |extra: &[String]| run_chromium(&chromium, dir, extra);
     assert_eq!(report["ok"], true, "{report}");
     assert!(dom.contains("<title>selftest ok</title>"));
     let counts = report["particles"].as_array().unwrap();
@@ -280,6 +353,7 @@ fn a_40_step_500_particle_replay_is_under_2_mb() {
                 })
                 .collect(),
             input_values: vec![-1.5, -1.234_56, -7.891_23],
+            branches: Vec::new(),
         })
         .collect();
     let replay = Replay {

@@ -83,6 +83,7 @@ use std::time::{Duration, Instant};
 use estimators::MeasurementModel;
 use estimators::nalgebra::DVector;
 
+use crate::explain::{BeliefPoints, BranchingDepth, ExplainedBranch, Explanation, PlannedDepth, finite};
 use crate::leaf::{EstimateLeaf, Leaf};
 use crate::search::{Bounds, all_terminal, brute_force, edge_values, terminal_expectation};
 use crate::shifted::{Shifted, ShiftedValue};
@@ -313,6 +314,58 @@ impl<B: Clone> BranchingSearch<B> {
     }
 }
 
+impl<B: Clone> BranchingSearch<B> {
+    /// Explains the plan `plan` found for `prior` by [`plan`](Self::plan) (see
+    /// [`crate::explain`]): the root belief; along the plan's path (at every branching depth
+    /// the most probable branch, as the plan's inputs follow it) the predicted belief, the
+    /// posterior of the followed branch and the expected stage value; at every branching depth
+    /// of the path all its branches with their probabilities, measurements, posteriors, values
+    /// and best inputs ([`Explanation::branches`]); and the exact value of every first input
+    /// (edge value plus the expectation over its measurement branches). The chosen input's
+    /// value is the plan's value bit for bit. Costs about one more search per input.
+    ///
+    /// # Errors
+    /// As [`plan`](Self::plan); [`Error::InvalidParameter`] (`plan`) for a plan that is not of
+    /// the horizon's length or has an input index out of range.
+    pub fn explain<const N: usize, P, S, V>(
+        &mut self,
+        propagator: &mut P,
+        sensor: &S,
+        value: &V,
+        inputs: &[P::Input],
+        prior: &P::Prior,
+        plan: &[usize],
+    ) -> Result<Explanation<N>>
+    where
+        P: BranchingPropagator<N, Belief = B>,
+        B: BeliefPoints<N>,
+        S: MeasurementModel<N> + ?Sized,
+        V: ValueFunction<N, Input = P::Input>,
+    {
+        let horizon = self.options.horizon;
+        if plan.len() != horizon {
+            return Err(Error::InvalidParameter {
+                name: "plan",
+                reason: format!("{} inputs for a horizon of {horizon}", plan.len()),
+            });
+        }
+        if let Some(&bad) = plan.iter().find(|&&u| u >= inputs.len()) {
+            return Err(Error::InvalidParameter {
+                name: "plan",
+                reason: format!("input index {bad} is not below the input count {}", inputs.len()),
+            });
+        }
+        let branching = self.branching;
+        let mode = Mode::BranchAndBound(&mut self.subtree);
+        if self.options.leaf == Leaf::Estimate {
+            let leafed = EstimateLeaf::new(value, horizon)?;
+            return AndOr::start(propagator, sensor, &leafed, inputs, horizon, branching, mode)?
+                .explain(prior, plan);
+        }
+        AndOr::start(propagator, sensor, value, inputs, horizon, branching, mode)?.explain(prior, plan)
+    }
+}
+
 /// Exhaustive reference for [`BranchingSearch`]: every input at every node, every branch, and
 /// [`brute_force`] below depth `K`, with the same numbers (values summed in the same order,
 /// the same tie-break: among equal values the lower input index). Exponential: small problems
@@ -483,6 +536,102 @@ where
             name: "search",
             reason: "no input was evaluated".into(),
         })
+    }
+
+    /// [`BranchingSearch::explain`] with this run's propagator, sensor and value.
+    fn explain(mut self, prior: &P::Prior, plan: &[usize]) -> Result<Explanation<N>>
+    where
+        P::Belief: BeliefPoints<N>,
+    {
+        let horizon = self.horizon;
+        let state_only = self.value.stage_value_is_state_only();
+        let evaluated_with = |u: usize| if state_only { 0 } else { u };
+        let (mut root, _) = self.propagator.root(prior, horizon)?;
+        self.propagator.prepare_expansion(0, &mut root)?;
+        let root_points = root.propagated_points();
+        let count = self.inputs.len();
+        let mut edges = vec![0.0; count];
+        edge_values(&*self.propagator, self.value, &self.bounds, 0, &root, self.inputs, &mut edges)?;
+        let root_value = edges[evaluated_with(plan[0])];
+
+        // Every first input, exactly: its edge plus the expectation over its branches.
+        let mut input_values = Vec::with_capacity(count);
+        let mut child = root.clone();
+        for (u, edge) in edges.iter().enumerate() {
+            self.propagator.propagate(0, &root, &self.inputs[u], &mut child)?;
+            let c = if horizon == 1 {
+                terminal_expectation(&*self.propagator, self.value, &self.bounds, 1, &child)?
+            } else {
+                self.and_node(1, &child, *edge, None)?.map_or(f64::NEG_INFINITY, |(c, _)| c)
+            };
+            input_values.push(finite(edge + c, "expected value", 0)?);
+        }
+
+        // The plan's path, following the most probable branch at every branching depth.
+        let mut depths = Vec::with_capacity(horizon);
+        let mut branches = Vec::new();
+        let mut current = root;
+        let mut next = current.clone();
+        for (d, &u) in plan.iter().enumerate() {
+            self.propagator.propagate(d, &current, &self.inputs[u], &mut next)?;
+            let depth = d + 1;
+            let predicted = next.evaluated_points();
+            if depth == horizon {
+                let v = terminal_expectation(&*self.propagator, self.value, &self.bounds, depth, &next)?;
+                depths.push(PlannedDepth { depth, input: u, predicted, propagated: None, expected_value: v });
+                break;
+            }
+            if depth <= self.branching.depths {
+                let mut split = Vec::new();
+                self.propagator.branch(depth, &next, self.sensor, self.branching.measurements, &mut split)?;
+                let mut explained = Vec::with_capacity(split.len());
+                let mut followed: Option<(usize, f64)> = None;
+                let mut posteriors = Vec::with_capacity(split.len());
+                for (j, branch) in split.into_iter().enumerate() {
+                    let mut belief = branch.belief;
+                    let (v, tail) = self.or_node(depth, &mut belief.clone())?;
+                    self.propagator.prepare_expansion(depth, &mut belief)?;
+                    if followed.is_none_or(|(_, p)| branch.probability > p) {
+                        followed = Some((j, branch.probability));
+                    }
+                    explained.push(ExplainedBranch {
+                        probability: branch.probability,
+                        measurement: branch.measurement.iter().copied().collect(),
+                        posterior: belief.propagated_points(),
+                        value: v,
+                        input: tail.first().copied().unwrap_or(0),
+                    });
+                    posteriors.push(belief);
+                }
+                let Some((j, _)) = followed else {
+                    return Err(Error::InvalidParameter {
+                        name: "branch",
+                        reason: format!("the propagator gave no measurement branch at depth {depth}"),
+                    });
+                };
+                next = posteriors.swap_remove(j);
+                branches.push(BranchingDepth { depth, branches: explained, followed: j });
+            } else {
+                self.propagator.prepare_expansion(depth, &mut next)?;
+            }
+            let e = crate::search::expected_stage_value(
+                &*self.propagator,
+                self.value,
+                depth,
+                &next,
+                &self.inputs[evaluated_with(plan[depth])],
+            );
+            let expected_value = finite(e, "expected stage value", depth)?;
+            depths.push(PlannedDepth {
+                depth,
+                input: u,
+                predicted,
+                propagated: Some(next.propagated_points()),
+                expected_value,
+            });
+            std::mem::swap(&mut current, &mut next);
+        }
+        Ok(Explanation { prior: None, root: root_points, root_value, plan: depths, input_values, branches })
     }
 
     /// `C_depth(predicted)`: the expected best value over the measurement branches of a

@@ -171,11 +171,43 @@ pub struct Explanation<const N: usize> {
     /// The plan's predicted beliefs, depths `1 ..= H`.
     pub plan: Vec<PlannedDepth<N>>,
     /// Per input (in input-set order): the exact best expected value of the sequences starting
-    /// with it.
+    /// with it (of the policies starting with it, for a search that plans to look).
     pub input_values: Vec<f64>,
+    /// For a search that plans to look ([`crate::branching`]): the measurement branches at
+    /// each branching depth of the plan's path, `1 ..= K`; the plan follows the most probable
+    /// branch. Empty for an open-loop search.
+    pub branches: Vec<BranchingDepth<N>>,
 }
 
-fn finite(v: f64, what: &'static str, step: usize) -> Result<f64> {
+/// The measurement branches of the plan's predicted belief at one branching depth.
+#[derive(Debug, Clone, PartialEq)]
+pub struct BranchingDepth<const N: usize> {
+    /// Depth `1 ..= K`.
+    pub depth: usize,
+    /// The branches, in the order the search evaluated them; their probabilities sum to 1.
+    pub branches: Vec<ExplainedBranch<N>>,
+    /// Index in [`branches`](Self::branches) of the branch the plan follows (the first of the
+    /// largest probability).
+    pub followed: usize,
+}
+
+/// One measurement branch, as the search valued it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ExplainedBranch<const N: usize> {
+    /// Its probability.
+    pub probability: f64,
+    /// The representative measurement.
+    pub measurement: Vec<f64>,
+    /// The posterior belief after it (reduced as the search propagates it).
+    pub posterior: WeightedPoints<N>,
+    /// The best expected value from the posterior on (`V_depth`, discounted from the root as
+    /// the stage values are).
+    pub value: f64,
+    /// The best input after this measurement.
+    pub input: usize,
+}
+
+pub(crate) fn finite(v: f64, what: &'static str, step: usize) -> Result<f64> {
     if v.is_finite() { Ok(v) } else { Err(Error::NonFiniteValue { what, step }) }
 }
 
@@ -314,5 +346,12 @@ where
         };
         input_values.push(finite(edge + below, "expected value", 0)?);
     }
-    Ok(Explanation { prior: None, root: root_points, root_value, plan: depths, input_values })
+    Ok(Explanation {
+        prior: None,
+        root: root_points,
+        root_value,
+        plan: depths,
+        input_values,
+        branches: Vec::new(),
+    })
 }

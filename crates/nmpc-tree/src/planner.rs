@@ -1022,5 +1022,22 @@ where
         self.search.plan(&mut self.propagator, &self.sensor, value, inputs, &prior)
     }
 
+    /// The plan's path through the most probable branches, every branching depth's branches
+    /// and every first input's exact value ([`crate::branching::BranchingSearch::explain`]).
+    fn explain(
+        &mut self,
+        value: &V,
+        inputs: &[V::Input],
+        belief: BeliefRef<'_, N>,
+        plan: &[usize],
+    ) -> Result<Explanation<N>> {
+        let prior_belief = PriorBelief::from_belief(&belief);
+        let prior = mixture_prior(&self.propagator, belief)?;
+        let mut explanation =
+            self.search.explain(&mut self.propagator, &self.sensor, value, inputs, &prior, plan)?;
+        explanation.prior = Some(prior_belief);
+        Ok(explanation)
+    }
+
     fn reset(&mut self) {}
 }

@@ -594,3 +594,154 @@ proptest! {
         prop_assert!(closed.value.is_finite() && closed.value <= 100.0);
     }
 }
+
+/// The explanation of a decision that plans to look, on the problem solved by hand: stay,
+/// see the side (two branches of probability 1/2, each posterior on its side), then step to
+/// the side seen; every first input's value against the hand computation.
+#[test]
+fn the_explanation_shows_the_branches_worked_by_hand() {
+    let inputs = [-1.0, 0.0, 1.0];
+    let value = Reach { step_cost: 0.1 };
+    let mut p = walk_propagator(2);
+    let mut search =
+        BranchingSearch::new(SearchOptions::new(2), MeasurementBranching::new(1, 2).unwrap()).unwrap();
+    let sensor = Side { sigma: 0.01 };
+    let plan = search.plan(&mut p, &sensor, &value, &inputs, &two_sides()).unwrap();
+    let e = search.explain(&mut p, &sensor, &value, &inputs, &two_sides(), &plan.inputs).unwrap();
+    assert_eq!(e.input_values[plan.first_input()].to_bits(), plan.value.to_bits());
+    // Stepping first (to y = -1, say) costs 0.1; on the side stepped to, stay (0); on the
+    // other, one step back to y = 0 (0.1) ends 1 away (-1): -0.1 + (0 - 1.1) / 2 = -0.65.
+    assert!((e.input_values[1] + 0.1).abs() < 1e-9, "{:?}", e.input_values);
+    for u in [0, 2] {
+        assert!((e.input_values[u] + 0.65).abs() < 1e-6, "{:?}", e.input_values);
+    }
+    assert_eq!(e.branches.len(), 1);
+    let b = &e.branches[0];
+    assert_eq!(b.depth, 1);
+    assert_eq!(b.branches.len(), 2);
+    let total: f64 = b.branches.iter().map(|x| x.probability).sum();
+    assert!((total - 1.0).abs() < 1e-12);
+    let mut sides: Vec<(f64, usize)> = b
+        .branches
+        .iter()
+        .map(|x| {
+            assert!((x.probability - 0.5).abs() < 1e-6, "{}", x.probability);
+            assert!((x.value + 0.1).abs() < 1e-6, "{}", x.value);
+            let mean = x.posterior.mean();
+            assert!((mean[0].abs() - 1.0).abs() < 1e-6, "posterior on one side: {mean:?}");
+            assert!((x.measurement[0] - mean[0]).abs() < 0.1, "{:?} vs {mean:?}", x.measurement);
+            (mean[0], x.input)
+        })
+        .collect();
+    sides.sort_by(|a, b| a.0.total_cmp(&b.0));
+    assert_eq!(sides.iter().map(|s| s.1).collect::<Vec<_>>(), [0, 2], "step to the side seen");
+    assert_eq!(b.branches[b.followed].input, plan.inputs[1]);
+    // The path: the prediction before the measurement (both sides), the followed posterior.
+    assert_eq!(e.plan.len(), 2);
+    assert_eq!(e.plan[0].predicted.len(), 2);
+    let followed = e.plan[0].propagated.as_ref().unwrap().mean();
+    assert_eq!(followed.map(f64::to_bits), b.branches[b.followed].posterior.mean().map(f64::to_bits));
+    let err = search.explain(&mut p, &sensor, &value, &inputs, &two_sides(), &[1]).unwrap_err();
+    assert!(matches!(err, Error::InvalidParameter { name: "plan", .. }), "{err}");
+}
+
+/// Random decisions of the AND-OR search: the explained value of every first input is at most
+/// the plan's, the chosen one's is the plan's bit for bit, and each branching depth's branches
+/// average to the value the search gave their node.
+#[test]
+fn explanations_agree_with_the_search_on_random_problems() {
+    let mut runner =
+        proptest::test_runner::TestRunner::new(ProptestConfig { cases: 16, ..ProptestConfig::default() });
+    runner
+        .run(
+            &(2usize..=4, 1usize..=3, 2usize..=3, 0.02f64..0.3, -0.5f64..1.5, 0.0f64..0.5),
+            |(horizon, measurements, input_count, spread, light_x, slope)| {
+                let depths = (horizon - 1).min(2);
+                let mut counts = vec![6];
+                for d in 1..horizon {
+                    counts.push((counts[d - 1] / 2).max(1));
+                }
+                let schedule = ComponentSchedule::new(counts).unwrap();
+                let mut p = DiracMixturePropagator::new(
+                    model([0.01, 0.01, 0.02]),
+                    SortingReducer::default(),
+                    schedule,
+                    2,
+                )
+                .unwrap();
+                let sensor = LightRanges { light: [light_x, 0.0], slope, floor: 0.02 };
+                let value = ToyValue { obstacle: [0.5, 0.0], radius: 0.15, turn_cost: 0.05 };
+                let u = inputs(input_count, 0.25, 0.4);
+                let prior = prior_mixture([0.0, 0.0, 0.0], spread, 12);
+                let branching = MeasurementBranching::new(depths, measurements).unwrap();
+                let mut search = BranchingSearch::new(SearchOptions::new(horizon), branching).unwrap();
+                let plan = search.plan(&mut p, &sensor, &value, &u, &prior).unwrap();
+                let e = search.explain(&mut p, &sensor, &value, &u, &prior, &plan.inputs).unwrap();
+                prop_assert_eq!(e.input_values[plan.first_input()].to_bits(), plan.value.to_bits());
+                prop_assert!(e.input_values.iter().all(|v| *v <= plan.value));
+                // Every first input's value is the exhaustive optimum of the policies starting
+                // with it (the others made worthless at step 0).
+                for first in 0..u.len() {
+                    let forced = ForceFirst { inner: &value, inputs: &u, first };
+                    let reference =
+                        brute_force_branching(&mut p, &sensor, &forced, &u, &prior, horizon, branching)
+                            .unwrap();
+                    prop_assert_eq!(reference.inputs[0], first);
+                    prop_assert!(
+                        (reference.value - e.input_values[first]).abs()
+                            < 1e-12 * (1.0 + reference.value.abs()),
+                        "input {}: {} vs {}",
+                        first,
+                        reference.value,
+                        e.input_values[first]
+                    );
+                }
+                prop_assert_eq!(e.branches.len(), depths);
+                prop_assert_eq!(e.plan.len(), horizon);
+                let mut path_value = e.root_value;
+                for b in &e.branches {
+                    let total: f64 = b.branches.iter().map(|x| x.probability).sum();
+                    prop_assert!((total - 1.0).abs() < 1e-9);
+                    prop_assert_eq!(b.branches[b.followed].input, plan.inputs[b.depth]);
+                    let best = b.branches.iter().map(|x| x.probability).fold(0.0, f64::max);
+                    prop_assert_eq!(b.branches[b.followed].probability.to_bits(), best.to_bits());
+                    if b.depth == 1 {
+                        let average: f64 = b.branches.iter().map(|x| x.probability * x.value).sum();
+                        path_value += average;
+                        prop_assert!((path_value - plan.value).abs() < 1e-9 * (1.0 + plan.value.abs()));
+                    }
+                }
+                Ok(())
+            },
+        )
+        .unwrap();
+}
+
+/// `inner` with every first input but `first` worth -1e6 at step 0: the optimum of the
+/// policies that start with `first`.
+struct ForceFirst<'a, V> {
+    inner: &'a V,
+    inputs: &'a [[f64; 2]],
+    first: usize,
+}
+
+impl<V: ValueFunction<3, Input = [f64; 2]>> ValueFunction<3> for ForceFirst<'_, V> {
+    type Input = [f64; 2];
+    fn stage_value(&self, step: usize, x: &Vector<3>, u: &[f64; 2]) -> f64 {
+        let v = self.inner.stage_value(step, x, u);
+        if step == 0 && u.map(f64::to_bits) != self.inputs[self.first].map(f64::to_bits) {
+            v - 1e6
+        } else {
+            v
+        }
+    }
+    fn stage_upper_bound(&self, step: usize) -> f64 {
+        self.inner.stage_upper_bound(step)
+    }
+    fn terminal_value(&self, x: &Vector<3>) -> f64 {
+        self.inner.terminal_value(x)
+    }
+    fn terminal_upper_bound(&self) -> f64 {
+        self.inner.terminal_upper_bound()
+    }
+}

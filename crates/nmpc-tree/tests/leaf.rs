@@ -178,9 +178,19 @@ fn the_value_is_the_stages_plus_the_estimate_at_the_horizon() {
                 -(horizon as f64) - (end - goal).abs()
             })
             .fold(f64::NEG_INFINITY, f64::max);
-        assert_eq!(plan.value, expected, "horizon {horizon}");
+        assert_eq!(
+            plan.value.to_bits(),
+            expected.to_bits(),
+            "horizon {horizon}: {} vs {expected}",
+            plan.value
+        );
         let end: f64 = plan.inputs.iter().map(|&u| steps[u]).sum();
-        assert_eq!(-(horizon as f64) - (end - goal).abs(), expected, "{:?}", plan.inputs);
+        assert_eq!(
+            (-(horizon as f64) - (end - goal).abs()).to_bits(),
+            expected.to_bits(),
+            "{:?}",
+            plan.inputs
+        );
     }
 }
 

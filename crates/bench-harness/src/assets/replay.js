@@ -118,6 +118,17 @@
     }
     el("polyline", { "class": "planpath", style: "stroke:" + p.colour,
       points: path.map(function (q) { return fmt(px(q[0]), 1) + "," + fmt(py(q[1]), 1); }).join(" ") }, g);
+    // Planning to look: every branch's posterior at the branching depths of the plan's path
+    // (the followed one is the plan's own mixture above), hollow.
+    var branchings = s.branches || [];
+    for (var bd = 0; bd < branchings.length; bd++) {
+      for (var bj = 0; bj < branchings[bd].branches.length; bj++) {
+        if (bj === branchings[bd].followed) { continue; }
+        var br = branchings[bd].branches[bj];
+        circles(g, br.posterior, "branch", 14, 1, 5, "depth " + branchings[bd].depth + " branch " + bj + " (p " + fmt(br.p, 3) + ") posterior",
+          "fill:none;stroke:" + p.colour + ";opacity:0.6");
+      }
+    }
     circles(g, s.root, "root", 20, 1.5, 7, "root mixture");
     var kk = Math.min(k, p.truth.length - 1);
     var t = p.truth[ended ? p.truth.length - 1 : kk];
@@ -148,6 +159,17 @@
         "px;background:" + (u === s.input ? p.colour : "#999") + "\"></span></td></tr>");
     }
     rows.push("</table>");
+    for (var b = 0; b < branchings.length; b++) {
+      var bb = branchings[b];
+      rows.push("<table class=\"branches\"><tr><th>depth " + bb.depth + ": measurement</th><th>probability</th><th>then</th><th>value</th></tr>");
+      for (var j = 0; j < bb.branches.length; j++) {
+        var x = bb.branches[j];
+        rows.push("<tr class=\"" + (j === bb.followed ? "chosen" : "") + "\"><td>" + (j === bb.followed ? "\u25b6 " : "") +
+          x.z.map(function (v) { return fmt(v, 3); }).join(", ") + "</td><td>" + fmt(x.p, 3) + "</td><td>" + x.input + ": " +
+          inputLabel(p.inputs[x.input], p.input_axes) + "</td><td>" + fmt(x.value, 4) + "</td></tr>");
+      }
+      rows.push("</table>");
+    }
     panel.values.innerHTML = rows.join("");
     return drawn;
   }

@@ -183,6 +183,36 @@ pub struct ReplayStep {
     pub depths: Vec<ReplayDepth>,
     /// Per input: the exact best expected value of the sequences starting with it.
     pub input_values: Vec<f64>,
+    /// A planner that plans to look: the measurement branches at each branching depth of the
+    /// plan's path (absent for an open-loop planner).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub branches: Vec<ReplayBranching>,
+}
+
+/// The measurement branches of the plan's prediction at one branching depth.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayBranching {
+    /// Depth `1 ..= K`.
+    pub depth: usize,
+    /// Index of the branch the plan follows (the most probable).
+    pub followed: usize,
+    /// The branches.
+    pub branches: Vec<ReplayBranch>,
+}
+
+/// One measurement branch.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayBranch {
+    /// Probability (4 significant digits).
+    pub p: f64,
+    /// The representative measurement (6 significant digits).
+    pub z: Vec<f64>,
+    /// The best expected value from its posterior on.
+    pub value: f64,
+    /// The best input after it.
+    pub input: usize,
+    /// Its posterior belief (reduced).
+    pub posterior: Cloud,
 }
 
 impl ReplayStep {
@@ -232,6 +262,25 @@ impl ReplayStep {
                 })
                 .collect(),
             input_values: explanation.input_values.iter().map(|&v| round_sig(v, 6)).collect(),
+            branches: explanation
+                .branches
+                .iter()
+                .map(|b| ReplayBranching {
+                    depth: b.depth,
+                    followed: b.followed,
+                    branches: b
+                        .branches
+                        .iter()
+                        .map(|x| ReplayBranch {
+                            p: round_sig(x.probability, 4),
+                            z: x.measurement.iter().map(|&v| round_sig(v, 6)).collect(),
+                            value: round_sig(x.value, 6),
+                            input: x.input,
+                            posterior: Cloud::from_points(&x.posterior, false, plane),
+                        })
+                        .collect(),
+                })
+                .collect(),
         }
     }
 }
