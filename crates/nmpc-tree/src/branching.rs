@@ -86,7 +86,7 @@ use estimators::nalgebra::DVector;
 use crate::explain::{BeliefPoints, BranchingDepth, ExplainedBranch, Explanation, PlannedDepth, finite};
 use crate::leaf::{EstimateLeaf, Leaf};
 use crate::search::{Bounds, all_terminal, brute_force, edge_values, terminal_expectation};
-use crate::shifted::{Shifted, ShiftedValue};
+use crate::shifted::{Shifted, ShiftedValue, whole_tree_error};
 use crate::{
     Error, Plan, Propagator, Result, SearchOptions, SearchStats, StepReport, TreeSearch, ValueFunction,
 };
@@ -685,8 +685,12 @@ where
         let horizon = self.horizon - depth;
         let mut propagator = Shifted { inner: &mut *self.propagator, by: depth };
         let value = ShiftedValue { inner: self.value, by: depth };
+        // A subtree counts its steps from its own root: errors name the whole tree's.
+        let whole_tree = |e| whole_tree_error(e, depth);
         let plan = match &mut self.mode {
-            Mode::Exhaustive => brute_force(&mut propagator, &value, self.inputs, belief, horizon)?,
+            Mode::Exhaustive => {
+                brute_force(&mut propagator, &value, self.inputs, belief, horizon).map_err(whole_tree)?
+            }
             Mode::BranchAndBound(search) => {
                 let budget = &mut self.budget;
                 let share = budget.subtrees_left.max(1);
@@ -706,7 +710,7 @@ where
                     // The leaf is in `value` already (the whole tree's, shifted).
                     leaf: Leaf::Terminal,
                 };
-                let plan = search.plan(&mut propagator, &value, self.inputs, belief)?;
+                let plan = search.plan(&mut propagator, &value, self.inputs, belief).map_err(whole_tree)?;
                 if let Some(left) = &mut budget.expansions_left {
                     *left = left.saturating_sub(plan.stats.nodes_expanded);
                 }

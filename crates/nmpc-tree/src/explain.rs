@@ -20,7 +20,7 @@
 use dirac_mixture::Vector;
 use estimators::BeliefRef;
 
-use crate::shifted::{Shifted, ShiftedValue};
+use crate::shifted::{Shifted, ShiftedValue, whole_tree_error};
 use crate::{
     Error, GaussianBelief, MixtureBelief, Propagator, Result, SearchOptions, TreeSearch, ValueFunction,
 };
@@ -341,7 +341,10 @@ where
             Some(search) => {
                 propagator.prepare_expansion(1, &mut child)?;
                 let mut shifted = Shifted { inner: &mut *propagator, by: 1 };
-                search.plan(&mut shifted, &ShiftedValue { inner: value, by: 1 }, inputs, &child)?.value
+                search
+                    .plan(&mut shifted, &ShiftedValue { inner: value, by: 1 }, inputs, &child)
+                    .map_err(|e| whole_tree_error(e, 1))?
+                    .value
             }
         };
         input_values.push(finite(edge + below, "expected value", 0)?);

@@ -3,7 +3,7 @@
 
 use dirac_mixture::Vector;
 
-use crate::{Propagator, Result, StepReport, ValueFunction};
+use crate::{Error, Propagator, Result, StepReport, ValueFunction};
 
 /// A propagator seen `by` depths deeper: a subtree searched as a tree of its own whose prior
 /// is a node's belief (the open-loop subtrees below the branching depths, the root subtrees of
@@ -135,5 +135,17 @@ impl<const N: usize, V: ValueFunction<N>> ValueFunction<N> for ShiftedValue<'_, 
 
     fn is_terminal(&self, x: &Vector<N>) -> bool {
         self.inner.is_terminal(x)
+    }
+}
+
+/// An error of a search rooted `by` depths deep, with its steps counted from the whole tree's
+/// root (a subtree counts from its own).
+pub(crate) fn whole_tree_error(e: Error, by: usize) -> Error {
+    match e {
+        Error::UpperBoundViolated { step, value, bound } => {
+            Error::UpperBoundViolated { step: step + by, value, bound }
+        }
+        Error::NonFiniteValue { what, step } => Error::NonFiniteValue { what, step: step + by },
+        other => other,
     }
 }

@@ -254,6 +254,13 @@ fn a_missing_or_wrong_bound_is_an_error() {
         .plan(&mut propagator, &wrong, &inputs(2, 0.25, 0.3), &prior)
         .unwrap_err();
     assert!(matches!(err, Error::UpperBoundViolated { step: 2, .. }), "{err}");
+    // The same below the branching depth, where an open-loop subtree searches: the step is
+    // the whole tree's.
+    let err = BranchingSearch::new(with_leaf(2), MeasurementBranching::new(1, 2).unwrap())
+        .unwrap()
+        .plan(&mut propagator, &Ranges, &wrong, &inputs(2, 0.25, 0.3), &prior)
+        .unwrap_err();
+    assert!(matches!(err, Error::UpperBoundViolated { step: 2, .. }), "{err}");
 }
 
 /// The controller's option reaches the search, and an explanation shows the same values.

@@ -23,7 +23,7 @@ use estimators::{
     DiracMixture, Estimator, GaussianSampler, Matrix, MeasurementModel, MeasurementNoise,
     MeasurementNoiseSampler, Vector,
 };
-use nmpc_tree::{Controller, Decision, Explanation};
+use nmpc_tree::{Controller, Decision, Explanation, Leaf, WithLeaf};
 use numpy::PyArray1;
 use pyo3::exceptions::{PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
@@ -50,6 +50,8 @@ pub struct NativeSystem {
     initial_particles: Option<(Vec<f64>, Vec<f64>)>,
     stage_bound: StageBound,
     terminal_bound: f64,
+    /// Upper bound of `value_to_go_estimate` per depth (the leaf `estimate` needs it).
+    estimate_bound: Option<StageBound>,
     state_only: bool,
     measures_start: bool,
     definition: String,
@@ -61,7 +63,7 @@ impl NativeSystem {
     #[allow(clippy::too_many_arguments)]
     #[pyo3(signature = (dim, measurement_dim, functions, inputs, process_noise, measurement_noise,
         measurement_noise_full, initial_mean, initial_cov, initial_particles, stage_bound, terminal_bound,
-        state_only, measures_start, definition))]
+        estimate_bound, state_only, measures_start, definition))]
     fn new(
         dim: usize,
         measurement_dim: usize,
@@ -75,6 +77,7 @@ impl NativeSystem {
         initial_particles: Option<(Vec<f64>, Vec<f64>)>,
         stage_bound: Vec<f64>,
         terminal_bound: f64,
+        estimate_bound: Option<Vec<f64>>,
         state_only: bool,
         measures_start: bool,
         definition: String,
@@ -107,10 +110,12 @@ impl NativeSystem {
             }
             MeasurementNoise::Diagonal(DVector::from_vec(measurement_noise))
         };
-        let stage_bound = match stage_bound.as_slice() {
+        let by_depth = |bounds: Vec<f64>| match bounds.as_slice() {
             [b] => StageBound::Constant(*b),
-            _ => StageBound::ByDepth(stage_bound),
+            _ => StageBound::ByDepth(bounds),
         };
+        let stage_bound = by_depth(stage_bound);
+        let estimate_bound = estimate_bound.map(by_depth);
         Ok(NativeSystem {
             callbacks: Arc::new(Callbacks::new(CallbackSpec { dim, measurement_dim, functions, inputs })),
             process_noise,
@@ -120,6 +125,7 @@ impl NativeSystem {
             initial_particles,
             stage_bound,
             terminal_bound,
+            estimate_bound,
             state_only,
             measures_start,
             definition,
@@ -153,6 +159,7 @@ impl NativeSystem {
                 callbacks: self.callbacks.clone(),
                 stage_bound: self.stage_bound.clone(),
                 terminal_bound: self.terminal_bound,
+                estimate_bound: self.estimate_bound.clone(),
                 state_only: self.state_only,
             },
             belief: self.initial_belief::<N>(),
@@ -286,8 +293,9 @@ fn library_error(callbacks: &Callbacks, error: impl std::fmt::Display) -> PyErr 
 
 /// `message` with the search's bound violation (`expected value V at step S exceeds the
 /// declared upper bound B`, nmpc-tree's text) told in the Python arguments: a stage value
-/// above `stage_bound`, or, at step `horizon`, a terminal value above `terminal_bound`.
-pub fn name_bounds(message: &str, horizon: Option<usize>) -> String {
+/// above `stage_bound`, or, at step `horizon`, a terminal value above `terminal_bound` (with
+/// the leaf `estimate`: a value-to-go estimate above `estimate_bound`).
+pub fn name_bounds(message: &str, horizon: Option<(usize, Leaf)>) -> String {
     const HEAD: &str = "expected value ";
     const AT: &str = " at step ";
     const ABOVE: &str = " exceeds the declared upper bound ";
@@ -305,7 +313,13 @@ pub fn name_bounds(message: &str, horizon: Option<usize>) -> String {
     };
     let Some((value, step, bound, consumed)) = parse() else { return message.to_string() };
     let (value, bound) = (crate::core::py_float(value), crate::core::py_float(bound));
-    let told = if horizon == Some(step) {
+    let told = if horizon == Some((step, Leaf::Estimate)) {
+        format!(
+            "the expected value_to_go_estimate at the horizon ({step}) is {value}, above the bound {bound} \
+             (estimate_bound, or terminal_bound where it is larger): estimate_bound must be an upper bound of \
+             value_to_go_estimate over all states"
+        )
+    } else if horizon == Some((step, Leaf::Terminal)) {
         format!(
             "the expected terminal_value is {value}, above terminal_bound = {bound}: terminal_bound must be \
              an upper bound of terminal_value over all states"
@@ -339,7 +353,7 @@ fn experiment_error(
     py: Python<'_>,
     callbacks: &Callbacks,
     e: bench_harness::HarnessError,
-    horizon: impl Fn(&str) -> Option<usize>,
+    horizon: impl Fn(&str) -> Option<(usize, Leaf)>,
 ) -> PyErr {
     use bench_harness::HarnessError as H;
     if let Some(failure) = callbacks.take_failure() {
@@ -349,6 +363,10 @@ fn experiment_error(
         reason
             .replace("controllers.pomcpow.cpu_budget", "settings[\"pomcpow.cpu_budget\"]")
             .replace("among the methods", "among the planners")
+            .replace(
+                "gives no value-to-go estimate with a bound (ValueFunction::estimated_value_to_go_upper_bound)",
+                "has no value_to_go_estimate with an estimate_bound",
+            )
     };
     match e {
         H::Usage { flag, reason } => value_error(format!(
@@ -383,6 +401,15 @@ struct ExplanationOut {
     root_value: f64,
     plan: Vec<PlannedOut>,
     input_values: Vec<f64>,
+    branches: Vec<BranchingOut>,
+}
+
+/// The measurement branches at one branching depth of an explained plan.
+struct BranchingOut {
+    depth: usize,
+    followed: usize,
+    /// Per branch: probability, measurement, posterior points and weights, value, next input.
+    branches: Vec<(f64, Vec<f64>, Vec<Vec<f64>>, Vec<f64>, f64, usize)>,
 }
 
 /// One depth of an explained plan.
@@ -412,6 +439,22 @@ impl<const N: usize> From<Explanation<N>> for ExplanationOut {
                 })
                 .collect(),
             input_values: e.input_values,
+            branches: e
+                .branches
+                .iter()
+                .map(|b| BranchingOut {
+                    depth: b.depth,
+                    followed: b.followed,
+                    branches: b
+                        .branches
+                        .iter()
+                        .map(|x| {
+                            let posterior = (rows(&x.posterior.points), x.posterior.weights.clone());
+                            (x.probability, x.measurement.clone(), posterior.0, posterior.1, x.value, x.input)
+                        })
+                        .collect(),
+                })
+                .collect(),
         }
     }
 }
@@ -456,6 +499,8 @@ pub struct NativeController {
     last: Option<Decision<usize>>,
     dim: usize,
     measurement_dim: usize,
+    /// The planner's leaf (how a bound violation at the horizon is named).
+    leaf: Leaf,
 }
 
 /// A controller builder over a Python system with its planner chosen.
@@ -525,6 +570,7 @@ fn build_controller<const N: usize>(
     };
     let setup = ControllerSetup { seed, budget, ekf, particles, belief: parts.belief.clone() };
     let inputs: Vec<usize> = (0..system.callbacks.input_values.len()).collect();
+    let has_estimate_bound = parts.value.estimate_bound.is_some();
     let builder = Controller::builder(parts.model, parts.sensor.clone(), parts.value).inputs(inputs);
     let built = match method.budget_multiple() {
         Some(multiple) => {
@@ -538,8 +584,21 @@ fn build_controller<const N: usize>(
             setup.build(builder.planner(planner))
         }
         None => {
-            let planner = settings.planner(method).map_err(settings_error)?;
-            setup.build(builder.planner(planner))
+            // The settings' leaf and measurement branching, as the experiment builds them.
+            let leaf = settings.leaf(method);
+            if leaf == Leaf::Estimate && !has_estimate_bound {
+                return Err(PyValueError::new_err(format!(
+                    "settings[\"{method}.leaf\"] = \"estimate\" needs the System's value_to_go_estimate and its \
+                     estimate_bound (an upper bound of the estimate, for the search's pruning)"
+                )));
+            }
+            match settings.branching_planner(method, parts.sensor.clone()).map_err(settings_error)? {
+                Some(looking) => setup.build(builder.planner(WithLeaf { planner: looking, leaf })),
+                None => {
+                    let planner = settings.planner(method).map_err(settings_error)?;
+                    setup.build(builder.planner(WithLeaf { planner, leaf }))
+                }
+            }
         }
     };
     built.map_err(|e| library_error(&system.callbacks, e))
@@ -565,7 +624,7 @@ impl NativeController {
             return Err(e);
         }
         let horizon = self.inner.horizon();
-        result.map_err(|m| value_error(name_bounds(&m, Some(horizon))))
+        result.map_err(|m| value_error(name_bounds(&m, Some((horizon, self.leaf)))))
     }
 
     fn decision_dict<'py>(&self, py: Python<'py>, d: &Decision<usize>) -> PyResult<Bound<'py, PyDict>> {
@@ -607,6 +666,7 @@ impl NativeController {
             last: None,
             dim,
             measurement_dim: system.callbacks.measurement_dim,
+            leaf: settings.leaf(method),
         })
     }
 
@@ -653,6 +713,26 @@ impl NativeController {
             plan.append(d)?;
         }
         out.set_item("plan", plan)?;
+        let branches = PyList::empty(py);
+        for b in e.branches {
+            let d = PyDict::new(py);
+            d.set_item("depth", b.depth)?;
+            d.set_item("followed", b.followed)?;
+            let list = PyList::empty(py);
+            for (probability, measurement, points, weights, value, input) in b.branches {
+                let x = PyDict::new(py);
+                x.set_item("probability", probability)?;
+                x.set_item("measurement", measurement)?;
+                x.set_item("points", points)?;
+                x.set_item("weights", weights)?;
+                x.set_item("value", value)?;
+                x.set_item("input", input)?;
+                list.append(x)?;
+            }
+            d.set_item("branches", list)?;
+            branches.append(d)?;
+        }
+        out.set_item("branches", branches)?;
         Ok(out)
     }
 
@@ -913,7 +993,8 @@ fn run_experiment<const N: usize>(
         Ok(result) => result,
         Err(_) => return Err(PyRuntimeError::new_err("internal error in pds_nmpc: the experiment panicked")),
     };
-    let horizon = |method: &str| method.parse::<Method>().ok().map(|m| spec.settings.horizon(m));
+    let horizon =
+        |method: &str| method.parse::<Method>().ok().map(|m| (spec.settings.horizon(m), spec.settings.leaf(m)));
     let outcome = outcome.map_err(|e| experiment_error(py, &callbacks, e, horizon))?;
     if let Some(e) = callbacks.take_failure() {
         return Err(e);

@@ -510,6 +510,16 @@ pub enum StageBound {
     ByDepth(Vec<f64>),
 }
 
+impl StageBound {
+    /// The bound at `depth` (the last one given beyond the list).
+    pub fn at(&self, depth: usize) -> f64 {
+        match self {
+            StageBound::Constant(b) => *b,
+            StageBound::ByDepth(bounds) => bounds.get(depth).or(bounds.last()).copied().unwrap_or(f64::INFINITY),
+        }
+    }
+}
+
 /// The value function: `value(points (n, N), u, depth) -> (n,)` and
 /// `terminal_value(points) -> (n,)`, with their upper bounds.
 #[derive(Clone)]
@@ -520,6 +530,8 @@ pub struct PyValue<const N: usize> {
     pub stage_bound: StageBound,
     /// Upper bound of the terminal value.
     pub terminal_bound: f64,
+    /// Upper bound of the value-to-go estimate per depth, if given.
+    pub estimate_bound: Option<StageBound>,
     /// Whether the stage value ignores its input.
     pub state_only: bool,
 }
@@ -563,12 +575,12 @@ impl<const N: usize> ValueFunction<N> for PyValue<N> {
     }
 
     fn stage_upper_bound(&self, step: usize) -> f64 {
-        match &self.stage_bound {
-            StageBound::Constant(b) => *b,
-            StageBound::ByDepth(bounds) => {
-                bounds.get(step).or(bounds.last()).copied().unwrap_or(f64::INFINITY)
-            }
-        }
+        self.stage_bound.at(step)
+    }
+
+    /// The estimate's bound at the horizon (`estimate_bound`); above it, the per-stage sum.
+    fn estimated_value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
+        self.estimate_bound.as_ref().filter(|_| depth == horizon).map(|b| b.at(depth))
     }
 
     fn terminal_value(&self, x: &Vector<N>) -> f64 {

@@ -213,3 +213,47 @@ def test_bad_pomdp_arguments_name_what_is_wrong():
     bad_terminal = light_dark(is_terminal=lambda x: np.zeros(len(x)), initial_particles=[[1.0, 0.0]])
     with pytest.raises(ValueError, match="is_terminal returned an array of dtype float64.*bool array"):
         pds_nmpc.Controller(bad_terminal, "pds", {"pds.schedule": [2, 1]}, particles=5).decide()
+
+
+LOOKING = {"pds.schedule": [10, 6, 4], "pds.branching": {"depths": 2, "measurements": 3}, "pds.leaf": "estimate"}
+
+
+def test_pds_plans_to_look_with_the_estimate_at_its_leaves_and_explains_its_branches():
+    # The fully observed value is at most 100 (a stop at 0 now) at any depth.
+    ld = light_dark(estimate_bound=100.0)
+    c = pds_nmpc.Controller(ld, "pds", LOOKING, particles=200, seed=3)
+    d = c.decide()
+    e = c.explain()
+    assert e["input_values"][d.index] == pytest.approx(d.value, abs=1e-9)
+    assert max(e["input_values"]) == pytest.approx(d.value, abs=1e-9)
+    assert [b["depth"] for b in e["branches"]] == [1, 2]
+    for b in e["branches"]:
+        assert 1 <= len(b["branches"]) <= 3
+        assert sum(x["probability"] for x in b["branches"]) == pytest.approx(1.0)
+        assert b["branches"][b["followed"]]["input"] == d.plan[b["depth"]]
+        for x in b["branches"]:
+            assert x["measurement"].shape == (1,) and x["points"].shape[1] == 2
+            assert x["weights"].sum() == pytest.approx(1.0)
+    assert ld.callback_stats()["value_to_go_estimate"][0] > 0
+    # The leaf changes the objective; an open-loop planner explains no branches.
+    terminal = pds_nmpc.Controller(ld, "pds", {k: v for k, v in LOOKING.items() if k != "pds.leaf"}, particles=200,
+                                   seed=3)
+    assert terminal.decide().value != pytest.approx(d.value)
+    open_loop = pds_nmpc.Controller(ld, "pds", {"pds.schedule": [10, 6, 4]}, particles=200, seed=3)
+    open_loop.decide()
+    assert open_loop.explain()["branches"] == []
+
+
+def test_the_estimate_at_the_leaves_needs_its_bound_and_a_wrong_one_is_named():
+    with pytest.raises(ValueError, match=r'settings\["pds.leaf"\] = "estimate" needs .*estimate_bound'):
+        pds_nmpc.Controller(light_dark(), "pds", LOOKING, particles=50)
+    with pytest.raises(ValueError, match="estimate_bound bounds value_to_go_estimate, which is not given"):
+        light_dark(value_to_go_estimate=None, estimate_bound=1.0)
+    with pytest.raises(ValueError, match="invalid value for settings: pds.leaf.*estimate_bound"):
+        pds_nmpc.experiment(light_dark(), begin=lambda x0: {}, step=lambda s, x, u, n: None,
+                            record=lambda s: {"progress": 0.0, "failed": False}, max_steps=1, planners="pds",
+                            settings=LOOKING, particles=10, runs=1)
+    # Near 0 the estimate is close to 100: a bound of 1 is broken at the horizon.
+    low = light_dark(estimate_bound=1.0, initial_particles=[[float(s), 0.0] for s in range(-3, 4)])
+    with pytest.raises(ValueError, match="value_to_go_estimate at the horizon .*estimate_bound must be an upper bound"):
+        pds_nmpc.Controller(low, "pds", LOOKING, particles=50, seed=1).decide()

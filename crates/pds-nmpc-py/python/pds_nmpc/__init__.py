@@ -50,11 +50,13 @@ from ._controller import Controller, Decision, System, experiment
 from ._types import (
     BASELINES,
     PLANNERS,
+    BranchingDepth,
     CompareResult,
     CompareRow,
     DecisionStats,
     Estimator,
     ExperimentResult,
+    ExplainedBranch,
     ExplainedStep,
     Explanation,
     Measure,
@@ -68,6 +70,7 @@ from ._types import (
 
 __all__ = [
     "BASELINES",
+    "BranchingDepth",
     "CompareResult",
     "CompareRow",
     "Controller",
@@ -76,6 +79,7 @@ __all__ = [
     "DecisionStats",
     "Estimator",
     "ExperimentResult",
+    "ExplainedBranch",
     "ExplainedStep",
     "Explanation",
     "MAX_DIM",

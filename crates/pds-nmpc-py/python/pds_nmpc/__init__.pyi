@@ -12,11 +12,13 @@ from ._controller import System as System
 from ._controller import experiment as experiment
 from ._types import BASELINES as BASELINES
 from ._types import PLANNERS as PLANNERS
+from ._types import BranchingDepth as BranchingDepth
 from ._types import CompareResult as CompareResult
 from ._types import CompareRow as CompareRow
 from ._types import DecisionStats as DecisionStats
 from ._types import Estimator as Estimator
 from ._types import ExperimentResult as ExperimentResult
+from ._types import ExplainedBranch as ExplainedBranch
 from ._types import ExplainedStep as ExplainedStep
 from ._types import Explanation as Explanation
 from ._types import Measure as Measure

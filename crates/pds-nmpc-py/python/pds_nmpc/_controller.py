@@ -29,6 +29,8 @@ from ._types import (
     DecisionStats,
     Estimator,
     ExperimentResult,
+    BranchingDepth,
+    ExplainedBranch,
     ExplainedStep,
     Explanation,
     Planner,
@@ -267,7 +269,14 @@ class System:
     value_to_go_estimate : callable ``(points (n, dim), depth: int) -> (n,)``, optional
         An estimate of the value still to come from each state at ``depth`` (discounted as
         ``value`` is), e.g. the value of the problem with the state known: the POMCPOW
-        baseline's leaf estimate with ``settings={"pomcpow.rollout": "value"}``.
+        baseline's leaf estimate with ``settings={"pomcpow.rollout": "value"}``, and the tree
+        searches' with ``settings={"pds.leaf": "estimate"}`` (``det``, ``ekf``, ``dm`` the same),
+        which needs ``estimate_bound``.
+    estimate_bound : float or sequence of float, optional
+        An upper bound of ``value_to_go_estimate`` over all states (one, or one per depth, the
+        last repeating beyond the list): a search with the leaf ``estimate`` prunes with it at
+        its horizon and refuses to run without it; an expected estimate above it makes the
+        decision raise ``ValueError`` naming ``estimate_bound``.
     measures_start : bool
         ``True`` (default): the experiment measures the true start before the first decision;
         ``False``: the POMDP order, act first, then measure the state reached.
@@ -327,6 +336,7 @@ class System:
         measurement_std: Optional[Callable[[np.ndarray], np.ndarray]] = None,
         is_terminal: Optional[Callable[[np.ndarray], np.ndarray]] = None,
         value_to_go_estimate: Optional[Callable[[np.ndarray, int], np.ndarray]] = None,
+        estimate_bound: Union[None, float, Sequence[float]] = None,
         initial_particles: Any = None,
         initial_weights: Any = None,
         measures_start: bool = True,
@@ -404,6 +414,9 @@ class System:
         terminal = _bound(terminal_bound, "terminal_bound")
         if len(terminal) != 1:
             raise TypeError("terminal_bound must be a number")
+        estimate = None if estimate_bound is None else _bound(estimate_bound, "estimate_bound")
+        if estimate is not None and functions["value_to_go_estimate"] is None:
+            raise ValueError("estimate_bound bounds value_to_go_estimate, which is not given")
         diagonal = bool(np.array_equal(r, np.diag(np.diag(r))))
         noise = np.sqrt(np.diag(r)) if diagonal else r
         definition = json.dumps(
@@ -421,6 +434,8 @@ class System:
                 "measures_start": bool(measures_start),
                 "bounds": [stage, terminal[0]],
                 "state_only": bool(state_only),
+                # Only when given, so the fingerprints of systems without it stay as they were.
+                **({} if estimate is None else {"estimate_bound": estimate}),
             },
             sort_keys=True,
         )
@@ -449,6 +464,7 @@ class System:
             None if particles is None else (particles[0].ravel().tolist(), particles[1].tolist()),
             stage,
             terminal[0],
+            estimate,
             bool(state_only),
             bool(measures_start),
             definition,
@@ -665,8 +681,12 @@ class Controller:
     def explain(self) -> Explanation:
         """Why the last decision chose its input: ``root_points``/``root_weights`` (the belief
         searched from), ``root_value``, ``input_values`` (the exact best value below each first
-        input), and ``plan`` (per depth: ``depth``, ``input``, ``expected_value``, the predicted
-        ``points`` and ``weights``). Costs about one more search."""
+        input), ``plan`` (per depth: ``depth``, ``input``, ``expected_value``, the predicted
+        ``points`` and ``weights``), and for a planner that plans to look (``settings`` with
+        ``"pds.branching"``) ``branches``: per branching depth of the plan's path, ``depth``,
+        ``followed`` (the branch the plan follows) and its ``branches`` (``probability``,
+        ``measurement``, the posterior's ``points`` and ``weights``, ``value``, and the
+        ``input`` that follows); empty for an open-loop planner. Costs about one more search."""
         e = self._native.explain()
         dim = self.system.dim
         return Explanation(
@@ -683,6 +703,24 @@ class Controller:
                     weights=np.asarray(d["weights"], dtype=np.float64),
                 )
                 for d in e["plan"]
+            ],
+            branches=[
+                BranchingDepth(
+                    depth=b["depth"],
+                    followed=b["followed"],
+                    branches=[
+                        ExplainedBranch(
+                            probability=x["probability"],
+                            measurement=np.asarray(x["measurement"], dtype=np.float64),
+                            points=np.asarray(x["points"], dtype=np.float64).reshape(-1, dim),
+                            weights=np.asarray(x["weights"], dtype=np.float64),
+                            value=x["value"],
+                            input=x["input"],
+                        )
+                        for x in b["branches"]
+                    ],
+                )
+                for b in e["branches"]
             ],
         )
 

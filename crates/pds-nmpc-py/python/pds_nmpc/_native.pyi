@@ -20,6 +20,7 @@ class _System:
         initial_particles: Optional[Tuple[List[float], List[float]]],
         stage_bound: List[float],
         terminal_bound: float,
+        estimate_bound: Optional[List[float]],
         state_only: bool,
         measures_start: bool,
         definition: str,

@@ -156,6 +156,25 @@ class ExplainedStep(TypedDict):
     weights: "np.ndarray[Any, np.dtype[np.float64]]"
 
 
+class ExplainedBranch(TypedDict):
+    """One measurement branch of ``Controller.explain()["branches"][i]["branches"]``."""
+
+    probability: float
+    measurement: "np.ndarray[Any, np.dtype[np.float64]]"
+    points: "np.ndarray[Any, np.dtype[np.float64]]"
+    weights: "np.ndarray[Any, np.dtype[np.float64]]"
+    value: float
+    input: int
+
+
+class BranchingDepth(TypedDict):
+    """The measurement branches at one branching depth of the plan's path."""
+
+    depth: int
+    followed: int
+    branches: List[ExplainedBranch]
+
+
 class Explanation(TypedDict):
     """What ``Controller.explain()`` returns."""
 
@@ -164,15 +183,18 @@ class Explanation(TypedDict):
     root_value: float
     input_values: List[float]
     plan: List[ExplainedStep]
+    branches: List[BranchingDepth]
 
 
 __all__ = [
     "BASELINES",
+    "BranchingDepth",
     "CompareResult",
     "CompareRow",
     "DecisionStats",
     "Estimator",
     "ExperimentResult",
+    "ExplainedBranch",
     "ExplainedStep",
     "Explanation",
     "Measure",
