@@ -1057,12 +1057,11 @@ mod tests {
                     }
                 }
             }
-            for depth in 0..horizon {
-                let stages = horizon - depth;
-                let sequences = inputs.len().pow(stages as u32);
-                let stage_sum: f64 = (depth..horizon).map(|i| r.stage_upper_bound(i)).sum();
-                let bound = r.value_to_go_upper_bound(depth, horizon).unwrap_or(stage_sum).min(stage_sum);
-                let mut best = f64::NEG_INFINITY;
+            // Every sequence from every state at `depth`: its stage values, then `leaf` at the
+            // state reached.
+            let every_value = |depth: usize, leaf: &dyn Fn(&Vector<2>) -> f64| {
+                let sequences = inputs.len().pow((horizon - depth) as u32);
+                let mut values = Vec::new();
                 for x0 in &states {
                     for code in 0..sequences {
                         let (mut x, mut c, mut value) = (*x0, code, 0.0);
@@ -1072,10 +1071,18 @@ mod tests {
                             value += r.stage_value(i, &x, &u);
                             x = walk.apply(&x, &u);
                         }
-                        value += r.terminal_value(&x);
-                        assert!(value <= bound + 1e-12, "{r:?} depth {depth} from {x0}: {value} > {bound}");
-                        best = best.max(value);
+                        values.push((*x0, value + leaf(&x)));
                     }
+                }
+                values
+            };
+            for depth in 0..horizon {
+                let stage_sum: f64 = (depth..horizon).map(|i| r.stage_upper_bound(i)).sum();
+                let bound = r.value_to_go_upper_bound(depth, horizon).unwrap_or(stage_sum).min(stage_sum);
+                let mut best = f64::NEG_INFINITY;
+                for (x0, value) in every_value(depth, &|x| r.terminal_value(x)) {
+                    assert!(value <= bound + 1e-12, "{r:?} depth {depth} from {x0}: {value} > {bound}");
+                    best = best.max(value);
                 }
                 // Tight: the best sequence from the best state reaches it.
                 assert!(close(best, bound), "{r:?} depth {depth}: best {best}, bound {bound}");
@@ -1086,19 +1093,8 @@ mod tests {
             let v = LightDarkValue { reward: r, fully_observed: &fully_observed };
             for depth in 0..=horizon {
                 let bound = v.estimated_value_to_go_upper_bound(depth, horizon).unwrap();
-                let sequences = inputs.len().pow((horizon - depth) as u32);
-                for x0 in &states {
-                    for code in 0..sequences {
-                        let (mut x, mut c, mut value) = (*x0, code, 0.0);
-                        for i in depth..horizon {
-                            let u = inputs[c % inputs.len()];
-                            c /= inputs.len();
-                            value += v.stage_value(i, &x, &u);
-                            x = walk.apply(&x, &u);
-                        }
-                        value += v.value_to_go_estimate(horizon, &x).unwrap();
-                        assert!(value <= bound + 1e-12, "{r:?} depth {depth} from {x0}: {value} > {bound}");
-                    }
+                for (x0, value) in every_value(depth, &|x| v.value_to_go_estimate(horizon, x).unwrap()) {
+                    assert!(value <= bound + 1e-12, "{r:?} depth {depth} from {x0}: {value} > {bound}");
                 }
             }
         }
