@@ -68,6 +68,13 @@ fn method_json_without_reducer(
             serde_json::json!({ "depths": b.depths(), "measurements": b.measurements() }),
         );
     }
+    // The Gaussian tail counts only where it is on (more than one point).
+    if method == Method::Pds
+        && s.pds.tail_points != 1
+        && let Some(map) = json.as_object_mut()
+    {
+        map.insert("tail_points".into(), serde_json::json!(s.pds.tail_points));
+    }
     // The leaf counts only where it is not the terminal value, so the fingerprints of earlier
     // runs stay as they were.
     if s.leaf(method) != nmpc_tree::Leaf::Terminal
@@ -486,6 +493,24 @@ mod tests {
         }
         let text = toml::to_string(&MethodSettings::default()).unwrap();
         assert!(!text.contains("leaf"), "{text}");
+    }
+
+    #[test]
+    fn the_gaussian_tail_is_off_by_default_and_counts_only_when_on() {
+        let s = scenario_with("").unwrap();
+        assert_eq!(s.controllers().pds.tail_points, 1);
+        let on = scenario_with("[controllers.pds]\ntail_points = 7\n").unwrap();
+        assert_eq!(on.controllers().pds.tail_points, 7);
+        let off = MethodSettings::default();
+        for m in Method::ALL.into_iter().chain(Method::POMCPOW) {
+            assert_eq!(method_json(on.controllers(), m, 500) == method_json(&off, m, 500), m != Method::Pds, "{m:?}");
+        }
+        assert_eq!(method_json(on.controllers(), Method::Pds, 500)["tail_points"], 7);
+        assert!(!toml::to_string(&off).unwrap().contains("tail_points"));
+        for bad in ["tail_points = 0", "tail_points = 1001", "tail_points = -1"] {
+            let e = scenario_with(&format!("[controllers.pds]\n{bad}\n")).unwrap_err().to_string();
+            assert!(e.contains("controllers.pds.tail_points"), "{bad}: {e}");
+        }
     }
 
     #[test]

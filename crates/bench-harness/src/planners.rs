@@ -134,11 +134,20 @@ pub struct PdsSettings {
     /// or `"estimate"`, the system's value-to-go estimate at the horizon (nmpc_tree::leaf).
     #[serde(skip_serializing_if = "is_default")]
     pub leaf: Leaf,
+    /// Diracs of the tail after the schedule reaches 1: 1 (the default) is the paper's point
+    /// tail; more keep the prediction's spread as that many Diracs of its moment-matched
+    /// Gaussian (`PdsPlanner::with_gaussian_tail`).
+    #[serde(skip_serializing_if = "is_one_point")]
+    pub tail_points: usize,
+}
+
+fn is_one_point(points: &usize) -> bool {
+    *points == 1
 }
 
 impl Default for PdsSettings {
     fn default() -> Self {
-        Self { schedule: ComponentSchedule::pds(), branching: None, leaf: Leaf::Terminal }
+        Self { schedule: ComponentSchedule::pds(), branching: None, leaf: Leaf::Terminal, tail_points: 1 }
     }
 }
 
@@ -597,7 +606,9 @@ impl MethodSettings {
                     .map_err(field("pds"))?
                     .with_noise_components(self.noise_components)
                     .map_err(field(""))?
-                    .with_reducer(reducer()?)?,
+                    .with_reducer(reducer()?)?
+                    .with_gaussian_tail(self.pds.tail_points)
+                    .map_err(field("pds"))?,
             ),
             Method::Det => {
                 PaperPlanner::Det(DeterministicPlanner::new(self.det.horizon).map_err(field("det"))?)
@@ -626,6 +637,7 @@ impl MethodSettings {
 fn qualified(prefix: &'static str, name: &'static str) -> &'static str {
     match (prefix, name) {
         ("pds", "schedule") => "pds.schedule",
+        ("pds", "tail_points") => "pds.tail_points",
         ("det", "horizon") => "det.horizon",
         ("ekf", "horizon") => "ekf.horizon",
         ("ekf", "mc_samples") => "ekf.mc_samples",

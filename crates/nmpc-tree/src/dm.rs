@@ -160,6 +160,9 @@ pub struct DiracMixturePropagator<M, R, const N: usize, const W: usize> {
     schedule: ComponentSchedule,
     noise: DiracMixture<W>,
     noise_mean: DiracMixture<W>,
+    /// The Gaussian tail's standard-normal set ([`with_gaussian_tail`](Self::with_gaussian_tail));
+    /// `None`: the paper's point tail.
+    tail: Option<DiracMixture<N>>,
 }
 
 /// A node's belief for [`DiracMixturePropagator`]: the mixture its expected values are taken
@@ -236,6 +239,35 @@ pub(crate) fn noise_mixture<const W: usize>(
     Ok(standard.affine(&factor, mean)?)
 }
 
+/// The largest Gaussian tail ([`DiracMixturePropagator::with_gaussian_tail`]).
+pub const MAX_TAIL_POINTS: usize = 1000;
+
+/// Checks a Gaussian tail's size: 1 (the point tail) to [`MAX_TAIL_POINTS`].
+pub(crate) fn check_tail_points(points: usize) -> Result<()> {
+    if points == 0 || points > MAX_TAIL_POINTS {
+        return Err(Error::InvalidParameter {
+            name: "tail_points",
+            reason: format!("must be from 1 (the point tail) to {MAX_TAIL_POINTS}, got {points}"),
+        });
+    }
+    Ok(())
+}
+
+/// The standard-normal set of a Gaussian tail of `points` points (`None` for the point tail).
+pub(crate) fn gaussian_tail<const N: usize>(points: usize) -> Result<Option<DiracMixture<N>>> {
+    check_tail_points(points)?;
+    if points == 1 {
+        return Ok(None);
+    }
+    // As the noise mixture: moment-matched when there are more points than dimensions.
+    let options = if points > N {
+        SetOptions::default()
+    } else {
+        SetOptions { kind: SampleKind::Optimal, ..SetOptions::default() }
+    };
+    Ok(Some(standard_normal::<N>(points, options)?))
+}
+
 impl<M, R, const N: usize, const W: usize> DiracMixturePropagator<M, R, N, W>
 where
     M: TransitionModel<N, W>,
@@ -257,7 +289,28 @@ where
         }
         let noise = noise_mixture(&mean, &model.noise_covariance(), noise_components)?;
         let noise_mean = DiracMixture::point(mean)?;
-        Ok(Self { model, reducer, schedule, noise, noise_mean })
+        Ok(Self { model, reducer, schedule, noise, noise_mean, tail: None })
+    }
+
+    /// A tail that keeps the spread: at the depths where the schedule has reached 1, instead of
+    /// the paper's single point pushed through the model with the noise mean, the belief is
+    /// `points` Diracs of the Gaussian moment-matched to the prediction (the LCD-optimal
+    /// standard-normal set of `points` points, cached, mapped through a factor of the
+    /// prediction's covariance: the same mean and covariance), propagated with the noise
+    /// mixture as the head is. A tail step costs `points * L_w` transitions and one moment
+    /// match, however long the tail: no reduction. `points == 1` is the paper's point tail.
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] (`tail_points`) for 0 or more than 1000 points; errors of
+    /// the Gaussian sampler.
+    pub fn with_gaussian_tail(mut self, points: usize) -> Result<Self> {
+        self.tail = gaussian_tail::<N>(points)?;
+        Ok(self)
+    }
+
+    /// Points of the Gaussian tail (1: the paper's point tail).
+    pub fn tail_points(&self) -> usize {
+        self.tail.as_ref().map_or(1, DiracMixture::len)
     }
 
     /// The schedule.
@@ -329,6 +382,15 @@ where
             return Ok(StepReport::default());
         }
         let target = self.schedule.counts.get(depth).copied().unwrap_or(1);
+        if target == 1
+            && let Some(standard) = &self.tail
+        {
+            // The Gaussian tail: the prediction's moments, as `standard.len()` Diracs.
+            let factor = covariance_factor(&belief.evaluated.covariance(), "predicted covariance")?;
+            belief.reduced = standard.affine(&factor, &belief.evaluated.mean())?;
+            belief.state = Reduced::Ready;
+            return Ok(StepReport::default());
+        }
         if target >= belief.evaluated.len() {
             belief.state = Reduced::Same;
             return Ok(StepReport::default());
@@ -350,7 +412,8 @@ where
             reason: format!("the node at depth {depth} was propagated before prepare_expansion"),
         })?;
         let model = &self.model;
-        let noise = if self.schedule.is_deterministic_at(depth) { &self.noise_mean } else { &self.noise };
+        let point_tail = self.tail.is_none() && self.schedule.is_deterministic_at(depth);
+        let noise = if point_tail { &self.noise_mean } else { &self.noise };
         if model.prefers_batches() {
             // The whole product (state-major, as `predict_into` visits it) in one model call.
             let mut xs = Vec::with_capacity(source.len() * noise.len());
@@ -405,7 +468,8 @@ where
     fn deterministic_point(&self, depth: usize, belief: &MixtureBelief<N>) -> Option<Vector<N>> {
         // From a depth whose schedule entry is 1 on, the prediction uses the noise mean only.
         let propagated = belief.propagated()?;
-        (propagated.len() == 1 && self.schedule.is_deterministic_at(depth)).then(|| propagated.points()[0])
+        (self.tail.is_none() && propagated.len() == 1 && self.schedule.is_deterministic_at(depth))
+            .then(|| propagated.points()[0])
     }
 }
 

@@ -3,7 +3,7 @@
 
 pub mod branching;
 pub mod controller;
-mod dm;
+pub mod dm;
 mod error;
 pub mod explain;
 mod factor;

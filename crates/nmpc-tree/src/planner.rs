@@ -242,6 +242,7 @@ pub struct PdsPlanner {
     schedule: ComponentSchedule,
     noise_components: usize,
     reducer: ReducerOptions,
+    tail_points: usize,
 }
 
 impl Default for PdsPlanner {
@@ -258,6 +259,7 @@ impl PdsPlanner {
             schedule: ComponentSchedule::pds(),
             noise_components: DEFAULT_NOISE_COMPONENTS,
             reducer: ReducerOptions::planning(),
+            tail_points: 1,
         }
     }
 
@@ -287,6 +289,33 @@ impl PdsPlanner {
     }
 
     mixture_setters!();
+
+    /// A tail that keeps the spread: at the depths where the schedule has reached 1, `points`
+    /// Diracs of the Gaussian moment-matched to the prediction instead of the paper's single
+    /// point ([`DiracMixturePropagator::with_gaussian_tail`]; `1`: the paper's point tail, the
+    /// default).
+    ///
+    /// ```
+    /// use nmpc_tree::{ComponentSchedule, PdsPlanner};
+    /// let pds = PdsPlanner::new(ComponentSchedule::new(vec![15, 10, 6, 1, 1, 1])?)?.with_gaussian_tail(7)?;
+    /// assert_eq!(pds.tail_points(), 7);
+    /// assert!(PdsPlanner::paper().with_gaussian_tail(0).is_err());
+    /// # Ok::<(), nmpc_tree::Error>(())
+    /// ```
+    ///
+    /// # Errors
+    /// [`Error::InvalidParameter`] (`tail_points`) for 0 or more than
+    /// [`MAX_TAIL_POINTS`](crate::dm::MAX_TAIL_POINTS) points.
+    pub fn with_gaussian_tail(mut self, points: usize) -> Result<Self> {
+        crate::dm::check_tail_points(points)?;
+        self.tail_points = points;
+        Ok(self)
+    }
+
+    /// Points of the Gaussian tail (1: the paper's point tail).
+    pub fn tail_points(&self) -> usize {
+        self.tail_points
+    }
 
     /// The component schedule.
     pub fn schedule(&self) -> &ComponentSchedule {
@@ -741,12 +770,14 @@ where
         <Self::Propagator as Propagator<N>>::Prior: ToOwned;
 }
 
+#[allow(clippy::too_many_arguments)]
 fn mixture_planner<M, const N: usize, const W: usize>(
     name: &'static str,
     model: &M,
     schedule: ComponentSchedule,
     noise_components: usize,
     reducer: ReducerOptions,
+    tail_points: usize,
     search: SearchOptions,
 ) -> Result<SearchPlanner<DiracMixturePropagator<M, Reducer<N>, N, W>, N>>
 where
@@ -754,7 +785,8 @@ where
 {
     let horizon = schedule.counts().len();
     let propagator =
-        DiracMixturePropagator::new(model.clone(), Reducer::new(reducer)?, schedule, noise_components)?;
+        DiracMixturePropagator::new(model.clone(), Reducer::new(reducer)?, schedule, noise_components)?
+            .with_gaussian_tail(tail_points)?;
     let points = Some(PointsOf::<crate::MixtureBelief<N>, N>::of());
     SearchPlanner::new(name, propagator, search, horizon, mixture_prior, points)
 }
@@ -764,7 +796,15 @@ impl<M: TransitionModel<N, W> + Clone, const N: usize, const W: usize> SearchPla
 {
     type Propagator = DiracMixturePropagator<M, Reducer<N>, N, W>;
     fn search_planner(self, model: &M, search: SearchOptions) -> Result<SearchPlanner<Self::Propagator, N>> {
-        mixture_planner("pds", model, self.schedule, self.noise_components, self.reducer, search)
+        mixture_planner(
+            "pds",
+            model,
+            self.schedule,
+            self.noise_components,
+            self.reducer,
+            self.tail_points,
+            search,
+        )
     }
 }
 
@@ -774,7 +814,7 @@ impl<M: TransitionModel<N, W> + Clone, const N: usize, const W: usize> SearchPla
     type Propagator = DiracMixturePropagator<M, Reducer<N>, N, W>;
     fn search_planner(self, model: &M, search: SearchOptions) -> Result<SearchPlanner<Self::Propagator, N>> {
         let schedule = ComponentSchedule::constant(self.components, self.horizon)?;
-        mixture_planner("constant-dm", model, schedule, self.noise_components, self.reducer, search)
+        mixture_planner("constant-dm", model, schedule, self.noise_components, self.reducer, 1, search)
     }
 }
 
@@ -897,21 +937,24 @@ pub struct BranchingPlanner<S> {
     schedule: ComponentSchedule,
     noise_components: usize,
     reducer: ReducerOptions,
+    tail_points: usize,
     sensor: S,
     branching: crate::branching::MeasurementBranching,
 }
 
 impl<S> BranchingPlanner<S> {
+    #[allow(clippy::too_many_arguments)]
     fn new(
         name: &'static str,
         schedule: ComponentSchedule,
         noise_components: usize,
         reducer: ReducerOptions,
+        tail_points: usize,
         sensor: S,
         branching: crate::branching::MeasurementBranching,
     ) -> Result<Self> {
         branching.check_horizon(schedule.counts().len())?;
-        Ok(Self { name, schedule, noise_components, reducer, sensor, branching })
+        Ok(Self { name, schedule, noise_components, reducer, tail_points, sensor, branching })
     }
 
     /// The number of inputs of a plan (the schedule's length).
@@ -948,7 +991,16 @@ impl PdsPlanner {
         sensor: S,
         branching: crate::branching::MeasurementBranching,
     ) -> Result<BranchingPlanner<S>> {
-        BranchingPlanner::new("pds", self.schedule, self.noise_components, self.reducer, sensor, branching)
+        let (schedule, reducer) = (self.schedule, self.reducer);
+        BranchingPlanner::new(
+            "pds",
+            schedule,
+            self.noise_components,
+            reducer,
+            self.tail_points,
+            sensor,
+            branching,
+        )
     }
 }
 
@@ -963,7 +1015,15 @@ impl ConstantDmPlanner {
         branching: crate::branching::MeasurementBranching,
     ) -> Result<BranchingPlanner<S>> {
         let schedule = ComponentSchedule::constant(self.components, self.horizon)?;
-        BranchingPlanner::new("constant-dm", schedule, self.noise_components, self.reducer, sensor, branching)
+        BranchingPlanner::new(
+            "constant-dm",
+            schedule,
+            self.noise_components,
+            self.reducer,
+            1,
+            sensor,
+            branching,
+        )
     }
 }
 
@@ -995,7 +1055,8 @@ where
             Reducer::new(self.reducer)?,
             self.schedule,
             self.noise_components,
-        )?;
+        )?
+        .with_gaussian_tail(self.tail_points)?;
         propagator.check_horizon(horizon)?;
         let search =
             crate::branching::BranchingSearch::new(SearchOptions { horizon, ..search }, self.branching)?;

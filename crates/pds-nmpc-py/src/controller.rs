@@ -408,8 +408,17 @@ struct ExplanationOut {
 struct BranchingOut {
     depth: usize,
     followed: usize,
-    /// Per branch: probability, measurement, posterior points and weights, value, next input.
-    branches: Vec<(f64, Vec<f64>, Vec<Vec<f64>>, Vec<f64>, f64, usize)>,
+    branches: Vec<BranchOut>,
+}
+
+/// One measurement branch of an explained plan.
+struct BranchOut {
+    probability: f64,
+    measurement: Vec<f64>,
+    points: Vec<Vec<f64>>,
+    weights: Vec<f64>,
+    value: f64,
+    input: usize,
 }
 
 /// One depth of an explained plan.
@@ -448,9 +457,13 @@ impl<const N: usize> From<Explanation<N>> for ExplanationOut {
                     branches: b
                         .branches
                         .iter()
-                        .map(|x| {
-                            let posterior = (rows(&x.posterior.points), x.posterior.weights.clone());
-                            (x.probability, x.measurement.clone(), posterior.0, posterior.1, x.value, x.input)
+                        .map(|x| BranchOut {
+                            probability: x.probability,
+                            measurement: x.measurement.clone(),
+                            points: rows(&x.posterior.points),
+                            weights: x.posterior.weights.clone(),
+                            value: x.value,
+                            input: x.input,
                         })
                         .collect(),
                 })
@@ -719,14 +732,14 @@ impl NativeController {
             d.set_item("depth", b.depth)?;
             d.set_item("followed", b.followed)?;
             let list = PyList::empty(py);
-            for (probability, measurement, points, weights, value, input) in b.branches {
+            for branch in b.branches {
                 let x = PyDict::new(py);
-                x.set_item("probability", probability)?;
-                x.set_item("measurement", measurement)?;
-                x.set_item("points", points)?;
-                x.set_item("weights", weights)?;
-                x.set_item("value", value)?;
-                x.set_item("input", input)?;
+                x.set_item("probability", branch.probability)?;
+                x.set_item("measurement", branch.measurement)?;
+                x.set_item("points", branch.points)?;
+                x.set_item("weights", branch.weights)?;
+                x.set_item("value", branch.value)?;
+                x.set_item("input", branch.input)?;
                 list.append(x)?;
             }
             d.set_item("branches", list)?;
@@ -993,8 +1006,9 @@ fn run_experiment<const N: usize>(
         Ok(result) => result,
         Err(_) => return Err(PyRuntimeError::new_err("internal error in pds_nmpc: the experiment panicked")),
     };
-    let horizon =
-        |method: &str| method.parse::<Method>().ok().map(|m| (spec.settings.horizon(m), spec.settings.leaf(m)));
+    let horizon = |method: &str| {
+        method.parse::<Method>().ok().map(|m| (spec.settings.horizon(m), spec.settings.leaf(m)))
+    };
     let outcome = outcome.map_err(|e| experiment_error(py, &callbacks, e, horizon))?;
     if let Some(e) = callbacks.take_failure() {
         return Err(e);

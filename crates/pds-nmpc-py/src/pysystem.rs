@@ -515,7 +515,9 @@ impl StageBound {
     pub fn at(&self, depth: usize) -> f64 {
         match self {
             StageBound::Constant(b) => *b,
-            StageBound::ByDepth(bounds) => bounds.get(depth).or(bounds.last()).copied().unwrap_or(f64::INFINITY),
+            StageBound::ByDepth(bounds) => {
+                bounds.get(depth).or(bounds.last()).copied().unwrap_or(f64::INFINITY)
+            }
         }
     }
 }
