@@ -503,7 +503,11 @@ mod tests {
         assert_eq!(on.controllers().pds.tail_points, 7);
         let off = MethodSettings::default();
         for m in Method::ALL.into_iter().chain(Method::POMCPOW) {
-            assert_eq!(method_json(on.controllers(), m, 500) == method_json(&off, m, 500), m != Method::Pds, "{m:?}");
+            assert_eq!(
+                method_json(on.controllers(), m, 500) == method_json(&off, m, 500),
+                m != Method::Pds,
+                "{m:?}"
+            );
         }
         assert_eq!(method_json(on.controllers(), Method::Pds, 500)["tail_points"], 7);
         assert!(!toml::to_string(&off).unwrap().contains("tail_points"));
