@@ -5,119 +5,15 @@
 //! Gaussian tail, EKF-NMPC (H 4, 20 samples) and constant-DM (10 Diracs, H 4).
 //! `cargo run --release -p pds-lab --bin tail_study -- [TAIL_POINTS (default 9)]`
 use nmpc_experiment::experiment::{Estimation, Experiment, ScenarioId};
-use nmpc_experiment::serde_json::{Map, Value, json};
-use nmpc_experiment::system::{
-    InitialBelief, Measure, Problem, RecordSchema, StepOutcome, System, Trajectory,
-};
 use nmpc_tree::prelude::*;
+use nmpc_tree::{ConstantDmPlanner, EkfPlanner};
 
-/// 0.5 s steps; input (acceleration m/s^2, turn rate rad/s); speed in [0, 4] m/s.
-#[derive(Clone)]
-struct Kinematics;
-impl DeterministicTransition<4> for Kinematics {
-    type Input = [f64; 2];
-    fn apply(&self, x: &Vector<4>, u: &[f64; 2]) -> Vector<4> {
-        let (h, v) = (x[2] + 0.5 * u[1], (x[3] + 0.5 * u[0]).clamp(0.0, 4.0));
-        Vector::<4>::new(x[0] + 0.5 * v * h.cos(), x[1] + 0.5 * v * h.sin(), h, v)
-    }
-}
-
-/// Ranges (m) to beacons at (0, 5) and (20, -5), and the speed, with 0.3 m / 0.1 m/s noise.
-#[derive(Clone)]
-struct Sensors;
-impl MeasurementModel<4> for Sensors {
-    fn measurement_dim(&self) -> usize {
-        3
-    }
-    fn measure_into(&self, x: &Vector<4>, z: &mut DVector<f64>) {
-        (z[0], z[1], z[2]) = (x[0].hypot(x[1] - 5.0), (x[0] - 20.0).hypot(x[1] + 5.0), x[3]);
-    }
-    fn noise(&self) -> MeasurementNoise {
-        MeasurementNoise::from_std_devs(DVector::from_vec(vec![0.3, 0.3, 0.1]))
-    }
-}
-
-/// Speed along the lane y = 0 is worth 0.1 per m/s, each disc costs 100.
-struct Drive;
-impl ValueFunction<4> for Drive {
-    type Input = [f64; 2];
-    fn stage_value(&self, _: usize, x: &Vector<4>, _: &[f64; 2]) -> f64 {
-        if (x[0] - 8.0).hypot(x[1] - 1.2) < 1.0 || (x[0] - 14.0).hypot(x[1] + 1.2) < 1.0 {
-            -100.0
-        } else {
-            0.1 * x[3].min(4.0) * x[2].cos() - 0.05 * x[1].abs()
-        }
-    }
-    fn terminal_value(&self, x: &Vector<4>) -> f64 {
-        self.stage_value(0, x, &[0.0, 0.0])
-    }
-    fn stage_upper_bound(&self, _: usize) -> f64 {
-        0.4
-    }
-    fn terminal_upper_bound(&self) -> f64 {
-        0.4
-    }
-}
-
-// ---- what the experiment adds: the problem object and the truth's end of a run ----
-struct Car {
-    model: AdditiveNoise<Kinematics, 4>,
-    inputs: Vec<[f64; 2]>,
-}
-impl Problem<4, 4> for Car {
-    type Model = AdditiveNoise<Kinematics, 4>;
-    type Sensor = Sensors;
-    type Value<'a> = Drive;
-    fn model(&self) -> &Self::Model {
-        &self.model
-    }
-    fn sensor(&self) -> &Sensors {
-        &Sensors
-    }
-    fn inputs(&self) -> &[[f64; 2]] {
-        &self.inputs
-    }
-    fn value(&self) -> Drive {
-        Drive
-    }
-    fn initial_belief(&self) -> InitialBelief<4> {
-        let spread = Vector::<4>::new(0.5, 0.5, 0.05, 0.1).map(|s| s * s);
-        InitialBelief::gaussian(Vector::<4>::new(0.0, 0.0, 0.0, 2.0), Matrix::<4>::from_diagonal(&spread))
-    }
-}
-impl System<4, 4> for Car {
-    type Run = f64; // x reached
-    fn max_steps(&self) -> usize {
-        40
-    }
-    fn begin(&self, x0: &Vector<4>) -> f64 {
-        x0[0]
-    }
-    fn step(&self, run: &mut f64, _: &Vector<4>, _: &[f64; 2], next: &Vector<4>) -> StepOutcome<4> {
-        *run = next[0];
-        match (
-            (next[0] - 8.0).hypot(next[1] - 1.2) < 1.0 || (next[0] - 14.0).hypot(next[1] + 1.2) < 1.0,
-            next[0] >= 20.0,
-        ) {
-            (true, _) => StepOutcome::End { reason: "crash", failed: true, state: *next },
-            (_, true) => StepOutcome::End { reason: "arrived", failed: false, state: *next },
-            _ => StepOutcome::Continue,
-        }
-    }
-    fn schema(&self) -> RecordSchema {
-        let (progress, failure) =
-            (Measure::new("x_m", "x reached", "m"), Measure::new("crashed", "crashes", ""));
-        RecordSchema { system: "car".into(), progress, failure, position: [0, 1], heading: Some(2) }
-    }
-    fn record_fields(&self, run: &f64, t: &Trajectory<4>) -> Map<String, Value> {
-        json!({ "x_m": run, "crashed": t.failed }).as_object().cloned().unwrap_or_default()
-    }
-}
+/// The car of nmpc-experiment's example, with its discs as a parameter.
+#[path = "../../../nmpc-experiment/examples/car.rs"]
+mod car;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let noise = Vector::<4>::new(0.05, 0.05, 0.02, 0.05);
-    let inputs = [-1.0, 0.0, 1.0].iter().flat_map(|&a| [-0.6, 0.0, 0.6].map(|w| [a, w])).collect();
-    let car = Car { model: AdditiveNoise::from_std_devs(Kinematics, noise)?, inputs };
+    let car = car::car(vec![([8.0, 1.2], 1.0), ([14.0, -1.2], 1.0)])?;
     let tail: usize = match std::env::args().nth(1) {
         None => 9,
         Some(a) => a.parse().map_err(|_| format!("TAIL_POINTS must be a whole number, got {a:?}"))?,
