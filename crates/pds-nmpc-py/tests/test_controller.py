@@ -255,7 +255,7 @@ def test_a_callback_returning_the_wrong_thing_raises_a_value_error_naming_it(cha
         (lambda: walk(inputs=[[np.nan]]), ValueError, r"^inputs\[0\] contains non-finite values$"),
         (lambda: walk(stage_bound="high"), TypeError, r"^stage_bound must be a number or a sequence"),
         (lambda: pds_nmpc.Controller(walk(), "mpc"), ValueError, r"^planner must be one of 'pds', 'det', 'ekf', 'dm', 'pomcpow', 'pomcpow_2x', 'pomcpow_4x', got 'mpc'$"),
-        (lambda: pds_nmpc.Controller(walk(), "pds", {"pds.horizon": 3}), ValueError, r'^settings\["pds\.horizon"\]: unknown field `horizon`, expected one of `schedule`, `branching`, `leaf`$'),
+        (lambda: pds_nmpc.Controller(walk(), "pds", {"pds.horizon": 3}), ValueError, r'^settings\["pds\.horizon"\]: unknown field `horizon`, expected one of `schedule`, `branching`, `leaf`, `tail_points`$'),
         (lambda: pds_nmpc.Controller(walk(), "pds", {"pds.schedule": [3, 0]}), ValueError, r'^settings\["pds\.schedule"\]: invalid schedule: entry 1 is 0'),
         (lambda: pds_nmpc.Controller(walk(), "det", {"det.horizon": 40}), ValueError, r"det\.horizon"),
         (lambda: pds_nmpc.Controller(walk(), "pds", particles=0), ValueError, r"^particles must be an integer >= 1, got 0$"),
