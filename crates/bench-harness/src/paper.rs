@@ -136,12 +136,7 @@ fn check_leaf<S: System<N, W>, const N: usize, const W: usize>(
     let horizon = settings.horizon(m);
     let value = system.value();
     if nmpc_tree::ValueFunction::estimated_value_to_go_upper_bound(&value, horizon, horizon).is_none() {
-        let key = match m {
-            Method::Pds => "pds",
-            Method::Det => "det",
-            Method::Ekf => "ekf",
-            _ => "dm",
-        };
+        let key = m.name();
         return Err(HarnessError::Usage {
             flag: "controllers",
             reason: format!(

@@ -83,8 +83,10 @@ use std::time::{Duration, Instant};
 use estimators::MeasurementModel;
 use estimators::nalgebra::DVector;
 
-use crate::explain::{BeliefPoints, BranchingDepth, ExplainedBranch, Explanation, PlannedDepth, finite};
-use crate::leaf::{EstimateLeaf, Leaf};
+use crate::explain::{
+    BeliefPoints, BranchingDepth, ExplainedBranch, Explanation, PlannedDepth, check_plan_inputs, finite,
+};
+use crate::leaf::{Leaf, with_leaf};
 use crate::search::{Bounds, all_terminal, brute_force, edge_values, terminal_expectation};
 use crate::shifted::{Shifted, ShiftedValue, whole_tree_error};
 use crate::{
@@ -273,11 +275,8 @@ impl<B: Clone> BranchingSearch<B> {
         S: MeasurementModel<N> + ?Sized,
         V: ValueFunction<N, Input = P::Input>,
     {
-        if self.options.leaf == Leaf::Estimate {
-            let leafed = EstimateLeaf::new(value, self.options.horizon)?;
-            return self.plan_with(propagator, sensor, &leafed, inputs, prior);
-        }
-        self.plan_with(propagator, sensor, value, inputs, prior)
+        let (leaf, horizon) = (self.options.leaf, self.options.horizon);
+        with_leaf!(leaf, value, horizon, self.plan_with(propagator, sensor, value, inputs, prior))
     }
 
     /// [`plan`](Self::plan) with `value`'s own leaves.
@@ -349,20 +348,15 @@ impl<B: Clone> BranchingSearch<B> {
                 reason: format!("{} inputs for a horizon of {horizon}", plan.len()),
             });
         }
-        if let Some(&bad) = plan.iter().find(|&&u| u >= inputs.len()) {
-            return Err(Error::InvalidParameter {
-                name: "plan",
-                reason: format!("input index {bad} is not below the input count {}", inputs.len()),
-            });
-        }
-        let branching = self.branching;
+        check_plan_inputs(plan, inputs.len())?;
+        let (branching, leaf) = (self.branching, self.options.leaf);
         let mode = Mode::BranchAndBound(&mut self.subtree);
-        if self.options.leaf == Leaf::Estimate {
-            let leafed = EstimateLeaf::new(value, horizon)?;
-            return AndOr::start(propagator, sensor, &leafed, inputs, horizon, branching, mode)?
-                .explain(prior, plan);
-        }
-        AndOr::start(propagator, sensor, value, inputs, horizon, branching, mode)?.explain(prior, plan)
+        with_leaf!(
+            leaf,
+            value,
+            horizon,
+            AndOr::start(propagator, sensor, value, inputs, horizon, branching, mode)?.explain(prior, plan)
+        )
     }
 }
 
@@ -589,7 +583,9 @@ where
                 let mut posteriors = Vec::with_capacity(split.len());
                 for (j, branch) in split.into_iter().enumerate() {
                     let mut belief = branch.belief;
-                    let (v, tail) = self.or_node(depth, &mut belief.clone())?;
+                    // Above depth K the node prepares the posterior in place; at K (an
+                    // open-loop subtree) it is prepared here (a no-op when it already is).
+                    let (v, tail) = self.or_node(depth, &mut belief)?;
                     self.propagator.prepare_expansion(depth, &mut belief)?;
                     if followed.is_none_or(|(_, p)| branch.probability > p) {
                         followed = Some((j, branch.probability));

@@ -228,15 +228,19 @@ pub(crate) fn noise_mixture<const W: usize>(
         return Ok(DiracMixture::point(*mean)?);
     }
     let factor = covariance_factor(cov, "process noise")?;
-    // Moment matching needs more points than dimensions; below that the distance-optimal set
-    // (covariance slightly too small, rank < W) is the best available.
-    let options = if count > W {
+    let standard = standard_normal::<W>(count, set_options(count, W))?;
+    Ok(standard.affine(&factor, mean)?)
+}
+
+/// The standard-normal set of `count` points in `dim` dimensions: moment-matched when there
+/// are more points than dimensions; below that the distance-optimal set (covariance slightly
+/// too small, rank < `dim`) is the best available.
+fn set_options(count: usize, dim: usize) -> SetOptions {
+    if count > dim {
         SetOptions::default()
     } else {
         SetOptions { kind: SampleKind::Optimal, ..SetOptions::default() }
-    };
-    let standard = standard_normal::<W>(count, options)?;
-    Ok(standard.affine(&factor, mean)?)
+    }
 }
 
 /// The largest Gaussian tail ([`DiracMixturePropagator::with_gaussian_tail`]).
@@ -259,13 +263,7 @@ pub(crate) fn gaussian_tail<const N: usize>(points: usize) -> Result<Option<Dira
     if points == 1 {
         return Ok(None);
     }
-    // As the noise mixture: moment-matched when there are more points than dimensions.
-    let options = if points > N {
-        SetOptions::default()
-    } else {
-        SetOptions { kind: SampleKind::Optimal, ..SetOptions::default() }
-    };
-    Ok(Some(standard_normal::<N>(points, options)?))
+    Ok(Some(standard_normal::<N>(points, set_options(points, N))?))
 }
 
 impl<M, R, const N: usize, const W: usize> DiracMixturePropagator<M, R, N, W>

@@ -207,6 +207,17 @@ pub struct ExplainedBranch<const N: usize> {
     pub input: usize,
 }
 
+/// A plan to explain has only indices into the input set.
+pub(crate) fn check_plan_inputs(plan: &[usize], inputs: usize) -> Result<()> {
+    match plan.iter().find(|&&u| u >= inputs) {
+        Some(&bad) => Err(Error::InvalidParameter {
+            name: "plan",
+            reason: format!("input index {bad} is not below the input count {inputs}"),
+        }),
+        None => Ok(()),
+    }
+}
+
 pub(crate) fn finite(v: f64, what: &'static str, step: usize) -> Result<f64> {
     if v.is_finite() { Ok(v) } else { Err(Error::NonFiniteValue { what, step }) }
 }
@@ -290,12 +301,7 @@ where
         return Err(Error::ZeroHorizon);
     }
     let first = inputs.first().ok_or(Error::EmptyInputSet)?;
-    if let Some(&bad) = plan.iter().find(|&&u| u >= inputs.len()) {
-        return Err(Error::InvalidParameter {
-            name: "plan",
-            reason: format!("input index {bad} is not below the input count {}", inputs.len()),
-        });
-    }
+    check_plan_inputs(plan, inputs.len())?;
     propagator.check_horizon(horizon)?;
     let state_only = value.stage_value_is_state_only();
     // The search evaluates a state-only stage value once per node, with the first input.

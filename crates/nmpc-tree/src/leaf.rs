@@ -45,6 +45,24 @@ use dirac_mixture::Vector;
 
 use crate::{Error, Result, ValueFunction};
 
+/// Evaluates `$body` with `$value` (a `&V` in scope) as the search's objective for `$leaf`:
+/// as it is for [`Leaf::Terminal`], wrapped in an [`EstimateLeaf`] of horizon `$horizon` for
+/// [`Leaf::Estimate`] (`?` on the wrapper's error). The one place every search chooses its
+/// leaf.
+macro_rules! with_leaf {
+    ($leaf:expr, $value:ident, $horizon:expr, $body:expr) => {
+        match $leaf {
+            $crate::leaf::Leaf::Terminal => $body,
+            $crate::leaf::Leaf::Estimate => {
+                let leafed = $crate::leaf::EstimateLeaf::new($value, $horizon)?;
+                let $value = &leafed;
+                $body
+            }
+        }
+    };
+}
+pub(crate) use with_leaf;
+
 /// The value a search puts at the states reached after the last input of its horizon.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
 #[cfg_attr(feature = "serde", derive(serde::Serialize, serde::Deserialize))]

@@ -623,15 +623,13 @@ where
         let prior_belief = PriorBelief::from_belief(&belief);
         let prior = (self.prior)(&self.propagator, belief)?;
         let (propagated, evaluated) = (points.propagated, points.evaluated);
-        let mut explanation = match self.search.options().leaf {
-            crate::Leaf::Terminal => {
-                explain_plan_with(&mut self.propagator, value, inputs, &prior, plan, propagated, evaluated)?
-            }
-            crate::Leaf::Estimate => {
-                let leafed = crate::leaf::EstimateLeaf::new(value, plan.len())?;
-                explain_plan_with(&mut self.propagator, &leafed, inputs, &prior, plan, propagated, evaluated)?
-            }
-        };
+        let leaf = self.search.options().leaf;
+        let mut explanation = crate::leaf::with_leaf!(
+            leaf,
+            value,
+            plan.len(),
+            explain_plan_with(&mut self.propagator, value, inputs, &prior, plan, propagated, evaluated)?
+        );
         explanation.prior = Some(prior_belief);
         Ok(explanation)
     }

@@ -56,7 +56,7 @@
 use std::cmp::Ordering;
 use std::time::{Duration, Instant};
 
-use crate::leaf::{EstimateLeaf, Leaf};
+use crate::leaf::{Leaf, with_leaf};
 use crate::{Error, Propagator, Result, ValueFunction};
 
 /// Options of a [`TreeSearch`].
@@ -901,13 +901,8 @@ impl<B: Clone> TreeSearch<B> {
         V: ValueFunction<N, Input = P::Input>,
         O: SearchObserver,
     {
-        match self.options.leaf {
-            Leaf::Terminal => self.plan_with(propagator, value, inputs, prior, observer),
-            Leaf::Estimate => {
-                let leafed = EstimateLeaf::new(value, self.options.horizon)?;
-                self.plan_with(propagator, &leafed, inputs, prior, observer)
-            }
-        }
+        let (leaf, horizon) = (self.options.leaf, self.options.horizon);
+        with_leaf!(leaf, value, horizon, self.plan_with(propagator, value, inputs, prior, observer))
     }
 
     /// [`plan_observed`](Self::plan_observed) with `value`'s own leaves.
@@ -1188,13 +1183,8 @@ impl<B: Clone + Send + Sync> TreeSearch<B> {
         P::Input: Sync,
         V: ValueFunction<N, Input = P::Input> + Sync,
     {
-        match self.options.leaf {
-            Leaf::Terminal => self.plan_parallel_with(propagator, value, inputs, prior),
-            Leaf::Estimate => {
-                let leafed = EstimateLeaf::new(value, self.options.horizon)?;
-                self.plan_parallel_with(propagator, &leafed, inputs, prior)
-            }
-        }
+        let (leaf, horizon) = (self.options.leaf, self.options.horizon);
+        with_leaf!(leaf, value, horizon, self.plan_parallel_with(propagator, value, inputs, prior))
     }
 
     /// [`plan_parallel`](Self::plan_parallel) with `value`'s own leaves.

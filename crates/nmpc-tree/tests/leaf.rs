@@ -131,6 +131,8 @@ impl DeterministicTransition<1> for Step {
 /// estimate is minus the distance still to go to `goal`.
 struct Reach {
     goal: f64,
+    /// Whether it declares the estimate's bound.
+    bounded: bool,
 }
 impl ValueFunction<1> for Reach {
     type Input = f64;
@@ -150,7 +152,7 @@ impl ValueFunction<1> for Reach {
         Some(-(x[0] - self.goal).abs())
     }
     fn estimated_value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
-        Some(-((horizon - depth) as f64))
+        self.bounded.then(|| -((horizon - depth) as f64))
     }
 }
 
@@ -168,7 +170,7 @@ fn the_value_is_the_stages_plus_the_estimate_at_the_horizon() {
     for horizon in 1..=4 {
         let plan = TreeSearch::new(with_leaf(horizon))
             .unwrap()
-            .plan(&mut p, &Reach { goal }, &[-1.0, 1.0, 2.0], &x0)
+            .plan(&mut p, &Reach { goal, bounded: true }, &[-1.0, 1.0, 2.0], &x0)
             .unwrap();
         // Every sequence by hand: -H - |x_H - 7|.
         let steps = [-1.0, 1.0, 2.0];
@@ -201,7 +203,7 @@ fn the_value_is_the_stages_plus_the_estimate_at_the_horizon() {
 fn the_estimate_breaks_the_tie_the_terminal_value_leaves_to_the_input_order() {
     let mut p = walk();
     let x0 = Vector::<1>::new(0.0);
-    let value = Reach { goal: 5.0 };
+    let value = Reach { goal: 5.0, bounded: true };
     for (us, towards) in [([-1.0, 1.0], 1usize), ([1.0, -1.0], 0usize)] {
         let tied = TreeSearch::new(SearchOptions::new(3)).unwrap().plan(&mut p, &value, &us, &x0).unwrap();
         assert_eq!(tied.first_input(), 0, "the tie-break takes the first listed");
@@ -216,26 +218,10 @@ fn the_estimate_breaks_the_tie_the_terminal_value_leaves_to_the_input_order() {
 fn a_missing_or_wrong_bound_is_an_error() {
     let mut p = walk();
     let x0 = Vector::<1>::new(0.0);
-    struct NoBound;
-    impl ValueFunction<1> for NoBound {
-        type Input = f64;
-        fn stage_value(&self, _: usize, _: &Vector<1>, _: &f64) -> f64 {
-            -1.0
-        }
-        fn stage_upper_bound(&self, _: usize) -> f64 {
-            -1.0
-        }
-        fn terminal_value(&self, _: &Vector<1>) -> f64 {
-            0.0
-        }
-        fn terminal_upper_bound(&self) -> f64 {
-            0.0
-        }
-        fn value_to_go_estimate(&self, _: usize, x: &Vector<1>) -> Option<f64> {
-            Some(x[0])
-        }
-    }
-    let err = TreeSearch::new(with_leaf(2)).unwrap().plan(&mut p, &NoBound, &[1.0], &x0).unwrap_err();
+    let err = TreeSearch::new(with_leaf(2))
+        .unwrap()
+        .plan(&mut p, &Reach { goal: 0.0, bounded: false }, &[1.0], &x0)
+        .unwrap_err();
     assert!(matches!(err, Error::InvalidParameter { name: "leaf", .. }), "{err}");
     assert!(err.to_string().contains("estimated_value_to_go_upper_bound"), "{err}");
 

@@ -4,8 +4,8 @@
 
 mod common;
 
-use common::{SortingReducer, ToyValue, inputs, model, prior_mixture};
-use estimators::{AdditiveNoise, DeterministicTransition, TransitionModel};
+use common::{A, Linear, SortingReducer, ToyValue, inputs, model, prior_mixture};
+use estimators::{AdditiveNoise, TransitionModel};
 use nmpc_tree::{
     ComponentSchedule, DiracMixture, DiracMixturePropagator, Gaussian, GaussianPropagator, Matrix,
     Propagator, SearchOptions, TreeSearch, Vector, brute_force,
@@ -124,20 +124,6 @@ fn noise_mixture_matches_the_model_noise_moments() {
     }
     let p = DiracMixturePropagator::new(m, SortingReducer::default(), ComponentSchedule::pds(), 1).unwrap();
     assert_eq!(p.noise().points(), &[Vector::<3>::zeros()]);
-}
-
-/// Linear model x' = A x + B u + w.
-#[derive(Debug, Clone)]
-struct Linear;
-const A: [f64; 9] = [1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.05, 0.0, 0.9];
-impl DeterministicTransition<3> for Linear {
-    type Input = f64;
-    fn apply(&self, x: &Vector<3>, u: &f64) -> Vector<3> {
-        Matrix::<3>::from_row_slice(&A) * x + Vector::<3>::new(0.0, 0.0, *u)
-    }
-    fn jacobian(&self, _x: &Vector<3>, _u: &f64) -> Matrix<3> {
-        Matrix::<3>::from_row_slice(&A)
-    }
 }
 
 #[test]

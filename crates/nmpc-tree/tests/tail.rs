@@ -5,24 +5,13 @@
 
 mod common;
 
-use common::{SortingReducer, ToyValue, inputs, model, prior_mixture};
-use estimators::{AdditiveNoise, DeterministicTransition};
+use common::{A, Linear, SortingReducer, ToyValue, inputs, model, prior_mixture};
+use estimators::AdditiveNoise;
 use nmpc_tree::{
     ComponentSchedule, DiracMixture, DiracMixturePropagator, Error, Matrix, PdsPlanner, Propagator,
     SearchOptions, TreeSearch, Vector, brute_force,
 };
 use proptest::prelude::*;
-
-/// x' = A x + (0, 0, u) + w.
-#[derive(Debug, Clone)]
-struct Linear;
-const A: [f64; 9] = [1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.05, 0.0, 0.9];
-impl DeterministicTransition<3> for Linear {
-    type Input = f64;
-    fn apply(&self, x: &Vector<3>, u: &f64) -> Vector<3> {
-        Matrix::<3>::from_row_slice(&A) * x + Vector::<3>::new(0.0, 0.0, *u)
-    }
-}
 
 /// On a linear model with Gaussian noise the Gaussian tail carries the Kalman prediction's
 /// mean and covariance through every tail depth (the noise mixture and the tail's set are

@@ -13,6 +13,20 @@ use estimators::{
 use nmpc_tree::search::SearchObserver;
 use nmpc_tree::{DiracMixture, ValueFunction};
 
+/// Linear model x' = A x + (0, 0, u) + w.
+#[derive(Debug, Clone)]
+pub struct Linear;
+pub const A: [f64; 9] = [1.0, 0.1, 0.0, 0.0, 1.0, 0.1, 0.05, 0.0, 0.9];
+impl DeterministicTransition<3> for Linear {
+    type Input = f64;
+    fn apply(&self, x: &Vector<3>, u: &f64) -> Vector<3> {
+        Matrix::<3>::from_row_slice(&A) * x + Vector::<3>::new(0.0, 0.0, *u)
+    }
+    fn jacobian(&self, _x: &Vector<3>, _u: &f64) -> Matrix<3> {
+        Matrix::<3>::from_row_slice(&A)
+    }
+}
+
 /// Unicycle: state (x, y, heading), input (step length, turn); turn first, then step.
 #[derive(Debug, Clone)]
 pub struct Unicycle;
