@@ -130,7 +130,8 @@ fn check_leaf<S: System<N, W>, const N: usize, const W: usize>(
     settings: &MethodSettings,
     m: Method,
 ) -> Result<()> {
-    if settings.leaf(m) != nmpc_tree::Leaf::Estimate {
+    let leaf = settings.leaf(m);
+    if leaf == nmpc_tree::Leaf::Terminal {
         return Ok(());
     }
     let horizon = settings.horizon(m);
@@ -140,8 +141,9 @@ fn check_leaf<S: System<N, W>, const N: usize, const W: usize>(
         return Err(HarnessError::Usage {
             flag: "controllers",
             reason: format!(
-                "{key}.leaf = \"estimate\": this system's value function gives no value-to-go estimate with a \
-                 bound (ValueFunction::estimated_value_to_go_upper_bound); use the default \"terminal\""
+                "{key}.leaf = \"{}\": this system's value function gives no value-to-go estimate with a \
+                 bound (ValueFunction::estimated_value_to_go_upper_bound); use the default \"terminal\"",
+                leaf.name()
             ),
         });
     }

@@ -463,6 +463,15 @@ where
         belief.evaluated.expectations(f, out);
     }
 
+    fn weighted_states<T, F: FnOnce(&[Vector<N>], &[f64]) -> T>(
+        &self,
+        _depth: usize,
+        belief: &MixtureBelief<N>,
+        f: F,
+    ) -> T {
+        f(belief.evaluated.points(), belief.evaluated.weights())
+    }
+
     fn deterministic_point(&self, depth: usize, belief: &MixtureBelief<N>) -> Option<Vector<N>> {
         // From a depth whose schedule entry is 1 on, the prediction uses the noise mean only.
         let propagated = belief.propagated()?;

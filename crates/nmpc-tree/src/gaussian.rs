@@ -244,6 +244,16 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for
         out.iter_mut().for_each(|o| *o /= n);
     }
 
+    fn weighted_states<T, F: FnOnce(&[Vector<N>], &[f64]) -> T>(
+        &self,
+        _depth: usize,
+        belief: &GaussianBelief<N>,
+        f: F,
+    ) -> T {
+        let n = belief.samples.len();
+        f(&belief.samples, &vec![1.0 / n as f64; n])
+    }
+
     fn reseed(&mut self, seed: u64) {
         self.seed = seed;
     }

@@ -1,5 +1,8 @@
 //! What a search puts at its leaves: the value function's terminal value (the paper's
-//! objective), or its estimate of the value still to come ([`Leaf::Estimate`]).
+//! objective), its estimate of the value still to come from each state ([`Leaf::Estimate`]),
+//! or its estimate of the value of the whole belief ([`Leaf::Belief`]:
+//! [`ValueFunction::belief_value_to_go_estimate`], which can charge for what the belief does
+//! not know; with the same bound).
 //!
 //! A tree of horizon `H` sees nothing after its last input; with the terminal value as its
 //! leaf, every plan whose `H` steps are worth the same ties, and the tie-break (lowest input
@@ -58,6 +61,11 @@ macro_rules! with_leaf {
                 let $value = &leafed;
                 $body
             }
+            $crate::leaf::Leaf::Belief => {
+                let leafed = $crate::leaf::EstimateLeaf::of_beliefs($value, $horizon)?;
+                let $value = &leafed;
+                $body
+            }
         }
     };
 }
@@ -74,6 +82,11 @@ pub enum Leaf {
     /// [`ValueFunction::value_to_go_estimate`] at the horizon, bounded by
     /// [`ValueFunction::estimated_value_to_go_upper_bound`] ([`EstimateLeaf`]).
     Estimate,
+    /// [`ValueFunction::belief_value_to_go_estimate`] of the whole belief at the horizon (its
+    /// terminal states valued by the terminal value, the rest as one belief), with the same
+    /// bound ([`EstimateLeaf::of_beliefs`]); where the value function gives no belief estimate,
+    /// the expectation of `value_to_go_estimate`, as [`Leaf::Estimate`].
+    Belief,
 }
 
 impl Leaf {
@@ -82,6 +95,7 @@ impl Leaf {
         match self {
             Leaf::Terminal => "terminal",
             Leaf::Estimate => "estimate",
+            Leaf::Belief => "belief",
         }
     }
 }
@@ -96,6 +110,8 @@ pub struct EstimateLeaf<'a, V> {
     /// The leaf's upper bound: the estimate's bound, and the terminal value's where the
     /// estimate may be missing.
     bound: f64,
+    /// [`Leaf::Belief`]: the leaf is the belief estimate of the whole belief.
+    beliefs: bool,
 }
 
 impl<'a, V> EstimateLeaf<'a, V> {
@@ -119,7 +135,19 @@ impl<'a, V> EstimateLeaf<'a, V> {
                     .into(),
             });
         };
-        Ok(Self { inner, horizon, bound: estimate.max(inner.terminal_upper_bound()) })
+        Ok(Self { inner, horizon, bound: estimate.max(inner.terminal_upper_bound()), beliefs: false })
+    }
+
+    /// `inner` with its belief estimate at depth `horizon` as the value of a leaf's belief
+    /// ([`Leaf::Belief`]).
+    ///
+    /// # Errors
+    /// As [`new`](Self::new).
+    pub fn of_beliefs<const N: usize>(inner: &'a V, horizon: usize) -> Result<Self>
+    where
+        V: ValueFunction<N>,
+    {
+        Ok(Self { beliefs: true, ..Self::new(inner, horizon)? })
     }
 
     /// The depth whose estimate is the leaf.
@@ -189,6 +217,45 @@ impl<const N: usize, V: ValueFunction<N>> ValueFunction<N> for EstimateLeaf<'_, 
 
     fn estimated_value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
         self.inner.estimated_value_to_go_upper_bound(depth, horizon)
+    }
+
+    fn belief_value_to_go_estimate(&self, depth: usize, xs: &[Vector<N>], weights: &[f64]) -> Option<f64> {
+        self.inner.belief_value_to_go_estimate(depth, xs, weights)
+    }
+
+    fn values_whole_beliefs(&self) -> bool {
+        self.beliefs
+    }
+
+    /// [`Leaf::Belief`]: the terminal states' terminal values, plus the belief estimate of the
+    /// others (their weights renormalised) times their share; without a belief estimate, the
+    /// expectation of [`terminal_value`](ValueFunction::terminal_value) (the estimate per state).
+    fn terminal_value_of_belief(&self, xs: &[Vector<N>], weights: &[f64]) -> Option<f64> {
+        if !self.beliefs {
+            return None;
+        }
+        let per_state = || xs.iter().zip(weights).map(|(x, w)| w * self.terminal_value(x)).sum::<f64>();
+        let terminal = |x: &Vector<N>| self.inner.may_terminate() && self.inner.is_terminal(x);
+        let mut ended = 0.0;
+        let mut share = 0.0;
+        let (mut live, mut live_weights) = (Vec::with_capacity(xs.len()), Vec::with_capacity(xs.len()));
+        for (x, &w) in xs.iter().zip(weights) {
+            if terminal(x) {
+                ended += w * self.inner.terminal_value(x);
+            } else {
+                share += w;
+                live.push(*x);
+                live_weights.push(w);
+            }
+        }
+        if live.is_empty() {
+            return Some(ended);
+        }
+        live_weights.iter_mut().for_each(|w| *w /= share);
+        Some(match self.inner.belief_value_to_go_estimate(self.horizon, &live, &live_weights) {
+            Some(v) => ended + share * v,
+            None => per_state(),
+        })
     }
 
     fn may_terminate(&self) -> bool {

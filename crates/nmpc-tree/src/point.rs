@@ -87,6 +87,15 @@ impl<M: TransitionModel<N, W>, const N: usize, const W: usize> Propagator<N> for
         f(belief, out);
     }
 
+    fn weighted_states<T, F: FnOnce(&[Vector<N>], &[f64]) -> T>(
+        &self,
+        _depth: usize,
+        belief: &Vector<N>,
+        f: F,
+    ) -> T {
+        f(std::slice::from_ref(belief), &[1.0])
+    }
+
     fn deterministic_point(&self, _depth: usize, belief: &Vector<N>) -> Option<Vector<N>> {
         Some(*belief)
     }

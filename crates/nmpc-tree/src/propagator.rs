@@ -140,6 +140,35 @@ pub trait Propagator<const N: usize> {
         })
     }
 
+    /// Calls `f` with the belief's states and their weights (summing to 1), in the order
+    /// [`expectation`](Self::expectation) visits them: what a leaf that values the whole belief
+    /// needs ([`ValueFunction::terminal_value_of_belief`](crate::ValueFunction::terminal_value_of_belief)).
+    /// The default collects them with `1 + n` passes of `expectation` (a state's weight is the
+    /// expectation of its indicator, which must be visited in the same order every time, as a
+    /// pure function of the belief does); the propagators of this crate override it with one.
+    fn weighted_states<R, F: FnOnce(&[Vector<N>], &[f64]) -> R>(
+        &self,
+        depth: usize,
+        belief: &Self::Belief,
+        f: F,
+    ) -> R {
+        let mut states = Vec::new();
+        self.expectation(depth, belief, |x| {
+            states.push(*x);
+            0.0
+        });
+        let weights: Vec<f64> = (0..states.len())
+            .map(|k| {
+                let mut i = 0;
+                self.expectation(depth, belief, |_| {
+                    i += 1;
+                    if i - 1 == k { 1.0 } else { 0.0 }
+                })
+            })
+            .collect();
+        f(&states, &weights)
+    }
+
     /// The node's belief as a single state from which every later prediction is deterministic
     /// (the model with its noise at the mean), if it is one, once the node has been prepared for
     /// expansion: lets the search use

@@ -277,7 +277,13 @@ where
     P: Propagator<N>,
     V: ValueFunction<N, Input = P::Input>,
 {
-    if value.prefers_batches() {
+    if value.values_whole_beliefs() {
+        // A leaf that values the belief as a whole (`Leaf::Belief`); NaN is reported as a
+        // non-finite leaf value by the caller.
+        propagator.weighted_states(depth, belief, |xs, ws| {
+            value.terminal_value_of_belief(xs, ws).unwrap_or(f64::NAN)
+        })
+    } else if value.prefers_batches() {
         propagator.expectation_batch(depth, belief, |xs, out| value.terminal_values(xs, out))
     } else {
         propagator.expectation(depth, belief, |x| value.terminal_value(x))

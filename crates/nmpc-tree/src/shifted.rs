@@ -66,6 +66,15 @@ impl<const N: usize, P: Propagator<N>> Propagator<N> for Shifted<'_, P> {
     fn deterministic_point(&self, depth: usize, belief: &P::Belief) -> Option<Vector<N>> {
         self.inner.deterministic_point(depth + self.by, belief)
     }
+
+    fn weighted_states<T, F: FnOnce(&[Vector<N>], &[f64]) -> T>(
+        &self,
+        depth: usize,
+        belief: &P::Belief,
+        f: F,
+    ) -> T {
+        self.inner.weighted_states(depth + self.by, belief, f)
+    }
 }
 
 /// A value function seen `by` depths deeper (see [`Shifted`]).
@@ -127,6 +136,18 @@ impl<const N: usize, V: ValueFunction<N>> ValueFunction<N> for ShiftedValue<'_, 
 
     fn estimated_value_to_go_upper_bound(&self, depth: usize, horizon: usize) -> Option<f64> {
         self.inner.estimated_value_to_go_upper_bound(depth + self.by, horizon + self.by)
+    }
+
+    fn belief_value_to_go_estimate(&self, depth: usize, xs: &[Vector<N>], weights: &[f64]) -> Option<f64> {
+        self.inner.belief_value_to_go_estimate(depth + self.by, xs, weights)
+    }
+
+    fn values_whole_beliefs(&self) -> bool {
+        self.inner.values_whole_beliefs()
+    }
+
+    fn terminal_value_of_belief(&self, xs: &[Vector<N>], weights: &[f64]) -> Option<f64> {
+        self.inner.terminal_value_of_belief(xs, weights)
     }
 
     fn may_terminate(&self) -> bool {

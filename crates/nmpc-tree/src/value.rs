@@ -159,6 +159,38 @@ pub trait ValueFunction<const N: usize> {
         None
     }
 
+    /// An estimate of the best value still to come from a *belief* reached at depth `depth`:
+    /// the states `xs` with weights `weights` (positive, summing to 1, none of them terminal),
+    /// discounted as the stage values are. Where [`value_to_go_estimate`](Self::value_to_go_estimate)
+    /// values each state as if it were known from then on (so an uncertain belief is worth the
+    /// mean of its states' values, whatever it does not know), a belief estimate can charge
+    /// for what is not known: for a POMDP, e.g. the value of the best of a few simple policies
+    /// that act on the belief as it is (commit now, or go and look first). The tree searches
+    /// use it at their leaves with [`Leaf::Belief`](crate::leaf::Leaf::Belief); it must be
+    /// finite and within [`estimated_value_to_go_upper_bound`](Self::estimated_value_to_go_upper_bound)
+    /// at the horizon. `None` (default): no belief estimate, and the leaf is the expectation
+    /// of `value_to_go_estimate` (as with [`Leaf::Estimate`](crate::leaf::Leaf::Estimate)).
+    fn belief_value_to_go_estimate(&self, depth: usize, xs: &[Vector<N>], weights: &[f64]) -> Option<f64> {
+        let _ = (depth, xs, weights);
+        None
+    }
+
+    /// Whether the leaf value of a belief is [`terminal_value_of_belief`](Self::terminal_value_of_belief)
+    /// rather than the expectation of [`terminal_value`](Self::terminal_value) over its
+    /// states: the searches' leaf wrapper for [`Leaf::Belief`](crate::leaf::Leaf::Belief) says
+    /// so. Default: `false`.
+    fn values_whole_beliefs(&self) -> bool {
+        false
+    }
+
+    /// The leaf value of a whole belief (states `xs`, weights `weights` summing to 1), where
+    /// [`values_whole_beliefs`](Self::values_whole_beliefs) is `true`; `None` (default) for the
+    /// expectation of [`terminal_value`](Self::terminal_value).
+    fn terminal_value_of_belief(&self, xs: &[Vector<N>], weights: &[f64]) -> Option<f64> {
+        let _ = (xs, weights);
+        None
+    }
+
     /// An upper bound on the value still to come from depth `depth` of a search over `horizon`
     /// steps whose leaf is the estimate ([`Leaf::Estimate`](crate::leaf::Leaf::Estimate)):
     /// `sum_{i=depth}^{horizon-1} stage_value(i, x_i, u_i) + value_to_go_estimate(horizon, x_horizon)`

@@ -313,7 +313,13 @@ pub fn name_bounds(message: &str, horizon: Option<(usize, Leaf)>) -> String {
     };
     let Some((value, step, bound, consumed)) = parse() else { return message.to_string() };
     let (value, bound) = (crate::core::py_float(value), crate::core::py_float(bound));
-    let told = if horizon == Some((step, Leaf::Estimate)) {
+    let told = if horizon == Some((step, Leaf::Belief)) {
+        format!(
+            "the leaf value at the horizon ({step}) is {value}, above the bound {bound} (estimate_bound, or \
+             terminal_bound where it is larger): estimate_bound must be an upper bound of \
+             belief_value_to_go_estimate over all beliefs (and of value_to_go_estimate over all states)"
+        )
+    } else if horizon == Some((step, Leaf::Estimate)) {
         format!(
             "the expected value_to_go_estimate at the horizon ({step}) is {value}, above the bound {bound} \
              (estimate_bound, or terminal_bound where it is larger): estimate_bound must be an upper bound of \
@@ -599,10 +605,11 @@ fn build_controller<const N: usize>(
         None => {
             // The settings' leaf and measurement branching, as the experiment builds them.
             let leaf = settings.leaf(method);
-            if leaf == Leaf::Estimate && !has_estimate_bound {
+            if leaf != Leaf::Terminal && !has_estimate_bound {
                 return Err(PyValueError::new_err(format!(
-                    "settings[\"{method}.leaf\"] = \"estimate\" needs the System's value_to_go_estimate and its \
-                     estimate_bound (an upper bound of the estimate, for the search's pruning)"
+                    "settings[\"{method}.leaf\"] = \"{}\" needs the System's value_to_go_estimate and its \
+                     estimate_bound (an upper bound of the estimate, for the search's pruning)",
+                    leaf.name()
                 )));
             }
             match settings.branching_planner(method, parts.sensor.clone()).map_err(settings_error)? {

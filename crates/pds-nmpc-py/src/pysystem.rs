@@ -23,7 +23,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
 /// The callbacks of a system, by name (the order of [`Callbacks::stats`]).
-pub const CALLBACKS: [&str; 10] = [
+pub const CALLBACKS: [&str; 11] = [
     "transition",
     "transition_jacobian",
     "measurement",
@@ -34,6 +34,7 @@ pub const CALLBACKS: [&str; 10] = [
     "measurement_std",
     "is_terminal",
     "value_to_go_estimate",
+    "belief_value_to_go_estimate",
 ];
 
 /// How many callbacks a system has ([`CALLBACKS`]).
@@ -49,6 +50,7 @@ const TERMINAL: usize = 6;
 const MEASUREMENT_STD: usize = 7;
 const IS_TERMINAL: usize = 8;
 const VALUE_TO_GO: usize = 9;
+const BELIEF_VALUE_TO_GO: usize = 10;
 
 /// The Python side of a system: its callables, its inputs, the first error of a callback, and
 /// call counts.
@@ -229,6 +231,20 @@ pub fn read_array(obj: &Bound<'_, PyAny>, callback: &str, shape: &[usize]) -> Py
         )));
     }
     Ok(values)
+}
+
+/// `obj` as a finite float (a Python or numpy float); a `ValueError` naming `callback`
+/// otherwise.
+pub fn read_float(obj: &Bound<'_, PyAny>, callback: &str) -> PyResult<f64> {
+    let value: f64 = obj.extract().map_err(|_| {
+        PyValueError::new_err(format!("{callback} returned {}; expected a float", describe(obj)))
+    })?;
+    if !value.is_finite() {
+        return Err(PyValueError::new_err(format!(
+            "{callback} returned a non-finite value ({value}); it must be finite"
+        )));
+    }
+    Ok(value)
 }
 
 /// The entries of `obj`, which must be a bool array of shape `(n,)`; a `ValueError` naming
@@ -641,5 +657,23 @@ impl<const N: usize> ValueFunction<N> for PyValue<N> {
             |r| read_array(r, "value_to_go_estimate", &[1]),
         );
         Some(value.map_or(f64::NAN, |v| v[0]))
+    }
+
+    /// The user's `belief_value_to_go_estimate(points (n, N), weights (n,), depth) -> float`
+    /// (NaN after a failure).
+    fn belief_value_to_go_estimate(&self, depth: usize, xs: &[Vector<N>], weights: &[f64]) -> Option<f64> {
+        if !self.callbacks.has(BELIEF_VALUE_TO_GO) {
+            return None;
+        }
+        let value = self.callbacks.call(
+            BELIEF_VALUE_TO_GO,
+            |py| {
+                let depth = depth.into_pyobject(py)?.into_any();
+                let weights = PyArray1::from_slice(py, weights).into_any();
+                PyTuple::new(py, [states(py, xs)?, weights, depth])
+            },
+            |r| read_float(r, "belief_value_to_go_estimate"),
+        );
+        Some(value.unwrap_or(f64::NAN))
     }
 }

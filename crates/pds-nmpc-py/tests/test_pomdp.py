@@ -257,3 +257,49 @@ def test_the_estimate_at_the_leaves_needs_its_bound_and_a_wrong_one_is_named():
     low = light_dark(estimate_bound=1.0, initial_particles=[[float(s), 0.0] for s in range(-3, 4)])
     with pytest.raises(ValueError, match="value_to_go_estimate at the horizon .*estimate_bound must be an upper bound"):
         pds_nmpc.Controller(low, "pds", LOOKING, particles=50, seed=1).decide()
+
+
+def spread_penalised(points, weights, depth):
+    """A belief estimate: the mean fully observed value minus 5 per unit of spread."""
+    x = points[:, 0]
+    mean = float(weights @ x)
+    spread = float(np.sqrt(weights @ (x - mean) ** 2))
+    s = abs(round(mean))
+    n = min(s // 10 + s % 10, s // 10 + 1 + (10 - s % 10))
+    v = -(1 - GAMMA**n) / (1 - GAMMA) + GAMMA**n * 100.0
+    return GAMMA**depth * (v - 5.0 * spread)
+
+
+def test_the_belief_leaf_values_whole_beliefs_and_falls_back_to_the_estimate():
+    believing = {**LOOKING, "pds.leaf": "belief"}
+    start = [[float(s), 0.0] for s in range(-6, 7)]
+    ld = light_dark(estimate_bound=100.0, belief_value_to_go_estimate=spread_penalised, initial_particles=start)
+    d = pds_nmpc.Controller(ld, "pds", believing, particles=200, seed=3).decide()
+    calls, _ = ld.callback_stats()["belief_value_to_go_estimate"]
+    assert calls > 0
+    estimate = pds_nmpc.Controller(ld, "pds", LOOKING, particles=200, seed=3).decide()
+    assert d.value != pytest.approx(estimate.value)
+    assert ld.callback_stats()["belief_value_to_go_estimate"][0] == calls  # "estimate" does not ask it
+    # Without the callable, "belief" is "estimate", to the bit.
+    plain = light_dark(estimate_bound=100.0, initial_particles=start)
+    a = pds_nmpc.Controller(plain, "pds", believing, particles=200, seed=3).decide()
+    b = pds_nmpc.Controller(plain, "pds", LOOKING, particles=200, seed=3).decide()
+    assert (a.index, a.value, list(a.plan)) == (b.index, b.value, list(b.plan))
+
+
+def test_a_belief_estimate_is_checked_and_named():
+    with pytest.raises(ValueError, match="belief_value_to_go_estimate needs value_to_go_estimate"):
+        light_dark(value_to_go_estimate=None, belief_value_to_go_estimate=spread_penalised)
+    with pytest.raises(ValueError, match=r'settings\["pds.leaf"\] = "belief" needs .*estimate_bound'):
+        pds_nmpc.Controller(light_dark(belief_value_to_go_estimate=spread_penalised), "pds",
+                            {**LOOKING, "pds.leaf": "belief"}, particles=50)
+    start = [[float(s), 0.0] for s in range(-3, 4)]
+    for bad, message in [(lambda p, w, d: "high", "belief_value_to_go_estimate returned a str; expected a float"),
+                         (lambda p, w, d: float("nan"), "belief_value_to_go_estimate returned a non-finite value")]:
+        ld = light_dark(estimate_bound=100.0, belief_value_to_go_estimate=bad, initial_particles=start)
+        with pytest.raises(ValueError, match=message):
+            pds_nmpc.Controller(ld, "pds", {**LOOKING, "pds.leaf": "belief"}, particles=50, seed=1).decide()
+    # Above the bound: named as the belief leaf's.
+    ld = light_dark(estimate_bound=1.0, belief_value_to_go_estimate=lambda p, w, d: 50.0, initial_particles=start)
+    with pytest.raises(ValueError, match="belief_value_to_go_estimate over all beliefs"):
+        pds_nmpc.Controller(ld, "pds", {**LOOKING, "pds.leaf": "belief"}, particles=50, seed=1).decide()

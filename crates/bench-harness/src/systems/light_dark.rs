@@ -386,6 +386,195 @@ impl FullyObserved {
     }
 }
 
+/// Light Dark's belief estimate ([`ValueFunction::belief_value_to_go_estimate`], the leaf of
+/// `leaf = "belief"`): the value of the best of three simple policies that act on the belief
+/// as it is, each evaluated on its Diracs `(x_i, w_i)`:
+///
+/// - *never stop*: `step / (1 - discount)`;
+/// - *commit*: walk the fewest moves that take one of the Diracs to 0 (the walls included, as
+///   the fully observed problem walks them), all Diracs moved alike, then stop:
+///   `step S(n) + discount^n sum_i w_i R(y_i)`, `R` being `correct` at 0 and `incorrect`
+///   elsewhere, the best over the Diracs (and stopping at once);
+/// - *look, then act*: walk the belief's mean to the light (`n` moves, the fewest for that
+///   displacement with the walls ignored), measure there, and go on with the position known
+///   where the measurement tells it:
+///   `step S(n) + discount^n sum_i w_i (p_i + (1 - p_i) discount^LOOK_AGAIN) V(y_i)`, with `V`
+///   the fully observed value and `p_i = erf(1 / (2 sqrt 2 sigma(y_i)))` the chance that the
+///   measurement at `y_i` is within half a position of it; where it is not, another look is
+///   charged [`LOOK_AGAIN`] steps.
+///
+/// `S(n) = sum_{k<n} discount^k`. The first two are values of policies (so at most the
+/// belief's best value), the third a stand-in for one. All three are at most the mean of the
+/// Diracs' fully observed values (the `estimate` leaf), and a known position is worth its
+/// fully observed value; unlike that leaf, this one charges for what the belief does not know:
+/// an uncertain belief near 0 is worth little until it has been to the light, however far
+/// away the light is.
+///
+/// ```
+/// use bench_harness::systems::light_dark::{FullyObserved, Light, Reward, SimplePolicies};
+/// let reward = Reward::default();
+/// let light = Light { position: 10.0, slope: 1.0, floor: 1e-4 };
+/// let v = FullyObserved::new(&[-10, -1, 0, 1, 10], 60, &reward);
+/// let p = SimplePolicies::new(&[-10, -1, 0, 1, 10], 60, light, reward);
+/// // Known to be at 3: walk -1 three times and stop, what the fully observed value says.
+/// assert!((p.value(&[3.0], &[1.0], &v) - v.value(3.0)).abs() < 1e-12);
+/// // Equally likely at -20 or 20: worth much less than the mean of the two known values.
+/// let spread = p.value(&[-20.0, 20.0], &[0.5, 0.5], &v);
+/// assert!(spread < 0.5 * (v.value(-20.0) + v.value(20.0)) - 10.0);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct SimplePolicies {
+    radius: f64,
+    /// The moves (the inputs but 0).
+    moves: Vec<f64>,
+    /// The fewest moves for each displacement `d` in `-2 radius..=2 radius` (walls ignored),
+    /// at `d + 2 radius`; `None` where no sequence of moves reaches it.
+    sequences: Vec<Option<Vec<f64>>>,
+    light: Light,
+    reward: Reward,
+    never: f64,
+}
+
+/// The steps a look that did not localise is charged for looking again
+/// ([`SimplePolicies`]).
+pub const LOOK_AGAIN: usize = 2;
+
+impl SimplePolicies {
+    /// The policies for the moves among `inputs` (0 stops) in a world of `radius`.
+    pub fn new(inputs: &[i64], radius: i64, light: Light, reward: Reward) -> SimplePolicies {
+        let radius = radius.max(1);
+        let span = 2 * radius;
+        let size = usize::try_from(2 * span + 1).unwrap_or(1);
+        let index = |d: i64| usize::try_from(d + span).ok().filter(|&i| i < size);
+        let moves: Vec<i64> = inputs.iter().copied().filter(|&u| u != 0).collect();
+        // Breadth-first over displacements from 0; `parent[i]`: the displacement before the
+        // last move, and that move.
+        let mut parent: Vec<Option<(i64, i64)>> = vec![None; size];
+        let mut seen = vec![false; size];
+        let mut queue = std::collections::VecDeque::new();
+        if let Some(i) = index(0) {
+            seen[i] = true;
+            queue.push_back(0i64);
+        }
+        while let Some(d) = queue.pop_front() {
+            for &u in &moves {
+                if let Some(i) = index(d + u)
+                    && !seen[i]
+                {
+                    seen[i] = true;
+                    parent[i] = Some((d, u));
+                    queue.push_back(d + u);
+                }
+            }
+        }
+        let sequences = (-span..=span)
+            .map(|d| {
+                if !index(d).is_some_and(|i| seen[i]) {
+                    return None;
+                }
+                let mut at = d;
+                let mut sequence = Vec::new();
+                while let Some((before, u)) = index(at).and_then(|i| parent[i]) {
+                    sequence.push(u as f64);
+                    at = before;
+                }
+                sequence.reverse();
+                Some(sequence)
+            })
+            .collect();
+        let g = reward.discount;
+        let never = if moves.is_empty() {
+            f64::NEG_INFINITY
+        } else if g < 1.0 {
+            reward.step / (1.0 - g)
+        } else if reward.step >= 0.0 {
+            0.0
+        } else {
+            f64::NEG_INFINITY
+        };
+        let moves = moves.iter().map(|&u| u as f64).collect();
+        SimplePolicies { radius: radius as f64, moves, sequences, light, reward, never }
+    }
+
+    fn sequence(&self, d: f64) -> Option<&[f64]> {
+        let span = 2.0 * self.radius;
+        let i = usize::try_from((d.round().clamp(-span, span) + span) as i64).ok()?;
+        self.sequences.get(i)?.as_deref()
+    }
+
+    /// `step S(n)` and `discount^n` of `n` moves.
+    fn moves_cost(&self, n: usize) -> (f64, f64) {
+        let g = self.reward.discount;
+        let gn = self.reward.discount_at(n);
+        let sum = if g >= 1.0 { n as f64 } else { (1.0 - gn) / (1.0 - g) };
+        (self.reward.step * sum, gn)
+    }
+
+    fn walk(&self, x: f64, sequence: &[f64]) -> f64 {
+        sequence.iter().fold(x, |s, u| (s + u).clamp(-self.radius, self.radius))
+    }
+
+    /// The fully observed problem's fewest moves from `s` to 0 (each move one closer by `v`'s
+    /// count; the first such move in input order), into `out`; `false` if 0 is out of reach.
+    fn path_to_zero(&self, v: &FullyObserved, s: f64, out: &mut Vec<f64>) -> bool {
+        out.clear();
+        let mut at = s.round().clamp(-self.radius, self.radius);
+        let Some(mut left) = v.moves_to_zero(at) else { return false };
+        while left > 0 {
+            let next = self
+                .moves
+                .iter()
+                .map(|u| ((at + u).clamp(-self.radius, self.radius), *u))
+                .find(|(y, _)| v.moves_to_zero(*y) == Some(left - 1));
+            let Some((y, u)) = next else { return false };
+            out.push(u);
+            at = y;
+            left -= 1;
+        }
+        true
+    }
+
+    /// The estimate (undiscounted, from the belief's own time) of the belief `xs` (positions)
+    /// with weights `weights` (summing to 1); `v` is the fully observed problem's value.
+    pub fn value(&self, xs: &[f64], weights: &[f64], v: &FullyObserved) -> f64 {
+        let r = &self.reward;
+        let stop = |y: f64| if y.abs() < ZERO { r.correct } else { r.incorrect };
+        let commit = |sequence: &[f64]| {
+            let (cost, gn) = self.moves_cost(sequence.len());
+            cost + gn * xs.iter().zip(weights).map(|(x, w)| w * stop(self.walk(*x, sequence))).sum::<f64>()
+        };
+        let mut best = self.never.max(commit(&[]));
+        let mut tried: Vec<f64> = Vec::with_capacity(xs.len());
+        let mut sequence = Vec::new();
+        for x in xs {
+            let s = x.round();
+            if tried.contains(&s) {
+                continue;
+            }
+            tried.push(s);
+            if self.path_to_zero(v, s, &mut sequence) {
+                best = best.max(commit(&sequence));
+            }
+        }
+        let mean: f64 = xs.iter().zip(weights).map(|(x, w)| w * x).sum();
+        if let Some(walk) = self.sequence(self.light.position - mean) {
+            let (cost, gn) = self.moves_cost(walk.len());
+            let again = self.reward.discount_at(LOOK_AGAIN);
+            let after: f64 = xs
+                .iter()
+                .zip(weights)
+                .map(|(x, w)| {
+                    let y = self.walk(*x, walk);
+                    let p = libm::erf(0.5 / (std::f64::consts::SQRT_2 * self.light.sigma(y)));
+                    w * (p + (1.0 - p) * again) * v.value(y)
+                })
+                .sum();
+            best = best.max(cost + gn * after);
+        }
+        best
+    }
+}
+
 /// Light Dark's value function as its planners see it: the [`Reward`], and as the
 /// value-to-go estimate ([`ValueFunction::value_to_go_estimate`]) the fully observed problem's
 /// value discounted to the depth, `discount^d V(s)` (0 once stopped).
@@ -395,6 +584,8 @@ pub struct LightDarkValue<'a> {
     pub reward: Reward,
     /// The fully observed problem's values.
     pub fully_observed: &'a FullyObserved,
+    /// The belief estimate (`leaf = "belief"`).
+    pub simple_policies: &'a SimplePolicies,
 }
 
 impl ValueFunction<2> for LightDarkValue<'_> {
@@ -422,6 +613,14 @@ impl ValueFunction<2> for LightDarkValue<'_> {
     }
     fn value_to_go_estimate(&self, depth: usize, x: &Vector<2>) -> Option<f64> {
         Some(if is_done(x) { 0.0 } else { self.reward.discount_at(depth) * self.fully_observed.value(x[0]) })
+    }
+    /// [`SimplePolicies::value`] of the positions, discounted to the depth.
+    fn belief_value_to_go_estimate(&self, depth: usize, xs: &[Vector<2>], weights: &[f64]) -> Option<f64> {
+        let positions: Vec<f64> = xs.iter().map(|x| x[0]).collect();
+        Some(
+            self.reward.discount_at(depth)
+                * self.simple_policies.value(&positions, weights, self.fully_observed),
+        )
     }
     fn may_terminate(&self) -> bool {
         true
@@ -716,6 +915,7 @@ pub struct LightDark {
     inputs: Vec<f64>,
     start: DiracMixture<2>,
     fully_observed: FullyObserved,
+    simple_policies: SimplePolicies,
 }
 
 impl LightDark {
@@ -750,9 +950,16 @@ impl LightDark {
             (scenario.start.low..=scenario.start.high).map(|s| Vector::<2>::new(s as f64, 0.0)).collect();
         let start = DiracMixture::uniform(points).map_err(|e| invalid("start", &e))?;
         let l = &scenario.light;
+        let sensor = Light { position: l.position, slope: l.noise_slope, floor: l.noise_floor };
         Ok(LightDark {
             model,
-            sensor: Light { position: l.position, slope: l.noise_slope, floor: l.noise_floor },
+            sensor,
+            simple_policies: SimplePolicies::new(
+                &scenario.inputs,
+                scenario.world.radius,
+                sensor,
+                scenario.reward,
+            ),
             inputs: scenario.inputs.iter().map(|&u| u as f64).collect(),
             start,
             fully_observed: FullyObserved::new(&scenario.inputs, scenario.world.radius, &scenario.reward),
@@ -791,7 +998,11 @@ impl Problem<2, 2> for LightDark {
         &self.inputs
     }
     fn value(&self) -> LightDarkValue<'_> {
-        LightDarkValue { reward: self.scenario.reward, fully_observed: &self.fully_observed }
+        LightDarkValue {
+            reward: self.scenario.reward,
+            fully_observed: &self.fully_observed,
+            simple_policies: &self.simple_policies,
+        }
     }
     /// Uniform over the start's integers (not stopped).
     fn initial_belief(&self) -> InitialBelief<2> {
@@ -928,6 +1139,80 @@ mod tests {
             v = next;
         }
         v
+    }
+
+    /// The belief estimate: a known position is worth its fully observed value; any belief at
+    /// most the mean of its Diracs' fully observed values (what knowing the position gives) and
+    /// at least never stopping; two beliefs summed by hand.
+    #[test]
+    fn the_simple_policies_are_bounded_by_knowing_and_summed_by_hand() {
+        use rand::RngExt as _;
+        let r = Reward::default();
+        let moves = [-10, -1, 0, 1, 10];
+        for (radius, light) in [(60, 10.0), (30, -15.0), (60, 25.0)] {
+            let light = Light { position: light, slope: 1.0, floor: 1e-4 };
+            let v = FullyObserved::new(&moves, radius, &r);
+            let p = SimplePolicies::new(&moves, radius, light, r);
+            for s in -radius..=radius {
+                let known = p.value(&[s as f64], &[1.0], &v);
+                assert!(
+                    close(known, v.value(s as f64)),
+                    "radius {radius}, at {s}: {known} vs {}",
+                    v.value(s as f64)
+                );
+            }
+            let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(radius as u64);
+            for _ in 0..500 {
+                let n = rng.random_range(1..8usize);
+                let xs: Vec<f64> = (0..n).map(|_| rng.random_range(-radius..=radius) as f64).collect();
+                let raw: Vec<f64> = (0..n).map(|_| rng.random_range(0.01..1.0)).collect();
+                let total: f64 = raw.iter().sum();
+                let ws: Vec<f64> = raw.iter().map(|w| w / total).collect();
+                let e = p.value(&xs, &ws, &v);
+                let knowing: f64 = xs.iter().zip(&ws).map(|(x, w)| w * v.value(*x)).sum();
+                assert!(e <= knowing + 1e-9 && e >= -20.0 - 1e-9, "{xs:?} {ws:?}: {e} vs {knowing}");
+            }
+        }
+        let light = Light { position: 10.0, slope: 1.0, floor: 1e-4 };
+        let v = FullyObserved::new(&moves, 60, &r);
+        let p = SimplePolicies::new(&moves, 60, light, r);
+        let again = 0.95f64.powi(LOOK_AGAIN as i32);
+        // Half at -20, half at 20, light at 10: never stopping is -20; committing to either Dirac
+        // (two moves, then stop) is -1.95 + 0.95^2 (0.5 * 100 - 0.5 * 100) = -1.95; looking
+        // walks the mean 0 to the light (+10, one move) to -10 and 30, where the noise is 20
+        // wide: p = erf(0.5 / (20 sqrt 2)) each, then the fully observed values of -10 and 30.
+        let q = libm::erf(0.5 / (std::f64::consts::SQRT_2 * 20.0001));
+        let look = -1.0 + 0.95 * 0.5 * (q + (1.0 - q) * again) * (v.value(-10.0) + v.value(30.0));
+        let commit = -1.0 - 0.95;
+        assert!(close(p.value(&[-20.0, 20.0], &[0.5, 0.5], &v), look.max(commit).max(-20.0)));
+        // At the light with the belief spread over 9, 10, 11: looking pins 10 exactly and 9, 11
+        // with p = erf(0.5 / sqrt 2) (noise 1), better than committing to any of them.
+        let q = libm::erf(0.5 / (std::f64::consts::SQRT_2 * 1.0001));
+        let look = 0.25 * (q + (1.0 - q) * again) * (v.value(9.0) + v.value(11.0)) + 0.5 * v.value(10.0);
+        let commit = -1.0 + 0.95 * (0.5 * 100.0 - 0.5 * 100.0);
+        assert!(look > commit);
+        let e = p.value(&[9.0, 10.0, 11.0], &[0.25, 0.5, 0.25], &v);
+        assert!(close(e, look), "{e} vs {look}");
+        // Near the wall a push into it localises: from -55 and -57 the first Dirac's plan (-10
+        // into the wall at -60, then six +10) takes both to 0.
+        let e = p.value(&[-55.0, -57.0], &[0.5, 0.5], &v);
+        assert!(close(e, v.value(-55.0)), "{e} vs {}", v.value(-55.0));
+    }
+
+    /// The system's belief estimate is the simple policies' value discounted to the depth, and
+    /// within the bound the search checks.
+    #[test]
+    fn the_belief_estimate_is_discounted_and_bounded() {
+        let ld = LightDark::new(&LightDarkScenario::default()).unwrap();
+        let value = ld.value();
+        let xs = [Vector::<2>::new(-3.0, 0.0), Vector::<2>::new(4.0, 0.0)];
+        let ws = [0.3, 0.7];
+        let undiscounted = ld.simple_policies.value(&[-3.0, 4.0], &ws, &ld.fully_observed);
+        for depth in 0..5 {
+            let e = value.belief_value_to_go_estimate(depth, &xs, &ws).unwrap();
+            assert!(close(e, 0.95f64.powi(depth as i32) * undiscounted));
+            assert!(e <= value.estimated_value_to_go_upper_bound(depth, depth).unwrap());
+        }
     }
 
     #[test]
@@ -1090,7 +1375,13 @@ mod tests {
             // With the fully observed value as the leaf: the estimated bound, at every depth
             // up to the horizon (there: the estimate alone).
             let fully_observed = FullyObserved::new(&[-10, -1, 0, 1, 10], 12, &r);
-            let v = LightDarkValue { reward: r, fully_observed: &fully_observed };
+            let light = Light { position: 10.0, slope: 1.0, floor: 1e-4 };
+            let simple_policies = SimplePolicies::new(&[-10, -1, 0, 1, 10], 12, light, r);
+            let v = LightDarkValue {
+                reward: r,
+                fully_observed: &fully_observed,
+                simple_policies: &simple_policies,
+            };
             for depth in 0..=horizon {
                 let bound = v.estimated_value_to_go_upper_bound(depth, horizon).unwrap();
                 for (x0, value) in every_value(depth, &|x| v.value_to_go_estimate(horizon, x).unwrap()) {

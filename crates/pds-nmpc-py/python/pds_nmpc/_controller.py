@@ -272,6 +272,14 @@ class System:
         baseline's leaf estimate with ``settings={"pomcpow.rollout": "value"}``, and the tree
         searches' with ``settings={"pds.leaf": "estimate"}`` (``det``, ``ekf``, ``dm`` the same),
         which needs ``estimate_bound``.
+    belief_value_to_go_estimate : callable ``(points (n, dim), weights (n,), depth: int) -> float``, optional
+        An estimate of the value still to come from a whole belief at ``depth`` (its states and
+        their weights, summing to 1, none terminal), discounted as ``value`` is: unlike the mean
+        of ``value_to_go_estimate`` over the states, it can charge for what the belief does not
+        know (e.g. the best of a few simple policies acting on the belief as it is). The tree
+        searches' leaf with ``settings={"pds.leaf": "belief"}`` (which needs
+        ``value_to_go_estimate`` and ``estimate_bound`` too; without this callable that leaf is
+        the ``estimate`` leaf); it must stay within ``estimate_bound``.
     estimate_bound : float or sequence of float, optional
         An upper bound of ``value_to_go_estimate`` over all states (one, or one per depth, the
         last repeating beyond the list): a search with the leaf ``estimate`` prunes with it at
@@ -336,6 +344,7 @@ class System:
         measurement_std: Optional[Callable[[np.ndarray], np.ndarray]] = None,
         is_terminal: Optional[Callable[[np.ndarray], np.ndarray]] = None,
         value_to_go_estimate: Optional[Callable[[np.ndarray, int], np.ndarray]] = None,
+        belief_value_to_go_estimate: Optional[Callable[[np.ndarray, np.ndarray, int], float]] = None,
         estimate_bound: Union[None, float, Sequence[float]] = None,
         initial_particles: Any = None,
         initial_weights: Any = None,
@@ -353,6 +362,9 @@ class System:
             "measurement_std": _callable(measurement_std, "measurement_std", False),
             "is_terminal": _callable(is_terminal, "is_terminal", False),
             "value_to_go_estimate": _callable(value_to_go_estimate, "value_to_go_estimate", False),
+            "belief_value_to_go_estimate": _callable(
+                belief_value_to_go_estimate, "belief_value_to_go_estimate", False
+            ),
         }
         if not isinstance(measures_start, (bool, np.bool_)):
             raise TypeError(f"measures_start must be a bool, got {type(measures_start).__name__}")
@@ -417,6 +429,11 @@ class System:
         estimate = None if estimate_bound is None else _bound(estimate_bound, "estimate_bound")
         if estimate is not None and functions["value_to_go_estimate"] is None:
             raise ValueError("estimate_bound bounds value_to_go_estimate, which is not given")
+        if functions["belief_value_to_go_estimate"] is not None and functions["value_to_go_estimate"] is None:
+            raise ValueError(
+                "belief_value_to_go_estimate needs value_to_go_estimate (and estimate_bound) as well: "
+                "the leaf \"belief\" is bounded by estimate_bound"
+            )
         diagonal = bool(np.array_equal(r, np.diag(np.diag(r))))
         noise = np.sqrt(np.diag(r)) if diagonal else r
         definition = json.dumps(
