@@ -391,24 +391,28 @@ impl FullyObserved {
 /// as it is, each evaluated on its Diracs `(x_i, w_i)`:
 ///
 /// - *never stop*: `step / (1 - discount)`;
-/// - *commit*: walk the fewest moves that take one of the Diracs to 0 (the walls included, as
-///   the fully observed problem walks them), all Diracs moved alike, then stop:
+/// - *commit*: walk the displacement that takes one of the Diracs to 0 with the fewest moves
+///   (counted as if there were no walls; every Dirac walked alike, with the walls), then stop:
 ///   `step S(n) + discount^n sum_i w_i R(y_i)`, `R` being `correct` at 0 and `incorrect`
 ///   elsewhere, the best over the Diracs (and stopping at once);
-/// - *look, then act*: walk the belief's mean to the light (`n` moves, the fewest for that
-///   displacement with the walls ignored), measure there, and go on with the position known
-///   where the measurement tells it:
-///   `step S(n) + discount^n sum_i w_i (p_i + (1 - p_i) discount^LOOK_AGAIN) V(y_i)`, with `V`
-///   the fully observed value and `p_i = erf(1 / (2 sqrt 2 sigma(y_i)))` the chance that the
-///   measurement at `y_i` is within half a position of it; where it is not, another look is
-///   charged [`LOOK_AGAIN`] steps.
+/// - *look, then act*: walk the belief's mean to the light (`n` moves, counted alike), measure
+///   there, and go on with the position known where the measurement tells it:
+///   `step S(n) + discount^n sum_i w_i (p_i V(y_i) + (1 - p_i) step / (1 - discount))`, with
+///   `V` the fully observed value and `p_i = erf(1 / (2 sqrt 2 sigma(y_i)))` the chance that
+///   the measurement at `y_i` is within half a position of it (the rest is charged as never
+///   stopping).
 ///
 /// `S(n) = sum_{k<n} discount^k`. The first two are values of policies (so at most the
-/// belief's best value), the third a stand-in for one. All three are at most the mean of the
-/// Diracs' fully observed values (the `estimate` leaf), and a known position is worth its
-/// fully observed value; unlike that leaf, this one charges for what the belief does not know:
-/// an uncertain belief near 0 is worth little until it has been to the light, however far
-/// away the light is.
+/// belief's best value), the third a pessimistic stand-in for one. All three are at most the
+/// mean of the Diracs' fully observed values (the `estimate` leaf), and a known position two long
+/// moves or more from the walls is worth its fully observed value; unlike that leaf,
+/// this one charges for what the belief does not know: an uncertain belief near 0 is worth
+/// little until it has been to the light, however far away the light is.
+///
+/// The commit does not plan to localise against a wall (a push into it collapses the Diracs
+/// near it), which the fully observed value does near the walls: with that plan among the
+/// commits and the look charged as above, the planner prefers the sure walk to the wall over
+/// the light in the 60-radius world and scores 8 points less (docs/benchmarks.md).
 ///
 /// ```
 /// use bench_harness::systems::light_dark::{FullyObserved, Light, Reward, SimplePolicies};
@@ -425,8 +429,6 @@ impl FullyObserved {
 #[derive(Debug, Clone, PartialEq)]
 pub struct SimplePolicies {
     radius: f64,
-    /// The moves (the inputs but 0).
-    moves: Vec<f64>,
     /// The fewest moves for each displacement `d` in `-2 radius..=2 radius` (walls ignored),
     /// at `d + 2 radius`; `None` where no sequence of moves reaches it.
     sequences: Vec<Option<Vec<f64>>>,
@@ -434,10 +436,6 @@ pub struct SimplePolicies {
     reward: Reward,
     never: f64,
 }
-
-/// The steps a look that did not localise is charged for looking again
-/// ([`SimplePolicies`]).
-pub const LOOK_AGAIN: usize = 2;
 
 impl SimplePolicies {
     /// The policies for the moves among `inputs` (0 stops) in a world of `radius`.
@@ -492,8 +490,7 @@ impl SimplePolicies {
         } else {
             f64::NEG_INFINITY
         };
-        let moves = moves.iter().map(|&u| u as f64).collect();
-        SimplePolicies { radius: radius as f64, moves, sequences, light, reward, never }
+        SimplePolicies { radius: radius as f64, sequences, light, reward, never }
     }
 
     fn sequence(&self, d: f64) -> Option<&[f64]> {
@@ -514,26 +511,6 @@ impl SimplePolicies {
         sequence.iter().fold(x, |s, u| (s + u).clamp(-self.radius, self.radius))
     }
 
-    /// The fully observed problem's fewest moves from `s` to 0 (each move one closer by `v`'s
-    /// count; the first such move in input order), into `out`; `false` if 0 is out of reach.
-    fn path_to_zero(&self, v: &FullyObserved, s: f64, out: &mut Vec<f64>) -> bool {
-        out.clear();
-        let mut at = s.round().clamp(-self.radius, self.radius);
-        let Some(mut left) = v.moves_to_zero(at) else { return false };
-        while left > 0 {
-            let next = self
-                .moves
-                .iter()
-                .map(|u| ((at + u).clamp(-self.radius, self.radius), *u))
-                .find(|(y, _)| v.moves_to_zero(*y) == Some(left - 1));
-            let Some((y, u)) = next else { return false };
-            out.push(u);
-            at = y;
-            left -= 1;
-        }
-        true
-    }
-
     /// The estimate (undiscounted, from the belief's own time) of the belief `xs` (positions)
     /// with weights `weights` (summing to 1); `v` is the fully observed problem's value.
     pub fn value(&self, xs: &[f64], weights: &[f64], v: &FullyObserved) -> f64 {
@@ -545,28 +522,27 @@ impl SimplePolicies {
         };
         let mut best = self.never.max(commit(&[]));
         let mut tried: Vec<f64> = Vec::with_capacity(xs.len());
-        let mut sequence = Vec::new();
         for x in xs {
             let s = x.round();
             if tried.contains(&s) {
                 continue;
             }
             tried.push(s);
-            if self.path_to_zero(v, s, &mut sequence) {
-                best = best.max(commit(&sequence));
+            if let Some(sequence) = self.sequence(-s) {
+                best = best.max(commit(sequence));
             }
         }
         let mean: f64 = xs.iter().zip(weights).map(|(x, w)| w * x).sum();
         if let Some(walk) = self.sequence(self.light.position - mean) {
             let (cost, gn) = self.moves_cost(walk.len());
-            let again = self.reward.discount_at(LOOK_AGAIN);
             let after: f64 = xs
                 .iter()
                 .zip(weights)
                 .map(|(x, w)| {
                     let y = self.walk(*x, walk);
                     let p = libm::erf(0.5 / (std::f64::consts::SQRT_2 * self.light.sigma(y)));
-                    w * (p + (1.0 - p) * again) * v.value(y)
+                    let unknown = if p < 1.0 { (1.0 - p) * self.never } else { 0.0 };
+                    w * (p * v.value(y) + unknown)
                 })
                 .sum();
             best = best.max(cost + gn * after);
@@ -1155,11 +1131,11 @@ mod tests {
             let p = SimplePolicies::new(&moves, radius, light, r);
             for s in -radius..=radius {
                 let known = p.value(&[s as f64], &[1.0], &v);
-                assert!(
-                    close(known, v.value(s as f64)),
-                    "radius {radius}, at {s}: {known} vs {}",
-                    v.value(s as f64)
-                );
+                let fo = v.value(s as f64);
+                assert!(known <= fo + 1e-9, "radius {radius}, at {s}: {known} vs {fo}");
+                if s.abs() <= radius - 20 {
+                    assert!(close(known, fo), "radius {radius}, at {s}: {known} vs {fo}");
+                }
             }
             let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(radius as u64);
             for _ in 0..500 {
@@ -1176,27 +1152,33 @@ mod tests {
         let light = Light { position: 10.0, slope: 1.0, floor: 1e-4 };
         let v = FullyObserved::new(&moves, 60, &r);
         let p = SimplePolicies::new(&moves, 60, light, r);
-        let again = 0.95f64.powi(LOOK_AGAIN as i32);
         // Half at -20, half at 20, light at 10: never stopping is -20; committing to either Dirac
         // (two moves, then stop) is -1.95 + 0.95^2 (0.5 * 100 - 0.5 * 100) = -1.95; looking
         // walks the mean 0 to the light (+10, one move) to -10 and 30, where the noise is 20
         // wide: p = erf(0.5 / (20 sqrt 2)) each, then the fully observed values of -10 and 30.
         let q = libm::erf(0.5 / (std::f64::consts::SQRT_2 * 20.0001));
-        let look = -1.0 + 0.95 * 0.5 * (q + (1.0 - q) * again) * (v.value(-10.0) + v.value(30.0));
+        let look = -1.0
+            + 0.95
+                * (0.5 * (q * v.value(-10.0) + (1.0 - q) * -20.0)
+                    + 0.5 * (q * v.value(30.0) + (1.0 - q) * -20.0));
         let commit = -1.0 - 0.95;
         assert!(close(p.value(&[-20.0, 20.0], &[0.5, 0.5], &v), look.max(commit).max(-20.0)));
         // At the light with the belief spread over 9, 10, 11: looking pins 10 exactly and 9, 11
         // with p = erf(0.5 / sqrt 2) (noise 1), better than committing to any of them.
         let q = libm::erf(0.5 / (std::f64::consts::SQRT_2 * 1.0001));
-        let look = 0.25 * (q + (1.0 - q) * again) * (v.value(9.0) + v.value(11.0)) + 0.5 * v.value(10.0);
+        let look = 0.25 * (q * v.value(9.0) + (1.0 - q) * -20.0)
+            + 0.5 * v.value(10.0)
+            + 0.25 * (q * v.value(11.0) + (1.0 - q) * -20.0);
         let commit = -1.0 + 0.95 * (0.5 * 100.0 - 0.5 * 100.0);
         assert!(look > commit);
         let e = p.value(&[9.0, 10.0, 11.0], &[0.25, 0.5, 0.25], &v);
         assert!(close(e, look), "{e} vs {look}");
-        // Near the wall a push into it localises: from -55 and -57 the first Dirac's plan (-10
-        // into the wall at -60, then six +10) takes both to 0.
-        let e = p.value(&[-55.0, -57.0], &[0.5, 0.5], &v);
-        assert!(close(e, v.value(-55.0)), "{e} vs {}", v.value(-55.0));
+        // Near the wall the fully observed value pushes into it (-55: -10 to the wall at -60,
+        // then six +10, 7 moves); the commit counts the displacement without walls (five +10,
+        // five +1: 10 moves).
+        let e = p.value(&[-55.0], &[1.0], &v);
+        let (cost, gn) = p.moves_cost(10);
+        assert!(close(e, cost + gn * 100.0) && e < v.value(-55.0), "{e} vs {}", v.value(-55.0));
     }
 
     /// The system's belief estimate is the simple policies' value discounted to the depth, and
