@@ -342,15 +342,7 @@ impl FullyObserved {
         let g = reward.discount;
         let sum = |n: u32| if g >= 1.0 { f64::from(n) } else { (1.0 - g.powf(f64::from(n))) / (1.0 - g) };
         let plan = |n: u32, stop: f64| reward.step * sum(n) + g.powf(f64::from(n)) * stop;
-        let never = if moves_set.is_empty() {
-            f64::NEG_INFINITY
-        } else if g < 1.0 {
-            reward.step / (1.0 - g)
-        } else if reward.step >= 0.0 {
-            0.0 // no cost (`step <= 0`) and no discount: moving forever is worth 0
-        } else {
-            f64::NEG_INFINITY
-        };
+        let never = never_stopping(reward, !moves_set.is_empty());
         let values = (-radius..=radius)
             .zip(&moves)
             .map(|(s, n0)| {
@@ -383,6 +375,20 @@ impl FullyObserved {
     /// reached.
     pub fn moves_to_zero(&self, s: f64) -> Option<u32> {
         self.moves.get(self.index(s)).copied().flatten()
+    }
+}
+
+/// The value of moving forever: `step / (1 - discount)`; 0 without discount and cost (`step
+/// <= 0`), minus infinity without discount or without moves.
+fn never_stopping(reward: &Reward, moves: bool) -> f64 {
+    if !moves {
+        f64::NEG_INFINITY
+    } else if reward.discount < 1.0 {
+        reward.step / (1.0 - reward.discount)
+    } else if reward.step >= 0.0 {
+        0.0
+    } else {
+        f64::NEG_INFINITY
     }
 }
 
@@ -480,16 +486,7 @@ impl SimplePolicies {
                 Some(sequence)
             })
             .collect();
-        let g = reward.discount;
-        let never = if moves.is_empty() {
-            f64::NEG_INFINITY
-        } else if g < 1.0 {
-            reward.step / (1.0 - g)
-        } else if reward.step >= 0.0 {
-            0.0
-        } else {
-            f64::NEG_INFINITY
-        };
+        let never = never_stopping(&reward, !moves.is_empty());
         SimplePolicies { radius: radius as f64, sequences, light, reward, never }
     }
 
