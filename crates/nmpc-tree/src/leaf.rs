@@ -50,19 +50,14 @@ use crate::{Error, Result, ValueFunction};
 
 /// Evaluates `$body` with `$value` (a `&V` in scope) as the search's objective for `$leaf`:
 /// as it is for [`Leaf::Terminal`], wrapped in an [`EstimateLeaf`] of horizon `$horizon` for
-/// [`Leaf::Estimate`] (`?` on the wrapper's error). The one place every search chooses its
-/// leaf.
+/// [`Leaf::Estimate`] and [`Leaf::Belief`] (`?` on the wrapper's error). The one place every
+/// search chooses its leaf.
 macro_rules! with_leaf {
     ($leaf:expr, $value:ident, $horizon:expr, $body:expr) => {
         match $leaf {
             $crate::leaf::Leaf::Terminal => $body,
-            $crate::leaf::Leaf::Estimate => {
-                let leafed = $crate::leaf::EstimateLeaf::new($value, $horizon)?;
-                let $value = &leafed;
-                $body
-            }
-            $crate::leaf::Leaf::Belief => {
-                let leafed = $crate::leaf::EstimateLeaf::of_beliefs($value, $horizon)?;
+            leaf => {
+                let leafed = $crate::leaf::EstimateLeaf::for_leaf(leaf, $value, $horizon)?;
                 let $value = &leafed;
                 $body
             }
@@ -147,7 +142,15 @@ impl<'a, V> EstimateLeaf<'a, V> {
     where
         V: ValueFunction<N>,
     {
-        Ok(Self { beliefs: true, ..Self::new(inner, horizon)? })
+        Self::for_leaf(Leaf::Belief, inner, horizon)
+    }
+
+    /// The wrapper of [`Leaf::Estimate`] or [`Leaf::Belief`] (the one the searches build).
+    pub(crate) fn for_leaf<const N: usize>(leaf: Leaf, inner: &'a V, horizon: usize) -> Result<Self>
+    where
+        V: ValueFunction<N>,
+    {
+        Ok(Self { beliefs: leaf == Leaf::Belief, ..Self::new(inner, horizon)? })
     }
 
     /// The depth whose estimate is the leaf.
